@@ -1,0 +1,34 @@
+# The pipeline `make demo` runs on the embedded demo corpus (synpipe demo --size small).
+# Paths are relative to the workspace (the project folder).  Precedence:
+# command-line options > this file > the defaults in synpipe/config.py.
+name: demo
+jobs: 2
+on_error: fail
+
+datasets:
+  bimanual:                       # KIT bimanual-style arm motions, MMM XML, 100 Hz
+    raw: data/raw/demo/bimanual
+    joints: [LSx_joint, LSy_joint, LSz_joint, LEx_joint, LEz_joint, LWx_joint, LWy_joint,
+             RSx_joint, RSy_joint, RSz_joint, REx_joint, REz_joint, RWx_joint, RWy_joint]
+    models:
+      pca_pos:    {kind: pca, features: posture, n_synergies: 5}              # seed 000
+      pca_posvel: {kind: pca, features: posture_velocity, n_synergies: 10, standardize: true}
+  grasps:                         # CyberGlove grasps, raw counts + two-point calibrations
+    raw: data/raw/demo/grasps
+    models:
+      pca_pos:    {kind: pca, features: posture, n_synergies: 6}              # seed 002
+      pca_posvel: {kind: pca, features: posture_velocity, n_synergies: 12, standardize: true}
+
+derive:                           # seed 000, III-A
+  window: 21
+  polyorder: 3
+  max_gap_frames: 10
+
+split:
+  ratios: [2, 1, 1]               # train : validation : test, by recording
+  seed: 0
+  stratify: true                  # per task / grasp type
+
+report:                           # cosmetic: changing these invalidates nothing
+  title: synpipe demo report
+  dpi: 110

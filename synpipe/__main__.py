@@ -1,0 +1,3 @@
+from synpipe.cli import main
+
+main()

@@ -1,0 +1,206 @@
+"""The ``synpipe`` command line: parses arguments, loads the config once, calls the engine.
+
+Every command is a thin wrapper around :func:`_run`; user errors
+(:class:`~synpipe.errors.SynpipeError`) are caught in :func:`main` only and printed
+as one ``error:`` line each, with exit status 1.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import enum
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from synpipe.config import OnError, PipelineConfig, load_config
+from synpipe.errors import ConfigError, SynpipeError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="Raw hand and arm recordings to kinematic synergies, stage by stage, "
+                       "each stage cached by the content hash of its inputs, params and code.")
+console = Console(highlight=False)
+err_console = Console(stderr=True, highlight=False)
+
+DEFAULT_CONFIG = Path("configs/demo.yaml")
+
+
+class DemoSizeOpt(enum.StrEnum):
+    small = "small"
+    full = "full"
+
+
+ConfigOpt = Annotated[Path, typer.Option("--config", "-c", help="pipeline YAML")]
+WorkspaceOpt = Annotated[Path, typer.Option("--workspace", "-C",
+                                            help="project folder holding data/ and reports/")]
+RawOpt = Annotated[Path | None, typer.Option(
+    "--raw", help="run the default pipeline on this folder of recordings instead of a config "
+                  "(each sub-folder with recordings is a dataset)")]
+NameOpt = Annotated[str | None, typer.Option("--name", help="outputs go to reports/NAME/")]
+ForceOpt = Annotated[list[str] | None, typer.Option(
+    "--force", help="recompute this stage (or instance, e.g. fit:grasps/pca_pos) and everything "
+                    "that depends on it; repeatable")]
+DryOpt = Annotated[bool, typer.Option("--dry-run", help="show what would run, run nothing")]
+OnErrorOpt = Annotated[OnError | None, typer.Option(
+    "--on-error", help="fail: stop at the first bad recording; skip: quarantine it and go on")]
+JobsOpt = Annotated[int | None, typer.Option("--jobs", "-j", min=1,
+                                             help="worker processes (default: config, 2)")]
+NoWaitOpt = Annotated[bool, typer.Option(
+    "--no-wait", help="refuse instead of waiting when another run holds the workspace")]
+
+
+def default_config_for(raw: Path, name: str, workspace: Path) -> dict[str, Any]:
+    """The default pipeline for a folder: one dataset per sub-folder holding files."""
+    raw = (workspace / raw).resolve() if not raw.is_absolute() else raw
+    if not raw.is_dir():
+        raise ConfigError(f"--raw {raw}: expected a folder of recordings, got "
+                          f"{'a file' if raw.exists() else 'nothing there'}")
+    subs = sorted(p for p in raw.iterdir() if p.is_dir() and not p.name.startswith(".")
+                  and any(f.is_file() for f in p.rglob("*")))
+    top_files = [p for p in raw.iterdir() if p.is_file() and not p.name.startswith(".")
+                 and p.suffix.lower() not in {".md", ".txt", ".json"}]
+    if subs and not top_files:
+        datasets = {p.name: {"raw": str(p)} for p in subs}
+    else:
+        datasets = {raw.name.replace(".", "_") or "recordings": {"raw": str(raw)}}
+    return {"name": name, "datasets": datasets}
+
+
+def _load(config: Path, raw: Path | None, name: str | None, workspace: Path,
+          on_error: OnError | None, jobs: int | None) -> PipelineConfig:
+    overrides: dict[str, Any] = {}
+    if on_error is not None:
+        overrides["on_error"] = on_error.value
+    if jobs is not None:
+        overrides["jobs"] = jobs
+    if raw is not None:
+        if not name:
+            raise ConfigError("--raw: expected --name NAME for the outputs, got none")
+        cfg = load_config(data=default_config_for(raw, name, workspace), overrides=overrides)
+    else:
+        if name:
+            overrides["name"] = name
+        cfg = load_config(config, overrides=overrides)
+    return cfg.resolve_paths(workspace)
+
+
+@contextlib.contextmanager
+def user_errors() -> Iterator[None]:
+    """The one place user errors are caught: one ``error:`` line each, exit status 1."""
+    try:
+        yield
+    except SynpipeError as exc:
+        for line in str(exc).splitlines() or [type(exc).__name__]:
+            err_console.print(f"error: {line}", markup=False, soft_wrap=True)
+        raise typer.Exit(code=1) from None
+    except KeyboardInterrupt:
+        err_console.print("interrupted; finished stages are cached and the next run goes on",
+                          markup=False)
+        raise typer.Exit(code=130) from None
+
+
+def _run(target: str | None, *, config: Path, workspace: Path, raw: Path | None = None,
+         name: str | None = None, force: list[str] | None = None, dry_run: bool = False,
+         on_error: OnError | None = None, jobs: int | None = None, no_wait: bool = False) -> None:
+    from synpipe.engine.runner import Pipeline, Workspace
+
+    with user_errors():
+        cfg = _load(config, raw, name, workspace, on_error, jobs)
+        ws = Workspace(workspace, console=console)
+        t0 = time.perf_counter()
+        with ws.exclusive(wait=not no_wait):
+            pipe = Pipeline(cfg, ws)
+            outcomes = pipe.run(target=target, force=force or [], dry_run=dry_run)
+    if dry_run:
+        _table("dry run", outcomes)
+        return
+    ran = sum(o.state == "ran" for o in outcomes)
+    console.print(f"[bold]{ran} stage(s) ran, {len(outcomes) - ran} skipped[/] in "
+                  f"{time.perf_counter() - t0:.1f} s; lock file {ws.lock_path(cfg.name)}")
+
+
+def _table(title: str, outcomes: list[Any]) -> None:
+    colours = {"fresh": "green", "skip": "green", "stale": "yellow", "missing": "red",
+               "would run": "cyan"}
+    t = Table(title=title, show_lines=False)
+    t.add_column("stage")
+    t.add_column("state")
+    t.add_column("why")
+    for o in outcomes:
+        t.add_row(o.id, f"[{colours.get(o.state, 'white')}]{o.state}[/]", o.reason)
+    console.print(t)
+
+
+@app.command()
+def demo(size: Annotated[DemoSizeOpt, typer.Option(help="small: seconds; full: the size of the "
+                                                   "KIT datasets (588 + 911 recordings)")]
+         = DemoSizeOpt.small,
+         out: Annotated[Path, typer.Option(help="folder to write the corpus to")]
+         = Path("data/raw/demo"),
+         seed: Annotated[int, typer.Option(help="random seed")] = 0) -> None:
+    """Write the embedded demo corpus (MMM XML arm motions, raw glove grasps + calibrations)."""
+    from synpipe.demo.corpus import DemoSize, write_demo_corpus
+
+    t0 = time.perf_counter()
+    with user_errors():
+        summary = write_demo_corpus(out, DemoSize(size.value), seed=seed)
+    console.print(f"demo corpus ({size.value}, seed {seed}) in {out}: "
+                  f"{summary['n_bimanual']} bimanual MMM motions, {summary['n_grasps']} glove "
+                  f"grasps, {summary['bytes'] / 1e6:.1f} MB, {time.perf_counter() - t0:.1f} s")
+
+
+@app.command()
+def run(config: ConfigOpt = DEFAULT_CONFIG, raw: RawOpt = None, name: NameOpt = None,
+        dry_run: DryOpt = False, force: ForceOpt = None, on_error: OnErrorOpt = None,
+        jobs: JobsOpt = None, no_wait: NoWaitOpt = False,
+        workspace: WorkspaceOpt = Path(".")) -> None:
+    """Run every stage (skipping those whose inputs, params and code are unchanged)."""
+    _run(None, config=config, workspace=workspace, raw=raw, name=name, force=force,
+         dry_run=dry_run, on_error=on_error, jobs=jobs, no_wait=no_wait)
+
+
+def _stage_command(stage: str, doc: str) -> None:
+    def cmd(config: ConfigOpt = DEFAULT_CONFIG, raw: RawOpt = None, name: NameOpt = None,
+            dry_run: DryOpt = False, force: ForceOpt = None, on_error: OnErrorOpt = None,
+            jobs: JobsOpt = None, no_wait: NoWaitOpt = False,
+            workspace: WorkspaceOpt = Path(".")) -> None:
+        _run(stage, config=config, workspace=workspace, raw=raw, name=name, force=force,
+             dry_run=dry_run, on_error=on_error, jobs=jobs, no_wait=no_wait)
+
+    cmd.__doc__ = f"{doc[0].upper() if doc[:1].islower() and doc[:7] != 'metrics' else doc[0]}{doc[1:]} (runs the stages before it as needed)."
+    app.command(name=stage)(cmd)
+
+
+def _register_stage_commands() -> None:
+    from synpipe.engine.spec import load_specs
+
+    for spec in load_specs():
+        _stage_command(spec.name, spec.help)
+
+
+_register_stage_commands()
+
+
+@app.command()
+def status(config: ConfigOpt = DEFAULT_CONFIG, raw: RawOpt = None, name: NameOpt = None,
+           workspace: WorkspaceOpt = Path(".")) -> None:
+    """Every stage: fresh, stale (and why) or missing."""
+    from synpipe.engine.runner import Pipeline, Workspace
+
+    with user_errors():
+        cfg = _load(config, raw, name, workspace, None, None)
+        ws = Workspace(workspace, console=console)
+        _table(f"pipeline {cfg.name}", Pipeline(cfg, ws).status())
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,207 @@
+"""Pipeline configuration: YAML in ``configs/``, validated once into typed objects.
+
+Precedence: command-line options > the YAML file > the defaults written here.
+Keys are validated strictly (an unknown key is an error, usually a typo); every bad
+field gives one line of the :class:`ConfigError` message.
+"""
+
+from __future__ import annotations
+
+import enum
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from synpipe.errors import ConfigError
+
+
+class OnError(enum.StrEnum):
+    FAIL = "fail"
+    SKIP = "skip"
+
+
+class Features(enum.StrEnum):
+    POSTURE = "posture"
+    POSTURE_VELOCITY = "posture_velocity"
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class ModelConfig(_Strict):
+    """One synergy model fitted on one dataset."""
+
+    kind: Literal["pca"] = "pca"
+    features: Features = Features.POSTURE
+    n_synergies: int | Literal["auto"] = Field(
+        "auto", description="synergies used for the headline numbers; 'auto' = fewest reaching "
+        "`variance_threshold` of the training variance")
+    variance_threshold: float = Field(0.9, gt=0, le=1)
+    standardize: bool = Field(False, description="scale every feature to unit variance "
+                              "(training split) before the PCA; sensible for posture+velocity")
+
+    @field_validator("n_synergies")
+    @classmethod
+    def _positive(cls, v: int | str) -> int | str:
+        if isinstance(v, int) and v < 1:
+            raise ValueError(f"expected a positive number of synergies or 'auto', got {v}")
+        return v
+
+
+def _default_models() -> dict[str, ModelConfig]:
+    return {
+        "pca_pos": ModelConfig(features=Features.POSTURE),
+        "pca_posvel": ModelConfig(features=Features.POSTURE_VELOCITY, standardize=True),
+    }
+
+
+class DatasetConfig(_Strict):
+    raw: Path = Field(description="folder of raw recordings (searched recursively)")
+    format: str = Field("auto", description="reader name, or 'auto' to sniff every file")
+    joints: list[str] | None = Field(None, description="joints to keep, in order; all if unset")
+    limits_model: Path | None = Field(
+        None, description="MMM reference model XML to read joint limits from; else built-in "
+        "tables by joint name")
+    models: dict[str, ModelConfig] = Field(default_factory=_default_models)
+
+    @field_validator("models")
+    @classmethod
+    def _names(cls, v: dict[str, ModelConfig]) -> dict[str, ModelConfig]:
+        for name in v:
+            if not name.replace("_", "").isalnum():
+                raise ValueError(f"expected model names of letters, digits and _, got {name!r}")
+        if not v:
+            raise ValueError("expected at least one model, got none")
+        return v
+
+
+class DeriveConfig(_Strict):
+    window: int = Field(21, description="Savitzky-Golay window in frames (seed 000: 21)")
+    polyorder: int = Field(3, description="Savitzky-Golay polynomial order (seed 000: 3)")
+    max_gap_frames: int = Field(
+        10, ge=0, description="dropped frames up to this many in a row are filled by linear "
+        "interpolation onto the nominal frame grid; a longer gap is an error")
+
+    @model_validator(mode="after")
+    def _window(self) -> DeriveConfig:
+        if self.window % 2 == 0 or self.window < 3:
+            raise ValueError(f"window: expected an odd number >= 3, got {self.window}")
+        if not 0 < self.polyorder < self.window:
+            raise ValueError(
+                f"polyorder: expected 1 <= polyorder < window ({self.window}), got {self.polyorder}")
+        return self
+
+
+class SplitConfig(_Strict):
+    ratios: tuple[float, float, float] = Field((2.0, 1.0, 1.0),
+                                               description="train:validation:test")
+    seed: int = 0
+    stratify: bool = Field(True, description="split each task / grasp type separately")
+
+    @field_validator("ratios")
+    @classmethod
+    def _ratios(cls, v: tuple[float, float, float]) -> tuple[float, float, float]:
+        if any(r < 0 for r in v) or v[0] <= 0 or v[2] <= 0:
+            raise ValueError(f"expected non-negative ratios with train and test > 0, got {v}")
+        return v
+
+
+class ReportConfig(_Strict):
+    """Cosmetic settings: no stage declares them, so changing them invalidates nothing."""
+
+    title: str = "synpipe report"
+    colors: list[str] = Field(default_factory=lambda: ["#1f77b4", "#d62728", "#2ca02c",
+                                                       "#ff7f0e", "#9467bd"])
+    dpi: int = 110
+
+
+class PipelineConfig(_Strict):
+    name: str = Field("demo", description="outputs go to reports/<name>/")
+    datasets: dict[str, DatasetConfig]
+    jobs: int = Field(2, ge=1, description="worker processes for per-recording stages")
+    on_error: OnError = OnError.FAIL
+    derive: DeriveConfig = DeriveConfig()
+    split: SplitConfig = SplitConfig()
+    report: ReportConfig = ReportConfig()
+
+    @field_validator("datasets")
+    @classmethod
+    def _datasets(cls, v: dict[str, DatasetConfig]) -> dict[str, DatasetConfig]:
+        if not v:
+            raise ValueError("expected at least one dataset, got none")
+        for name in v:
+            if not name.replace("_", "").replace("-", "").isalnum():
+                raise ValueError(f"expected dataset names of letters, digits, - and _, got {name!r}")
+        return v
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        if not v or not v.replace("_", "").replace("-", "").isalnum():
+            raise ValueError(f"expected a name of letters, digits, - and _, got {v!r}")
+        return v
+
+    def resolve_paths(self, base: Path) -> PipelineConfig:
+        """Make dataset paths absolute, relative to ``base`` (the workspace)."""
+        ds = {
+            k: d.model_copy(update={
+                "raw": (base / d.raw).resolve(),
+                "limits_model": None if d.limits_model is None else (base / d.limits_model).resolve(),
+            })
+            for k, d in self.datasets.items()
+        }
+        return self.model_copy(update={"datasets": ds})
+
+
+def _format_errors(source: str, exc: ValidationError) -> str:
+    lines = []
+    for err in exc.errors():
+        loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
+        got = err.get("input")
+        got_s = "" if isinstance(got, dict) else f", got {got!r}"
+        msg = err["msg"].removeprefix("Value error, ")
+        lines.append(f"{source}: {loc}: {msg}{got_s}")
+    return "\n".join(lines)
+
+
+def load_config(path: Path | None = None, *, data: dict[str, Any] | None = None,
+                overrides: dict[str, Any] | None = None) -> PipelineConfig:
+    """Load and validate a pipeline config.
+
+    Parameters
+    ----------
+    path : Path, optional
+        YAML file; ``data`` is used instead when given.
+    overrides : dict, optional
+        Top-level values from the command line; they win over the file.
+
+    Raises
+    ------
+    ConfigError
+        One line per bad field: ``<file>: <key path>: <problem>, got <value>``.
+    """
+    source = str(path) if path is not None else "<config>"
+    if data is None:
+        if path is None:
+            raise ConfigError("expected a config file, got none")
+        try:
+            text = Path(path).read_text()
+        except OSError as exc:
+            raise ConfigError(f"{source}: expected a readable YAML file, got {exc.strerror}") from None
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            where = f":line {mark.line + 1}" if mark is not None else ""
+            raise ConfigError(f"{source}{where}: expected valid YAML, got "
+                              f"{getattr(exc, 'problem', None) or exc}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: expected a mapping of settings, got {type(data).__name__}")
+    data = {**data, **(overrides or {})}
+    try:
+        return PipelineConfig.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(_format_errors(source, exc)) from None

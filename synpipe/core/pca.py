@@ -1,0 +1,123 @@
+"""Linear postural synergies (PCA), as in seeds 000, 003 and 004.
+
+The estimator follows scikit-learn's contract: ``__init__`` stores parameters,
+``fit`` learns ``mean_``, ``components_`` (the synergy basis Ê, one synergy per
+row), ``explained_variance_`` and ``explained_variance_ratio_``; ``transform`` gives
+the synergy coefficients α = Ê⁺(c − c̄) and ``inverse_transform`` the posture
+ĉ = c̄ + Êα.  The decomposition itself is scikit-learn's PCA with the covariance
+eigen-solver (exact, and fast for many frames of few joints).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from sklearn.base import BaseEstimator, TransformerMixin
+from sklearn.decomposition import PCA
+
+from synpipe.errors import StageError
+
+
+class PosturalSynergies(TransformerMixin, BaseEstimator):  # type: ignore[misc]
+    """PCA postural synergies.
+
+    Parameters
+    ----------
+    n_components : int or None
+        Synergies kept by ``transform``; None keeps all (``n_features``).
+    standardize : bool
+        Divide every feature by its training standard deviation before the PCA
+        (``scale_``); the synergies are then defined in those units.
+
+    Attributes
+    ----------
+    mean_ : ndarray, shape (n_features,)
+        Zero-offset posture c̄.
+    scale_ : ndarray, shape (n_features,)
+        Ones unless ``standardize``.
+    components_ : ndarray, shape (n_features_kept, n_features)
+        All principal directions, orthonormal rows, largest variance first; the
+        sign of each is fixed so that its largest-magnitude entry is positive.
+    explained_variance_, explained_variance_ratio_ : ndarray, shape (n_features_kept,)
+    """
+
+    def __init__(self, n_components: int | None = None, standardize: bool = False) -> None:
+        self.n_components = n_components
+        self.standardize = standardize
+
+    def fit(self, X: np.ndarray, y: object = None) -> PosturalSynergies:
+        """Learn the synergies from postures ``X``, shape (n_samples, n_features)."""
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim != 2 or X.shape[0] < 2:
+            raise StageError(f"expected at least 2 samples of shape (n, n_features), got {X.shape}")
+        self.mean_ = X.mean(axis=0)
+        if self.standardize:
+            sd = X.std(axis=0)
+            self.scale_ = np.where(sd > 0, sd, 1.0)
+        else:
+            self.scale_ = np.ones(X.shape[1])
+        Z = (X - self.mean_) / self.scale_
+        pca = PCA(svd_solver="covariance_eigh").fit(Z)
+        comp = pca.components_
+        flip = np.sign(comp[np.arange(comp.shape[0]), np.argmax(np.abs(comp), axis=1)])
+        self.components_ = comp * flip[:, None]
+        self.explained_variance_ = pca.explained_variance_
+        self.explained_variance_ratio_ = pca.explained_variance_ratio_
+        self.n_features_in_ = X.shape[1]
+        return self
+
+    def _basis(self, k: int | None) -> np.ndarray:
+        k = self.n_components if k is None else k
+        return self.components_ if k is None else self.components_[:k]
+
+    def transform(self, X: np.ndarray, n_components: int | None = None) -> np.ndarray:
+        """Synergy coefficients α = Ê⁺(c − c̄), shape (n_samples, k)."""
+        E = self._basis(n_components).T  # (n_features, k)
+        Z = (np.asarray(X, dtype=np.float64) - self.mean_) / self.scale_
+        return Z @ np.linalg.pinv(E).T
+
+    def inverse_transform(self, A: np.ndarray) -> np.ndarray:
+        """Postures ĉ = c̄ + Êα from coefficients, shape (n_samples, n_features)."""
+        A = np.asarray(A, dtype=np.float64)
+        E = self.components_[: A.shape[1]].T
+        return (A @ E.T) * self.scale_ + self.mean_
+
+    def reconstruct(self, X: np.ndarray, n_components: int) -> np.ndarray:
+        """Projection of ``X`` onto the first ``n_components`` synergies."""
+        return self.inverse_transform(self.transform(X, n_components))
+
+
+def n_for_variance(ratio: np.ndarray, threshold: float) -> int:
+    """Fewest components whose cumulative explained variance reaches ``threshold``."""
+    cum = np.cumsum(ratio)
+    return int(min(np.searchsorted(cum, threshold - 1e-12) + 1, ratio.shape[0]))
+
+
+def synergy_ranges(mean: np.ndarray, components: np.ndarray, lo: np.ndarray,
+                   hi: np.ndarray) -> np.ndarray:
+    """Coefficient range of each synergy that keeps c̄ + α·e_i inside the joint limits.
+
+    The minimum and maximum configuration of a synergy (seed 003, 3.2) are the
+    postures at the ends of this range.
+
+    Parameters
+    ----------
+    mean : ndarray, shape (n_joints,)
+        Zero-offset posture c̄ in rad.
+    components : ndarray, shape (k, n_joints)
+        Synergy directions, in rad per unit coefficient.
+    lo, hi : ndarray, shape (n_joints,)
+        Joint limits in rad (±inf where unknown).
+
+    Returns
+    -------
+    ranges : ndarray, shape (k, 2)
+        (α_min, α_max); NaN where c̄ itself violates a limit.
+    """
+    out = np.empty((components.shape[0], 2))
+    inside = np.all((mean >= lo) & (mean <= hi))
+    for i, e in enumerate(components):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a_hi = np.where(e > 0, (hi - mean) / e, np.where(e < 0, (lo - mean) / e, np.inf))
+            a_lo = np.where(e > 0, (lo - mean) / e, np.where(e < 0, (hi - mean) / e, -np.inf))
+        out[i] = (np.max(a_lo), np.min(a_hi)) if inside else (np.nan, np.nan)
+    return out

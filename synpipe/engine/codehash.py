@@ -1,0 +1,126 @@
+"""Hash of the code a stage runs: its module and every synpipe module it imports.
+
+joblib.Memory hashes one function and DVC only the files listed as dependencies, so
+both miss a change in a helper.  Here the stage module is parsed, its ``synpipe``
+imports followed transitively (static ``ast`` analysis, nothing is executed), and
+each module contributes the hash of its AST dump, so comments, blank lines and
+formatting do not invalidate a cache while any change to code does.  The versions
+of the third-party distributions those modules import are part of the hash too:
+upgrading numpy or scikit-learn can change results.
+"""
+
+from __future__ import annotations
+
+import ast
+import functools
+import importlib.metadata
+import importlib.util
+import sys
+from pathlib import Path
+
+from synpipe.engine.hashing import hash_bytes, hash_json
+
+PACKAGE = "synpipe"
+
+
+@functools.lru_cache(maxsize=None)
+def _module_file(name: str) -> Path | None:
+    try:
+        spec = importlib.util.find_spec(name)
+    except (ImportError, ValueError):
+        return None
+    if spec is None or spec.origin is None or not spec.origin.endswith(".py"):
+        return None
+    return Path(spec.origin)
+
+
+def _imports(tree: ast.Module, module: str, is_pkg: bool) -> tuple[set[str], set[str]]:
+    """Synpipe modules and top-level third-party names imported by ``tree``."""
+    ours: set[str] = set()
+    theirs: set[str] = set()
+    package = module if is_pkg else module.rpartition(".")[0]
+    for node in ast.walk(tree):
+        names: list[str] = []
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[: len(base) - (node.level - 1)]
+                prefix = ".".join(base)
+                mod = f"{prefix}.{node.module}" if node.module else prefix
+            else:
+                mod = node.module or ""
+            names = [mod] + [f"{mod}.{a.name}" for a in node.names]
+        for n in names:
+            top = n.split(".")[0]
+            if top == PACKAGE:
+                if _module_file(n) is not None:
+                    ours.add(n)
+            elif top and top not in sys.stdlib_module_names and top != "__future__":
+                theirs.add(top)
+    return ours, theirs
+
+
+@functools.lru_cache(maxsize=None)
+def _module_digest(name: str) -> tuple[str, frozenset[str], frozenset[str]]:
+    path = _module_file(name)
+    if path is None:
+        return "", frozenset(), frozenset()
+    tree = ast.parse(path.read_bytes(), filename=str(path))
+    digest = hash_bytes(ast.dump(tree, include_attributes=False).encode())
+    ours, theirs = _imports(tree, name, path.name == "__init__.py")
+    # a module's parent packages run on import too
+    parts = name.split(".")
+    ours |= {".".join(parts[:i]) for i in range(1, len(parts))}
+    ours.discard(name)
+    return digest, frozenset(ours), frozenset(theirs)
+
+
+@functools.lru_cache(maxsize=None)
+def _dist_version(top: str) -> str:
+    dists = importlib.metadata.packages_distributions().get(top, [])
+    out = []
+    for d in sorted(set(dists)):
+        try:
+            out.append(f"{d}=={importlib.metadata.version(d)}")
+        except importlib.metadata.PackageNotFoundError:
+            pass
+    return ",".join(out)
+
+
+def code_closure(module: str) -> dict[str, str]:
+    """Digest of every module in the import closure of ``module``.
+
+    Returns
+    -------
+    dict
+        ``{"synpipe.x": digest, ..., "dist:numpy": "numpy==2.x", ...}``, sorted.
+    """
+    seen: dict[str, str] = {}
+    third: set[str] = set()
+    todo = [module]
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        digest, ours, theirs = _module_digest(name)
+        if not digest:
+            continue
+        seen[name] = digest
+        third |= theirs
+        todo.extend(sorted(ours - seen.keys()))
+    for top in sorted(third):
+        seen[f"dist:{top}"] = _dist_version(top)
+    return dict(sorted(seen.items()))
+
+
+def code_hash(module: str) -> tuple[str, dict[str, str]]:
+    closure = code_closure(module)
+    return hash_json(closure), closure
+
+
+def clear_caches() -> None:
+    """Forget parsed modules (tests edit code between runs)."""
+    _module_file.cache_clear()
+    _module_digest.cache_clear()

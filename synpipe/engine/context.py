@@ -1,0 +1,126 @@
+"""What a stage's ``run(ctx)`` receives: its inputs, params, output folder and a map."""
+
+from __future__ import annotations
+
+import dataclasses
+import multiprocessing
+import os
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any, TypeVar
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from synpipe.errors import StageError, SynpipeError
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+
+@dataclasses.dataclass(frozen=True)
+class Failure:
+    """A recording a stage could not process (``on_error: skip`` quarantines it)."""
+
+    item: str
+    message: str
+
+
+def _call(fn: Callable[[Any], Any], item: Any) -> tuple[bool, Any]:
+    try:
+        return True, fn(item)
+    except SynpipeError as exc:
+        return False, str(exc)
+
+
+@dataclasses.dataclass
+class StageContext:
+    """Inputs and services of one stage instance.
+
+    Attributes
+    ----------
+    instance : str
+        e.g. ``"fit:grasps/pca_pos"``.
+    vars : dict
+        ``{"dataset": ..., "model": ...}`` as the stage is instantiated.
+    inputs : dict
+        Input name -> Path, or list of (instance id, Path) for ``*`` inputs.
+    raw_files : dict
+        For ``raw:`` inputs: name -> (root, sorted list of file paths).
+    params : dict
+        The declared config keys and their values (part of the cache key).
+    cosmetic : dict
+        Settings that are not part of the key (report title, colours).
+    out : Path
+        The temporary folder the stage writes its outputs into.
+    """
+
+    instance: str
+    vars: dict[str, str]
+    inputs: dict[str, Any]
+    raw_files: dict[str, tuple[Path, list[Path]]]
+    params: dict[str, Any]
+    cosmetic: dict[str, Any]
+    out: Path
+    jobs: int = 1
+    console: Console = dataclasses.field(default_factory=Console)
+    notes: list[str] = dataclasses.field(default_factory=list)
+
+    def param(self, dotted_suffix: str) -> Any:
+        """The declared param whose key ends with ``dotted_suffix``."""
+        for k, v in self.params.items():
+            if k == dotted_suffix or k.endswith("." + dotted_suffix):
+                return v
+        raise KeyError(dotted_suffix)
+
+    def note(self, msg: str) -> None:
+        self.notes.append(msg)
+        self.console.print(f"  [dim]{self.instance}:[/] {msg}")
+
+    def map(self, fn: Callable[[T], R], items: Sequence[T], *, desc: str = "",
+            labels: Sequence[str] | None = None) -> tuple[list[R | None], list[Failure]]:
+        """Apply the pure function ``fn`` to every item, on ``jobs`` worker processes.
+
+        Returns the results in order (None where an item failed) and the failures:
+        each :class:`SynpipeError` raised by ``fn`` becomes a :class:`Failure`.  Any
+        other exception is a bug and propagates.
+        """
+        labels = list(labels) if labels is not None else [str(i) for i in range(len(items))]
+        results: list[R | None] = [None] * len(items)
+        failures: list[Failure] = []
+        jobs = min(self.jobs, max(1, len(items) // 4))
+        with Progress(TextColumn(f"  {self.instance} {desc}"), BarColumn(), MofNCompleteColumn(),
+                      TimeElapsedColumn(), console=self.console, transient=True,
+                      disable=not self.console.is_terminal) as progress:
+            task = progress.add_task(desc, total=len(items))
+            if jobs <= 1:
+                outs: Iterable[tuple[bool, Any]] = (_call(fn, it) for it in items)
+                for i, (ok, val) in enumerate(outs):
+                    self._collect(i, ok, val, labels, results, failures)
+                    progress.advance(task)
+            else:
+                ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
+                with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+                    chunk = max(1, len(items) // (jobs * 8))
+                    for i, (ok, val) in enumerate(
+                        pool.map(_call, [fn] * len(items), items, chunksize=chunk)
+                    ):
+                        self._collect(i, ok, val, labels, results, failures)
+                        progress.advance(task)
+        return results, failures
+
+    @staticmethod
+    def _collect(i: int, ok: bool, val: Any, labels: Sequence[str], results: list[Any],
+                 failures: list[Failure]) -> None:
+        if ok:
+            results[i] = val
+        else:
+            failures.append(Failure(labels[i], val))
+
+
+def raise_or_quarantine(failures: list[Failure], on_error: str) -> None:
+    """With ``on_error: fail`` the first failure stops the stage."""
+    if failures and on_error == "fail":
+        extra = f" (and {len(failures) - 1} more)" if len(failures) > 1 else ""
+        raise StageError(failures[0].message + extra)

@@ -1,0 +1,323 @@
+"""Run, inspect and force stage instances against the content-addressed cache."""
+
+from __future__ import annotations
+
+import dataclasses
+import fcntl
+import importlib
+import os
+import shutil
+import time
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import yaml
+from rich.console import Console
+
+from synpipe.config import PipelineConfig
+from synpipe.engine import codehash
+from synpipe.engine.context import StageContext
+from synpipe.engine.hashing import HashMemo, atomic_write_text, hash_json
+from synpipe.engine.spec import Instance, StageSpec, downstream_of, expand, load_specs
+from synpipe.engine.store import Entry, Store
+from synpipe.errors import ConfigError, LockError, StageError
+
+PROCESSED = Path("data") / "processed"
+REPORTS = Path("reports")
+
+
+@dataclasses.dataclass
+class Outcome:
+    """What happened (or would happen) to one stage instance."""
+
+    id: str
+    state: str  # "skipped" | "ran" | "would run" | "fresh" | "stale" | "missing" | "failed"
+    reason: str = ""
+    seconds: float = 0.0
+
+
+def _is_hidden(p: Path, root: Path) -> bool:
+    return any(part.startswith(".") for part in p.relative_to(root).parts)
+
+
+def raw_files(root: Path) -> list[Path]:
+    if not root.is_dir():
+        raise ConfigError(f"raw folder {root}: expected a folder of recordings, got "
+                          f"{'a file' if root.exists() else 'nothing there'}")
+    return sorted(p for p in root.rglob("*") if p.is_file() and not _is_hidden(p, root))
+
+
+class Workspace:
+    """A project folder: ``data/processed/`` (cache, locks) and ``reports/``."""
+
+    def __init__(self, root: Path, console: Console | None = None) -> None:
+        self.root = Path(root).resolve()
+        self.processed = self.root / PROCESSED
+        self.store = Store(self.processed)
+        self.console = console or Console()
+
+    def lock_path(self, name: str) -> Path:
+        return self.processed / "locks" / f"{name}.lock.yaml"
+
+    @contextmanager
+    def exclusive(self, *, wait: bool = True) -> Iterator[None]:
+        """Hold the workspace lock; a second synpipe waits (saying so) or refuses."""
+        self.processed.mkdir(parents=True, exist_ok=True)
+        path = self.processed / ".run.lock"
+        fh = open(path, "a+")
+        try:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                fh.seek(0)
+                holder = fh.read().strip() or "another process"
+                if not wait:
+                    raise LockError(f"{self.processed}: expected a free workspace, got one in use "
+                                    f"by synpipe ({holder}); retry later or drop --no-wait") from None
+                self.console.print(f"[yellow]waiting[/] for the synpipe run holding this "
+                                   f"workspace ({holder}) to finish ...")
+                fcntl.flock(fh, fcntl.LOCK_EX)
+            fh.seek(0)
+            fh.truncate()
+            fh.write(f"pid {os.getpid()}, since {time.strftime('%H:%M:%S')}")
+            fh.flush()
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+            fh.close()
+
+
+class Pipeline:
+    """A config's stage instances bound to a workspace."""
+
+    def __init__(self, cfg: PipelineConfig, workspace: Workspace,
+                 specs: list[StageSpec] | None = None) -> None:
+        self.cfg = cfg
+        self.ws = workspace
+        self.console = workspace.console
+        self.specs = specs or load_specs()
+        self.instances = expand(self.specs, cfg)
+        self.by_id = {i.id: i for i in self.instances}
+        self.memo = HashMemo(self.ws.processed / "hashmemo.json")
+        self.lock: dict[str, Any] = self._read_lock()
+
+    # -- lock file --------------------------------------------------------------------
+    def _read_lock(self) -> dict[str, Any]:
+        try:
+            data = yaml.safe_load(self.ws.lock_path(self.cfg.name).read_text())
+            return dict(data.get("stages", {})) if isinstance(data, dict) else {}
+        except (OSError, yaml.YAMLError):
+            return {}
+
+    def _write_lock(self) -> None:
+        path = self.ws.lock_path(self.cfg.name)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        order = [i.id for i in self.instances]
+        stages = {k: self.lock[k] for k in order if k in self.lock}
+        text = "# synpipe lock file: per stage its cache key, inputs, params and outputs\n"
+        text += yaml.safe_dump({"pipeline": self.cfg.name, "stages": stages}, sort_keys=False,
+                               width=100)
+        atomic_write_text(path, text)
+
+    # -- selection --------------------------------------------------------------------
+    def select(self, target: str | None) -> list[Instance]:
+        """Instances up to and including stage ``target`` (all when None)."""
+        if target is None:
+            return list(self.instances)
+        names = [s.name for s in self.specs]
+        if target not in names:
+            raise ConfigError(f"expected a stage name ({', '.join(names)}), got {target!r}")
+        last = names.index(target)
+        keep = set(names[: last + 1])
+        return [i for i in self.instances if i.stage.name in keep]
+
+    def match(self, pattern: str) -> set[str]:
+        """Instance ids named by ``pattern``: a stage name or an instance id."""
+        ids = {i.id for i in self.instances if i.id == pattern or i.stage.name == pattern}
+        if not ids:
+            known = ", ".join(dict.fromkeys(i.stage.name for i in self.instances))
+            raise ConfigError(f"--force: expected a stage ({known}) or an instance id "
+                              f"such as {self.instances[-2].id}, got {pattern!r}")
+        return ids
+
+    # -- keys -------------------------------------------------------------------------
+    def _input_hashes(self, inst: Instance, entries: dict[str, Entry]) -> dict[str, Any] | None:
+        """Hashes of every input, or None when an upstream result is not known."""
+        out: dict[str, Any] = {}
+        for ref in inst.inputs:
+            if ref.raw_dataset is not None:
+                root = self.cfg.datasets[ref.raw_dataset].raw
+                out[ref.name] = self.memo.hash_tree(root, raw_files(root))
+                continue
+            hashes = {}
+            for up in ref.upstream:
+                if up not in entries:
+                    return None
+                entry = entries[up]
+                if ref.file not in entry.files:
+                    raise StageError(f"{up}: expected output {ref.file}, it produced "
+                                     f"{', '.join(sorted(entry.files))}")
+                hashes[up] = entry.files[ref.file]["hash"]
+            out[ref.name] = hashes
+        return out
+
+    def _key(self, inst: Instance, inputs: dict[str, Any]) -> tuple[str, dict[str, str]]:
+        digest, closure = codehash.code_hash(inst.stage.module)
+        key = hash_json({"stage": inst.id, "code": digest, "inputs": inputs,
+                         "params": inst.params})
+        return key, closure
+
+    def _why(self, inst: Instance, inputs: dict[str, Any], closure: dict[str, str]) -> str:
+        prev = self.lock.get(inst.id)
+        if prev is None:
+            return "never run"
+        reasons = []
+        for name, hashes in inputs.items():
+            old = prev.get("inputs", {}).get(name, {})
+            if old != hashes:
+                changed = sorted(k for k in set(old) | set(hashes) if old.get(k) != hashes.get(k))
+                shown = ", ".join(changed[:3]) + (f" +{len(changed) - 3}" if len(changed) > 3 else "")
+                reasons.append(f"input {name} changed ({shown})")
+        for k, v in inst.params.items():
+            if prev.get("params", {}).get(k, object()) != v:
+                reasons.append(f"param {k} changed to {v!r}")
+        old_code = prev.get("code", {})
+        mods = sorted(m for m in set(old_code) | set(closure) if old_code.get(m) != closure.get(m))
+        if mods:
+            reasons.append("code changed (" + ", ".join(mods[:4]) + ")")
+        if not reasons:
+            return "cache entry missing"
+        return "; ".join(reasons)
+
+    # -- running ----------------------------------------------------------------------
+    def run(self, *, target: str | None = None, force: list[str] | None = None,
+            dry_run: bool = False, publish: bool = True) -> list[Outcome]:
+        plan = self.select(target)
+        forced = downstream_of(self.instances, set().union(*(self.match(f) for f in force or [])))
+        entries: dict[str, Entry] = {}
+        outcomes: list[Outcome] = []
+        if dry_run:
+            return self._inspect(plan, forced, dry=True)
+        n_clean = self.ws.store.clean_tmp()
+        if n_clean:
+            self.console.print(f"[dim]removed {n_clean} leftover(s) of an interrupted run[/]")
+        for inst in plan:
+            inputs = self._input_hashes(inst, entries)
+            if inputs is None:  # pragma: no cover - upstream failed before
+                raise StageError(f"{inst.id}: upstream results missing")
+            key, closure = self._key(inst, inputs)
+            entry = None if inst.id in forced else self._get(key)
+            t0 = time.perf_counter()
+            if entry is not None:
+                self.console.print(f"[green]skipped[/] {inst.id} [dim](unchanged, {key[:10]})[/]")
+                outcomes.append(Outcome(inst.id, "skipped"))
+            else:
+                why = "forced" if inst.id in forced else self._why(inst, inputs, closure)
+                self.console.print(f"[cyan]running[/] {inst.id} [dim]({why})[/]")
+                entry = self._execute(inst, key, entries)
+                outcomes.append(Outcome(inst.id, "ran", why, time.perf_counter() - t0))
+            entries[inst.id] = entry
+            self.lock[inst.id] = {
+                "key": key,
+                "inputs": inputs,
+                "params": inst.params,
+                "code": closure,
+                "outputs": entry.output_hashes,
+            }
+            self._write_lock()
+            self.memo.save()
+        if publish and "report" in entries:
+            self._publish(entries["report"])
+        return outcomes
+
+    def _get(self, key: str) -> Entry | None:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            entry = self.ws.store.get(key)
+        for w in caught:
+            self.console.print(f"[yellow]warning:[/] {w.message}")
+        return entry
+
+    def _execute(self, inst: Instance, key: str, entries: dict[str, Entry]) -> Entry:
+        tmp = self.ws.store.new_tmp(key)
+        try:
+            ctx = StageContext(
+                instance=inst.id, vars=inst.vars, inputs=self._input_paths(inst, entries),
+                raw_files={r.name: (self.cfg.datasets[r.raw_dataset].raw,
+                                    raw_files(self.cfg.datasets[r.raw_dataset].raw))
+                           for r in inst.inputs if r.raw_dataset is not None},
+                params=inst.params, cosmetic=self.cfg.report.model_dump(mode="json"),
+                out=tmp, jobs=self.cfg.jobs, console=self.console,
+            )
+            module = importlib.import_module(inst.stage.module)
+            module.run(ctx)
+            for name in inst.stage.outputs:
+                p = tmp / name.rstrip("/")
+                if not (p.is_dir() if name.endswith("/") else p.is_file()):
+                    raise RuntimeError(f"stage {inst.id} did not write its output {name}")
+            return self.ws.store.commit(key, tmp)
+        finally:
+            if tmp.exists():
+                shutil.rmtree(tmp, ignore_errors=True)
+
+    def _input_paths(self, inst: Instance, entries: dict[str, Entry]) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for ref in inst.inputs:
+            if ref.raw_dataset is not None:
+                out[ref.name] = self.cfg.datasets[ref.raw_dataset].raw
+            elif ref.many:
+                out[ref.name] = [(u, entries[u].file(ref.file)) for u in ref.upstream]
+            else:
+                out[ref.name] = entries[ref.upstream[0]].file(ref.file)
+        return out
+
+    def _publish(self, entry: Entry) -> None:
+        """Copy the report entry to ``reports/<name>/``, swapping the folder atomically."""
+        dest = self.ws.root / REPORTS / self.cfg.name
+        stamp = dest / ".synpipe-report"
+        if stamp.is_file() and stamp.read_text().strip() == entry.key:
+            return
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        tmp = dest.with_name(f".{dest.name}.tmp.{os.getpid()}")
+        shutil.rmtree(tmp, ignore_errors=True)
+        shutil.copytree(entry.path, tmp, ignore=shutil.ignore_patterns("_manifest.json"))
+        (tmp / ".synpipe-report").write_text(entry.key + "\n")
+        old = dest.with_name(f".{dest.name}.old.{os.getpid()}")
+        if dest.exists():
+            os.replace(dest, old)
+        os.replace(tmp, dest)
+        shutil.rmtree(old, ignore_errors=True)
+        self.console.print(f"report: {dest / 'index.html'}")
+
+    # -- status / dry run ---------------------------------------------------------------
+    def status(self) -> list[Outcome]:
+        return self._inspect(list(self.instances), set(), dry=False)
+
+    def _inspect(self, plan: list[Instance], forced: set[str], *, dry: bool) -> list[Outcome]:
+        entries: dict[str, Entry] = {}
+        pending: set[str] = set()
+        outcomes = []
+        for inst in plan:
+            inputs = self._input_hashes(inst, entries)
+            if inputs is None or inst.id in forced:
+                ups = sorted(inst.upstream & pending)
+                why = "forced" if inst.id in forced else f"after {', '.join(ups)}"
+                state = "would run" if dry else ("stale" if inst.id in self.lock else "missing")
+                outcomes.append(Outcome(inst.id, state, why))
+                pending.add(inst.id)
+                continue
+            key, closure = self._key(inst, inputs)
+            entry = self._get(key)
+            if entry is not None:
+                entries[inst.id] = entry
+                outcomes.append(Outcome(inst.id, "skip" if dry else "fresh"))
+            else:
+                why = self._why(inst, inputs, closure)
+                state = "would run" if dry else ("stale" if inst.id in self.lock else "missing")
+                outcomes.append(Outcome(inst.id, state, why))
+                pending.add(inst.id)
+        self.memo.save()
+        return outcomes

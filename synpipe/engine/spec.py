@@ -1,0 +1,130 @@
+"""The declarative stage definitions (``stages/pipeline.yaml``) and their expansion."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from synpipe.config import PipelineConfig
+from synpipe.errors import ConfigError
+
+SPEC_FILE = "pipeline.yaml"
+
+
+@dataclasses.dataclass(frozen=True)
+class StageSpec:
+    name: str
+    module: str
+    help: str
+    foreach: tuple[str, ...]
+    inputs: dict[str, str]
+    params: tuple[str, ...]
+    outputs: tuple[str, ...]
+
+
+@dataclasses.dataclass(frozen=True)
+class InputRef:
+    """One input of a stage instance: raw files or upstream outputs."""
+
+    name: str
+    raw_dataset: str | None = None  # "raw:{dataset}"
+    upstream: tuple[str, ...] = ()  # instance ids
+    file: str = ""  # output file name of the upstream instances
+    many: bool = False  # a "*" reference: a list of (instance, path)
+
+
+@dataclasses.dataclass(frozen=True)
+class Instance:
+    """A stage applied to one dataset / (dataset, model) / the whole pipeline."""
+
+    id: str
+    stage: StageSpec
+    vars: dict[str, str]
+    inputs: tuple[InputRef, ...]
+    params: dict[str, Any]
+
+    @property
+    def upstream(self) -> set[str]:
+        return {u for ref in self.inputs for u in ref.upstream}
+
+
+def spec_path() -> Path:
+    """``stages/pipeline.yaml`` of the checkout, else the copy shipped in the package."""
+    repo = Path(__file__).resolve().parents[2] / "stages" / SPEC_FILE
+    if repo.is_file():
+        return repo
+    return Path(str(importlib.resources.files("synpipe.stages").joinpath(SPEC_FILE)))
+
+
+def load_specs(path: Path | None = None) -> list[StageSpec]:
+    data = yaml.safe_load((path or spec_path()).read_text())
+    return [
+        StageSpec(
+            name=s["name"], module=s["module"], help=s.get("help", ""),
+            foreach=tuple(s.get("foreach", [])), inputs=dict(s.get("inputs", {})),
+            params=tuple(s.get("params", [])), outputs=tuple(s.get("outputs", [])),
+        )
+        for s in data["stages"]
+    ]
+
+
+def instance_id(stage: str, vars: dict[str, str]) -> str:
+    return stage if not vars else f"{stage}:{'/'.join(vars.values())}"
+
+
+def lookup(cfg: dict[str, Any], dotted: str) -> Any:
+    node: Any = cfg
+    for part in dotted.split("."):
+        if not isinstance(node, dict) or part not in node:
+            raise ConfigError(f"stage parameter {dotted!r} is not a config key")
+        node = node[part]
+    return node
+
+
+def expand(specs: list[StageSpec], cfg: PipelineConfig) -> list[Instance]:
+    """Every stage instance of the pipeline, in run order (upstream first)."""
+    data = cfg.model_dump(mode="json")
+    by_stage: dict[str, list[Instance]] = {}
+    out: list[Instance] = []
+    for spec in specs:
+        combos: list[dict[str, str]] = [{}]
+        if "dataset" in spec.foreach:
+            combos = [{"dataset": d} for d in cfg.datasets]
+        if "model" in spec.foreach:
+            combos = [{**c, "model": m} for c in combos for m in cfg.datasets[c["dataset"]].models]
+        insts = []
+        for vars in combos:
+            refs = []
+            for name, ref in spec.inputs.items():
+                ref = ref.format(**vars)
+                src, _, rest = ref.partition(":")
+                if src == "raw":
+                    refs.append(InputRef(name=name, raw_dataset=rest))
+                    continue
+                inst_part, _, fname = rest.rpartition("/")
+                if inst_part == "*":
+                    ups = tuple(i.id for i in by_stage[src])
+                    refs.append(InputRef(name=name, upstream=ups, file=fname, many=True))
+                else:
+                    up = instance_id(src, dict(zip(("dataset", "model"), inst_part.split("/"),
+                                                   strict=False)))
+                    refs.append(InputRef(name=name, upstream=(up,), file=fname))
+            params = {p.format(**vars): lookup(data, p.format(**vars)) for p in spec.params}
+            insts.append(Instance(id=instance_id(spec.name, vars), stage=spec, vars=vars,
+                                  inputs=tuple(refs), params=params))
+        by_stage[spec.name] = insts
+        out.extend(insts)
+    return out
+
+
+def downstream_of(instances: list[Instance], roots: set[str]) -> set[str]:
+    """``roots`` and every instance that depends on one of them."""
+    hit = set(roots)
+    for inst in instances:  # run order: upstream first
+        if inst.upstream & hit:
+            hit.add(inst.id)
+    return hit

@@ -1,0 +1,133 @@
+"""Content-addressed cache entries under ``data/processed/``.
+
+An entry is a directory ``objects/<key[:2]>/<key>/`` holding a stage's output files
+and ``_manifest.json`` (size and hash of every file).  A stage writes into a
+temporary directory ``tmp/<key>.<pid>.<random>/``; the manifest is written last
+and the directory renamed into place, so an entry either exists complete or not at
+all (a crash, Ctrl-C or kill -9 leaves only a ``tmp/`` directory, removed by the
+next run).  Every read re-validates the manifest; an entry that fails is moved
+aside, reported, and recomputed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import shutil
+import uuid
+import warnings
+from pathlib import Path
+
+from synpipe.engine.hashing import hash_file
+
+MANIFEST = "_manifest.json"
+
+
+class CorruptEntryWarning(UserWarning):
+    """A cache entry failed validation and was discarded."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Entry:
+    key: str
+    path: Path
+    files: dict[str, dict[str, object]]  # relative name -> {"size", "hash"}
+
+    def file(self, name: str) -> Path:
+        return self.path / name
+
+    @property
+    def output_hashes(self) -> dict[str, str]:
+        return {n: str(f["hash"]) for n, f in sorted(self.files.items())}
+
+
+class Store:
+    def __init__(self, root: Path) -> None:
+        self.root = Path(root)
+        self.objects = self.root / "objects"
+        self.tmp = self.root / "tmp"
+
+    def entry_path(self, key: str) -> Path:
+        return self.objects / key[:2] / key
+
+    def has(self, key: str) -> bool:
+        return (self.entry_path(key) / MANIFEST).is_file()
+
+    def get(self, key: str, *, validate: bool = True) -> Entry | None:
+        """The valid entry for ``key``, or None (a corrupt entry is discarded with a warning)."""
+        path = self.entry_path(key)
+        if not path.exists():
+            return None
+        problem = None
+        files: dict[str, dict[str, object]] = {}
+        try:
+            manifest = json.loads((path / MANIFEST).read_text())
+            files = manifest["files"]
+            if manifest.get("key") != key:
+                problem = f"manifest key {manifest.get('key')!r}"
+            for name, info in files.items():
+                f = path / name
+                if not f.is_file():
+                    problem = f"{name} is missing"
+                    break
+                if f.stat().st_size != info["size"]:
+                    problem = f"{name} has {f.stat().st_size} bytes, expected {info['size']}"
+                    break
+                if validate and hash_file(f) != info["hash"]:
+                    problem = f"{name} does not match its hash"
+                    break
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            problem = f"unreadable manifest ({exc.__class__.__name__})"
+        if problem is not None:
+            warnings.warn(
+                f"cache entry {key[:12]} is corrupt ({problem}); discarding it and recomputing",
+                CorruptEntryWarning,
+                stacklevel=2,
+            )
+            self.discard(key)
+            return None
+        return Entry(key=key, path=path, files=files)
+
+    def discard(self, key: str) -> None:
+        path = self.entry_path(key)
+        if path.exists():
+            trash = self.tmp / f"discard.{key}.{uuid.uuid4().hex[:8]}"
+            self.tmp.mkdir(parents=True, exist_ok=True)
+            os.replace(path, trash)
+            shutil.rmtree(trash, ignore_errors=True)
+
+    def new_tmp(self, key: str) -> Path:
+        path = self.tmp / f"{key}.{os.getpid()}.{uuid.uuid4().hex[:8]}"
+        path.mkdir(parents=True)
+        return path
+
+    def commit(self, key: str, tmp: Path) -> Entry:
+        """Hash every file of ``tmp``, write the manifest, rename it into place."""
+        files: dict[str, dict[str, object]] = {}
+        for f in sorted(tmp.rglob("*")):
+            if f.is_file():
+                with open(f, "rb") as fh:
+                    os.fsync(fh.fileno())
+                files[str(f.relative_to(tmp))] = {"size": f.stat().st_size, "hash": hash_file(f)}
+        manifest = tmp / MANIFEST
+        with open(manifest, "w") as fh:
+            json.dump({"key": key, "files": files}, fh, indent=1, sort_keys=True)
+            fh.flush()
+            os.fsync(fh.fileno())
+        final = self.entry_path(key)
+        final.parent.mkdir(parents=True, exist_ok=True)
+        if final.exists():  # an identical result committed meanwhile
+            self.discard(key)
+        os.replace(tmp, final)
+        return Entry(key=key, path=final, files=files)
+
+    def clean_tmp(self) -> int:
+        """Remove leftovers of interrupted runs; call only while holding the workspace lock."""
+        if not self.tmp.exists():
+            return 0
+        n = 0
+        for p in self.tmp.iterdir():
+            shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
+            n += 1
+        return n

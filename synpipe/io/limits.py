@@ -1,0 +1,29 @@
+"""Joint limits by joint name, from the built-in tables or an MMM reference model."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+
+def joint_limits(names: Sequence[str], model: Path | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper limits in rad, shape (n_joints,) each; ±inf where unknown.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Joint names.
+    model : Path, optional
+        An MMM reference model XML; its limits win over the built-in tables.
+    """
+    from synpipe.io.glove import CYBERGLOVE_LIMITS
+    from synpipe.io.mmm import MMM_ARM_LIMITS, read_mmm_model_limits
+
+    table: dict[str, tuple[float, float]] = {**MMM_ARM_LIMITS, **CYBERGLOVE_LIMITS}
+    if model is not None:
+        table.update(read_mmm_model_limits(model))
+    lo = np.array([table.get(n, (-np.inf, np.inf))[0] for n in names], dtype=np.float64)
+    hi = np.array([table.get(n, (-np.inf, np.inf))[1] for n in names], dtype=np.float64)
+    return lo, hi

@@ -1,0 +1,79 @@
+"""Processed recordings on disk: one HDF5 file per stage output.
+
+HDF5 rather than Parquet: a recording is a few dense float arrays whose shapes differ
+between recordings, which HDF5 stores natively (one group per recording, partial
+reads, no per-value overhead), while Parquet wants one long table.  Parquet is used
+for the metrics tables, where long format is the point.
+
+Layout: ``/recordings/<id>/{time, values, velocities?}`` with attributes
+``joint_names`` and ``units`` and the metadata as JSON bytes in a ``meta`` dataset; ``/`` carries
+``synpipe_store = 1``.  Files are written without HDF5 time stamps, so equal content
+gives equal bytes and therefore equal cache keys downstream.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from synpipe.errors import FormatError
+from synpipe.recording import Recording, Units
+
+STORE_VERSION = 1
+
+
+def write_recordings(path: Path, recordings: Iterable[Recording]) -> int:
+    """Write recordings to a new HDF5 file; returns how many were written."""
+    n = 0
+    with h5py.File(path, "w", track_order=True) as f:
+        f.attrs["synpipe_store"] = STORE_VERSION
+        grp = f.create_group("recordings", track_order=True)
+        for rec in recordings:
+            g = grp.create_group(rec.id)
+            g.create_dataset("time", data=np.asarray(rec.time, dtype=np.float64), track_times=False)
+            g.create_dataset("values", data=np.asarray(rec.values, dtype=np.float64),
+                             track_times=False)
+            if rec.velocities is not None:
+                g.create_dataset("velocities", data=np.asarray(rec.velocities, dtype=np.float64),
+                                 track_times=False)
+            g.attrs["joint_names"] = json.dumps(list(rec.joint_names))
+            g.attrs["units"] = rec.units.value
+            # a dataset, not an attribute: attributes are limited to 64 kB and metadata
+            # such as a root trajectory can be larger
+            meta = json.dumps(dict(rec.meta), sort_keys=True).encode()
+            g.create_dataset("meta", data=np.frombuffer(meta, dtype=np.uint8), track_times=False)
+            n += 1
+    return n
+
+
+def read_recordings(path: Path, ids: Iterable[str] | None = None) -> list[Recording]:
+    """Read all (or the named) recordings of a store file, in stored order."""
+    try:
+        f = h5py.File(path, "r")
+    except OSError as exc:
+        raise FormatError(f"{path}: expected a synpipe HDF5 store, got unreadable file ({exc})") \
+            from None
+    with f:
+        if f.attrs.get("synpipe_store") != STORE_VERSION:
+            raise FormatError(f"{path}: expected synpipe store version {STORE_VERSION}, "
+                              f"got {f.attrs.get('synpipe_store')}")
+        grp = f["recordings"]
+        names = list(grp.keys()) if ids is None else list(ids)
+        out = []
+        for name in names:
+            g = grp[name]
+            vel = g["velocities"][()] if "velocities" in g else None
+            out.append(Recording(
+                id=name,
+                joint_names=tuple(json.loads(g.attrs["joint_names"])),
+                time=g["time"][()],
+                values=g["values"][()],
+                units=Units(g.attrs["units"]),
+                velocities=vel,
+                meta=json.loads(g["meta"][()].tobytes()),
+            ))
+    return out

@@ -1,0 +1,75 @@
+"""The report page: headline table, figures, quarantined recordings, downloads."""
+
+from __future__ import annotations
+
+import html
+from collections.abc import Sequence
+
+import pandas as pd
+
+CSS = """
+body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
+table{border-collapse:collapse;font-size:0.9em;margin:1em 0}
+th,td{border:1px solid #ccc;padding:4px 8px;text-align:right}
+th{background:#f2f2f2}td.l,th.l{text-align:left}
+img{max-width:100%;border:1px solid #eee;margin:0.5em 0}
+.note{color:#666;font-size:0.9em}
+"""
+
+COLUMNS = {
+    "dataset": "dataset", "model": "model", "variant": "features",
+    "n_synergies": "synergies", "explained_variance_pct": "variance explained (%)",
+    "test_mse_rad2": "test MSE (rad²)", "test_error_pct_max_angle": "test error (% max angle)",
+    "n_synergies_85pct": "n for 85 %", "n_synergies_90pct": "n for 90 %",
+    "n_train": "train rec.", "n_test": "test rec.",
+}
+
+
+def _table(df: pd.DataFrame) -> str:
+    head = "".join(f"<th class='l'>{html.escape(COLUMNS.get(c, c))}</th>" if i < 3 else
+                   f"<th>{html.escape(COLUMNS.get(c, c))}</th>" for i, c in enumerate(df.columns))
+    body = []
+    for _, row in df.iterrows():
+        cells = []
+        for i, c in enumerate(df.columns):
+            v = row[c]
+            if isinstance(v, float):
+                s = f"{v:.3g}" if abs(v) < 0.01 else f"{v:.2f}"
+            else:
+                s = str(v)
+            cells.append(f"<td class='l'>{html.escape(s)}</td>" if i < 3 else f"<td>{s}</td>")
+        body.append("<tr>" + "".join(cells) + "</tr>")
+    return f"<table><tr>{head}</tr>{''.join(body)}</table>"
+
+
+def render_index(*, title: str, name: str, headline: pd.DataFrame,
+                 figures: dict[str, Sequence[tuple[str, str]]], models: Sequence[str],
+                 quarantine: Sequence[dict[str, str]]) -> str:
+    """The HTML text of ``index.html``; figure and model paths are relative."""
+    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
+             f"</title><style>{CSS}</style></head><body>",
+             f"<h1>{html.escape(title)}</h1>",
+             f"<p class='note'>pipeline <b>{html.escape(name)}</b>. Errors are on the test split, "
+             "with the number of synergies each model is configured for. Error in % of the maximum "
+             "joint angle = 100·RMSE / max|q|.</p>",
+             "<h2>Headline numbers</h2>", _table(headline),
+             "<p>All numbers, in long format: <a href='metrics.parquet'>metrics.parquet</a>. "
+             "Models for robot controllers: "
+             + ", ".join(f"<a href='{html.escape(m)}'>{html.escape(m)}</a>" for m in models)
+             + ".</p>"]
+    for dataset, figs in figures.items():
+        parts.append(f"<h2>{html.escape(dataset)}</h2>")
+        for caption, src in figs:
+            parts.append(f"<figure><img src='{html.escape(src)}' alt='{html.escape(caption)}'>"
+                         f"<figcaption class='note'>{html.escape(caption)}</figcaption></figure>")
+    parts.append("<h2>Quarantined recordings</h2>")
+    if quarantine:
+        rows = "".join(f"<tr><td class='l'>{html.escape(q['stage'])}</td><td class='l'>"
+                       f"{html.escape(q['item'])}</td><td class='l'>{html.escape(q['message'])}"
+                       "</td></tr>" for q in quarantine)
+        parts.append("<table><tr><th class='l'>stage</th><th class='l'>recording</th>"
+                     f"<th class='l'>reason</th></tr>{rows}</table>")
+    else:
+        parts.append("<p>None: every recording went through every stage.</p>")
+    parts.append("</body></html>\n")
+    return "\n".join(parts)

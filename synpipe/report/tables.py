@@ -1,0 +1,45 @@
+"""The headline tables of the report, computed from the long metrics table.
+
+The same function feeds ``index.html`` and the CI check against
+``tests/expected/``, so what the report shows is what CI compares.
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+
+
+def _pick(df: pd.DataFrame, split: str, metric: str, k: int | None) -> float:
+    sel = df[(df.split == split) & (df.metric == metric)]
+    sel = sel[sel.n_synergies.isna()] if k is None else sel[sel.n_synergies == k]
+    return float(sel["value"].iloc[0]) if len(sel) else float("nan")
+
+
+def headline_table(metrics: pd.DataFrame) -> pd.DataFrame:
+    """One row per (dataset, model): the numbers the report's main table shows."""
+    rows = []
+    for (dataset, model), df in metrics.groupby(["dataset", "model"], sort=True):
+        head = df[df.headline & df.n_synergies.notna()]
+        k = int(head.n_synergies.iloc[0])
+        rows.append({
+            "dataset": dataset,
+            "model": model,
+            "variant": df.variant.iloc[0],
+            "n_synergies": k,
+            "explained_variance_pct": 100 * _pick(df, "train", "cumulative_explained_variance", k),
+            "test_mse_rad2": _pick(df, "test", "mse_rad2", k),
+            "test_error_pct_max_angle": _pick(df, "test", "error_pct_max_angle", k),
+            "n_synergies_85pct": int(_pick(df, "train", "n_synergies_for_85pct", None)),
+            "n_synergies_90pct": int(_pick(df, "train", "n_synergies_for_90pct", None)),
+            "n_train": int(_pick(df, "train", "n_recordings", None)),
+            "n_test": int(_pick(df, "test", "n_recordings", None)),
+        })
+    return pd.DataFrame(rows)
+
+
+def error_curve_table(metrics: pd.DataFrame) -> pd.DataFrame:
+    """Test error against the number of synergies (the data of the error figure)."""
+    sel = metrics[(metrics.split == "test") & metrics.metric.isin(["mse_rad2",
+                                                                   "error_pct_max_angle"])]
+    return (sel.pivot_table(index=["dataset", "model", "n_synergies"], columns="metric",
+                            values="value").reset_index())

@@ -1,0 +1,42 @@
+"""calibrate: raw glove counts to joint angles; recordings already in rad pass through."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from synpipe.core.calibration import joint_angles_from_raw
+from synpipe.engine.context import StageContext, raise_or_quarantine
+from synpipe.errors import CalibrationError
+from synpipe.io.store import read_recordings, write_recordings
+from synpipe.recording import Recording, Units, check_radians
+from synpipe.stages._common import read_json, write_quarantine
+
+
+def calibrate_recording(rec: Recording) -> Recording:
+    """Joint angles of one recording (seed 002, III-A: two-point linear map per sensor)."""
+    if rec.units is Units.RAD:
+        return rec
+    src = rec.meta.get("source_file", rec.id)
+    cal = rec.meta.get("calibration")
+    if not cal or "points" not in cal:
+        raise CalibrationError(f"{src}: expected a calibration with the raw counts, got none")
+    points = np.asarray(cal["points"], dtype=np.float64)
+    if points.shape != (rec.n_joints, 4):
+        raise CalibrationError(f"{src}: expected {rec.n_joints} two-point calibrations in "
+                               f"{cal.get('file', 'the calibration')}, got {points.shape[0]}")
+    q = joint_angles_from_raw(rec.values, points)
+    check_radians(q, rec.joint_names, where=str(src))
+    return rec.replace(values=q, units=Units.RAD)
+
+
+def run(ctx: StageContext) -> None:
+    recs = read_recordings(ctx.inputs["recordings"])
+    results, failures = ctx.map(calibrate_recording, recs, desc="calibrating",
+                                labels=[r.meta.get("source_file", r.id) for r in recs])
+    raise_or_quarantine(failures, ctx.param("on_error"))
+    out = [r for r in results if r is not None]
+    n_cal = sum(1 for r in recs if r.units is Units.COUNTS)
+    write_recordings(ctx.out / "recordings.h5", out)
+    write_quarantine(ctx.out / "quarantine.json", read_json(ctx.inputs["quarantine"]),
+                     ctx.instance, failures)
+    ctx.note(f"{n_cal} recording(s) calibrated, {len(recs) - n_cal} already in rad")

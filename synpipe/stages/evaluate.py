@@ -1,0 +1,90 @@
+"""evaluate: reconstruction error and explained variance of a fitted synergy model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from synpipe.core.features import stack_frames
+from synpipe.core.metrics import error_percent_of_max_angle, mse
+from synpipe.core.pca import PosturalSynergies, n_for_variance
+from synpipe.engine.context import StageContext
+from synpipe.errors import StageError
+from synpipe.io.store import read_recordings
+from synpipe.stages._common import read_json
+
+METRIC_COLUMNS = ["dataset", "model", "variant", "split", "metric", "value", "n_synergies"]
+
+
+def model_from_npz(z: np.lib.npyio.NpzFile) -> PosturalSynergies:
+    m = PosturalSynergies(standardize=bool(np.any(z["scale"] != 1)))
+    m.mean_, m.scale_, m.components_ = z["mean"], z["scale"], z["components"]
+    m.explained_variance_ = z["explained_variance"]
+    m.explained_variance_ratio_ = z["explained_variance_ratio"]
+    m.n_features_in_ = m.mean_.shape[0]
+    return m
+
+
+def error_rows(model: PosturalSynergies, X: np.ndarray, nj: int, split: str,
+               ks: range) -> list[tuple[str, str, float, int]]:
+    """(split, metric, value, k) for reconstructions with k = 1..n synergies."""
+    rows = []
+    for k in ks:
+        R = model.reconstruct(X, k)
+        rows.append((split, "mse_rad2", mse(X[:, :nj], R[:, :nj]), k))
+        rows.append((split, "error_pct_max_angle",
+                     error_percent_of_max_angle(X[:, :nj], R[:, :nj]), k))
+        if X.shape[1] > nj:
+            rows.append((split, "mse_velocity_rad2_s2", mse(X[:, nj:], R[:, nj:]), k))
+    return rows
+
+
+def run(ctx: StageContext) -> None:
+    dataset, model_name = ctx.vars["dataset"], ctx.vars["model"]
+    with np.load(ctx.inputs["model"]) as z:
+        model = model_from_npz(z)
+        k_head = int(z["n_synergies"])
+        nj = int(z["n_joints"])
+        features = str(z["features"])
+        n_train = int(z["n_train_recordings"])
+    assign = read_json(ctx.inputs["split"])["assignment"]
+    rows: list[tuple[str, str, float, float]] = []
+    ratio = model.explained_variance_ratio_
+    cum = np.cumsum(ratio)
+    for k in range(1, ratio.shape[0] + 1):
+        rows.append(("train", "explained_variance_ratio", float(ratio[k - 1]), k))
+        rows.append(("train", "cumulative_explained_variance", float(cum[k - 1]), k))
+    for thr in (85, 90):
+        rows.append(("train", f"n_synergies_for_{thr}pct", n_for_variance(ratio, thr / 100), np.nan))
+    rows.append(("train", "n_recordings", n_train, np.nan))
+    example = None
+    for split in ("val", "test"):
+        ids = sorted(k for k, v in assign.items() if v == split)
+        if not ids:
+            continue
+        recs = read_recordings(ctx.inputs["recordings"], ids)
+        X = stack_frames(recs, features)
+        rows.extend(error_rows(model, X, nj, split, range(1, ratio.shape[0] + 1)))
+        rows.append((split, "n_recordings", len(ids), np.nan))
+        rows.append((split, "n_frames", X.shape[0], np.nan))
+        if split == "test":
+            rec = recs[0]
+            Xr = stack_frames([rec], features)
+            example = {"id": rec.id, "time": rec.time, "recorded": rec.angles,
+                       "reconstructed": model.reconstruct(Xr, k_head)[:, :nj],
+                       "joint_names": np.array(rec.joint_names), "n_synergies": k_head}
+    if example is None:
+        raise StageError(f"{dataset}: expected test recordings to evaluate on, got none")
+    df = pd.DataFrame(rows, columns=["split", "metric", "value", "n_synergies"])
+    df.insert(0, "variant", features)
+    df.insert(0, "model", model_name)
+    df.insert(0, "dataset", dataset)
+    df["headline"] = (df["n_synergies"] == k_head) | df["n_synergies"].isna()
+    df["value"] = df["value"].astype(np.float64)
+    df["n_synergies"] = df["n_synergies"].astype("Int64")
+    df.to_parquet(ctx.out / "metrics.parquet", index=False)
+    np.savez(ctx.out / "example.npz", **example)
+    test = df[(df.split == "test") & (df.n_synergies == k_head)]
+    err = test.loc[test.metric == "error_pct_max_angle", "value"].iloc[0]
+    m2 = test.loc[test.metric == "mse_rad2", "value"].iloc[0]
+    ctx.note(f"test: {k_head} synergies, MSE {m2:.5f} rad², {err:.2f} % of max angle")

@@ -1,0 +1,71 @@
+"""fit: a synergy model on the training split of a dataset."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from synpipe.core.features import POSTURE_VELOCITY, feature_names, feature_units, stack_frames
+from synpipe.core.pca import PosturalSynergies, n_for_variance, synergy_ranges
+from synpipe.engine.context import StageContext
+from synpipe.io.store import read_recordings
+from synpipe.stages._common import read_json, write_json
+
+
+def run(ctx: StageContext) -> None:
+    mc = ctx.params[f"datasets.{ctx.vars['dataset']}.models.{ctx.vars['model']}"]
+    assign = read_json(ctx.inputs["split"])["assignment"]
+    train_ids = [k for k, v in assign.items() if v == "train"]
+    recs = read_recordings(ctx.inputs["recordings"], train_ids)
+    features = mc["features"]
+    X = stack_frames(recs, features)
+    model = PosturalSynergies(standardize=mc["standardize"]).fit(X)
+    if mc["n_synergies"] == "auto":
+        k = n_for_variance(model.explained_variance_ratio_, mc["variance_threshold"])
+    else:
+        k = min(int(mc["n_synergies"]), model.components_.shape[0])
+    joints = list(recs[0].joint_names)
+    nj = len(joints)
+    limits = read_json(ctx.inputs["limits"])
+    lo = np.array([-np.inf if v is None else v for v in limits["lo"]])
+    hi = np.array([np.inf if v is None else v for v in limits["hi"]])
+    # min / max configuration (seed 003, 3.2), on the posture part of each synergy
+    post = (model.components_[:k, :nj] * model.scale_[:nj])
+    ranges = synergy_ranges(model.mean_[:nj], post, lo, hi)
+    names = feature_names(joints, features)
+    np.savez(ctx.out / "model.npz", mean=model.mean_, scale=model.scale_,
+             components=model.components_, explained_variance=model.explained_variance_,
+             explained_variance_ratio=model.explained_variance_ratio_, n_synergies=k,
+             n_joints=nj, features=features, feature_names=np.array(names),
+             synergy_ranges=ranges, limits_lo=lo, limits_hi=hi,
+             n_train_frames=X.shape[0], n_train_recordings=len(recs))
+    minmax = [{"synergy": i + 1,
+               "alpha_min": None if np.isnan(a) else float(a),
+               "alpha_max": None if np.isnan(b) else float(b),
+               "min_configuration": None if np.isnan(a) else (model.mean_[:nj] + a * post[i]).tolist(),
+               "max_configuration": None if np.isnan(b) else (model.mean_[:nj] + b * post[i]).tolist()}
+              for i, (a, b) in enumerate(ranges)]
+    write_json(ctx.out / "model.json", {
+        "format": "synpipe-synergies/1",
+        "dataset": ctx.vars["dataset"],
+        "model": ctx.vars["model"],
+        "kind": "pca",
+        "features": features,
+        "joint_names": names,
+        "units": {"mean": feature_units(joints, features),
+                  "scale": feature_units(joints, features),
+                  "components": "dimensionless (orthonormal rows, in units of scale)"},
+        "n_synergies": k,
+        "mean": model.mean_.tolist(),
+        "scale": model.scale_.tolist(),
+        "components": model.components_[:k].tolist(),
+        "explained_variance_ratio": model.explained_variance_ratio_.tolist(),
+        "explained_variance": model.explained_variance_.tolist(),
+        "reconstruction": "x = mean + scale * (components^T @ alpha); "
+                          "alpha = components @ ((x - mean) / scale)  (rows orthonormal)",
+        "synergy_ranges": minmax,
+        "n_train_recordings": len(recs),
+        "n_train_frames": int(X.shape[0]),
+        "velocity_included": features == POSTURE_VELOCITY,
+    })
+    ctx.note(f"{k} synergies explain {100 * model.explained_variance_ratio_[:k].sum():.1f} % "
+             f"of the training variance ({X.shape[0]} frames)")

@@ -1,0 +1,67 @@
+"""report: metrics.parquet, figures, index.html and the model exports."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pandas as pd
+
+from synpipe.engine.context import StageContext
+from synpipe.report.figures import (
+    error_figure,
+    synergy_bars_figure,
+    trajectory_figure,
+    variance_figure,
+)
+from synpipe.report.html import render_index
+from synpipe.report.tables import headline_table
+from synpipe.stages._common import read_json
+
+METRIC_COLUMNS = ["dataset", "model", "variant", "split", "metric", "value", "n_synergies",
+                  "headline"]
+
+
+def run(ctx: StageContext) -> None:
+    colors, dpi, title = ctx.cosmetic["colors"], ctx.cosmetic["dpi"], ctx.cosmetic["title"]
+    metrics = pd.concat([pd.read_parquet(p) for _, p in ctx.inputs["metrics"]],
+                        ignore_index=True)[METRIC_COLUMNS]
+    metrics.to_parquet(ctx.out / "metrics.parquet", index=False)
+    figdir = ctx.out / "figures"
+    figdir.mkdir()
+    (ctx.out / "models").mkdir()
+    models = {}
+    for inst, p in ctx.inputs["models"]:
+        m = read_json(p)
+        models[inst.partition(":")[2]] = m
+        shutil.copyfile(p, ctx.out / "models" / f"{m['dataset']}.{m['model']}.json")
+    examples = {inst.partition(":")[2]: p for inst, p in ctx.inputs["examples"]}
+    figures: dict[str, list[tuple[str, str]]] = {}
+    for dataset in sorted(metrics.dataset.unique()):
+        figs = figures.setdefault(dataset, [])
+        f = f"figures/{dataset}_variance.png"
+        variance_figure(metrics, dataset, ctx.out / f, colors, dpi)
+        figs.append(("Explained variance per synergy and cumulative (training split)", f))
+        f = f"figures/{dataset}_error.png"
+        error_figure(metrics, dataset, ctx.out / f, colors, dpi)
+        figs.append(("Reconstruction error against the number of synergies (test split)", f))
+        posture = [k for k, m in models.items() if m["dataset"] == dataset
+                   and m["features"] == "posture"]
+        for key in sorted(posture)[:1]:
+            with np.load(examples[key]) as z:
+                ex = {k: z[k] for k in z.files}
+            f = f"figures/{dataset}_trajectories.png"
+            cap = (f"Test recording {ex['id']}: recorded and reconstructed from "
+                   f"{int(ex['n_synergies'])} synergies ({models[key]['model']})")
+            trajectory_figure(ex, ctx.out / f, cap, colors, dpi)
+            figs.append((cap, f))
+            f = f"figures/{dataset}_synergies.png"
+            synergy_bars_figure(models[key], ctx.out / f, colors, dpi)
+            figs.append(("The first synergies as joint-angle changes", f))
+    quarantine = [q for _, p in ctx.inputs["quarantine"] for q in read_json(p)]
+    head = headline_table(metrics)
+    (ctx.out / "index.html").write_text(render_index(
+        title=title, name=ctx.param("name"), headline=head, figures=figures,
+        models=[f"models/{m['dataset']}.{m['model']}.json" for m in models.values()],
+        quarantine=quarantine))
+    ctx.note(f"{len(metrics)} metric rows, {sum(len(v) for v in figures.values())} figures")

@@ -1,0 +1,26 @@
+"""split: train / validation / test by recording."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+from synpipe.core.split import SPLITS, split_recordings
+from synpipe.engine.context import StageContext
+from synpipe.errors import StageError
+from synpipe.io.store import read_recordings
+from synpipe.stages._common import write_json
+
+
+def run(ctx: StageContext) -> None:
+    recs = read_recordings(ctx.inputs["recordings"])
+    ids = [r.id for r in recs]
+    groups = [r.group for r in recs] if ctx.param("split.stratify") else None
+    assign = split_recordings(ids, groups, ctx.param("split.ratios"), ctx.param("split.seed"))
+    counts = Counter(assign.values())
+    for s in ("train", "test"):
+        if counts[s] == 0:
+            raise StageError(f"{ctx.vars['dataset']}: expected at least one {s} recording, got none "
+                             f"from {len(ids)} recording(s); add recordings or change split.ratios")
+    write_json(ctx.out / "split.json", {"assignment": assign,
+                                        "counts": {s: counts[s] for s in SPLITS}})
+    ctx.note(" / ".join(f"{counts[s]} {s}" for s in SPLITS))

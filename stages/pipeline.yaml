@@ -13,7 +13,7 @@
 stages:
   - name: ingest
     module: synpipe.stages.ingest
-    help: read every raw recording of a dataset into one validated store
+    help: Read every raw recording of a dataset into one validated store
     foreach: [dataset]
     inputs:
       raw: "raw:{dataset}"
@@ -23,7 +23,7 @@ stages:
 
   - name: calibrate
     module: synpipe.stages.calibrate
-    help: raw glove counts to joint angles (two-point linear map per sensor)
+    help: Raw glove counts to joint angles (two-point linear map per sensor)
     foreach: [dataset]
     inputs:
       recordings: "ingest:{dataset}/recordings.h5"
@@ -33,7 +33,7 @@ stages:
 
   - name: derive
     module: synpipe.stages.derive
-    help: fill dropped frames, joint velocities by Savitzky-Golay differentiation
+    help: Fill dropped frames, joint velocities by Savitzky-Golay differentiation
     foreach: [dataset]
     inputs:
       recordings: "calibrate:{dataset}/recordings.h5"
@@ -43,7 +43,7 @@ stages:
 
   - name: split
     module: synpipe.stages.split
-    help: train / validation / test split by recording (2:1:1, seeded, stratified)
+    help: Train / validation / test split by recording (2:1:1, seeded, stratified)
     foreach: [dataset]
     inputs:
       recordings: "derive:{dataset}/recordings.h5"
@@ -52,7 +52,7 @@ stages:
 
   - name: fit
     module: synpipe.stages.fit
-    help: fit a synergy model on the training split
+    help: Fit a synergy model on the training split
     foreach: [dataset, model]
     inputs:
       recordings: "derive:{dataset}/recordings.h5"
@@ -63,7 +63,7 @@ stages:
 
   - name: evaluate
     module: synpipe.stages.evaluate
-    help: reconstruction error and explained variance on the test split
+    help: Reconstruction error and explained variance on the test split
     foreach: [dataset, model]
     inputs:
       recordings: "derive:{dataset}/recordings.h5"
@@ -74,7 +74,7 @@ stages:
 
   - name: report
     module: synpipe.stages.report
-    help: metrics.parquet, figures, index.html and model exports under reports/<name>/
+    help: Write metrics.parquet, figures, index.html and model exports under reports/<name>/
     foreach: []
     inputs:
       metrics: "evaluate:*/metrics.parquet"

@@ -172,7 +172,7 @@ def _stage_command(stage: str, doc: str) -> None:
         _run(stage, config=config, workspace=workspace, raw=raw, name=name, force=force,
              dry_run=dry_run, on_error=on_error, jobs=jobs, no_wait=no_wait)
 
-    cmd.__doc__ = f"{doc[0].upper() if doc[:1].islower() and doc[:7] != 'metrics' else doc[0]}{doc[1:]} (runs the stages before it as needed)."
+    cmd.__doc__ = f"{doc} (runs the stages before it as needed)."
     app.command(name=stage)(cmd)
 
 

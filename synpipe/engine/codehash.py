@@ -23,7 +23,7 @@ from synpipe.engine.hashing import hash_bytes, hash_json
 PACKAGE = "synpipe"
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _module_file(name: str) -> Path | None:
     try:
         spec = importlib.util.find_spec(name)
@@ -35,7 +35,7 @@ def _module_file(name: str) -> Path | None:
 
 
 def _imports(tree: ast.Module, module: str, is_pkg: bool) -> tuple[set[str], set[str]]:
-    """Synpipe modules and top-level third-party names imported by ``tree``."""
+    """Modules of synpipe (or of the module's own package) and third-party names imported."""
     ours: set[str] = set()
     theirs: set[str] = set()
     package = module if is_pkg else module.rpartition(".")[0]
@@ -54,7 +54,7 @@ def _imports(tree: ast.Module, module: str, is_pkg: bool) -> tuple[set[str], set
             names = [mod] + [f"{mod}.{a.name}" for a in node.names]
         for n in names:
             top = n.split(".")[0]
-            if top == PACKAGE:
+            if top in (PACKAGE, module.split(".")[0]):
                 if _module_file(n) is not None:
                     ours.add(n)
             elif top and top not in sys.stdlib_module_names and top != "__future__":
@@ -62,7 +62,7 @@ def _imports(tree: ast.Module, module: str, is_pkg: bool) -> tuple[set[str], set
     return ours, theirs
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _module_digest(name: str) -> tuple[str, frozenset[str], frozenset[str]]:
     path = _module_file(name)
     if path is None:
@@ -77,7 +77,7 @@ def _module_digest(name: str) -> tuple[str, frozenset[str], frozenset[str]]:
     return digest, frozenset(ours), frozenset(theirs)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _dist_version(top: str) -> str:
     dists = importlib.metadata.packages_distributions().get(top, [])
     out = []

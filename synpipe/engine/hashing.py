@@ -7,12 +7,13 @@ adversary, and xxh3 hashes 1 GB in ~0.06 s here against ~0.8 s for sha256.
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 import xxhash
+
+from synpipe.fsutil import atomic_write_text
 
 CHUNK = 1 << 22
 
@@ -95,18 +96,3 @@ class HashMemo:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         atomic_write_text(self.path, json.dumps(self._entries, indent=0, sort_keys=True))
         self._dirty = False
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename."""
-    atomic_write_bytes(path, text.encode())
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)

@@ -20,10 +20,11 @@ from rich.console import Console
 from synpipe.config import PipelineConfig
 from synpipe.engine import codehash
 from synpipe.engine.context import StageContext
-from synpipe.engine.hashing import HashMemo, atomic_write_text, hash_json
+from synpipe.engine.hashing import HashMemo, hash_json
 from synpipe.engine.spec import Instance, StageSpec, downstream_of, expand, load_specs
 from synpipe.engine.store import Entry, Store
 from synpipe.errors import ConfigError, LockError, StageError
+from synpipe.fsutil import atomic_write_text
 
 PROCESSED = Path("data") / "processed"
 REPORTS = Path("reports")

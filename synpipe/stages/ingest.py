@@ -9,8 +9,8 @@ import numpy as np
 
 from synpipe.engine.context import Failure, StageContext, raise_or_quarantine
 from synpipe.errors import FormatError, StageError
-from synpipe.io import read_any, sniff_format
 from synpipe.io.limits import joint_limits
+from synpipe.io.registry import read_any, sniff_format
 from synpipe.io.store import write_recordings
 from synpipe.recording import Recording
 from synpipe.stages._common import write_json, write_quarantine

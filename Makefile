@@ -1,0 +1,39 @@
+# synpipe: `make demo` and `make test` do all the set-up on a fresh machine.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed-stamp
+
+.PHONY: install demo test tables bench lint clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+## demo: write the small demo corpus and run every stage; report in reports/demo/
+demo: $(STAMP)
+	$(BIN)/synpipe demo --size small --out data/raw/demo
+	$(BIN)/synpipe run --config configs/demo.yaml
+
+## test: the whole test suite
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+## tables: regenerate tests/expected/ from the small demo corpus (review the diff)
+tables: $(STAMP)
+	$(BIN)/python tests/expected_tables.py --write
+
+## bench: reports/bench/foundation.json, the full corpus against the peer baselines
+bench: $(STAMP)
+	$(BIN)/python bench/foundation.py
+
+lint: $(STAMP)
+	$(BIN)/ruff check synpipe tests bench
+	$(BIN)/mypy synpipe
+
+clean:
+	rm -rf data/processed reports/demo reports/bench

@@ -1,0 +1,1 @@
+"""The embedded demo corpus (see :mod:`synpipe.demo.corpus`)."""

@@ -1,0 +1,481 @@
+"""The synpipe glove CSV format and asr-style two-point calibration files.
+
+synpipe glove CSV (``<name>.glove.csv``)
+----------------------------------------
+A text file (UTF-8, optional BOM; LF, CRLF or bare CR line endings)::
+
+    # synpipe-glove 1
+    # subject: s01
+    # task: large_diameter
+    # object: can
+    # hand: right
+    # rate_hz: 100
+    # calibration: s01_right.cal
+    # object_size_m: 0.066
+    # repetition: 1
+    time_s,ThumbRotate,ThumbMPJ,...,WristYaw
+    0.000,131,70,...,118
+    0.010,131,71,...,118
+
+The first line is the magic (and format version) used for sniffing.  Then
+``# key: value`` header lines; ``subject``, ``task`` (the grasp type) and
+``calibration`` are required, ``object``, ``hand``, ``rate_hz``, ``object_size_m``
+and ``repetition`` optional, any other key is an error.  ``calibration`` names a
+two-point calibration file relative to the recording's folder.  Then the column
+header ``time_s`` + the 22 :data:`CYBERGLOVE_SENSORS`, then one row per frame: the
+time in s (3 decimals, strictly increasing) and 22 integer raw counts (8-bit, 0..255).
+
+Two-point calibration files (``*.cal``, the asr_cyberglove_lib format)
+----------------------------------------------------------------------
+One line per sensor, ``angle_rad:raw_count angle_rad:raw_count`` written with
+``%f:%f %f:%f``: the two reference angles (rad) and the raw counts read at them.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import re
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from synpipe.errors import FormatError
+from synpipe.fsutil import atomic_write_text
+from synpipe.io.registry import ReaderSpec, register
+from synpipe.recording import Recording, Units, check_recording
+
+CYBERGLOVE_SENSORS: tuple[str, ...] = (
+    "ThumbRotate", "ThumbMPJ", "ThumbIJ", "ThumbAb",
+    "IndexMPJ", "IndexPIJ", "IndexDIJ",
+    "MiddleMPJ", "MiddlePIJ", "MiddleDIJ", "MiddleIndexAb",
+    "RingMPJ", "RingPIJ", "RingDIJ", "RingMiddleAb",
+    "PinkieMPJ", "PinkiePIJ", "PinkieDIJ", "PinkieRingAb",
+    "PalmArch", "WristPitch", "WristYaw",
+)  # fmt: skip
+"""The 22 CyberGlove III sensors, in the order of the Shadow Robot glove config."""
+
+# Anatomical joint ranges in DEGREES (this is the edge; converted to rad below), from
+# the typical active range of motion of the human hand and wrist (clinical goniometry
+# norms).  Flexion, abduction (spread), thumb rotation towards the palm, ulnar
+# deviation and palm arching are positive; hyperextension is negative.
+_LIMITS_DEG: dict[str, tuple[float, float]] = {
+    "ThumbRotate": (-10.0, 60.0),  # CMC rotation / opposition
+    "ThumbMPJ": (-10.0, 55.0),  # MCP flexion 0..55, slight hyperextension
+    "ThumbIJ": (-15.0, 80.0),  # IP flexion 0..80, hyperextension ~15
+    "ThumbAb": (0.0, 70.0),  # CMC palmar abduction
+    "IndexMPJ": (-20.0, 90.0),  # MCP flexion 0..90, hyperextension ~20
+    "IndexPIJ": (0.0, 100.0),
+    "IndexDIJ": (-5.0, 80.0),
+    "MiddleMPJ": (-20.0, 90.0),
+    "MiddlePIJ": (0.0, 100.0),
+    "MiddleDIJ": (-5.0, 80.0),
+    "MiddleIndexAb": (-10.0, 30.0),  # spread between adjacent fingers
+    "RingMPJ": (-20.0, 90.0),
+    "RingPIJ": (0.0, 100.0),
+    "RingDIJ": (-5.0, 80.0),
+    "RingMiddleAb": (-10.0, 30.0),
+    "PinkieMPJ": (-20.0, 90.0),
+    "PinkiePIJ": (0.0, 100.0),
+    "PinkieDIJ": (-5.0, 80.0),
+    "PinkieRingAb": (-10.0, 30.0),
+    "PalmArch": (0.0, 40.0),  # 4th/5th CMC flexion (cupping)
+    "WristPitch": (-70.0, 80.0),  # extension 70, flexion 80
+    "WristYaw": (-20.0, 30.0),  # radial 20, ulnar 30 deviation
+}
+
+CYBERGLOVE_LIMITS: dict[str, tuple[float, float]] = {
+    name: (float(np.deg2rad(lo)), float(np.deg2rad(hi))) for name, (lo, hi) in _LIMITS_DEG.items()
+}
+"""Anatomical range ``(lo, hi)`` in rad of each CyberGlove sensor's joint angle."""
+
+MAGIC = "# synpipe-glove"
+VERSION = 1
+COUNT_MAX = 255
+
+_REQUIRED_KEYS = ("subject", "task", "calibration")
+_OPTIONAL_KEYS = ("object", "hand", "rate_hz", "object_size_m", "repetition")
+_HEADER_ORDER = ("subject", "task", "object", "hand", "rate_hz", "calibration",
+                 "object_size_m", "repetition")
+_BOM = "\ufeff"
+_HEADER_RE = re.compile(r"#\s*([A-Za-z_][A-Za-z0-9_]*)\s*:\s*(.*?)\s*$")
+_CAL_RE = re.compile(r"^\s*(\S+?):(\S+)\s+(\S+?):(\S+)\s*$")
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+
+
+
+
+
+
+def _read_lines(path: Path) -> list[str]:
+    """Lines of a text file without their endings (LF, CRLF or CR); BOM dropped."""
+    try:
+        data = Path(path).read_bytes()
+    except OSError as exc:
+        raise FormatError(f"{path}: expected a readable file, got {exc.strerror}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise FormatError(f"{path}:line {line}: expected UTF-8 text, got byte "
+                          f"0x{data[exc.start]:02x}") from None
+    if text.startswith(_BOM):
+        text = text[1:]
+    text = text.replace("\r\n", "\n").replace("\r", "\n")
+    lines = text.split("\n")
+    if lines and lines[-1] == "":
+        lines.pop()  # the final line ending
+    return lines
+
+
+def _short(s: str, n: int = 60) -> str:
+    return repr(s if len(s) <= n else s[:n] + "...")
+
+
+def _recording_id(path: Path) -> str:
+    name = path.name
+    for suffix in (".glove.csv", ".csv"):
+        if name.lower().endswith(suffix):
+            return name[: -len(suffix)]
+    return path.stem
+
+
+# ------------------------------------------------------------- two-point calibration
+
+
+def read_two_point_cal(path: Path | str) -> np.ndarray:
+    """Read an asr_cyberglove_lib two-point calibration file.
+
+    Parameters
+    ----------
+    path : path
+        Text file, one line per sensor: ``angle1:raw1 angle2:raw2`` (rad, counts).
+
+    Returns
+    -------
+    points : ndarray, shape (n_sensors, 4)
+        Rows ``(angle1, raw1, angle2, raw2)``, float64.
+
+    Raises
+    ------
+    FormatError
+        ``<path>:line <n>: expected ..., got ...`` for a malformed line, a value that
+        is not a finite number, or an empty file.
+    """
+    path = Path(path)
+    lines = _read_lines(path)
+    while lines and not lines[-1].strip():
+        lines.pop()  # trailing blank lines
+    if not lines:
+        raise FormatError(f"{path}:line 1: expected a calibration line "
+                          "'angle:raw angle:raw', got an empty file")
+    rows = []
+    for n, line in enumerate(lines, start=1):
+        m = _CAL_RE.match(line)
+        if m is None:
+            raise FormatError(f"{path}:line {n}: expected two calibration points "
+                              f"'angle:raw angle:raw', got {_short(line)}")
+        row = []
+        for field, what in zip(m.groups(), ("angle", "raw count", "angle", "raw count"),
+                               strict=True):
+            try:
+                v = float(field)
+            except ValueError:
+                v = math.nan
+            if not math.isfinite(v):
+                raise FormatError(f"{path}:line {n}: expected a finite number as {what}, "
+                                  f"got {_short(field)}")
+            row.append(v)
+        rows.append(row)
+    return np.asarray(rows, dtype=np.float64)
+
+
+def write_two_point_cal(path: Path | str, points: np.ndarray) -> None:
+    """Write a two-point calibration in the asr text format (``%f:%f %f:%f`` per line).
+
+    Parameters
+    ----------
+    path : path
+        Destination; written atomically (temporary file, then rename).
+    points : array_like, shape (n_sensors, 4)
+        Rows ``(angle1, raw1, angle2, raw2)``; angles in rad, raw values in counts.
+
+    Raises
+    ------
+    FormatError
+        If ``points`` does not have shape (n_sensors, 4) or holds non-finite values.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 4 or p.shape[0] == 0:
+        raise FormatError(f"{path}: expected calibration points of shape (n_sensors, 4), "
+                          f"got {p.shape}")
+    if not np.isfinite(p).all():
+        k = int(np.argwhere(~np.isfinite(p))[0][0])
+        raise FormatError(f"{path}: expected finite calibration values, got {p[k].tolist()} "
+                          f"for sensor {k}")
+    text = "".join(f"{a1:f}:{r1:f} {a2:f}:{r2:f}\n" for a1, r1, a2, r2 in p.tolist())
+    atomic_write_text(Path(path), text)
+
+
+# ------------------------------------------------------------------ glove CSV: write
+
+
+def _format_header_value(key: str, value: Any) -> str:
+    s = str(value)
+    if "\n" in s or "\r" in s:
+        raise FormatError(f"expected a one-line value for header key {key!r}, got {s!r}")
+    return s
+
+
+def write_glove_csv(path: Path | str, rec: Recording, calibration_file: str) -> None:
+    """Write a recording of raw glove counts as a synpipe glove CSV.
+
+    Parameters
+    ----------
+    path : path
+        Destination, conventionally ``<name>.glove.csv``; written atomically.
+    rec : Recording
+        ``units == Units.COUNTS``, ``joint_names == CYBERGLOVE_SENSORS``, integer
+        values in 0..255.  ``meta`` must hold ``subject`` and ``task``; ``object``,
+        ``hand``, ``rate_hz``, ``object_size_m`` and ``repetition`` are written when
+        present.
+    calibration_file : str
+        Name of the two-point calibration file, relative to the folder of ``path``.
+
+    Raises
+    ------
+    FormatError
+        If the recording cannot be represented in the format.
+    """
+    path = Path(path)
+    where = f"{path}"
+    if rec.units is not Units.COUNTS:
+        raise FormatError(f"{where}: expected a recording of raw counts, got {rec.units.value}")
+    if tuple(rec.joint_names) != CYBERGLOVE_SENSORS:
+        raise FormatError(f"{where}: expected the {len(CYBERGLOVE_SENSORS)} CyberGlove sensors "
+                          f"in order, got {list(rec.joint_names)}")
+    check_recording(rec, where=where)
+    v = np.asarray(rec.values, dtype=np.float64)
+    counts = np.rint(v)
+    if (counts != v).any() or (counts < 0).any() or (counts > COUNT_MAX).any():
+        bad = (counts != v) | (counts < 0) | (counts > COUNT_MAX)
+        i, j = (int(x) for x in np.argwhere(bad)[0])
+        raise FormatError(f"{where}:frame {i}: expected an integer count in 0..{COUNT_MAX} for "
+                          f"{rec.joint_names[j]}, got {v[i, j]:g}")
+    t = np.asarray(rec.time, dtype=np.float64)
+    t_txt = [f"{x:.3f}" for x in t]
+    t_round = np.array([float(x) for x in t_txt])
+    if (np.diff(t_round) <= 0).any():
+        i = int(np.argmax(np.diff(t_round) <= 0)) + 1
+        raise FormatError(f"{where}:frame {i}: expected time stamps at least 1 ms apart, "
+                          f"got {t[i]:g} s after {t[i - 1]:g} s")
+    if not calibration_file or "\n" in calibration_file or "\r" in calibration_file:
+        raise FormatError(f"{where}: expected a calibration file name, got {calibration_file!r}")
+    meta = dict(rec.meta)
+    missing = [k for k in ("subject", "task") if meta.get(k) in (None, "")]
+    if missing:
+        raise FormatError(f"{where}: expected meta key {missing[0]!r} to write the header, "
+                          "got none")
+    header = [f"{MAGIC} {VERSION}"]
+    for key in _HEADER_ORDER:
+        if key == "calibration":
+            header.append(f"# calibration: {calibration_file}")
+        elif meta.get(key) is not None:
+            header.append(f"# {key}: {_format_header_value(key, meta[key])}")
+    header.append(",".join(("time_s", *CYBERGLOVE_SENSORS)))
+    ci = counts.astype(np.int64)
+    body = [ts + "," + ",".join(map(str, row)) for ts, row in zip(t_txt, ci.tolist(),
+                                                                  strict=True)]
+    atomic_write_text(path, "\n".join(header + body) + "\n")
+
+
+# ------------------------------------------------------------------- glove CSV: read
+
+
+def _parse_header_value(key: str, value: str, err: Callable[[str], FormatError]) -> Any:
+    if key == "rate_hz" or key == "object_size_m":
+        try:
+            x = float(value)
+        except ValueError:
+            x = math.nan
+        if not math.isfinite(x) or x <= 0:
+            raise err(f"expected a positive number for {key}, got {_short(value)}")
+        return x
+    if key == "repetition":
+        try:
+            return int(value)
+        except ValueError:
+            raise err(f"expected an integer for repetition, got {_short(value)}") from None
+    if not value:
+        raise err(f"expected a value for {key}, got an empty one")
+    return value
+
+
+def _locate_body_error(path: Path, body: list[str], first_line: int) -> FormatError:
+    """Slow pass: the first bad data line, as a FormatError (called after a fast failure)."""
+    n_cols = 1 + len(CYBERGLOVE_SENSORS)
+    prev_t = -math.inf
+    for i, line in enumerate(body):
+        n = first_line + i
+        fields = line.split(",")
+        if len(fields) != n_cols:
+            return FormatError(f"{path}:line {n}: expected {n_cols} comma-separated values "
+                               f"(time_s + {n_cols - 1} sensors), got {len(fields)}")
+        try:
+            t = float(fields[0])
+        except ValueError:
+            t = math.nan
+        if not math.isfinite(t):
+            return FormatError(f"{path}:line {n}: expected a time in s, got {_short(fields[0])}")
+        if t <= prev_t:
+            return FormatError(f"{path}:line {n}: expected increasing time stamps, got "
+                               f"{t:g} s after {prev_t:g} s")
+        prev_t = t
+        for name, field in zip(CYBERGLOVE_SENSORS, fields[1:], strict=True):
+            s = field.strip()
+            if not re.fullmatch(r"[+-]?\d+", s):
+                return FormatError(f"{path}:line {n}: expected an integer count for {name}, "
+                                   f"got {_short(field)}")
+            if not 0 <= int(s) <= COUNT_MAX:
+                return FormatError(f"{path}:line {n}: expected a count in 0..{COUNT_MAX} for "
+                                   f"{name}, got {int(s)}")
+    return FormatError(f"{path}: expected a well-formed data block, got one numpy cannot parse")
+
+
+def read_glove_csv(path: Path | str) -> list[Recording]:
+    """Read a synpipe glove CSV and the calibration file it references.
+
+    Parameters
+    ----------
+    path : path
+        A ``<name>.glove.csv`` file.
+
+    Returns
+    -------
+    recordings : list of Recording, length 1
+        ``units == Units.COUNTS``; ``values`` float64 counts, shape (n_frames, 22);
+        ``joint_names == CYBERGLOVE_SENSORS``; ``meta`` holds the header keys,
+        ``source_file``, ``source_format == "glove_csv"``, ``rate_hz`` (from the header,
+        else from the median time step) and ``calibration == {"file": <name as in the
+        header>, "points": [[angle1, raw1, angle2, raw2], ...]}`` with 22 rows.
+
+    Raises
+    ------
+    FormatError
+        ``<path>:line <n>: expected ..., got ...`` for any departure from the format,
+        including a missing or malformed calibration file.
+    """
+    path = Path(path)
+    lines = _read_lines(path)
+
+    def err(n: int) -> Callable[[str], FormatError]:
+        return lambda msg: FormatError(f"{path}:line {n}: {msg}")
+
+    if not lines or (len(lines) == 1 and not lines[0].strip()):
+        raise err(1)(f"expected '{MAGIC} {VERSION}', got an empty file")
+    first = lines[0]
+    if not first.startswith(MAGIC):
+        raise err(1)(f"expected '{MAGIC} {VERSION}', got {_short(first)}")
+    version = first[len(MAGIC):].strip()
+    if version != str(VERSION):
+        raise err(1)(f"expected format version {VERSION}, got {_short(version)}")
+
+    header: dict[str, Any] = {}
+    key_line: dict[str, int] = {}
+    n = 1
+    while n < len(lines) and lines[n].startswith("#"):
+        m = _HEADER_RE.fullmatch(lines[n])
+        if m is None:
+            raise err(n + 1)(f"expected a header line '# key: value', got {_short(lines[n])}")
+        key, value = m.group(1), m.group(2)
+        if key not in _REQUIRED_KEYS and key not in _OPTIONAL_KEYS:
+            known = ", ".join(_HEADER_ORDER)
+            raise err(n + 1)(f"expected a header key among {known}, got {key!r}")
+        if key in header:
+            raise err(n + 1)(f"expected header key {key!r} once, got it again "
+                             f"(first on line {key_line[key]})")
+        header[key] = _parse_header_value(key, value, err(n + 1))
+        key_line[key] = n + 1
+        n += 1
+    for key in _REQUIRED_KEYS:
+        if key not in header:
+            raise err(n + 1)(f"expected a header line '# {key}: ...', got none before the "
+                             "column header")
+
+    if n >= len(lines):
+        raise err(n + 1)("expected the column header 'time_s,<22 sensor names>', got end of file")
+    columns = [c.strip() for c in lines[n].split(",")]
+    expected_cols = ["time_s", *CYBERGLOVE_SENSORS]
+    if columns != expected_cols:
+        if len(columns) != len(expected_cols):
+            raise err(n + 1)(f"expected {len(expected_cols)} columns time_s + "
+                             f"{len(CYBERGLOVE_SENSORS)} CyberGlove sensors, got {len(columns)}")
+        j = next(i for i, (a, b) in enumerate(zip(columns, expected_cols, strict=True))
+                 if a != b)
+        raise err(n + 1)(f"expected column {j + 1} to be {expected_cols[j]!r}, "
+                         f"got {columns[j]!r}")
+    n += 1
+    body = lines[n:]
+    first_data_line = n + 1
+    if not body:
+        raise err(first_data_line)("expected at least one data row, got end of file")
+    for i, line in enumerate(body):
+        if not line.strip():
+            raise err(first_data_line + i)("expected a data row, got an empty line")
+
+    n_sensors = len(CYBERGLOVE_SENSORS)
+    dtype = np.dtype([("t", np.float64), ("c", np.int64, (n_sensors,))])
+    try:
+        table = np.loadtxt(io.StringIO("\n".join(body)), delimiter=",", dtype=dtype,
+                           comments=None, ndmin=1)
+    except ValueError:
+        raise _locate_body_error(path, body, first_data_line) from None
+    time = np.ascontiguousarray(table["t"])
+    counts = np.ascontiguousarray(table["c"])
+    if (not np.isfinite(time).all() or (np.diff(time) <= 0).any()
+            or (counts < 0).any() or (counts > COUNT_MAX).any()):
+        raise _locate_body_error(path, body, first_data_line)
+
+    cal_name = str(header["calibration"])
+    cal_path = path.parent / cal_name
+    cal_line = key_line["calibration"]
+    if not cal_path.is_file():
+        raise err(cal_line)(f"expected the calibration file {cal_name!r} in {path.parent}, "
+                            "got no such file")
+    points = read_two_point_cal(cal_path)
+    if points.shape[0] != n_sensors:
+        raise err(cal_line)(f"expected {n_sensors} sensor lines in calibration {cal_name!r}, "
+                            f"got {points.shape[0]}")
+
+    if "rate_hz" not in header:
+        header["rate_hz"] = float(1.0 / np.median(np.diff(time))) if len(time) > 1 else 0.0
+    meta = dict(header)
+    meta["calibration"] = {"file": cal_name, "points": points.tolist()}
+    meta["source_file"] = str(path)
+    meta["source_format"] = "glove_csv"
+    rec = Recording(
+        id=_recording_id(path),
+        joint_names=CYBERGLOVE_SENSORS,
+        time=time,
+        values=counts.astype(np.float64),
+        units=Units.COUNTS,
+        meta=meta,
+    )
+    return [check_recording(rec, where=str(path))]
+
+
+def sniff_glove_csv(head: bytes, path: Path) -> bool:
+    """True iff ``head`` starts with ``# synpipe-glove`` (after an optional UTF-8 BOM)."""
+    if head.startswith(b"\xef\xbb\xbf"):
+        head = head[3:]
+    return head.startswith(MAGIC.encode("ascii"))
+
+
+register(ReaderSpec(format="glove_csv", suffixes=(".csv",), sniff=sniff_glove_csv,
+                    read=read_glove_csv))

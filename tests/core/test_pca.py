@@ -1,0 +1,83 @@
+"""Known-answer tests of the PCA postural synergies."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from synpipe.core.metrics import error_percent_of_max_angle, mse
+from synpipe.core.pca import PosturalSynergies, n_for_variance, synergy_ranges
+from synpipe.errors import StageError
+
+
+def random_synergy_data(rng: np.random.Generator, n: int = 400, d: int = 6,
+                        variances=(4.0, 1.0, 0.25)):
+    """Postures with exactly known synergies: mean + S Eᵀ, S with orthogonal columns."""
+    k = len(variances)
+    E, _ = np.linalg.qr(rng.normal(size=(d, k)))  # orthonormal columns
+    S = rng.normal(size=(n, k))
+    S -= S.mean(axis=0)
+    S, _ = np.linalg.qr(S)  # orthonormal, zero-mean columns
+    S *= np.sqrt(np.asarray(variances) * (n - 1))
+    mean = rng.uniform(-0.5, 0.5, size=d)
+    return mean + S @ E.T, mean, E.T, np.asarray(variances)
+
+
+def test_recovers_known_synergies() -> None:
+    X, mean, E, var = random_synergy_data(np.random.default_rng(1))
+    m = PosturalSynergies().fit(X)
+    np.testing.assert_allclose(m.mean_, mean, atol=1e-12)
+    np.testing.assert_allclose(m.explained_variance_[:3], var, rtol=1e-10)
+    np.testing.assert_allclose(m.explained_variance_ratio_[:3], var / var.sum(), rtol=1e-10)
+    np.testing.assert_allclose(m.explained_variance_[3:], 0, atol=1e-10)
+    for i in range(3):  # equal up to sign
+        assert abs(abs(m.components_[i] @ E[i]) - 1) < 1e-10
+        assert m.components_[i][np.argmax(np.abs(m.components_[i]))] > 0
+
+
+def test_coefficients_are_pseudo_inverse_projection() -> None:
+    X, *_ = random_synergy_data(np.random.default_rng(2))
+    m = PosturalSynergies().fit(X)
+    A = m.transform(X, 2)
+    Ehat = m.components_[:2].T
+    np.testing.assert_allclose(A, (X - m.mean_) @ np.linalg.pinv(Ehat).T, atol=1e-12)
+    assert mse(X, m.reconstruct(X, 3)) < 1e-20  # three synergies hold all the variance
+    # error of k synergies = the variance left out, per joint
+    resid = mse(X, m.reconstruct(X, 1))
+    assert resid == pytest.approx(1.25 * (X.shape[0] - 1) / X.shape[0] / X.shape[1], rel=1e-9)
+
+
+def test_round_trip_with_all_components() -> None:
+    X = np.random.default_rng(3).normal(size=(50, 5))
+    for standardize in (False, True):
+        m = PosturalSynergies(standardize=standardize).fit(X)
+        np.testing.assert_allclose(m.inverse_transform(m.transform(X)), X, atol=1e-12)
+
+
+def test_n_for_variance() -> None:
+    r = np.array([0.6, 0.25, 0.1, 0.05])
+    assert n_for_variance(r, 0.85) == 2
+    assert n_for_variance(r, 0.9) == 3
+    assert n_for_variance(r, 1.0) == 4
+
+
+def test_synergy_ranges_stay_inside_limits() -> None:
+    mean = np.array([0.5, 0.0])
+    comps = np.array([[1.0, 0.5]])
+    lo, hi = np.array([0.0, -1.0]), np.array([1.0, 0.2])
+    (a_min, a_max), = synergy_ranges(mean, comps, lo, hi)
+    assert a_min == pytest.approx(-0.5) and a_max == pytest.approx(0.4)
+    for a in (a_min, a_max):
+        c = mean + a * comps[0]
+        assert np.all(c >= lo - 1e-12) and np.all(c <= hi + 1e-12)
+    assert np.isnan(synergy_ranges(np.array([2.0, 0]), comps, lo, hi)).all()
+
+
+def test_error_percent() -> None:
+    x = np.array([[1.0, -2.0], [0.5, 0.0]])
+    assert error_percent_of_max_angle(x, x + 0.2) == pytest.approx(10.0)
+
+
+def test_too_few_samples() -> None:
+    with pytest.raises(StageError, match="expected at least 2 samples"):
+        PosturalSynergies().fit(np.zeros((1, 3)))

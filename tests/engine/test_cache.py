@@ -1,0 +1,212 @@
+"""Cache semantics of the stage engine, on a two-stage toy pipeline in tmp_path.
+
+The toy stages live in a throw-away package ``toystages`` so the tests can edit a
+stage's helper module and see the key change.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import sys
+from pathlib import Path
+
+import pytest
+from rich.console import Console
+
+from synpipe.config import load_config
+from synpipe.engine import codehash
+from synpipe.engine.runner import Pipeline, Workspace
+from synpipe.engine.spec import StageSpec
+from synpipe.errors import LockError, StageError
+
+STAGE_A = '''
+from toystages.helper import double
+
+def run(ctx):
+    root, files = ctx.raw_files["raw"]
+    total = sum(len(f.read_bytes()) for f in files)
+    if ctx.params["derive.window"] == 99:
+        (ctx.out / "a.txt").write_text("partial")
+        raise RuntimeError("crash in the middle of a stage")
+    (ctx.out / "a.txt").write_text(str(double(total) * ctx.params["derive.window"]))
+'''
+STAGE_B = '''
+def run(ctx):
+    a = int(ctx.inputs["a"].read_text())
+    (ctx.out / "b.txt").write_text(str(a + ctx.params["split.seed"]))
+'''
+HELPER = "def double(x):\n    return 2 * x\n"
+
+
+@pytest.fixture
+def toy(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    pkg = tmp_path / "code" / "toystages"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text(STAGE_A)
+    (pkg / "b.py").write_text(STAGE_B)
+    (pkg / "helper.py").write_text(HELPER)
+    monkeypatch.syspath_prepend(str(tmp_path / "code"))
+    raw = tmp_path / "ws" / "raw"
+    raw.mkdir(parents=True)
+    (raw / "x.dat").write_bytes(b"12345")
+    (raw / "y.dat").write_bytes(b"abc")
+    yield tmp_path
+    for m in [m for m in sys.modules if m.startswith("toystages")]:
+        del sys.modules[m]
+    codehash.clear_caches()
+
+
+SPECS = [
+    StageSpec("a", "toystages.a", "", ("dataset",), {"raw": "raw:{dataset}"},
+              ("derive.window",), ("a.txt",)),
+    StageSpec("b", "toystages.b", "", ("dataset",), {"a": "a:{dataset}/a.txt"},
+              ("split.seed",), ("b.txt",)),
+]
+
+
+def make(tmp: Path, **over) -> Pipeline:
+    data = {"name": "toy", "datasets": {"d": {"raw": "raw"}}, "derive": {"window": 21},
+            "split": {"seed": 0}, "report": {"title": "t"}}
+    for k, v in over.items():
+        data[k] = {**data[k], **v}
+    codehash.clear_caches()
+    for m in [m for m in sys.modules if m.startswith("toystages.")]:
+        del sys.modules[m]
+    importlib.invalidate_caches()
+    cfg = load_config(data=data).resolve_paths(tmp / "ws")
+    return Pipeline(cfg, Workspace(tmp / "ws", console=Console(file=open(os.devnull, "w"))),
+                    specs=SPECS)
+
+
+def states(outcomes) -> dict[str, str]:
+    return {o.id: o.state for o in outcomes}
+
+
+def test_first_run_then_hit(toy: Path) -> None:
+    assert states(make(toy).run()) == {"a:d": "ran", "b:d": "ran"}
+    assert states(make(toy).run()) == {"a:d": "skipped", "b:d": "skipped"}
+    lock = (toy / "ws/data/processed/locks/toy.lock.yaml").read_text()
+    assert "key:" in lock and "x.dat" in lock and "derive.window" in lock
+
+
+def test_miss_on_input_bytes_but_not_on_touch(toy: Path) -> None:
+    make(toy).run()
+    f = toy / "ws/raw/x.dat"
+    os.utime(f, ns=(f.stat().st_atime_ns, f.stat().st_mtime_ns + 10**9))
+    assert states(make(toy).run()) == {"a:d": "skipped", "b:d": "skipped"}
+    f.write_bytes(b"123456")
+    out = make(toy).run()
+    assert states(out) == {"a:d": "ran", "b:d": "ran"}
+    assert "input raw changed (x.dat)" in out[0].reason
+
+
+def test_memo_avoids_rehashing(toy: Path) -> None:
+    make(toy).run()
+    p = make(toy)
+    p.run()
+    assert p.memo.misses == 0 and p.memo.hits == 2
+
+
+def test_miss_on_declared_param_only_downstream(toy: Path) -> None:
+    make(toy).run()
+    out = make(toy, split={"seed": 5}).run()
+    assert states(out) == {"a:d": "skipped", "b:d": "ran"}
+    assert "param split.seed changed to 5" in out[1].reason
+
+
+def test_cosmetic_param_does_not_invalidate(toy: Path) -> None:
+    make(toy).run()
+    assert states(make(toy, report={"title": "another title"}).run()) == {
+        "a:d": "skipped", "b:d": "skipped"}
+
+
+def test_miss_on_helper_code_change(toy: Path) -> None:
+    make(toy).run()
+    helper = toy / "code/toystages/helper.py"
+    helper.write_text("# a comment does not change the code\n" + HELPER)
+    assert states(make(toy).run())["a:d"] == "skipped"
+    helper.write_text("def double(x):\n    return 2 * x + 1\n")
+    out = make(toy).run()
+    assert states(out) == {"a:d": "ran", "b:d": "ran"}
+    assert "code changed (toystages.helper)" in out[0].reason
+
+
+def test_corrupt_entry_is_recomputed(toy: Path) -> None:
+    p = make(toy)
+    p.run()
+    key = p.lock["a:d"]["key"]
+    f = p.ws.store.entry_path(key) / "a.txt"
+    f.write_text("9" * len(f.read_text()))  # same size, other bytes
+    p2 = make(toy)
+    with pytest.warns(UserWarning, match="corrupt"):
+        entry = p2.ws.store.get(key)
+    assert entry is None
+    p.run()
+    assert states(make(toy).run()) == {"a:d": "skipped", "b:d": "skipped"}
+
+
+def test_truncated_manifest_is_recomputed(toy: Path) -> None:
+    p = make(toy)
+    p.run()
+    manifest = p.ws.store.entry_path(p.lock["b:d"]["key"]) / "_manifest.json"
+    manifest.write_text(manifest.read_text()[:20])
+    assert states(make(toy).run()) == {"a:d": "skipped", "b:d": "ran"}
+
+
+def test_interrupted_stage_leaves_nothing_served(toy: Path) -> None:
+    with pytest.raises(RuntimeError, match="crash"):
+        make(toy, derive={"window": 99}).run()
+    p = make(toy, derive={"window": 99})
+    assert not list(p.ws.store.objects.rglob("a.txt"))
+    st = states(p.status())
+    assert st["a:d"] == "missing"
+    # an abandoned temporary folder (kill -9) is cleaned by the next run
+    (p.ws.store.tmp / "deadbeef.1.x").mkdir(parents=True)
+    assert states(make(toy).run()) == {"a:d": "ran", "b:d": "ran"}
+    assert not any(p.ws.store.tmp.iterdir())
+
+
+def test_status_and_dry_run_explain(toy: Path) -> None:
+    assert states(make(toy).status()) == {"a:d": "missing", "b:d": "missing"}
+    make(toy).run()
+    assert states(make(toy).status()) == {"a:d": "fresh", "b:d": "fresh"}
+    (toy / "ws/raw/y.dat").write_bytes(b"changed")
+    st = make(toy).status()
+    assert states(st) == {"a:d": "stale", "b:d": "stale"}
+    assert "y.dat" in st[0].reason and "after a:d" in st[1].reason
+    dry = make(toy).run(dry_run=True)
+    assert states(dry) == {"a:d": "would run", "b:d": "would run"}
+    assert states(make(toy).status())["a:d"] == "stale"  # the dry run ran nothing
+
+
+def test_force_reruns_stage_and_dependents(toy: Path) -> None:
+    make(toy).run()
+    assert states(make(toy).run(force=["a"])) == {"a:d": "ran", "b:d": "ran"}
+    assert states(make(toy).run(force=["b:d"])) == {"a:d": "skipped", "b:d": "ran"}
+    with pytest.raises(Exception, match="expected a stage"):
+        make(toy).run(force=["nope"])
+
+
+def test_missing_output_is_a_bug(toy: Path) -> None:
+    (toy / "code/toystages/b.py").write_text("def run(ctx):\n    pass\n")
+    with pytest.raises(RuntimeError, match="did not write its output b.txt"):
+        make(toy).run()
+
+
+def test_second_run_refuses_with_no_wait(toy: Path) -> None:
+    ws = make(toy).ws
+    with ws.exclusive():
+        other = Workspace(ws.root, console=ws.console)
+        with pytest.raises(LockError, match="in use by synpipe"):
+            with other.exclusive(wait=False):
+                pass
+
+
+def test_stage_error_propagates(toy: Path) -> None:
+    (toy / "code/toystages/b.py").write_text(
+        "from synpipe.errors import StageError\n"
+        "def run(ctx):\n    raise StageError('b: expected something, got nothing')\n")
+    with pytest.raises(StageError, match="expected something"):
+        make(toy).run()

@@ -1,0 +1,97 @@
+"""The tables CI reproduces: regenerate (``make tables``) or compare with ``tests/expected/``.
+
+The headline tables of the report are computed from ``metrics.parquet`` by
+:mod:`synpipe.report.tables`; a run on the small demo corpus is compared with the
+committed copy within the tolerances in ``tests/expected/tolerances.yaml``.
+
+Usage: ``python tests/expected_tables.py --write`` (what ``make tables`` runs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import yaml
+
+REPO = Path(__file__).resolve().parents[1]
+EXPECTED = REPO / "tests" / "expected"
+TOLERANCES = EXPECTED / "tolerances.yaml"
+
+
+def run_small_demo(workspace: Path) -> Path:
+    """Write the small demo corpus into ``workspace`` and run the demo pipeline there."""
+    from typer.testing import CliRunner
+
+    from synpipe.cli import app
+
+    runner = CliRunner()
+    corpus = workspace / "data" / "raw" / "demo"
+    r = runner.invoke(app, ["demo", "--size", "small", "--out", str(corpus)])
+    if r.exit_code != 0:
+        raise RuntimeError(r.output)
+    r = runner.invoke(app, ["run", "--config", str(REPO / "configs" / "demo.yaml"),
+                            "-C", str(workspace)])
+    if r.exit_code != 0:
+        raise RuntimeError(r.output)
+    return workspace / "reports" / "demo"
+
+
+def tables_from_metrics(metrics: pd.DataFrame) -> dict[str, pd.DataFrame]:
+    from synpipe.report.tables import error_curve_table, headline_table
+
+    return {"headline": headline_table(metrics), "error_curve": error_curve_table(metrics)}
+
+
+def compare(name: str, actual: pd.DataFrame, expected: pd.DataFrame,
+            tol: dict[str, dict[str, float]]) -> list[str]:
+    """Mismatches between two tables, one readable line each (empty when they agree)."""
+    problems = []
+    if list(actual.columns) != list(expected.columns):
+        return [f"{name}: expected columns {list(expected.columns)}, got {list(actual.columns)}"]
+    if len(actual) != len(expected):
+        return [f"{name}: expected {len(expected)} rows, got {len(actual)}"]
+    default = tol.get("default", {"rtol": 1e-6, "atol": 1e-9})
+    for col in expected.columns:
+        a, e = actual[col].to_numpy(), expected[col].to_numpy()
+        if pd.api.types.is_numeric_dtype(expected[col]):
+            t = tol.get(col, default)
+            bad = ~np.isclose(a.astype(float), e.astype(float), rtol=t["rtol"], atol=t["atol"])
+        else:
+            bad = a.astype(str) != e.astype(str)
+        for i in np.flatnonzero(bad):
+            problems.append(f"{name} row {i} ({actual.iloc[i, 0]}, {actual.iloc[i, 1]}) {col}: "
+                            f"expected {e[i]}, got {a[i]}")
+    return problems
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--write", action="store_true", help="overwrite tests/expected/")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        report = run_small_demo(Path(tmp))
+        metrics = pd.read_parquet(report / "metrics.parquet")
+    tables = tables_from_metrics(metrics)
+    tol = yaml.safe_load(TOLERANCES.read_text())
+    problems = []
+    for name, df in tables.items():
+        path = EXPECTED / f"demo_small_{name}.csv"
+        if args.write:
+            df.to_csv(path, index=False, float_format="%.10g")
+            print(f"wrote {path.relative_to(REPO)} ({len(df)} rows)")
+        elif path.exists():
+            problems += compare(name, df, pd.read_csv(path), tol.get(name, {}))
+    for p in problems:
+        print(p)
+    return 1 if problems else 0
+
+
+if __name__ == "__main__":
+    os.chdir(REPO)
+    sys.exit(main())

@@ -1,0 +1,114 @@
+"""The whole pipeline on the small demo corpus, through the CLI, as `make demo` runs it.
+
+Also the CI table check: the report's headline tables against ``tests/expected/``.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import yaml
+from expected_tables import EXPECTED, TOLERANCES, compare, run_small_demo, tables_from_metrics
+from typer.testing import CliRunner
+
+from synpipe.cli import app
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG = str(REPO / "configs" / "demo.yaml")
+
+
+@pytest.fixture(scope="session")
+def demo_ws(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    ws = tmp_path_factory.mktemp("demo_ws")
+    run_small_demo(ws)
+    return ws
+
+
+def invoke(*args: str):
+    return CliRunner().invoke(app, list(args))
+
+
+def test_demo_outputs_exist_and_parse(demo_ws: Path) -> None:
+    rep = demo_ws / "reports" / "demo"
+    html = (rep / "index.html").read_text()
+    assert "<table>" in html and "Headline numbers" in html
+    for src in html.split("src='")[1:]:
+        png = rep / src.split("'")[0]
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    figures = sorted(p.name for p in (rep / "figures").glob("*.png"))
+    assert len(figures) == 8
+    m = pd.read_parquet(rep / "metrics.parquet")
+    assert {"dataset", "model", "variant", "split", "metric", "value",
+            "n_synergies"} <= set(m.columns)
+    assert set(m.dataset) == {"bimanual", "grasps"}
+    assert m.value.notna().all()
+    for f in (rep / "models").glob("*.json"):
+        model = json.loads(f.read_text())
+        assert {"joint_names", "mean", "components", "explained_variance_ratio",
+                "units"} <= set(model)
+        assert len(model["components"]) == model["n_synergies"]
+        assert all(len(c) == len(model["joint_names"]) for c in model["components"])
+    bim = json.loads((rep / "models" / "bimanual.pca_pos.json").read_text())
+    assert bim["joint_names"][0] == "LSx_joint" and len(bim["joint_names"]) == 14
+    for s in bim["synergy_ranges"]:  # min/max configurations inside the MMM limits
+        assert s["alpha_min"] < 0 < s["alpha_max"]
+
+
+def test_headline_tables_match_expected(demo_ws: Path) -> None:
+    metrics = pd.read_parquet(demo_ws / "reports" / "demo" / "metrics.parquet")
+    tol = yaml.safe_load(TOLERANCES.read_text())
+    problems = []
+    for name, df in tables_from_metrics(metrics).items():
+        path = EXPECTED / f"demo_small_{name}.csv"
+        assert path.is_file(), f"{path} missing: run `make tables`"
+        problems += compare(name, df, pd.read_csv(path), tol[name])
+    assert not problems, "\n".join(problems[:20])
+
+
+def test_compare_detects_a_change(demo_ws: Path) -> None:
+    metrics = pd.read_parquet(demo_ws / "reports" / "demo" / "metrics.parquet")
+    head = tables_from_metrics(metrics)["headline"]
+    off = head.copy()
+    off.loc[0, "test_mse_rad2"] *= 1.001
+    assert compare("headline", off, head, {"default": {"rtol": 1e-6, "atol": 0}})
+
+
+def test_rerun_skips_everything(demo_ws: Path) -> None:
+    r = invoke("run", "--config", CONFIG, "-C", str(demo_ws))
+    assert r.exit_code == 0, r.output
+    assert "running" not in r.output
+    assert r.output.count("skipped") >= 17
+
+
+def test_status_and_dry_run(demo_ws: Path) -> None:
+    r = invoke("status", "--config", CONFIG, "-C", str(demo_ws))
+    assert r.exit_code == 0 and "fresh" in r.output and "stale" not in r.output
+    r = invoke("run", "--dry-run", "--force", "fit:grasps/pca_pos", "--config", CONFIG,
+               "-C", str(demo_ws))
+    assert r.exit_code == 0, r.output
+    assert "would run" in r.output and "evaluate:grasps/pca_pos" in r.output
+
+
+def test_model_param_change_reruns_only_that_fit(demo_ws: Path, tmp_path: Path) -> None:
+    cfg = yaml.safe_load(Path(CONFIG).read_text())
+    cfg["datasets"]["grasps"]["models"]["pca_pos"]["n_synergies"] = 4
+    cfg["report"]["title"] = "another title (cosmetic)"
+    p = tmp_path / "changed.yaml"
+    p.write_text(yaml.safe_dump(cfg))
+    ws = tmp_path / "ws"
+    shutil.copytree(demo_ws, ws, symlinks=True)
+    r = invoke("run", "--config", str(p), "-C", str(ws))
+    assert r.exit_code == 0, r.output
+    ran = [line.split()[1] for line in r.output.splitlines() if line.startswith("running")]
+    assert ran == ["fit:grasps/pca_pos", "evaluate:grasps/pca_pos", "report"]
+
+
+def test_help_on_every_command() -> None:
+    for cmd in ["demo", "run", "ingest", "calibrate", "derive", "split", "fit", "evaluate",
+                "report", "status"]:
+        r = invoke(cmd, "--help")
+        assert r.exit_code == 0 and "--help" in r.output, cmd

@@ -56,7 +56,7 @@ NoWaitOpt = Annotated[bool, typer.Option(
 
 def default_config_for(raw: Path, name: str, workspace: Path) -> dict[str, Any]:
     """The default pipeline for a folder: one dataset per sub-folder holding files."""
-    raw = (workspace / raw).resolve() if not raw.is_absolute() else raw
+    raw = raw.resolve()  # a command-line path: relative to the current folder
     if not raw.is_dir():
         raise ConfigError(f"--raw {raw}: expected a folder of recordings, got "
                           f"{'a file' if raw.exists() else 'nothing there'}")

@@ -73,10 +73,15 @@ class Recording:
     @property
     def group(self) -> str:
         """The task or grasp type, used for stratified splits and per-group figures."""
-        return str(self.meta.get("task", "") or "")
+        return group_of(self.meta)
 
     def replace(self, **changes: Any) -> Recording:
         return dataclasses.replace(self, **changes)
+
+
+def group_of(meta: Mapping[str, Any]) -> str:
+    """The task or grasp type recorded in a recording's metadata ('' if none)."""
+    return str(meta.get("task", "") or "")
 
 
 def check_recording(rec: Recording, *, where: str | None = None) -> Recording:

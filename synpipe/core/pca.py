@@ -121,3 +121,41 @@ def synergy_ranges(mean: np.ndarray, components: np.ndarray, lo: np.ndarray,
             a_lo = np.where(e > 0, (lo - mean) / e, np.where(e < 0, (hi - mean) / e, -np.inf))
         out[i] = (np.max(a_lo), np.min(a_hi)) if inside else (np.nan, np.nan)
     return out
+
+
+def reconstruction_curve(model: PosturalSynergies, X: np.ndarray,
+                         n_joints: int) -> dict[str, np.ndarray]:
+    """Reconstruction errors of ``X`` from k = 1 .. n_components synergies, in one pass.
+
+    The coefficients are computed once; the reconstruction from k synergies is that
+    from k - 1 plus one rank-one term, so the whole curve costs about one projection
+    rather than n_components of them.
+
+    Parameters
+    ----------
+    X : ndarray, shape (n_samples, n_features)
+        The first ``n_joints`` features are joint angles (rad), any further ones
+        velocities (rad/s).
+
+    Returns
+    -------
+    dict of ndarray, each shape (n_components,)
+        ``mse_rad2`` and ``error_pct_max_angle`` of the angles, and
+        ``mse_velocity_rad2_s2`` when ``X`` has velocity features.
+    """
+    X = np.asarray(X, dtype=np.float64)
+    A = model.transform(X, model.components_.shape[0])
+    resid = X - model.mean_  # in feature units
+    peak = float(np.max(np.abs(X[:, :n_joints])))
+    n = model.components_.shape[0]
+    out = {"mse_rad2": np.empty(n), "error_pct_max_angle": np.empty(n)}
+    if X.shape[1] > n_joints:
+        out["mse_velocity_rad2_s2"] = np.empty(n)
+    for k in range(n):
+        resid -= np.outer(A[:, k], model.components_[k] * model.scale_)
+        m = float(np.mean(resid[:, :n_joints] ** 2))
+        out["mse_rad2"][k] = m
+        out["error_pct_max_angle"][k] = 100.0 * np.sqrt(m) / peak if peak > 0 else np.nan
+        if X.shape[1] > n_joints:
+            out["mse_velocity_rad2_s2"][k] = float(np.mean(resid[:, n_joints:] ** 2))
+    return out

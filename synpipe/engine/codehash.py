@@ -24,14 +24,32 @@ PACKAGE = "synpipe"
 
 
 @functools.cache
-def _module_file(name: str) -> Path | None:
+def _package_root(top: str) -> Path | None:
     try:
-        spec = importlib.util.find_spec(name)
+        spec = importlib.util.find_spec(top)
     except (ImportError, ValueError):
         return None
-    if spec is None or spec.origin is None or not spec.origin.endswith(".py"):
+    if spec is None or not spec.submodule_search_locations:
         return None
-    return Path(spec.origin)
+    return Path(next(iter(spec.submodule_search_locations)))
+
+
+@functools.cache
+def _module_file(name: str) -> Path | None:
+    """Source file of a module of a package, found on disk without importing anything.
+
+    (``importlib.util.find_spec`` of a submodule imports its parents, which would
+    pull numpy, h5py, matplotlib ... into a run that only checks the cache.)
+    """
+    top, *rest = name.split(".")
+    root = _package_root(top)
+    if root is None:
+        return None
+    base = root.joinpath(*rest)
+    for cand in (base.with_suffix(".py") if rest else None, base / "__init__.py"):
+        if cand is not None and cand.is_file():
+            return cand
+    return None
 
 
 def _imports(tree: ast.Module, module: str, is_pkg: bool) -> tuple[set[str], set[str]]:
@@ -78,8 +96,13 @@ def _module_digest(name: str) -> tuple[str, frozenset[str], frozenset[str]]:
 
 
 @functools.cache
+def _distributions() -> dict[str, list[str]]:
+    return dict(importlib.metadata.packages_distributions())
+
+
+@functools.cache
 def _dist_version(top: str) -> str:
-    dists = importlib.metadata.packages_distributions().get(top, [])
+    dists = _distributions().get(top, [])
     out = []
     for d in sorted(set(dists)):
         try:
@@ -122,5 +145,6 @@ def code_hash(module: str) -> tuple[str, dict[str, str]]:
 
 def clear_caches() -> None:
     """Forget parsed modules (tests edit code between runs)."""
+    _package_root.cache_clear()
     _module_file.cache_clear()
     _module_digest.cache_clear()

@@ -26,6 +26,10 @@ from synpipe.engine.store import Entry, Store
 from synpipe.errors import ConfigError, LockError, StageError
 from synpipe.fsutil import atomic_write_text
 
+# libyaml when present: the lock file holds every raw file's hash
+_Dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+_Loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
 PROCESSED = Path("data") / "processed"
 REPORTS = Path("reports")
 
@@ -108,7 +112,7 @@ class Pipeline:
     # -- lock file --------------------------------------------------------------------
     def _read_lock(self) -> dict[str, Any]:
         try:
-            data = yaml.safe_load(self.ws.lock_path(self.cfg.name).read_text())
+            data = yaml.load(self.ws.lock_path(self.cfg.name).read_text(), Loader=_Loader)
             return dict(data.get("stages", {})) if isinstance(data, dict) else {}
         except (OSError, yaml.YAMLError):
             return {}
@@ -119,8 +123,8 @@ class Pipeline:
         order = [i.id for i in self.instances]
         stages = {k: self.lock[k] for k in order if k in self.lock}
         text = "# synpipe lock file: per stage its cache key, inputs, params and outputs\n"
-        text += yaml.safe_dump({"pipeline": self.cfg.name, "stages": stages}, sort_keys=False,
-                               width=100)
+        text += yaml.dump({"pipeline": self.cfg.name, "stages": stages}, Dumper=_Dumper,
+                          sort_keys=False, width=100)
         atomic_write_text(path, text)
 
     # -- selection --------------------------------------------------------------------
@@ -219,16 +223,20 @@ class Pipeline:
                 why = "forced" if inst.id in forced else self._why(inst, inputs, closure)
                 self.console.print(f"[cyan]running[/] {inst.id} [dim]({why})[/]")
                 entry = self._execute(inst, key, entries)
-                outcomes.append(Outcome(inst.id, "ran", why, time.perf_counter() - t0))
+                secs = time.perf_counter() - t0
+                self.console.print(f"  [dim]{inst.id} done in {secs:.1f} s[/]")
+                outcomes.append(Outcome(inst.id, "ran", why, secs))
             entries[inst.id] = entry
-            self.lock[inst.id] = {
+            record = {
                 "key": key,
                 "inputs": inputs,
                 "params": inst.params,
                 "code": closure,
                 "outputs": entry.output_hashes,
             }
-            self._write_lock()
+            if self.lock.get(inst.id) != record:
+                self.lock[inst.id] = record
+                self._write_lock()
             self.memo.save()
         if publish and "report" in entries:
             self._publish(entries["report"])

@@ -6,7 +6,8 @@ reads, no per-value overhead), while Parquet wants one long table.  Parquet is u
 for the metrics tables, where long format is the point.
 
 Layout: ``/recordings/<id>/{time, values, velocities?}`` with attributes
-``joint_names`` and ``units`` and the metadata as JSON bytes in a ``meta`` dataset; ``/`` carries
+``joint_names`` and ``units``, the metadata as JSON bytes in a ``meta`` dataset and
+its large numeric arrays (root trajectories) as datasets under ``meta_arrays/``; ``/`` carries
 ``synpipe_store = 1``.  Files are written without HDF5 time stamps, so equal content
 gives equal bytes and therefore equal cache keys downstream.
 """
@@ -14,8 +15,9 @@ gives equal bytes and therefore equal cache keys downstream.
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from pathlib import Path
+from typing import Any
 
 import h5py
 import numpy as np
@@ -24,6 +26,7 @@ from synpipe.errors import FormatError
 from synpipe.recording import Recording, Units
 
 STORE_VERSION = 1
+ARRAY_META_MIN = 32  # numeric metadata with at least this many values is stored as an array
 
 
 def write_recordings(path: Path, recordings: Iterable[Recording]) -> int:
@@ -42,12 +45,39 @@ def write_recordings(path: Path, recordings: Iterable[Recording]) -> int:
                                  track_times=False)
             g.attrs["joint_names"] = json.dumps(list(rec.joint_names))
             g.attrs["units"] = rec.units.value
-            # a dataset, not an attribute: attributes are limited to 64 kB and metadata
-            # such as a root trajectory can be larger
-            meta = json.dumps(dict(rec.meta), sort_keys=True).encode()
+            # numeric arrays in the metadata (a root trajectory) as datasets: parsing
+            # them back from JSON costs more than the joint angles themselves
+            plain, arrays = _split_meta(rec.meta)
+            for k, arr in arrays.items():
+                g.create_dataset(f"meta_arrays/{k}", data=arr, track_times=False)
+            # a dataset, not an attribute: attributes are limited to 64 kB
+            meta = json.dumps(plain, sort_keys=True).encode()
             g.create_dataset("meta", data=np.frombuffer(meta, dtype=np.uint8), track_times=False)
             n += 1
     return n
+
+
+def _split_meta(meta: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    plain: dict[str, Any] = {}
+    arrays: dict[str, np.ndarray] = {}
+    for k, v in meta.items():
+        if isinstance(v, np.ndarray) or (isinstance(v, list) and len(v) >= ARRAY_META_MIN):
+            arr = np.asarray(v)
+            if arr.dtype.kind in "fiu" and arr.ndim >= 1 and arr.size >= ARRAY_META_MIN:
+                arrays[k] = arr
+                continue
+            if isinstance(v, np.ndarray):
+                v = v.tolist()
+        plain[k] = v
+    return plain, arrays
+
+
+def _join_meta(g: h5py.Group) -> dict[str, Any]:
+    meta: dict[str, Any] = json.loads(g["meta"][()].tobytes())
+    if "meta_arrays" in g:
+        for k, ds in g["meta_arrays"].items():
+            meta[k] = ds[()]
+    return meta
 
 
 def read_recordings(path: Path, ids: Iterable[str] | None = None) -> list[Recording]:
@@ -74,6 +104,18 @@ def read_recordings(path: Path, ids: Iterable[str] | None = None) -> list[Record
                 values=g["values"][()],
                 units=Units(g.attrs["units"]),
                 velocities=vel,
-                meta=json.loads(g["meta"][()].tobytes()),
+                meta=_join_meta(g),
             ))
     return out
+
+
+def read_units(path: Path) -> dict[str, Units]:
+    """Units of every recording of a store, without reading the arrays."""
+    with h5py.File(path, "r") as f:
+        return {k: Units(g.attrs["units"]) for k, g in f["recordings"].items()}
+
+
+def read_meta(path: Path) -> dict[str, dict[str, Any]]:
+    """id -> metadata of every recording of a store, without reading the arrays."""
+    with h5py.File(path, "r") as f:
+        return {k: json.loads(g["meta"][()].tobytes()) for k, g in f["recordings"].items()}

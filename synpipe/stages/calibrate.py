@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import shutil
+from pathlib import Path
+
 import numpy as np
 
 from synpipe.core.calibration import joint_angles_from_raw
 from synpipe.engine.context import StageContext, raise_or_quarantine
 from synpipe.errors import CalibrationError
-from synpipe.io.store import read_recordings, write_recordings
+from synpipe.io.store import read_recordings, read_units, write_recordings
 from synpipe.recording import Recording, Units, check_radians
 from synpipe.stages._common import read_json, write_quarantine
 
@@ -29,7 +32,17 @@ def calibrate_recording(rec: Recording) -> Recording:
     return rec.replace(values=q, units=Units.RAD)
 
 
+def needs_calibration(store: Path) -> bool:
+    return any(u is not Units.RAD for u in read_units(store).values())
+
+
 def run(ctx: StageContext) -> None:
+    if not needs_calibration(ctx.inputs["recordings"]):
+        # nothing to map: the output is the input, byte for byte
+        shutil.copyfile(ctx.inputs["recordings"], ctx.out / "recordings.h5")
+        shutil.copyfile(ctx.inputs["quarantine"], ctx.out / "quarantine.json")
+        ctx.note("all recordings already in rad, passed through")
+        return
     recs = read_recordings(ctx.inputs["recordings"])
     results, failures = ctx.map(calibrate_recording, recs, desc="calibrating",
                                 labels=[r.meta.get("source_file", r.id) for r in recs])

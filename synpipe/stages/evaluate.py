@@ -6,8 +6,7 @@ import numpy as np
 import pandas as pd
 
 from synpipe.core.features import stack_frames
-from synpipe.core.metrics import error_percent_of_max_angle, mse
-from synpipe.core.pca import PosturalSynergies, n_for_variance
+from synpipe.core.pca import PosturalSynergies, n_for_variance, reconstruction_curve
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
 from synpipe.io.store import read_recordings
@@ -25,18 +24,12 @@ def model_from_npz(z: np.lib.npyio.NpzFile) -> PosturalSynergies:
     return m
 
 
-def error_rows(model: PosturalSynergies, X: np.ndarray, nj: int, split: str,
-               ks: range) -> list[tuple[str, str, float, int]]:
+def error_rows(model: PosturalSynergies, X: np.ndarray, nj: int,
+               split: str) -> list[tuple[str, str, float, int]]:
     """(split, metric, value, k) for reconstructions with k = 1..n synergies."""
-    rows = []
-    for k in ks:
-        R = model.reconstruct(X, k)
-        rows.append((split, "mse_rad2", mse(X[:, :nj], R[:, :nj]), k))
-        rows.append((split, "error_pct_max_angle",
-                     error_percent_of_max_angle(X[:, :nj], R[:, :nj]), k))
-        if X.shape[1] > nj:
-            rows.append((split, "mse_velocity_rad2_s2", mse(X[:, nj:], R[:, nj:]), k))
-    return rows
+    curve = reconstruction_curve(model, X, nj)
+    return [(split, metric, float(v), k + 1) for k in range(model.components_.shape[0])
+            for metric, values in curve.items() for v in (values[k],)]
 
 
 def run(ctx: StageContext) -> None:
@@ -64,7 +57,7 @@ def run(ctx: StageContext) -> None:
             continue
         recs = read_recordings(ctx.inputs["recordings"], ids)
         X = stack_frames(recs, features)
-        rows.extend(error_rows(model, X, nj, split, range(1, ratio.shape[0] + 1)))
+        rows.extend(error_rows(model, X, nj, split))
         rows.append((split, "n_recordings", len(ids), np.nan))
         rows.append((split, "n_frames", X.shape[0], np.nan))
         if split == "test":

@@ -7,14 +7,15 @@ from collections import Counter
 from synpipe.core.split import SPLITS, split_recordings
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
-from synpipe.io.store import read_recordings
+from synpipe.io.store import read_meta
+from synpipe.recording import group_of
 from synpipe.stages._common import write_json
 
 
 def run(ctx: StageContext) -> None:
-    recs = read_recordings(ctx.inputs["recordings"])
-    ids = [r.id for r in recs]
-    groups = [r.group for r in recs] if ctx.param("split.stratify") else None
+    meta = read_meta(ctx.inputs["recordings"])
+    ids = list(meta)
+    groups = [group_of(m) for m in meta.values()] if ctx.param("split.stratify") else None
     assign = split_recordings(ids, groups, ctx.param("split.ratios"), ctx.param("split.seed"))
     counts = Counter(assign.values())
     for s in ("train", "test"):

@@ -6,7 +6,12 @@ import numpy as np
 import pytest
 
 from synpipe.core.metrics import error_percent_of_max_angle, mse
-from synpipe.core.pca import PosturalSynergies, n_for_variance, synergy_ranges
+from synpipe.core.pca import (
+    PosturalSynergies,
+    n_for_variance,
+    reconstruction_curve,
+    synergy_ranges,
+)
 from synpipe.errors import StageError
 
 
@@ -81,3 +86,19 @@ def test_error_percent() -> None:
 def test_too_few_samples() -> None:
     with pytest.raises(StageError, match="expected at least 2 samples"):
         PosturalSynergies().fit(np.zeros((1, 3)))
+
+
+def test_reconstruction_curve_matches_direct_reconstruction() -> None:
+    rng = np.random.default_rng(4)
+    X = rng.normal(size=(300, 8)) @ rng.normal(size=(8, 8))
+    for standardize in (False, True):
+        m = PosturalSynergies(standardize=standardize).fit(X)
+        curve = reconstruction_curve(m, X, n_joints=4)
+        for k in range(1, 9):
+            R = m.reconstruct(X, k)
+            assert curve["mse_rad2"][k - 1] == pytest.approx(mse(X[:, :4], R[:, :4]), rel=1e-9,
+                                                             abs=1e-20)
+            assert curve["mse_velocity_rad2_s2"][k - 1] == pytest.approx(
+                mse(X[:, 4:], R[:, 4:]), rel=1e-9, abs=1e-20)
+            assert curve["error_pct_max_angle"][k - 1] == pytest.approx(
+                error_percent_of_max_angle(X[:, :4], R[:, :4]), rel=1e-9, abs=1e-12)

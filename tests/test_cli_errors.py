@@ -1,0 +1,175 @@
+"""Bad input through the CLI: one error line, non-zero exit, nothing cached; --on-error skip."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from synpipe.cli import app
+from synpipe.demo.corpus import DemoSize, write_demo_corpus
+from synpipe.io.mmm import MMM_ARM_JOINTS, write_mmm
+from synpipe.recording import Recording
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def corpus(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("corpus")
+    write_demo_corpus(root / "demo", DemoSize.SMALL, seed=0)
+    return root / "demo"
+
+
+@pytest.fixture
+def ws(tmp_path: Path, corpus: Path) -> Path:
+    shutil.copytree(corpus, tmp_path / "data" / "raw" / "demo")
+    return tmp_path
+
+
+def invoke(ws: Path, *args: str):
+    return CliRunner().invoke(app, [*args, "-C", str(ws)])
+
+
+def run_demo(ws: Path, *extra: str):
+    return invoke(ws, "run", "--config", str(REPO / "configs" / "demo.yaml"), *extra)
+
+
+def error_lines(result) -> list[str]:
+    return [ln for ln in result.stderr.splitlines() if ln.startswith("error:")]
+
+
+def one_xml(ws: Path) -> Path:
+    return sorted((ws / "data/raw/demo/bimanual").glob("*.xml"))[0]
+
+
+def assert_nothing_cached_for(ws: Path, stage: str) -> None:
+    lock = ws / "data/processed/locks/demo.lock.yaml"
+    if lock.exists():
+        stages = yaml.safe_load(lock.read_text())["stages"]
+        assert not any(k.startswith(stage) and k.endswith("bimanual") for k in stages)
+
+
+def test_truncated_xml(ws: Path) -> None:
+    f = one_xml(ws)
+    f.write_bytes(f.read_bytes()[: f.stat().st_size // 2])
+    r = run_demo(ws)
+    assert r.exit_code == 1
+    (line,) = error_lines(r)
+    assert f.name in line and "line" in line and "expected" in line
+    assert "Traceback" not in r.output
+    assert_nothing_cached_for(ws, "ingest")
+
+
+def test_wrong_value_count(ws: Path) -> None:
+    f = one_xml(ws)
+    text = f.read_text()
+    i = text.index("<JointPosition>", text.index("<MotionFrame>") + 1000)
+    j = text.index(" ", i)
+    f.write_text(text[:j] + text[text.index(" ", j + 1):])
+    r = run_demo(ws)
+    assert r.exit_code == 1
+    (line,) = error_lines(r)
+    assert f.name in line and "frame" in line and "expected 14 values" in line and "got 13" in line
+
+
+def _replace_first_value(f: Path, value: str) -> None:
+    text = f.read_text()
+    i = text.index("<JointPosition>") + len("<JointPosition>")
+    j = text.index(" ", i)
+    f.write_text(text[:i] + value + text[j:])
+
+
+@pytest.mark.parametrize(("value", "expected"), [("95.0", "degrees"), ("nan", "finite")])
+def test_degrees_and_nan(ws: Path, value: str, expected: str) -> None:
+    f = one_xml(ws)
+    _replace_first_value(f, value)
+    r = run_demo(ws)
+    assert r.exit_code == 1
+    (line,) = error_lines(r)
+    assert f.name in line and "frame 0" in line and expected in line, line
+
+
+def test_unknown_joint_in_config(ws: Path, tmp_path: Path) -> None:
+    cfg = yaml.safe_load((REPO / "configs/demo.yaml").read_text())
+    cfg["datasets"]["bimanual"]["joints"][0] = "LSq_joint"
+    p = tmp_path / "c.yaml"
+    p.write_text(yaml.safe_dump(cfg))
+    r = invoke(ws, "run", "--config", str(p))
+    assert r.exit_code == 1
+    (line,) = error_lines(r)
+    assert "expected joint LSq_joint" in line
+
+
+def test_too_short_recording_fails_then_skip_quarantines(ws: Path) -> None:
+    f = one_xml(ws)
+    t = np.arange(10) / 100.0
+    q = np.tile(np.linspace(0.1, 0.2, 14), (10, 1))
+    write_mmm(f, Recording("short", MMM_ARM_JOINTS, t, q, meta={"subject": "b01"}),
+              task="pour", obj="cup", repetition=1)
+    r = run_demo(ws)
+    assert r.exit_code == 1
+    (line,) = error_lines(r)
+    assert f.name in line and "expected at least 21 frames" in line and "got 10" in line
+    assert_nothing_cached_for(ws, "derive")
+    r = run_demo(ws, "--on-error", "skip")
+    assert r.exit_code == 0, r.output
+    html = (ws / "reports/demo/index.html").read_text()
+    assert f.name in html and "expected at least 21 frames" in html
+
+
+def test_bad_config_one_line_per_field(ws: Path, tmp_path: Path) -> None:
+    p = tmp_path / "bad.yaml"
+    p.write_text("name: demo\njobs: 0\nderive: {window: 20}\ndatasets:\n  a: {raw: x, colour: red}\n")
+    r = invoke(ws, "run", "--config", str(p))
+    assert r.exit_code == 1
+    lines = error_lines(r)
+    assert len(lines) == 3, lines
+    assert any("jobs" in ln and "greater than or equal to 1" in ln for ln in lines)
+    assert any("derive" in ln and "window: expected an odd number" in ln for ln in lines)
+    assert any("datasets.a.colour" in ln for ln in lines)
+
+
+def test_yaml_syntax_error(ws: Path, tmp_path: Path) -> None:
+    p = tmp_path / "bad.yaml"
+    p.write_text("name: demo\ndatasets: [\n")
+    r = invoke(ws, "run", "--config", str(p))
+    assert r.exit_code == 1
+    (line,) = error_lines(r)
+    assert "bad.yaml:line" in line and "expected valid YAML" in line
+
+
+def test_missing_raw_folder(ws: Path) -> None:
+    r = invoke(ws, "run", "--raw", "no/such/folder", "--name", "x")
+    assert r.exit_code == 1
+    (line,) = error_lines(r)
+    assert "expected a folder of recordings, got nothing there" in line
+    r = invoke(ws, "run", "--raw", "data/raw/demo")
+    assert r.exit_code == 1 and "expected --name" in error_lines(r)[0]
+
+
+def test_raw_folder_runs_default_pipeline(ws: Path) -> None:
+    r = invoke(ws, "run", "--raw", str(ws / "data/raw/demo"), "--name", "mine")
+    assert r.exit_code == 0, r.output
+    assert (ws / "reports/mine/index.html").is_file()
+    assert {p.name for p in (ws / "reports/mine/models").iterdir()} == {
+        "bimanual.pca_pos.json", "bimanual.pca_posvel.json", "grasps.pca_pos.json",
+        "grasps.pca_posvel.json"}
+
+
+def test_user_files_are_not_modified(ws: Path) -> None:
+    raw = ws / "data/raw/demo"
+    before = {p: p.read_bytes() for p in raw.rglob("*") if p.is_file()}
+    assert run_demo(ws).exit_code == 0
+    after = {p: p.read_bytes() for p in raw.rglob("*") if p.is_file()}
+    assert before == after
+
+
+def test_unknown_force_target(ws: Path) -> None:
+    r = run_demo(ws, "--force", "fitt")
+    assert r.exit_code == 1
+    assert "expected a stage" in error_lines(r)[0]

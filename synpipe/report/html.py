@@ -34,7 +34,7 @@ def _table(df: pd.DataFrame) -> str:
         for i, c in enumerate(df.columns):
             v = row[c]
             if isinstance(v, float):
-                s = f"{v:.3g}" if abs(v) < 0.01 else f"{v:.2f}"
+                s = f"{v:.4g}" if abs(v) < 1 else f"{v:.2f}"
             else:
                 s = str(v)
             cells.append(f"<td class='l'>{html.escape(s)}</td>" if i < 3 else f"<td>{s}</td>")

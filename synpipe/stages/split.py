@@ -15,6 +15,9 @@ from synpipe.stages._common import write_json
 def run(ctx: StageContext) -> None:
     meta = read_meta(ctx.inputs["recordings"])
     ids = list(meta)
+    if len(ids) < 2:
+        raise StageError(f"{ctx.instance}: expected at least 2 recordings to split into train and "
+                         f"test, got {len(ids)}")
     groups = [group_of(m) for m in meta.values()] if ctx.param("split.stratify") else None
     assign = split_recordings(ids, groups, ctx.param("split.ratios"), ctx.param("split.seed"))
     counts = Counter(assign.values())

@@ -17,7 +17,7 @@ from sklearn.decomposition import PCA
 from synpipe.errors import StageError
 
 
-class PosturalSynergies(TransformerMixin, BaseEstimator):  # type: ignore[misc]
+class PosturalSynergies(TransformerMixin, BaseEstimator):
     """PCA postural synergies.
 
     Parameters

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import html
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import pandas as pd
 
@@ -43,7 +43,7 @@ def _table(df: pd.DataFrame) -> str:
 
 
 def render_index(*, title: str, name: str, headline: pd.DataFrame,
-                 figures: dict[str, Sequence[tuple[str, str]]], models: Sequence[str],
+                 figures: Mapping[str, Sequence[tuple[str, str]]], models: Sequence[str],
                  quarantine: Sequence[dict[str, str]]) -> str:
     """The HTML text of ``index.html``; figure and model paths are relative."""
     parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}"

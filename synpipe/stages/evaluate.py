@@ -76,7 +76,7 @@ def run(ctx: StageContext) -> None:
     df["value"] = df["value"].astype(np.float64)
     df["n_synergies"] = df["n_synergies"].astype("Int64")
     df.to_parquet(ctx.out / "metrics.parquet", index=False)
-    np.savez(ctx.out / "example.npz", **example)
+    np.savez(ctx.out / "example.npz", **example)  # type: ignore[arg-type]
     test = df[(df.split == "test") & (df.n_synergies == k_head)]
     err = test.loc[test.metric == "error_pct_max_angle", "value"].iloc[0]
     m2 = test.loc[test.metric == "mse_rad2", "value"].iloc[0]

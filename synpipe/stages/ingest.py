@@ -32,10 +32,10 @@ def select_joints(rec: Recording, joints: list[str] | None) -> Recording:
 
 
 def read_file(path: Path, *, root: Path, fmt: str | None,
-              joints: list[str] | None) -> list[Recording] | None:
-    """All recordings of one raw file, ids made unique by their path; None if not a recording."""
+              joints: list[str] | None) -> list[Recording]:
+    """All recordings of one raw file, ids made unique by their path; [] if not a recording."""
     if fmt is None and sniff_format(path) is None:
-        return None
+        return []
     recs = read_any(path, fmt)
     rel = path.relative_to(root)
     stem = rel.as_posix().split(".")[0].replace("/", "__")
@@ -56,8 +56,9 @@ def run(ctx: StageContext) -> None:
     labels = [str(f.relative_to(root)) for f in files]
     results, failures = ctx.map(reader, files, desc="reading", labels=labels)
     raise_or_quarantine(failures, on_error)
-    ignored = [lab for lab, r, in zip(labels, results, strict=True) if r is None
-               and lab not in {f.item for f in failures}]
+    failed = {f.item for f in failures}
+    ignored = [lab for lab, r in zip(labels, results, strict=True)
+               if not r and lab not in failed]
     recs = [rec for r in results if r for rec in r]
     if ignored:
         ctx.note(f"{len(ignored)} file(s) no reader recognises were ignored "

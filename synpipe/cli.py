@@ -24,7 +24,7 @@ from synpipe.errors import ConfigError, SynpipeError
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Raw hand and arm recordings to kinematic synergies, stage by stage, "
                        "each stage cached by the content hash of its inputs, params and code.")
-console = Console(highlight=False)
+console = Console(highlight=False, soft_wrap=True)  # no mid-line wrapping in logs
 err_console = Console(stderr=True, highlight=False)
 
 DEFAULT_CONFIG = Path("configs/demo.yaml")

@@ -39,7 +39,7 @@ class Recording:
     velocities : ndarray, shape (n_frames, n_joints), optional
         Joint velocities in rad/s (set by the ``derive`` stage).
     meta : mapping
-        JSON-serialisable metadata: ``subject``, ``task`` (or grasp type),
+        Metadata, JSON-serialisable values or numeric ndarrays: ``subject``, ``task`` (or grasp type),
         ``object``, ``source_file``, ``source_format``, ``rate_hz`` and any
         format-specific extras (calibration, root trajectory, ...).
     """

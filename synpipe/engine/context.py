@@ -90,24 +90,29 @@ class StageContext:
         results: list[R | None] = [None] * len(items)
         failures: list[Failure] = []
         jobs = min(self.jobs, max(1, len(items) // 4))
-        with Progress(TextColumn(f"  {self.instance} {desc}"), BarColumn(), MofNCompleteColumn(),
-                      TimeElapsedColumn(), console=self.console, transient=True,
-                      disable=not self.console.is_terminal) as progress:
-            task = progress.add_task(desc, total=len(items))
-            if jobs <= 1:
-                outs: Iterable[tuple[bool, Any]] = (_call(fn, it) for it in items)
+        pool = None
+        if jobs > 1:
+            # start the workers before the progress bar's refresh thread: forking a
+            # process that runs threads can copy a held lock into the child
+            ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
+            pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx)
+            pool.submit(int).result()
+        try:
+            with Progress(TextColumn(f"  {self.instance} {desc}"), BarColumn(),
+                          MofNCompleteColumn(), TimeElapsedColumn(), console=self.console,
+                          transient=True, disable=not self.console.is_terminal) as progress:
+                task = progress.add_task(desc, total=len(items))
+                if pool is None:
+                    outs: Iterable[tuple[bool, Any]] = (_call(fn, it) for it in items)
+                else:
+                    chunk = max(1, len(items) // (jobs * 8))
+                    outs = pool.map(_call, [fn] * len(items), items, chunksize=chunk)
                 for i, (ok, val) in enumerate(outs):
                     self._collect(i, ok, val, labels, results, failures)
                     progress.advance(task)
-            else:
-                ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
-                with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-                    chunk = max(1, len(items) // (jobs * 8))
-                    for i, (ok, val) in enumerate(
-                        pool.map(_call, [fn] * len(items), items, chunksize=chunk)
-                    ):
-                        self._collect(i, ok, val, labels, results, failures)
-                        progress.advance(task)
+        finally:
+            if pool is not None:
+                pool.shutdown(cancel_futures=True)
         return results, failures
 
     @staticmethod

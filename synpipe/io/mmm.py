@@ -336,8 +336,8 @@ def read_mmm(path: Path) -> list[Recording]:
         is ignored).  ``meta`` holds ``source_file``, ``source_format`` (``"mmm"``),
         ``motion_name``, ``subject`` (``<Subject>`` if given, else the motion name),
         ``rate_hz`` (1 / median time step in Hz, None for a single frame), ``model_file``
-        (None if absent), ``root_position_mm`` and ``root_rotation_rad`` (n_frames lists of
-        3 numbers, in mm and rad, when the frames have them), and when the file has them
+        (None if absent), ``root_position_mm`` and ``root_rotation_rad`` (ndarrays of shape
+        (n_frames, 3), in mm and rad, when the frames have them), and when the file has them
         ``height_m``, ``mass_kg``, ``task``, ``object``, ``repetition`` (int) and
         ``comment``.
 
@@ -647,7 +647,7 @@ def _build(path: Path, m: _Motion) -> _Built | None:
         arr = m.numbers(tag)
         if arr is not None:
             _finite(arr, tag, where)
-            meta[key] = arr.tolist()
+            meta[key] = arr  # (n_frames, 3); the store keeps it as an HDF5 dataset
     m.arrays = {}
     dt = np.diff(time)
     meta["rate_hz"] = round(float(1.0 / np.median(dt)), 6) if dt.size else None

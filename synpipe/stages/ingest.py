@@ -47,6 +47,19 @@ def read_file(path: Path, *, root: Path, fmt: str | None,
     return out
 
 
+def calibration_files(recs: list[Recording], root: Path) -> set[str]:
+    """Files under ``root`` that recordings use as their calibration (not 'ignored')."""
+    out = set()
+    for rec in recs:
+        cal = rec.meta.get("calibration")
+        if not isinstance(cal, dict) or not cal.get("file"):
+            continue
+        p = ((root.parent / rec.meta["source_file"]).parent / cal["file"]).resolve()
+        if p.is_relative_to(root.resolve()):
+            out.add(str(p.relative_to(root.resolve())))
+    return out
+
+
 def run(ctx: StageContext) -> None:
     root, files = ctx.raw_files["raw"]
     fmt = ctx.param("format")
@@ -57,9 +70,10 @@ def run(ctx: StageContext) -> None:
     results, failures = ctx.map(reader, files, desc="reading", labels=labels)
     raise_or_quarantine(failures, on_error)
     failed = {f.item for f in failures}
-    ignored = [lab for lab, r in zip(labels, results, strict=True)
-               if not r and lab not in failed]
     recs = [rec for r in results if r for rec in r]
+    used = calibration_files(recs, root)
+    ignored = [lab for lab, r in zip(labels, results, strict=True)
+               if not r and lab not in failed and lab not in used]
     if ignored:
         ctx.note(f"{len(ignored)} file(s) no reader recognises were ignored "
                  f"({', '.join(ignored[:3])}{' ...' if len(ignored) > 3 else ''})")
@@ -91,4 +105,5 @@ def run(ctx: StageContext) -> None:
         "units": "rad",
     })
     ctx.note(f"{len(kept)} recording(s) from {len(files)} file(s)"
+             + (f" ({len(used)} calibration file(s))" if used else "")
              + (f", {len(failures)} quarantined" if failures else ""))

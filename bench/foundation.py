@@ -5,7 +5,9 @@ Measured, in one run on this machine:
   default pipeline, cold (empty cache) and again with nothing changed (no-op);
 - MMM ingest throughput of ``read_mmm`` against a bare ``xml.etree.ElementTree.iterparse``
   pass over the same files (the peer doing the least possible work), as a ratio;
-- peak resident memory of the pipeline processes.
+- peak resident memory of the pipeline processes;
+- per-recording Savitzky-Golay velocities against one scipy call over the stacked
+  corpus, and our PCA fit against scikit-learn's full-SVD PCA on the same frames.
 No timing is asserted anywhere: the numbers are reported as they come.
 """
 
@@ -57,13 +59,37 @@ def best_of(fn, repeats: int = 3) -> float:
     return best
 
 
+def derive_and_pca(recs) -> tuple[float, float, float, float]:
+    """Our per-recording Savitzky-Golay and PCA against one call of the peer on the same data.
+
+    The peer for velocities is a single ``scipy.signal.savgol_filter`` over all
+    recordings stacked along a new axis (zero-padded to the longest); for PCA it is
+    scikit-learn's ``PCA(svd_solver="full")`` on the same frames.
+    """
+    import numpy as np
+    from scipy.signal import savgol_filter
+    from sklearn.decomposition import PCA
+
+    from synpipe.core.derive import velocities_from_angles
+    from synpipe.core.features import stack_frames
+    from synpipe.core.pca import PosturalSynergies
+
+    n = max(r.n_frames for r in recs)
+    padded = np.zeros((len(recs), n, recs[0].n_joints))
+    for i, r in enumerate(recs):
+        padded[i, : r.n_frames] = r.values
+    ours = best_of(lambda: [velocities_from_angles(r.values, rate_hz=100.0) for r in recs])
+    peer = best_of(lambda: savgol_filter(padded, 21, 3, deriv=1, delta=0.01, axis=1))
+    X = stack_frames(recs, "posture")
+    pca_ours = best_of(lambda: PosturalSynergies().fit(X))
+    pca_peer = best_of(lambda: PCA(svd_solver="full").fit(X))
+    return ours, peer, pca_ours, pca_peer
+
+
 def main() -> None:
     console = Console()
-    if not (CORPUS / "bimanual").is_dir():
-        console.print("writing the full demo corpus ...")
-        t_gen = timed([*SYNPIPE, "demo", "--size", "full", "--out", str(CORPUS)])
-    else:
-        t_gen = float("nan")
+    console.print("writing the full demo corpus ...")
+    t_gen = timed([*SYNPIPE, "demo", "--size", "full", "--out", str(CORPUS)])
     shutil.rmtree(WORKSPACE, ignore_errors=True)
     WORKSPACE.mkdir(parents=True)
     run = [*SYNPIPE, "run", "--raw", str(CORPUS), "--name", "full", "-C", str(WORKSPACE)]
@@ -80,6 +106,8 @@ def main() -> None:
     console.print(f"MMM ingest throughput over {len(xml_files)} files, {size_mb:.0f} MB ...")
     t_bare = best_of(lambda: bare_iterparse(xml_files))
     t_ours = best_of(lambda: [read_mmm(p) for p in xml_files])
+    recs = [r for p in xml_files for r in read_mmm(p)]
+    t_sg_ours, t_sg_scipy, t_pca_ours, t_pca_sk = derive_and_pca(recs)
     result = {
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                     "platform": platform.platform()},
@@ -92,6 +120,12 @@ def main() -> None:
         "mmm_read_mb_s": round(size_mb / t_ours, 1),
         "etree_iterparse_mb_s": round(size_mb / t_bare, 1),
         "mmm_read_vs_iterparse_time_ratio": round(t_ours / t_bare, 2),
+        "savgol_per_recording_s": round(t_sg_ours, 3),
+        "savgol_one_scipy_call_s": round(t_sg_scipy, 3),
+        "savgol_time_ratio": round(t_sg_ours / t_sg_scipy, 2),
+        "pca_fit_s": round(t_pca_ours, 3),
+        "sklearn_pca_full_svd_s": round(t_pca_sk, 3),
+        "pca_time_ratio": round(t_pca_ours / t_pca_sk, 2),
     }
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(result, indent=2) + "\n")

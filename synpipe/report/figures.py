@@ -53,6 +53,8 @@ def error_figure(metrics: pd.DataFrame, dataset: str, path: Path, colors: Sequen
         for ax, metric, label in ((axes[0], "error_pct_max_angle", "error (% of max angle)"),
                                   (axes[1], "mse_rad2", "MSE (rad²)")):
             s = d[d.metric == metric].sort_values("n_synergies")
+            if metric == "mse_rad2":  # all synergies reconstruct exactly: off a log axis
+                s = s[s.value > 1e-12 * s.value.max()]
             ax.plot(s.n_synergies, s.value, "o-", ms=3, color=colors[i % len(colors)],
                     label=f"{model} ({d.variant.iloc[0]})")
             ax.set_xlabel("number of synergies")

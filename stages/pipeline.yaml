@@ -5,7 +5,8 @@
 #   foreach  - what the stage is instantiated for: each dataset, each (dataset, model)
 #              pair, or nothing (one instance)
 #   inputs   - name: reference.  "raw:{dataset}" is every file under the dataset's raw
-#              folder; "stage:{dataset}/{model}/file" is an output of that instance;
+#              folder; "file:<config key>" is the file that key names (none if unset);
+#              "stage:{dataset}/{model}/file" is an output of that instance;
 #              a "*" in place of the instance takes that output of every instance
 #   params   - the config keys the stage reads; only these are part of its key
 #              (report.title / report.colors are cosmetic and declared by no stage)
@@ -17,8 +18,10 @@ stages:
     foreach: [dataset]
     inputs:
       raw: "raw:{dataset}"
+      calibration: "file:datasets.{dataset}.calibration"
+      limits_model: "file:datasets.{dataset}.limits_model"
     params: ["datasets.{dataset}.format", "datasets.{dataset}.joints",
-             "datasets.{dataset}.limits_model", "on_error"]
+             "datasets.{dataset}.reader_options", "on_error"]
     outputs: [recordings.h5, quarantine.json, limits.json]
 
   - name: calibrate

@@ -198,6 +198,48 @@ def status(config: ConfigOpt = DEFAULT_CONFIG, raw: RawOpt = None, name: NameOpt
         _table(f"pipeline {cfg.name}", Pipeline(cfg, ws).status())
 
 
+@app.command()
+def inspect(files: Annotated[list[Path], typer.Argument(help="recordings, calibration or "
+                                                       "model files, or ROS 2 bag folders")],
+            fmt: Annotated[str | None, typer.Option("--format", help="reader to use instead "
+                                                    "of sniffing")] = None) -> None:
+    """Print what a file holds (format, joints, frames, rate, duration, gaps); runs no stage."""
+    from synpipe.core.summary import summarize
+    from synpipe.io.registry import READERS, read_any, sniff_aux, sniff_format
+
+    with user_errors():
+        for path in files:
+            target = path / "metadata.yaml" if path.is_dir() else path
+            name = fmt or (sniff_format(target) if target.is_file() else None)
+            if name is None and target.is_file() and (aux := sniff_aux(target)) is not None:
+                console.print(f"[bold]{path}[/]: {aux.kind} file ({aux.format}): "
+                              f"{aux.describe(target)}")
+                continue
+            recs = read_any(target, name)
+            spec = READERS[recs[0].meta.get("source_format", name) if recs else name]
+            console.print(f"[bold]{path}[/]: {spec.format} ({spec.description or spec.format}), "
+                          f"{len(recs)} recording(s)")
+            for rec in recs:
+                s = summarize(rec)
+                names = ", ".join(s["joint_names"][:8]) + (" ..." if s["n_joints"] > 8 else "")
+                rate = f"{s['rate_hz']:.4g} Hz" if s["rate_hz"] else "rate unknown"
+                gaps = ("no gaps" if not s["n_gaps"] else
+                        f"{s['n_gaps']} gap(s), {s['missing_frames']} frame(s) missing, "
+                        f"longest {s['longest_gap']}, first after frame {s['first_gaps'][0][0]}")
+                console.print(f"  {s['id']}: {s['n_joints']} channels ({names}); {s['n_frames']} "
+                              f"frames, {rate}, {s['duration_s']:.3f} s, {gaps}")
+                lo, hi = s["value_min"], s["value_max"]
+                rng = f"{lo:.4g} .. {hi:.4g}" if lo is not None else "no finite values"
+                nonfin = f", {s['non_finite_values']} not measured (NaN)" \
+                    if s["non_finite_values"] else ""
+                console.print(f"    values in {s['units']}: {rng}{nonfin}"
+                              + ("; velocities included" if s["has_velocities"] else ""))
+                keys = [k for k in ("subject", "task", "object", "repetition", "motion_name")
+                        if rec.meta.get(k) not in (None, "")]
+                if keys:
+                    console.print("    " + ", ".join(f"{k}: {rec.meta[k]}" for k in keys))
+
+
 def main() -> None:
     app()
 

@@ -62,6 +62,12 @@ class DatasetConfig(_Strict):
     raw: Path = Field(description="folder of raw recordings (searched recursively)")
     format: str = Field("auto", description="reader name, or 'auto' to sniff every file")
     joints: list[str] | None = Field(None, description="joints to keep, in order; all if unset")
+    calibration: Path | None = Field(
+        None, description="calibration file for raw-count recordings that name none "
+        "(two-point .cal, Shadow cyberglove.cal XML or YAML, gains/offsets .mat)")
+    reader_options: dict[str, Any] = Field(
+        default_factory=dict, description="options for the reader, e.g. {topic: /glove/raw} "
+        "for ROS bags")
     limits_model: Path | None = Field(
         None, description="MMM reference model XML to read joint limits from; else built-in "
         "tables by joint name")
@@ -150,6 +156,7 @@ class PipelineConfig(_Strict):
             k: d.model_copy(update={
                 "raw": (base / d.raw).resolve(),
                 "limits_model": None if d.limits_model is None else (base / d.limits_model).resolve(),
+                "calibration": None if d.calibration is None else (base / d.calibration).resolve(),
             })
             for k, d in self.datasets.items()
         }

@@ -21,7 +21,7 @@ from synpipe.config import PipelineConfig
 from synpipe.engine import codehash
 from synpipe.engine.context import StageContext
 from synpipe.engine.hashing import HashMemo, hash_json
-from synpipe.engine.spec import Instance, StageSpec, downstream_of, expand, load_specs
+from synpipe.engine.spec import InputRef, Instance, StageSpec, downstream_of, expand, load_specs
 from synpipe.engine.store import Entry, Store
 from synpipe.errors import ConfigError, LockError, StageError
 from synpipe.fsutil import atomic_write_text
@@ -157,6 +157,10 @@ class Pipeline:
                 root = self.cfg.datasets[ref.raw_dataset].raw
                 out[ref.name] = self.memo.hash_tree(root, raw_files(root))
                 continue
+            if ref.file_key is not None:
+                out[ref.name] = {} if ref.file_path is None else {
+                    Path(ref.file_path).name: self.memo.file_hash(self._config_file(ref))}
+                continue
             hashes = {}
             for up in ref.upstream:
                 if up not in entries:
@@ -168,6 +172,14 @@ class Pipeline:
                 hashes[up] = entry.files[ref.file]["hash"]
             out[ref.name] = hashes
         return out
+
+    @staticmethod
+    def _config_file(ref: InputRef) -> Path:
+        path = Path(str(ref.file_path))
+        if not path.is_file():
+            raise ConfigError(f"{ref.file_key}: expected a readable file, got "
+                              f"{'a folder' if path.is_dir() else 'nothing'} at {path}")
+        return path
 
     def _key(self, inst: Instance, inputs: dict[str, Any]) -> tuple[str, dict[str, str]]:
         digest, closure = codehash.code_hash(inst.stage.module)
@@ -275,7 +287,9 @@ class Pipeline:
     def _input_paths(self, inst: Instance, entries: dict[str, Entry]) -> dict[str, Any]:
         out: dict[str, Any] = {}
         for ref in inst.inputs:
-            if ref.raw_dataset is not None:
+            if ref.file_key is not None:
+                out[ref.name] = None if ref.file_path is None else Path(ref.file_path)
+            elif ref.raw_dataset is not None:
                 out[ref.name] = self.cfg.datasets[ref.raw_dataset].raw
             elif ref.many:
                 out[ref.name] = [(u, entries[u].file(ref.file)) for u in ref.upstream]

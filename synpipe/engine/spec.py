@@ -32,6 +32,8 @@ class InputRef:
 
     name: str
     raw_dataset: str | None = None  # "raw:{dataset}"
+    file_key: str | None = None  # "file:<config key>": the file a config key names (or none)
+    file_path: str | None = None
     upstream: tuple[str, ...] = ()  # instance ids
     file: str = ""  # output file name of the upstream instances
     many: bool = False  # a "*" reference: a list of (instance, path)
@@ -104,6 +106,11 @@ def expand(specs: list[StageSpec], cfg: PipelineConfig) -> list[Instance]:
                 src, _, rest = ref.partition(":")
                 if src == "raw":
                     refs.append(InputRef(name=name, raw_dataset=rest))
+                    continue
+                if src == "file":
+                    value = lookup(data, rest)
+                    refs.append(InputRef(name=name, file_key=rest,
+                                         file_path=None if value is None else str(value)))
                     continue
                 inst_part, _, fname = rest.rpartition("/")
                 if inst_part == "*":

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from synpipe.io.registry import AuxSpec, register_aux
+
 
 def joint_limits(names: Sequence[str], model: Path | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Lower and upper limits in rad, shape (n_joints,) each; ±inf where unknown.
@@ -27,3 +29,20 @@ def joint_limits(names: Sequence[str], model: Path | None = None) -> tuple[np.nd
     lo = np.array([table.get(n, (-np.inf, np.inf))[0] for n in names], dtype=np.float64)
     hi = np.array([table.get(n, (-np.inf, np.inf))[1] for n in names], dtype=np.float64)
     return lo, hi
+
+
+def _sniff_mmm_model(head: bytes, path: Path) -> bool:
+    text = head.decode("utf-8", "replace")
+    return "<Robot" in text and ("RobotNode" in text or "RootNode" in text)
+
+
+def _describe_mmm_model(path: Path) -> str:
+    from synpipe.io.mmm import read_mmm_model_limits
+
+    limits = read_mmm_model_limits(path)
+    return (f"MMM reference model, {len(limits)} revolute joints with limits "
+            "(use it as datasets.<name>.limits_model)")
+
+
+register_aux(AuxSpec(format="mmm_model", kind="model", sniff=_sniff_mmm_model,
+                     describe=_describe_mmm_model))

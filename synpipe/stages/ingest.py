@@ -2,17 +2,19 @@
 
 from __future__ import annotations
 
+from collections import Counter
 from functools import partial
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from synpipe.engine.context import Failure, StageContext, raise_or_quarantine
-from synpipe.errors import FormatError, StageError
+from synpipe.errors import CalibrationError, FormatError, StageError
 from synpipe.io.limits import joint_limits
-from synpipe.io.registry import read_any, sniff_format
+from synpipe.io.registry import read_any, sniff_aux, sniff_format
 from synpipe.io.store import write_recordings
-from synpipe.recording import Recording
+from synpipe.recording import Recording, Units
 from synpipe.stages._common import write_json, write_quarantine
 
 
@@ -31,24 +33,36 @@ def select_joints(rec: Recording, joints: list[str] | None) -> Recording:
                        velocities=vel)
 
 
-def read_file(path: Path, *, root: Path, fmt: str | None,
-              joints: list[str] | None) -> list[Recording]:
-    """All recordings of one raw file, ids made unique by their path; [] if not a recording."""
-    if fmt is None and sniff_format(path) is None:
-        return []
-    recs = read_any(path, fmt)
+def read_file(path: Path, *, root: Path, fmt: str | None, joints: list[str] | None,
+              options: dict[str, Any]) -> tuple[list[Recording], str]:
+    """All recordings of one raw file, ids made unique by their path.
+
+    Returns the recordings and what the file is: ``"recording"``, the kind of an
+    auxiliary file (``"calibration"``, ``"model"``, ``"bag_part"``, ...) or
+    ``"unknown"``.  The storage files of a ROS 2 bag folder are read through its
+    ``metadata.yaml``, not on their own.
+    """
+    if fmt is None:
+        aux = sniff_aux(path)
+        if aux is not None and (aux.kind != "bag_part" or (path.parent / "metadata.yaml").exists()):
+            return [], aux.kind
+        if sniff_format(path) is None:
+            return [], "unknown"
+    recs = read_any(path, fmt, options)
     rel = path.relative_to(root)
     stem = rel.as_posix().split(".")[0].replace("/", "__")
+    if rel.name == "metadata.yaml":  # a ROS 2 bag: name it after its folder
+        stem = rel.parent.as_posix().replace("/", "__") or root.name
     out = []
     for i, rec in enumerate(recs):
         meta = {**rec.meta, "source_file": str(path.relative_to(root.parent))}
         rid = stem if len(recs) == 1 else f"{stem}__{rec.meta.get('motion_name', i)}"
         out.append(select_joints(rec.replace(id=rid, meta=meta), joints))
-    return out
+    return out, "recording"
 
 
 def calibration_files(recs: list[Recording], root: Path) -> set[str]:
-    """Files under ``root`` that recordings use as their calibration (not 'ignored')."""
+    """Files under ``root`` that recordings use as their calibration."""
     out = set()
     for rec in recs:
         cal = rec.meta.get("calibration")
@@ -60,20 +74,51 @@ def calibration_files(recs: list[Recording], root: Path) -> set[str]:
     return out
 
 
+def attach_calibration(rec: Recording, calibration: dict[str, Any], cal_path: Path) -> Recording:
+    """Give a raw-count recording that names no calibration the dataset's calibration."""
+    if rec.units is not Units.COUNTS or rec.meta.get("calibration"):
+        return rec
+    n_cal = calibration.get("n_sensors")
+    if n_cal is not None and n_cal != rec.n_joints:
+        raise CalibrationError(
+            f"{rec.meta.get('source_file', rec.id)}: expected a calibration for its "
+            f"{rec.n_joints} sensors, got {n_cal} sensors in {cal_path}")
+    return rec.replace(meta={**rec.meta, "calibration": {**calibration, "file": str(cal_path)}})
+
+
+def _load_calibration(path: Path) -> dict[str, Any]:
+    from synpipe.io.calibration_files import read_calibration
+
+    return dict(read_calibration(path))
+
+
 def run(ctx: StageContext) -> None:
     root, files = ctx.raw_files["raw"]
     fmt = ctx.param("format")
-    joints = ctx.param("joints")
     on_error = ctx.param("on_error")
-    reader = partial(read_file, root=root, fmt=None if fmt == "auto" else fmt, joints=joints)
+    reader = partial(read_file, root=root, fmt=None if fmt == "auto" else fmt,
+                     joints=ctx.param("joints"), options=ctx.param("reader_options"))
     labels = [str(f.relative_to(root)) for f in files]
     results, failures = ctx.map(reader, files, desc="reading", labels=labels)
     raise_or_quarantine(failures, on_error)
-    failed = {f.item for f in failures}
-    recs = [rec for r in results if r for rec in r]
+    recs = [rec for r in results if r for rec in r[0]]
+    cal_path = ctx.inputs["calibration"]
+    if cal_path is not None:
+        calibration = _load_calibration(cal_path)
+        attached = []
+        for rec in recs:
+            try:
+                attached.append(attach_calibration(rec, calibration, cal_path))
+            except CalibrationError as exc:
+                if on_error == "fail":
+                    raise
+                failures.append(Failure(str(rec.meta.get("source_file", rec.id)), str(exc)))
+        recs = attached
     used = calibration_files(recs, root)
+    kinds = Counter("calibration" if lab in used and kind == "unknown" else kind
+                    for lab, r in zip(labels, results, strict=True) if r for kind in (r[1],))
     ignored = [lab for lab, r in zip(labels, results, strict=True)
-               if not r and lab not in failed and lab not in used]
+               if r and r[1] == "unknown" and lab not in used]
     if ignored:
         ctx.note(f"{len(ignored)} file(s) no reader recognises were ignored "
                  f"({', '.join(ignored[:3])}{' ...' if len(ignored) > 3 else ''})")
@@ -96,14 +141,16 @@ def run(ctx: StageContext) -> None:
         kept.append(rec)
     write_recordings(ctx.out / "recordings.h5", kept)
     write_quarantine(ctx.out / "quarantine.json", [], ctx.instance, failures)
-    limits_model = ctx.param("limits_model")
-    lo, hi = joint_limits(ref.joint_names, model=None if limits_model is None else Path(limits_model))
+    limits_model = ctx.inputs["limits_model"]
+    lo, hi = joint_limits(ref.joint_names, model=limits_model)
     write_json(ctx.out / "limits.json", {
         "joint_names": list(ref.joint_names),
         "lo": [None if not np.isfinite(v) else float(v) for v in lo],
         "hi": [None if not np.isfinite(v) else float(v) for v in hi],
         "units": "rad",
     })
-    ctx.note(f"{len(kept)} recording(s) from {len(files)} file(s)"
-             + (f" ({len(used)} calibration file(s))" if used else "")
+    aux = ", ".join(f"{n} {k} file(s)" for k, n in sorted(kinds.items())
+                    if k not in ("recording", "unknown"))
+    ctx.note(f"{len(kept)} recording(s) from {kinds['recording']} file(s)"
+             + (f"; used {aux}" if aux else "")
              + (f", {len(failures)} quarantined" if failures else ""))

@@ -17,6 +17,7 @@ class Units(enum.StrEnum):
 
     RAD = "rad"  # calibrated joint angles
     COUNTS = "counts"  # raw sensor counts (uncalibrated glove)
+    M = "m"  # positions in metres (Kinect joints and fingertips)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -67,6 +68,17 @@ class Recording:
             raise FormatError(
                 f"{self.meta.get('source_file', self.id)}: expected calibrated joint angles, "
                 f"got raw {self.units.value}; run the calibrate stage first"
+            )
+        return self.values
+
+    @property
+    def measured(self) -> np.ndarray:
+        """Calibrated values (angles in rad or positions in m), shape (n_frames, n_joints)."""
+        if self.units is Units.COUNTS:
+            raise FormatError(
+                f"{self.meta.get('source_file', self.id)}: expected calibrated values, got raw "
+                "counts; run the calibrate stage first (and set datasets.<name>.calibration if "
+                "the recording names no calibration)"
             )
         return self.values
 

@@ -73,7 +73,7 @@ def test_compare_detects_a_change(demo_ws: Path) -> None:
     metrics = pd.read_parquet(demo_ws / "reports" / "demo" / "metrics.parquet")
     head = tables_from_metrics(metrics)["headline"]
     off = head.copy()
-    off.loc[0, "test_mse_rad2"] *= 1.001
+    off.loc[0, "test_mse"] *= 1.001
     assert compare("headline", off, head, {"default": {"rtol": 1e-6, "atol": 0}})
 
 

@@ -20,22 +20,27 @@ def feature_names(joint_names: Sequence[str], features: str) -> list[str]:
     return names
 
 
-def feature_units(joint_names: Sequence[str], features: str) -> list[str]:
-    return ["rad"] * len(joint_names) + (["rad/s"] * len(joint_names)
+def feature_units(joint_names: Sequence[str], features: str, units: str = "rad") -> list[str]:
+    return [units] * len(joint_names) + ([f"{units}/s"] * len(joint_names)
                                          if features == POSTURE_VELOCITY else [])
 
 
 def frames_from_recording(rec: Recording, features: str) -> np.ndarray:
     """Feature rows of one recording, shape (n_frames, n_joints) or (n_frames, 2 n_joints)."""
     if features == POSTURE:
-        return rec.angles
+        return rec.measured
     if rec.velocities is None:
         raise StageError(f"{rec.id}: expected velocities (derive stage), got none")
-    return np.hstack([rec.angles, rec.velocities])
+    return np.hstack([rec.measured, rec.velocities])
 
 
 def stack_frames(recs: Sequence[Recording], features: str) -> np.ndarray:
-    """All frames of ``recs`` pooled, written into one preallocated array."""
+    """All frames of ``recs`` pooled, written into one preallocated array.
+
+    Frames with a value that was not measured (NaN: an untracked Kinect joint, and
+    the Savitzky-Golay window around it for velocities) are left out; use
+    :func:`count_unmeasured` to report how many.
+    """
     if not recs:
         raise StageError("expected at least one recording, got none")
     n = sum(r.n_frames for r in recs)
@@ -45,4 +50,11 @@ def stack_frames(recs: Sequence[Recording], features: str) -> np.ndarray:
     for r in recs:
         out[i: i + r.n_frames] = frames_from_recording(r, features)
         i += r.n_frames
-    return out
+    ok = np.isfinite(out).all(axis=1)
+    return out if ok.all() else out[ok]
+
+
+def count_unmeasured(recs: Sequence[Recording], features: str) -> int:
+    """Frames :func:`stack_frames` leaves out because a value was not measured."""
+    return sum(int((~np.isfinite(frames_from_recording(r, features)).all(axis=1)).sum())
+               for r in recs)

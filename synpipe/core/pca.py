@@ -134,28 +134,28 @@ def reconstruction_curve(model: PosturalSynergies, X: np.ndarray,
     Parameters
     ----------
     X : ndarray, shape (n_samples, n_features)
-        The first ``n_joints`` features are joint angles (rad), any further ones
-        velocities (rad/s).
+        The first ``n_joints`` features are postures (angles in rad or positions
+        in m), any further ones their velocities.
 
     Returns
     -------
     dict of ndarray, each shape (n_components,)
-        ``mse_rad2`` and ``error_pct_max_angle`` of the angles, and
-        ``mse_velocity_rad2_s2`` when ``X`` has velocity features.
+        ``mse`` (units²) and ``error_pct`` (100·RMSE / max|x|) of the postures, and
+        ``mse_velocity`` when ``X`` has velocity features.
     """
     X = np.asarray(X, dtype=np.float64)
     A = model.transform(X, model.components_.shape[0])
     resid = X - model.mean_  # in feature units
     peak = float(np.max(np.abs(X[:, :n_joints])))
     n = model.components_.shape[0]
-    out = {"mse_rad2": np.empty(n), "error_pct_max_angle": np.empty(n)}
+    out = {"mse": np.empty(n), "error_pct": np.empty(n)}
     if X.shape[1] > n_joints:
-        out["mse_velocity_rad2_s2"] = np.empty(n)
+        out["mse_velocity"] = np.empty(n)
     for k in range(n):
         resid -= np.outer(A[:, k], model.components_[k] * model.scale_)
         m = float(np.mean(resid[:, :n_joints] ** 2))
-        out["mse_rad2"][k] = m
-        out["error_pct_max_angle"][k] = 100.0 * np.sqrt(m) / peak if peak > 0 else np.nan
+        out["mse"][k] = m
+        out["error_pct"][k] = 100.0 * np.sqrt(m) / peak if peak > 0 else np.nan
         if X.shape[1] > n_joints:
-            out["mse_velocity_rad2_s2"][k] = float(np.mean(resid[:, n_joints:] ** 2))
+            out["mse_velocity"][k] = float(np.mean(resid[:, n_joints:] ** 2))
     return out

@@ -12,6 +12,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from synpipe.core.metrics import metric_names  # noqa: E402
+
 
 def _save(fig: plt.Figure, path: Path, dpi: int) -> None:
     fig.tight_layout()
@@ -50,10 +52,12 @@ def error_figure(metrics: pd.DataFrame, dataset: str, path: Path, colors: Sequen
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
     for i, model in enumerate(sorted(df.model.unique())):
         d = df[df.model == model]
-        for ax, metric, label in ((axes[0], "error_pct_max_angle", "error (% of max angle)"),
-                                  (axes[1], "mse_rad2", "MSE (rad²)")):
+        units = str(d.units.iloc[0])
+        names = metric_names(units)
+        for ax, metric, label in ((axes[0], names["error_pct"], "error (% of max |value|)"),
+                                  (axes[1], names["mse"], f"MSE ({units}²)")):
             s = d[d.metric == metric].sort_values("n_synergies")
-            if metric == "mse_rad2":  # all synergies reconstruct exactly: off a log axis
+            if metric == names["mse"]:  # all synergies reconstruct exactly: off a log axis
                 s = s[s.value > 1e-12 * s.value.max()]
             ax.plot(s.n_synergies, s.value, "o-", ms=3, color=colors[i % len(colors)],
                     label=f"{model} ({d.variant.iloc[0]})")
@@ -88,7 +92,8 @@ def trajectory_figure(example: dict[str, np.ndarray], path: Path, title: str,
     axes.flat[0].legend(fontsize=7)
     fig.suptitle(title, fontsize=10)
     fig.supxlabel("time (s)", fontsize=8)
-    fig.supylabel("angle (rad)", fontsize=8)
+    units = str(example["units"]) if "units" in example else "rad"
+    fig.supylabel("angle (rad)" if units == "rad" else f"value ({units})", fontsize=8)
     _save(fig, path, dpi)
 
 
@@ -110,5 +115,5 @@ def synergy_bars_figure(model: dict, path: Path, colors: Sequence[str], dpi: int
         ax.set_ylabel(f"synergy {i + 1}\n({ev:.0f} %)", fontsize=8)
     axes[-1, 0].set_xticks(x, names, rotation=70, fontsize=7)
     fig.suptitle(f"{model['dataset']} / {model['model']}: joint change for +1 SD of each "
-                 "synergy (rad)", fontsize=10)
+                 f"synergy ({model['units']['mean'][0]})", fontsize=10)
     _save(fig, path, dpi)

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import pandas as pd
 
+from synpipe.core.metrics import metric_names
+
 
 def _pick(df: pd.DataFrame, split: str, metric: str, k: int | None) -> float:
     sel = df[(df.split == split) & (df.metric == metric)]
@@ -21,14 +23,17 @@ def headline_table(metrics: pd.DataFrame) -> pd.DataFrame:
     for (dataset, model), df in metrics.groupby(["dataset", "model"], sort=True):
         head = df[df.headline & df.n_synergies.notna()]
         k = int(head.n_synergies.iloc[0])
+        units = str(df.units.iloc[0]) if "units" in df else "rad"
+        names = metric_names(units)
         rows.append({
             "dataset": dataset,
             "model": model,
             "variant": df.variant.iloc[0],
             "n_synergies": k,
             "explained_variance_pct": 100 * _pick(df, "train", "cumulative_explained_variance", k),
-            "test_mse_rad2": _pick(df, "test", "mse_rad2", k),
-            "test_error_pct_max_angle": _pick(df, "test", "error_pct_max_angle", k),
+            "units": units,
+            "test_mse": _pick(df, "test", names["mse"], k),
+            "test_error_pct": _pick(df, "test", names["error_pct"], k),
             "n_synergies_85pct": int(_pick(df, "train", "n_synergies_for_85pct", None)),
             "n_synergies_90pct": int(_pick(df, "train", "n_synergies_for_90pct", None)),
             "n_train": int(_pick(df, "train", "n_recordings", None)),
@@ -39,7 +44,9 @@ def headline_table(metrics: pd.DataFrame) -> pd.DataFrame:
 
 def error_curve_table(metrics: pd.DataFrame) -> pd.DataFrame:
     """Test error against the number of synergies (the data of the error figure)."""
-    sel = metrics[(metrics.split == "test") & metrics.metric.isin(["mse_rad2",
-                                                                   "error_pct_max_angle"])]
+    sel = metrics[(metrics.split == "test") & metrics.metric.str.match(r"(mse|error_pct)_")
+                  & ~metrics.metric.str.startswith("mse_velocity")].copy()
+    sel["metric"] = sel.metric.str.replace(r"^mse_.*", "test_mse", regex=True) \
+        .str.replace(r"^error_pct_.*", "test_error_pct", regex=True)
     return (sel.pivot_table(index=["dataset", "model", "n_synergies"], columns="metric",
                             values="value").reset_index())

@@ -12,10 +12,10 @@ from synpipe.stages._common import read_json, write_quarantine
 
 
 def derive_recording(rec: Recording, *, window: int, polyorder: int, max_gap: int) -> Recording:
-    """Uniformly sampled angles and their velocities for one recording."""
+    """Uniformly sampled values (rad or m) and their velocities for one recording."""
     src = str(rec.meta.get("source_file", rec.id))
     rate = float(rec.meta.get("rate_hz") or nominal_rate(rec.time))
-    t, q, n_filled = fill_dropped_frames(rec.time, rec.angles, rate_hz=rate, max_gap=max_gap,
+    t, q, n_filled = fill_dropped_frames(rec.time, rec.measured, rate_hz=rate, max_gap=max_gap,
                                          where=src)
     qd = velocities_from_angles(q, rate_hz=rate, window=window, polyorder=polyorder, where=src)
     meta = {**rec.meta, "rate_hz": rate, "n_filled_frames": n_filled}

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from synpipe.core.features import stack_frames
+from synpipe.core.features import frames_from_recording, stack_frames
+from synpipe.core.metrics import metric_names
 from synpipe.core.pca import PosturalSynergies, n_for_variance, reconstruction_curve
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
@@ -24,12 +25,13 @@ def model_from_npz(z: np.lib.npyio.NpzFile) -> PosturalSynergies:
     return m
 
 
-def error_rows(model: PosturalSynergies, X: np.ndarray, nj: int,
-               split: str) -> list[tuple[str, str, float, int]]:
+def error_rows(model: PosturalSynergies, X: np.ndarray, nj: int, split: str,
+               units: str) -> list[tuple[str, str, float, int]]:
     """(split, metric, value, k) for reconstructions with k = 1..n synergies."""
     curve = reconstruction_curve(model, X, nj)
-    return [(split, metric, float(v), k + 1) for k in range(model.components_.shape[0])
-            for metric, values in curve.items() for v in (values[k],)]
+    names = metric_names(units)
+    return [(split, names[key], float(values[k]), k + 1)
+            for k in range(model.components_.shape[0]) for key, values in curve.items()]
 
 
 def run(ctx: StageContext) -> None:
@@ -40,6 +42,7 @@ def run(ctx: StageContext) -> None:
         nj = int(z["n_joints"])
         features = str(z["features"])
         n_train = int(z["n_train_recordings"])
+        units = str(z["units"])
     assign = read_json(ctx.inputs["split"])["assignment"]
     rows: list[tuple[str, str, float, float]] = []
     ratio = model.explained_variance_ratio_
@@ -57,18 +60,19 @@ def run(ctx: StageContext) -> None:
             continue
         recs = read_recordings(ctx.inputs["recordings"], ids)
         X = stack_frames(recs, features)
-        rows.extend(error_rows(model, X, nj, split))
+        rows.extend(error_rows(model, X, nj, split, units))
         rows.append((split, "n_recordings", len(ids), np.nan))
         rows.append((split, "n_frames", X.shape[0], np.nan))
         if split == "test":
             rec = recs[0]
-            Xr = stack_frames([rec], features)
-            example = {"id": rec.id, "time": rec.time, "recorded": rec.angles,
+            Xr = frames_from_recording(rec, features)  # unmeasured frames stay NaN (gaps)
+            example = {"id": rec.id, "time": rec.time, "recorded": rec.measured, "units": units,
                        "reconstructed": model.reconstruct(Xr, k_head)[:, :nj],
                        "joint_names": np.array(rec.joint_names), "n_synergies": k_head}
     if example is None:
         raise StageError(f"{dataset}: expected test recordings to evaluate on, got none")
     df = pd.DataFrame(rows, columns=["split", "metric", "value", "n_synergies"])
+    df.insert(0, "units", units)
     df.insert(0, "variant", features)
     df.insert(0, "model", model_name)
     df.insert(0, "dataset", dataset)
@@ -78,6 +82,8 @@ def run(ctx: StageContext) -> None:
     df.to_parquet(ctx.out / "metrics.parquet", index=False)
     np.savez(ctx.out / "example.npz", **example)  # type: ignore[arg-type]
     test = df[(df.split == "test") & (df.n_synergies == k_head)]
-    err = test.loc[test.metric == "error_pct_max_angle", "value"].iloc[0]
-    m2 = test.loc[test.metric == "mse_rad2", "value"].iloc[0]
-    ctx.note(f"test: {k_head} synergies, MSE {m2:.5f} rad², {err:.2f} % of max angle")
+    names = metric_names(units)
+    err = test.loc[test.metric == names["error_pct"], "value"].iloc[0]
+    m2 = test.loc[test.metric == names["mse"], "value"].iloc[0]
+    ctx.note(f"test: {k_head} synergies, MSE {m2:.5g} {units}², {err:.2f} % of the largest "
+             "absolute value")

@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from synpipe.core.features import POSTURE_VELOCITY, feature_names, feature_units, stack_frames
+from synpipe.core.features import (
+    POSTURE_VELOCITY,
+    count_unmeasured,
+    feature_names,
+    feature_units,
+    stack_frames,
+)
 from synpipe.core.pca import PosturalSynergies, n_for_variance, synergy_ranges
 from synpipe.engine.context import StageContext
 from synpipe.io.store import read_recordings
@@ -18,6 +24,8 @@ def run(ctx: StageContext) -> None:
     recs = read_recordings(ctx.inputs["recordings"], train_ids)
     features = mc["features"]
     X = stack_frames(recs, features)
+    n_unmeasured = count_unmeasured(recs, features)
+    units = recs[0].units.value
     model = PosturalSynergies(standardize=mc["standardize"]).fit(X)
     if mc["n_synergies"] == "auto":
         k = n_for_variance(model.explained_variance_ratio_, mc["variance_threshold"])
@@ -37,7 +45,7 @@ def run(ctx: StageContext) -> None:
              explained_variance_ratio=model.explained_variance_ratio_, n_synergies=k,
              n_joints=nj, features=features, feature_names=np.array(names),
              synergy_ranges=ranges, limits_lo=lo, limits_hi=hi,
-             n_train_frames=X.shape[0], n_train_recordings=len(recs))
+             n_train_frames=X.shape[0], n_train_recordings=len(recs), units=units)
     minmax = [{"synergy": i + 1,
                "alpha_min": None if np.isnan(a) else float(a),
                "alpha_max": None if np.isnan(b) else float(b),
@@ -51,8 +59,8 @@ def run(ctx: StageContext) -> None:
         "kind": "pca",
         "features": features,
         "joint_names": names,
-        "units": {"mean": feature_units(joints, features),
-                  "scale": feature_units(joints, features),
+        "units": {"mean": feature_units(joints, features, units),
+                  "scale": feature_units(joints, features, units),
                   "components": "dimensionless (orthonormal rows, in units of scale)"},
         "n_synergies": k,
         "mean": model.mean_.tolist(),
@@ -67,5 +75,7 @@ def run(ctx: StageContext) -> None:
         "n_train_frames": int(X.shape[0]),
         "velocity_included": features == POSTURE_VELOCITY,
     })
+    if n_unmeasured:
+        ctx.note(f"{n_unmeasured} training frame(s) with unmeasured values (NaN) left out")
     ctx.note(f"{k} synergies explain {100 * model.explained_variance_ratio_[:k].sum():.1f} % "
              f"of the training variance ({X.shape[0]} frames)")

@@ -18,8 +18,8 @@ from synpipe.report.html import render_index
 from synpipe.report.tables import headline_table
 from synpipe.stages._common import read_json
 
-METRIC_COLUMNS = ["dataset", "model", "variant", "split", "metric", "value", "n_synergies",
-                  "headline"]
+METRIC_COLUMNS = ["dataset", "model", "variant", "units", "split", "metric", "value",
+                  "n_synergies", "headline"]
 
 
 def run(ctx: StageContext) -> None:

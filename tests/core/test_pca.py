@@ -96,9 +96,9 @@ def test_reconstruction_curve_matches_direct_reconstruction() -> None:
         curve = reconstruction_curve(m, X, n_joints=4)
         for k in range(1, 9):
             R = m.reconstruct(X, k)
-            assert curve["mse_rad2"][k - 1] == pytest.approx(mse(X[:, :4], R[:, :4]), rel=1e-9,
+            assert curve["mse"][k - 1] == pytest.approx(mse(X[:, :4], R[:, :4]), rel=1e-9,
                                                              abs=1e-20)
-            assert curve["mse_velocity_rad2_s2"][k - 1] == pytest.approx(
+            assert curve["mse_velocity"][k - 1] == pytest.approx(
                 mse(X[:, 4:], R[:, 4:]), rel=1e-9, abs=1e-20)
-            assert curve["error_pct_max_angle"][k - 1] == pytest.approx(
+            assert curve["error_pct"][k - 1] == pytest.approx(
                 error_percent_of_max_angle(X[:, :4], R[:, :4]), rel=1e-9, abs=1e-12)

@@ -85,6 +85,8 @@ def _load(config: Path, raw: Path | None, name: str | None, workspace: Path,
     else:
         if name:
             overrides["name"] = name
+        if config == DEFAULT_CONFIG and not config.exists():
+            config = workspace / DEFAULT_CONFIG  # -C DIR: DIR's default config
         cfg = load_config(config, overrides=overrides)
     return cfg.resolve_paths(workspace)
 

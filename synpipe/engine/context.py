@@ -66,6 +66,15 @@ class StageContext:
     jobs: int = 1
     console: Console = dataclasses.field(default_factory=Console)
     notes: list[str] = dataclasses.field(default_factory=list)
+    extra_inputs: set[Path] = dataclasses.field(default_factory=set)
+
+    def depends_on(self, path: Path) -> None:
+        """Declare a file the stage read that is not one of its declared inputs.
+
+        Its hash is stored with the result, which is only reused while the file
+        is unchanged (a calibration file a recording names, outside the raw folder).
+        """
+        self.extra_inputs.add(Path(path).resolve())
 
     def param(self, dotted_suffix: str) -> Any:
         """The declared param whose key ends with ``dotted_suffix``."""

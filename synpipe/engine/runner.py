@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import fcntl
 import importlib
+import json
 import os
 import shutil
 import time
@@ -20,7 +21,7 @@ from rich.console import Console
 from synpipe.config import PipelineConfig
 from synpipe.engine import codehash
 from synpipe.engine.context import StageContext
-from synpipe.engine.hashing import HashMemo, hash_json
+from synpipe.engine.hashing import HashMemo, hash_file, hash_json
 from synpipe.engine.spec import InputRef, Instance, StageSpec, downstream_of, expand, load_specs
 from synpipe.engine.store import Entry, Store
 from synpipe.errors import ConfigError, LockError, StageError
@@ -111,11 +112,20 @@ class Pipeline:
 
     # -- lock file --------------------------------------------------------------------
     def _read_lock(self) -> dict[str, Any]:
+        path = self.ws.lock_path(self.cfg.name)
         try:
-            data = yaml.load(self.ws.lock_path(self.cfg.name).read_text(), Loader=_Loader)
-            return dict(data.get("stages", {})) if isinstance(data, dict) else {}
-        except (OSError, yaml.YAMLError):
+            data = yaml.load(path.read_text(), Loader=_Loader)
+        except OSError:
             return {}
+        except yaml.YAMLError:
+            data = None
+        stages = data.get("stages") if isinstance(data, dict) else None
+        if not isinstance(stages, dict) or not all(isinstance(v, dict) for v in stages.values()):
+            # the lock only explains; the cache is keyed by content, so this loses nothing
+            self.console.print(f"[yellow]warning:[/] {path} is not a synpipe lock file; "
+                               "ignoring it (it is rewritten by this run)")
+            return {}
+        return dict(stages)
 
     def _write_lock(self) -> None:
         path = self.ws.lock_path(self.cfg.name)
@@ -226,13 +236,14 @@ class Pipeline:
             if inputs is None:  # pragma: no cover - upstream failed before
                 raise StageError(f"{inst.id}: upstream results missing")
             key, closure = self._key(inst, inputs)
-            entry = None if inst.id in forced else self._get(key)
+            entry, stale_extra = (None, "") if inst.id in forced else self._get(key)
             t0 = time.perf_counter()
             if entry is not None:
                 self.console.print(f"[green]skipped[/] {inst.id} [dim](unchanged, {key[:10]})[/]")
                 outcomes.append(Outcome(inst.id, "skipped"))
             else:
-                why = "forced" if inst.id in forced else self._why(inst, inputs, closure)
+                why = "forced" if inst.id in forced else (
+                    stale_extra or self._why(inst, inputs, closure))
                 self.console.print(f"[cyan]running[/] {inst.id} [dim]({why})[/]")
                 entry = self._execute(inst, key, entries)
                 secs = time.perf_counter() - t0
@@ -254,13 +265,20 @@ class Pipeline:
             self._publish(entries["report"])
         return outcomes
 
-    def _get(self, key: str) -> Entry | None:
+    def _get(self, key: str, *, discard: bool = True) -> tuple[Entry | None, str]:
+        """The valid entry for ``key`` (or None) and, if it is stale, why."""
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            entry = self.ws.store.get(key)
+            entry = self.ws.store.get(key, discard=discard)
         for w in caught:
             self.console.print(f"[yellow]warning:[/] {w.message}")
-        return entry
+        if entry is None:
+            return None, ""
+        for path, digest in entry.extra_inputs.items():
+            p = Path(path)
+            if not p.is_file() or self.memo.file_hash(p) != digest:
+                return None, f"input {p.name} changed"
+        return entry, ""
 
     def _execute(self, inst: Instance, key: str, entries: dict[str, Entry]) -> Entry:
         tmp = self.ws.store.new_tmp(key)
@@ -279,7 +297,9 @@ class Pipeline:
                 p = tmp / name.rstrip("/")
                 if not (p.is_dir() if name.endswith("/") else p.is_file()):
                     raise RuntimeError(f"stage {inst.id} did not write its output {name}")
-            return self.ws.store.commit(key, tmp)
+            extra = {str(p): self.memo.file_hash(p) for p in sorted(ctx.extra_inputs)
+                     if p.is_file()}
+            return self.ws.store.commit(key, tmp, extra)
         finally:
             if tmp.exists():
                 shutil.rmtree(tmp, ignore_errors=True)
@@ -297,17 +317,29 @@ class Pipeline:
                 out[ref.name] = entries[ref.upstream[0]].file(ref.file)
         return out
 
+    @staticmethod
+    def _published(dest: Path, entry: Entry) -> bool:
+        """True when ``dest`` holds exactly the files of ``entry`` (checked by hash)."""
+        try:
+            stamp = json.loads((dest / ".synpipe-report").read_text())
+        except (OSError, ValueError):
+            return False
+        if stamp.get("outputs") != entry.output_hashes:
+            return False
+        return all((dest / name).is_file() and hash_file(dest / name) == digest
+                   for name, digest in entry.output_hashes.items())
+
     def _publish(self, entry: Entry) -> None:
         """Copy the report entry to ``reports/<name>/``, swapping the folder atomically."""
         dest = self.ws.root / REPORTS / self.cfg.name
-        stamp = dest / ".synpipe-report"
-        if stamp.is_file() and stamp.read_text().strip() == entry.key:
+        if self._published(dest, entry):
             return
         dest.parent.mkdir(parents=True, exist_ok=True)
         tmp = dest.with_name(f".{dest.name}.tmp.{os.getpid()}")
         shutil.rmtree(tmp, ignore_errors=True)
         shutil.copytree(entry.path, tmp, ignore=shutil.ignore_patterns("_manifest.json"))
-        (tmp / ".synpipe-report").write_text(entry.key + "\n")
+        (tmp / ".synpipe-report").write_text(json.dumps(
+            {"key": entry.key, "outputs": entry.output_hashes}, indent=1) + "\n")
         old = dest.with_name(f".{dest.name}.old.{os.getpid()}")
         if dest.exists():
             os.replace(dest, old)
@@ -333,14 +365,13 @@ class Pipeline:
                 pending.add(inst.id)
                 continue
             key, closure = self._key(inst, inputs)
-            entry = self._get(key)
+            entry, stale_extra = self._get(key, discard=False)
             if entry is not None:
                 entries[inst.id] = entry
                 outcomes.append(Outcome(inst.id, "skip" if dry else "fresh"))
             else:
-                why = self._why(inst, inputs, closure)
+                why = stale_extra or self._why(inst, inputs, closure)
                 state = "would run" if dry else ("stale" if inst.id in self.lock else "missing")
                 outcomes.append(Outcome(inst.id, state, why))
                 pending.add(inst.id)
-        self.memo.save()
         return outcomes

@@ -33,6 +33,9 @@ class Entry:
     key: str
     path: Path
     files: dict[str, dict[str, object]]  # relative name -> {"size", "hash"}
+    # files the stage found it needed while running (a calibration a recording names):
+    # absolute path -> hash; the entry is only valid while they are unchanged
+    extra_inputs: dict[str, str] = dataclasses.field(default_factory=dict)
 
     def file(self, name: str) -> Path:
         return self.path / name
@@ -54,8 +57,12 @@ class Store:
     def has(self, key: str) -> bool:
         return (self.entry_path(key) / MANIFEST).is_file()
 
-    def get(self, key: str, *, validate: bool = True) -> Entry | None:
-        """The valid entry for ``key``, or None (a corrupt entry is discarded with a warning)."""
+    def get(self, key: str, *, validate: bool = True, discard: bool = True) -> Entry | None:
+        """The valid entry for ``key``, or None.
+
+        A corrupt entry is reported with a warning and, unless ``discard`` is False
+        (read-only callers such as ``status``), removed.
+        """
         path = self.entry_path(key)
         if not path.exists():
             return None
@@ -64,6 +71,7 @@ class Store:
         try:
             manifest = json.loads((path / MANIFEST).read_text())
             files = manifest["files"]
+            extra = dict(manifest.get("extra_inputs", {}))
             if manifest.get("key") != key:
                 problem = f"manifest key {manifest.get('key')!r}"
             for name, info in files.items():
@@ -81,13 +89,15 @@ class Store:
             problem = f"unreadable manifest ({exc.__class__.__name__})"
         if problem is not None:
             warnings.warn(
-                f"cache entry {key[:12]} is corrupt ({problem}); discarding it and recomputing",
+                f"cache entry {key[:12]} is corrupt ({problem}); "
+                + ("discarding it and recomputing" if discard else "it will be recomputed"),
                 CorruptEntryWarning,
                 stacklevel=2,
             )
-            self.discard(key)
+            if discard:
+                self.discard(key)
             return None
-        return Entry(key=key, path=path, files=files)
+        return Entry(key=key, path=path, files=files, extra_inputs=extra)
 
     def discard(self, key: str) -> None:
         path = self.entry_path(key)
@@ -102,7 +112,7 @@ class Store:
         path.mkdir(parents=True)
         return path
 
-    def commit(self, key: str, tmp: Path) -> Entry:
+    def commit(self, key: str, tmp: Path, extra_inputs: dict[str, str] | None = None) -> Entry:
         """Hash every file of ``tmp``, write the manifest, rename it into place."""
         files: dict[str, dict[str, object]] = {}
         for f in sorted(tmp.rglob("*")):
@@ -112,7 +122,8 @@ class Store:
                 files[str(f.relative_to(tmp))] = {"size": f.stat().st_size, "hash": hash_file(f)}
         manifest = tmp / MANIFEST
         with open(manifest, "w") as fh:
-            json.dump({"key": key, "files": files}, fh, indent=1, sort_keys=True)
+            json.dump({"key": key, "files": files, "extra_inputs": extra_inputs or {}}, fh,
+                      indent=1, sort_keys=True)
             fh.flush()
             os.fsync(fh.fileno())
         final = self.entry_path(key)
@@ -120,7 +131,7 @@ class Store:
         if final.exists():  # an identical result committed meanwhile
             self.discard(key)
         os.replace(tmp, final)
-        return Entry(key=key, path=final, files=files)
+        return Entry(key=key, path=final, files=files, extra_inputs=dict(extra_inputs or {}))
 
     def clean_tmp(self) -> int:
         """Remove leftovers of interrupted runs; call only while holding the workspace lock."""

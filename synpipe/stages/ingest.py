@@ -61,16 +61,13 @@ def read_file(path: Path, *, root: Path, fmt: str | None, joints: list[str] | No
     return out, "recording"
 
 
-def calibration_files(recs: list[Recording], root: Path) -> set[str]:
-    """Files under ``root`` that recordings use as their calibration."""
+def calibration_paths(recs: list[Recording], root: Path) -> set[Path]:
+    """Calibration files the recordings name (absolute; inside ``root`` or not)."""
     out = set()
     for rec in recs:
         cal = rec.meta.get("calibration")
-        if not isinstance(cal, dict) or not cal.get("file"):
-            continue
-        p = ((root.parent / rec.meta["source_file"]).parent / cal["file"]).resolve()
-        if p.is_relative_to(root.resolve()):
-            out.add(str(p.relative_to(root.resolve())))
+        if isinstance(cal, dict) and cal.get("file"):
+            out.add(((root.parent / rec.meta["source_file"]).parent / cal["file"]).resolve())
     return out
 
 
@@ -114,7 +111,11 @@ def run(ctx: StageContext) -> None:
                     raise
                 failures.append(Failure(str(rec.meta.get("source_file", rec.id)), str(exc)))
         recs = attached
-    used = calibration_files(recs, root)
+    cal_files = calibration_paths(recs, root)
+    for p in cal_files:  # a calibration outside the raw folder is an input all the same
+        ctx.depends_on(p)
+    used = {str(p.relative_to(root.resolve())) for p in cal_files
+            if p.is_relative_to(root.resolve())}
     kinds = Counter("calibration" if lab in used and kind == "unknown" else kind
                     for lab, r in zip(labels, results, strict=True) if r for kind in (r[1],))
     ignored = [lab for lab, r in zip(labels, results, strict=True)

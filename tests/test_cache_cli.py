@@ -1,0 +1,98 @@
+"""Cache behaviour seen from the CLI: publishing the report, extra inputs, the lock file."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from synpipe.cli import app
+from synpipe.demo.corpus import DemoSize, write_demo_corpus
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def corpus(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("corpus2")
+    write_demo_corpus(root / "demo", DemoSize.SMALL, seed=0)
+    return root / "demo"
+
+
+@pytest.fixture
+def ws(tmp_path: Path, corpus: Path) -> Path:
+    shutil.copytree(corpus, tmp_path / "data" / "raw" / "demo")
+    return tmp_path
+
+
+def run(ws: Path, *extra: str, config: Path | None = None):
+    r = CliRunner().invoke(app, ["run", "--config", str(config or REPO / "configs/demo.yaml"),
+                                 "-C", str(ws), *extra])
+    assert r.exit_code == 0, r.output
+    return r
+
+
+def ran(result) -> list[str]:
+    return [ln.split()[1] for ln in result.output.splitlines() if ln.startswith("running")]
+
+
+def test_force_report_publishes_cosmetic_change(ws: Path, tmp_path: Path) -> None:
+    run(ws)
+    cfg = yaml.safe_load((REPO / "configs/demo.yaml").read_text())
+    cfg["report"]["title"] = "A new title"
+    p = tmp_path / "c.yaml"
+    p.write_text(yaml.safe_dump(cfg))
+    assert ran(run(ws, config=p)) == []  # cosmetic: nothing re-runs
+    assert ran(run(ws, "--force", "report", config=p)) == ["report"]
+    assert "A new title" in (ws / "reports/demo/index.html").read_text()
+
+
+def test_damaged_published_report_is_repaired(ws: Path) -> None:
+    run(ws)
+    fig = next((ws / "reports/demo/figures").glob("*.png"))
+    good = fig.read_bytes()
+    fig.unlink()
+    (ws / "reports/demo/metrics.parquet").write_bytes(b"junk")
+    assert ran(run(ws)) == []  # the cache is fine; only the copy is rewritten
+    assert fig.read_bytes() == good
+    assert (ws / "reports/demo/metrics.parquet").read_bytes()[:4] == b"PAR1"
+
+
+def test_calibration_outside_raw_folder_is_an_input(ws: Path) -> None:
+    grasps = ws / "data/raw/demo/grasps"
+    cal_dir = ws / "calibrations"
+    cal_dir.mkdir()
+    for cal in grasps.glob("*.cal"):
+        shutil.move(cal, cal_dir / cal.name)
+    for f in grasps.glob("*.glove.csv"):
+        f.write_text(f.read_text().replace("# calibration: ", "# calibration: ../../../../calibrations/"))
+    run(ws)
+    assert ran(run(ws)) == []
+    cal = sorted(cal_dir.glob("*.cal"))[0]
+    lines = cal.read_text().splitlines()
+    lines[4] = lines[4].replace("0.000000:", "0.010000:", 1)
+    cal.write_text("\n".join(lines) + "\n")
+    out = run(ws)
+    assert "ingest:grasps" in ran(out) and f"input {cal.name} changed" in out.output
+    assert "ingest:bimanual" not in ran(out)
+
+
+def test_bad_lock_file_is_ignored_with_a_warning(ws: Path) -> None:
+    run(ws)
+    lock = ws / "data/processed/locks/demo.lock.yaml"
+    lock.write_text("stages: [1, 2]\n")
+    out = run(ws)
+    assert "is not a synpipe lock file" in out.output
+    assert ran(out) == []  # the cache is content-addressed: nothing is lost
+
+
+def test_status_with_workspace_option_finds_its_config(ws: Path, monkeypatch) -> None:
+    (ws / "configs").mkdir()
+    shutil.copy(REPO / "configs/demo.yaml", ws / "configs/demo.yaml")
+    monkeypatch.chdir(ws.parent)
+    r = CliRunner().invoke(app, ["status", "-C", str(ws)])
+    assert r.exit_code == 0, r.output
+    assert "missing" in r.output

@@ -8,11 +8,30 @@ from scipy.signal import savgol_filter
 from synpipe.errors import StageError
 
 
-def nominal_rate(time: np.ndarray) -> float:
-    """Sampling rate in Hz from the median frame interval (robust to dropped frames)."""
+def nominal_rate(time: np.ndarray, where: str = "") -> float:
+    """Sampling rate in Hz of a recording that may have dropped frames.
+
+    The median interval is only a first guess: time stamps rounded to ms make it
+    wrong by several percent at 90 or 120 Hz.  The rate is refined as (number of
+    frame steps) / (span), where each interval counts as the whole number of
+    nominal steps it covers, and that count is re-derived from the refined step
+    until it no longer changes.
+    """
     if time.shape[0] < 2:
-        raise StageError(f"expected at least 2 frames to find a sampling rate, got {time.shape[0]}")
-    return float(1.0 / np.median(np.diff(time)))
+        raise StageError(f"{where}: expected at least 2 frames to find a sampling rate, "
+                         f"got {time.shape[0]}")
+    dt = np.diff(time)
+    span = float(time[-1] - time[0])
+    step = float(np.median(dt))
+    if step <= 0:
+        raise StageError(f"{where}: expected increasing time stamps to find a sampling rate")
+    for _ in range(10):
+        n_steps = int(np.maximum(np.rint(dt / step), 1).sum())
+        new = span / n_steps
+        if abs(new - step) <= 1e-12 * step:
+            break
+        step = new
+    return float(1.0 / step)
 
 
 def fill_dropped_frames(time: np.ndarray, q: np.ndarray, *, rate_hz: float, max_gap: int,

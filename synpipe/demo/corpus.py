@@ -71,7 +71,7 @@ import enum
 import json
 import math
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from functools import lru_cache
@@ -80,6 +80,7 @@ from typing import Any
 
 import numpy as np
 
+from synpipe.errors import SynpipeError
 from synpipe.fsutil import atomic_write_text
 from synpipe.io.glove import (
     CYBERGLOVE_LIMITS,
@@ -585,12 +586,41 @@ def _run(pool: ProcessPoolExecutor | None, fn: Any, out_dir: Path, size: DemoSiz
     return [a for f in futures for a in f.result()]
 
 
-def _remove_stale(folder: Path, keep: Iterable[str], suffixes: tuple[str, ...]) -> None:
-    """Remove demo files of an earlier corpus (other size/seed) that this one lacks."""
-    keep = set(keep)
-    for p in folder.iterdir():
-        if p.is_file() and p.name.endswith(suffixes) and p.name not in keep:
-            p.unlink()
+def _previous_files(out: Path) -> set[str] | None:
+    """Files an earlier demo corpus in ``out`` wrote (None: ``out`` holds no demo corpus).
+
+    Raises
+    ------
+    SynpipeError
+        If ``out`` is a non-empty folder that holds no demo corpus: its files are the
+        user's.  (Files a user adds to a demo corpus are kept: only files the earlier
+        corpus wrote are ever removed.)
+    """
+    if not out.exists() or not any(out.iterdir()):
+        return None
+    try:
+        truth = json.loads((out / "ground_truth.json").read_text())
+        if truth.get("synpipe_demo") != 1:
+            files = None
+        elif "files" in truth:
+            files = set(truth["files"])
+        else:  # written before the file list was kept
+            files = {a[k] for attrs in truth["recordings"].values() for a in attrs
+                     for k in ("file", "calibration") if k in a}
+    except (OSError, ValueError, KeyError, TypeError):
+        files = None
+    if files is None:
+        foreign = sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file())
+        raise SynpipeError(
+            f"{out}: expected an empty folder or an earlier demo corpus, got "
+            f"{len(foreign)} other file(s) ({', '.join(foreign[:3])}); choose another --out")
+    return files
+
+
+def _remove_stale(out: Path, previous: set[str] | None, written: set[str]) -> None:
+    """Remove files of an earlier demo corpus (other size/seed) that this one lacks."""
+    for rel in sorted((previous or set()) - written):
+        (out / rel).unlink(missing_ok=True)
 
 
 def _model_json(seed: int) -> dict[str, Any]:
@@ -695,6 +725,7 @@ def write_demo_corpus(out_dir: Path | str, size: DemoSize, seed: int = 0, *,
     """
     size = DemoSize(size)
     out = Path(out_dir)
+    previous = _previous_files(out)
     (out / "bimanual").mkdir(parents=True, exist_ok=True)
     (out / "grasps").mkdir(parents=True, exist_ok=True)
     bi_items = list(enumerate(_bimanual_specs(size)))
@@ -713,10 +744,11 @@ def write_demo_corpus(out_dir: Path | str, size: DemoSize, seed: int = 0, *,
     finally:
         if pool is not None:
             pool.shutdown()
-    _remove_stale(out / "bimanual", (Path(a["file"]).name for a in bi_attrs), (".xml",))
-    _remove_stale(out / "grasps", [Path(a["file"]).name for a in gr_attrs]
-                  + [f"{s}_right.cal" for s in subjects], (".glove.csv", ".cal"))
+    written = sorted({a["file"] for a in bi_attrs} | {a["file"] for a in gr_attrs}
+                     | {f"grasps/{s}_right.cal" for s in subjects})
+    _remove_stale(out, previous, set(written))
     truth = {"synpipe_demo": 1, "size": size.value, "seed": seed, "rate_hz": RATE_HZ,
+             "files": written,
              "model": _model_json(seed),
              "recordings": {"bimanual": bi_attrs, "grasps": gr_attrs}}
     atomic_write_text(out / "ground_truth.json", json.dumps(truth, indent=1) + "\n")

@@ -14,7 +14,7 @@ from synpipe.stages._common import read_json, write_quarantine
 def derive_recording(rec: Recording, *, window: int, polyorder: int, max_gap: int) -> Recording:
     """Uniformly sampled values (rad or m) and their velocities for one recording."""
     src = str(rec.meta.get("source_file", rec.id))
-    rate = float(rec.meta.get("rate_hz") or nominal_rate(rec.time))
+    rate = float(rec.meta.get("rate_hz") or nominal_rate(rec.time, where=src))
     t, q, n_filled = fill_dropped_frames(rec.time, rec.measured, rate_hz=rate, max_gap=max_gap,
                                          where=src)
     qd = velocities_from_angles(q, rate_hz=rate, window=window, polyorder=polyorder, where=src)

@@ -17,6 +17,7 @@ from synpipe.demo.corpus import (
     subject_calibration,
     write_demo_corpus,
 )
+from synpipe.errors import SynpipeError
 from synpipe.io.glove import CYBERGLOVE_LIMITS, CYBERGLOVE_SENSORS, read_two_point_cal
 from synpipe.io.mmm import MMM_ARM_JOINTS, MMM_ARM_LIMITS
 from synpipe.io.registry import read_any
@@ -120,16 +121,28 @@ def test_generators_are_pure(bimanual: list) -> None:
         assert a1["time_warp"] == a2["time_warp"]
 
 
-def test_stale_files_removed(tmp_path: Path) -> None:
-    (tmp_path / "bimanual").mkdir()
-    (tmp_path / "grasps").mkdir()
+def test_stale_files_of_an_earlier_corpus_removed(tmp_path: Path) -> None:
+    write_demo_corpus(tmp_path, DemoSize.SMALL, seed=0)
+    truth = json.loads((tmp_path / "ground_truth.json").read_text())
+    truth["files"].append("bimanual/b09_old_01.xml")  # as if an earlier corpus wrote it
+    (tmp_path / "ground_truth.json").write_text(json.dumps(truth))
     (tmp_path / "bimanual" / "b09_old_01.xml").write_text("<MMM/>")
-    (tmp_path / "grasps" / "g99_right.cal").write_text("0:1 1:2\n")
-    (tmp_path / "grasps" / "notes.txt").write_text("kept")
     write_demo_corpus(tmp_path, DemoSize.SMALL, seed=0)
     assert not (tmp_path / "bimanual" / "b09_old_01.xml").exists()
-    assert not (tmp_path / "grasps" / "g99_right.cal").exists()
-    assert (tmp_path / "grasps" / "notes.txt").read_text() == "kept"
+
+
+def test_user_files_are_never_touched(tmp_path: Path) -> None:
+    (tmp_path / "bimanual").mkdir()
+    mine = tmp_path / "bimanual" / "my_session.xml"
+    mine.write_text("<MMM/>")
+    with pytest.raises(SynpipeError, match="expected an empty folder or an earlier demo corpus, "
+                                           "got 1 other file"):
+        write_demo_corpus(tmp_path, DemoSize.SMALL, seed=0)
+    assert mine.read_text() == "<MMM/>"
+    write_demo_corpus(tmp_path / "fresh", DemoSize.SMALL, seed=0)
+    (tmp_path / "fresh" / "grasps" / "notes.txt").write_text("mine")
+    write_demo_corpus(tmp_path / "fresh", DemoSize.SMALL, seed=1)  # a demo corpus: rewritten
+    assert (tmp_path / "fresh" / "grasps" / "notes.txt").read_text() == "mine"
 
 
 # -------------------------------------------------------------- limits and structure

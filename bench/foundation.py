@@ -86,6 +86,79 @@ def derive_and_pca(recs) -> tuple[float, float, float, float]:
     return ours, peer, pca_ours, pca_peer
 
 
+def bare_csv(paths: list[Path]) -> int:
+    """pandas' C parser over the same bytes (comment lines skipped), the CSV peer."""
+    import pandas as pd
+
+    n = 0
+    for p in paths:
+        n += len(pd.read_csv(p, comment="#", header=0, engine="c"))
+    return n
+
+
+def bare_bag(paths: list[Path]) -> int:
+    """rosbags' raw message iteration (no deserialisation), the bag peer."""
+    from rosbags.highlevel import AnyReader
+
+    n = 0
+    for p in paths:
+        with AnyReader([p.parent if p.name == "metadata.yaml" else p]) as reader:
+            for _ in reader.messages():
+                n += 1
+    return n
+
+
+def reader_table(corpus: Path) -> list[dict[str, object]]:
+    """MB/s and frames/s of every reader on the demo corpus, beside the bare parse."""
+    from synpipe.io.registry import read_any, sniff_format
+
+    by_fmt: dict[str, list[Path]] = {}
+    for p in sorted(corpus.rglob("*")):
+        if p.is_file() and (fmt := sniff_format(p)) is not None:
+            by_fmt.setdefault(fmt, []).append(p)
+    rows = []
+    for fmt, paths in sorted(by_fmt.items()):
+        size = sum(_bytes_of(p) for p in paths) / 1e6
+        frames = sum(r.n_frames for p in paths for r in read_any(p))
+        t_ours = best_of(lambda paths=paths: [read_any(p) for p in paths])
+        family = _family(paths[0])
+        bare = {"xml": bare_iterparse_any, "csv": bare_csv, "bag": bare_bag}.get(family)
+        t_bare = best_of(lambda bare=bare, paths=paths: bare(paths)) if bare else float("nan")
+        rows.append({"format": fmt, "files": len(paths), "mb": round(size, 1),
+                     "frames": frames, "mb_s": round(size / t_ours, 1),
+                     "frames_s": round(frames / t_ours),
+                     "bare_parse": {"xml": "ElementTree.iterparse", "csv": "pandas.read_csv",
+                                    "bag": "rosbags AnyReader.messages"}.get(family, "none"),
+                     "bare_mb_s": round(size / t_bare, 1) if bare else None,
+                     "rate_vs_bare": round(t_bare / t_ours, 2) if bare else None})
+    return rows
+
+
+def _bytes_of(p: Path) -> int:
+    if p.name == "metadata.yaml":
+        return sum(f.stat().st_size for f in p.parent.iterdir() if f.is_file())
+    return p.stat().st_size
+
+
+def _family(p: Path) -> str:
+    head = p.read_bytes()[:64]
+    if head.lstrip().startswith(b"<"):
+        return "xml"
+    if p.name == "metadata.yaml" or head.startswith(b"#ROSBAG") or head.startswith(b"SQLite") \
+            or head.startswith(b"\x89MCAP"):
+        return "bag"
+    return "csv"
+
+
+def bare_iterparse_any(paths: list[Path]) -> int:
+    n = 0
+    for p in paths:
+        for _event, elem in ET.iterparse(p, events=("end",)):
+            n += 1
+            elem.clear()
+    return n
+
+
 def main() -> None:
     console = Console()
     console.print("writing the full demo corpus ...")
@@ -127,6 +200,9 @@ def main() -> None:
         "sklearn_pca_full_svd_s": round(t_pca_sk, 3),
         "pca_time_ratio": round(t_pca_ours / t_pca_sk, 2),
     }
+    console.print("reader table over the whole corpus ...")
+    readers = reader_table(CORPUS)
+    result["readers"] = readers
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(result, indent=2) + "\n")
     table = Table(title="foundation benchmark")
@@ -136,6 +212,14 @@ def main() -> None:
         if not isinstance(v, dict):
             table.add_row(k, str(v))
     console.print(table)
+    rt = Table(title="readers on the full demo corpus (rate_vs_bare = our MB/s / bare MB/s)")
+    for col in ("format", "files", "mb", "frames", "mb_s", "frames_s", "bare_parse", "bare_mb_s",
+                "rate_vs_bare"):
+        rt.add_column(col, justify="left" if col in ("format", "bare_parse") else "right")
+    for row in readers:
+        rt.add_row(*(str(row[c]) for c in ("format", "files", "mb", "frames", "mb_s", "frames_s",
+                                           "bare_parse", "bare_mb_s", "rate_vs_bare")))
+    console.print(rt)
     console.print(f"written {OUT}")
 
 

@@ -54,6 +54,12 @@ NoWaitOpt = Annotated[bool, typer.Option(
     "--no-wait", help="refuse instead of waiting when another run holds the workspace")]
 
 
+def _dataset_name(folder: str) -> str:
+    """A valid dataset name from a folder name (``2024.01.15`` -> ``2024_01_15``)."""
+    name = "".join(c if c.isalnum() or c in "-_" else "_" for c in folder).strip("_")
+    return name or "recordings"
+
+
 def default_config_for(raw: Path, name: str, workspace: Path) -> dict[str, Any]:
     """The default pipeline for a folder: one dataset per sub-folder holding files."""
     raw = raw.resolve()  # a command-line path: relative to the current folder
@@ -65,9 +71,9 @@ def default_config_for(raw: Path, name: str, workspace: Path) -> dict[str, Any]:
     top_files = [p for p in raw.iterdir() if p.is_file() and not p.name.startswith(".")
                  and p.suffix.lower() not in {".md", ".txt", ".json"}]
     if subs and not top_files:
-        datasets = {p.name: {"raw": str(p)} for p in subs}
+        datasets = {_dataset_name(p.name): {"raw": str(p)} for p in subs}
     else:
-        datasets = {raw.name.replace(".", "_") or "recordings": {"raw": str(raw)}}
+        datasets = {_dataset_name(raw.name): {"raw": str(raw)}}
     return {"name": name, "datasets": datasets}
 
 
@@ -206,40 +212,65 @@ def inspect(files: Annotated[list[Path], typer.Argument(help="recordings, calibr
             fmt: Annotated[str | None, typer.Option("--format", help="reader to use instead "
                                                     "of sniffing")] = None) -> None:
     """Print what a file holds (format, joints, frames, rate, duration, gaps); runs no stage."""
+    failed = 0
+    for path in files:
+        try:
+            _inspect_one(path, fmt)
+        except SynpipeError as exc:
+            failed += 1
+            for line in str(exc).splitlines():
+                err_console.print(f"error: {line}", markup=False, soft_wrap=True)
+    if failed:
+        raise typer.Exit(code=1)
+
+
+def _inspect_one(path: Path, fmt: str | None) -> None:
+    """Print what one file holds; raises SynpipeError if it cannot be read."""
     from synpipe.core.summary import summarize
     from synpipe.io.registry import READERS, read_any, sniff_aux, sniff_format
 
-    with user_errors():
-        for path in files:
-            target = path / "metadata.yaml" if path.is_dir() else path
-            name = fmt or (sniff_format(target) if target.is_file() else None)
-            if name is None and target.is_file() and (aux := sniff_aux(target)) is not None:
-                console.print(f"[bold]{path}[/]: {aux.kind} file ({aux.format}): "
-                              f"{aux.describe(target)}")
-                continue
-            recs = read_any(target, name)
-            spec = READERS[recs[0].meta.get("source_format", name) if recs else name]
-            console.print(f"[bold]{path}[/]: {spec.format} ({spec.description or spec.format}), "
-                          f"{len(recs)} recording(s)")
-            for rec in recs:
-                s = summarize(rec)
-                names = ", ".join(s["joint_names"][:8]) + (" ..." if s["n_joints"] > 8 else "")
-                rate = f"{s['rate_hz']:.4g} Hz" if s["rate_hz"] else "rate unknown"
-                gaps = ("no gaps" if not s["n_gaps"] else
-                        f"{s['n_gaps']} gap(s), {s['missing_frames']} frame(s) missing, "
-                        f"longest {s['longest_gap']}, first after frame {s['first_gaps'][0][0]}")
-                console.print(f"  {s['id']}: {s['n_joints']} channels ({names}); {s['n_frames']} "
-                              f"frames, {rate}, {s['duration_s']:.3f} s, {gaps}")
-                lo, hi = s["value_min"], s["value_max"]
-                rng = f"{lo:.4g} .. {hi:.4g}" if lo is not None else "no finite values"
-                nonfin = f", {s['non_finite_values']} not measured (NaN)" \
-                    if s["non_finite_values"] else ""
-                console.print(f"    values in {s['units']}: {rng}{nonfin}"
-                              + ("; velocities included" if s["has_velocities"] else ""))
-                keys = [k for k in ("subject", "task", "object", "repetition", "motion_name")
-                        if rec.meta.get(k) not in (None, "")]
-                if keys:
-                    console.print("    " + ", ".join(f"{k}: {rec.meta[k]}" for k in keys))
+    target = path / "metadata.yaml" if path.is_dir() else path
+    aux = sniff_aux(target) if fmt is None and target.is_file() else None
+    if aux is not None:
+        console.print(f"[bold]{path}[/]: {aux.kind} file ({aux.format}): "
+                      f"{aux.describe(target)}")
+        return
+    name = fmt or (sniff_format(target) if target.is_file() else None)
+    if name in ("rosbag1", "rosbag2"):
+        from synpipe.io.rosbag import describe_bag
+
+        bag = describe_bag(target)
+        topics = ", ".join(f"{t['topic']} ({t['msgtype']}, {t['count']})"
+                           for t in bag["topics"])
+        console.print(f"[bold]{path}[/]: {bag['format']} ({bag['storage']}), "
+                      f"{bag['message_count']} messages over {bag['duration_s']:.3f} s; "
+                      f"topics: {topics or 'none'}")
+        if not bag["joint_state_topics"]:
+            console.print("  no sensor_msgs/JointState topic: nothing synpipe reads")
+            return
+    recs = read_any(target, name)
+    spec = READERS[str(recs[0].meta.get("source_format") or name) if recs else str(name)]
+    console.print(f"[bold]{path}[/]: {spec.format} ({spec.description or spec.format}), "
+                  f"{len(recs)} recording(s)")
+    for rec in recs:
+        s = summarize(rec)
+        names = ", ".join(s["joint_names"][:8]) + (" ..." if s["n_joints"] > 8 else "")
+        rate = f"{s['rate_hz']:.4g} Hz" if s["rate_hz"] else "rate unknown"
+        gaps = ("no gaps" if not s["n_gaps"] else
+                f"{s['n_gaps']} gap(s), {s['missing_frames']} frame(s) missing, "
+                f"longest {s['longest_gap']}, first after frame {s['first_gaps'][0][0]}")
+        console.print(f"  {s['id']}: {s['n_joints']} channels ({names}); {s['n_frames']} "
+                      f"frames, {rate}, {s['duration_s']:.3f} s, {gaps}")
+        lo, hi = s["value_min"], s["value_max"]
+        rng = f"{lo:.4g} .. {hi:.4g}" if lo is not None else "no finite values"
+        nonfin = f", {s['non_finite_values']} not measured (NaN)" \
+            if s["non_finite_values"] else ""
+        console.print(f"    values in {s['units']}: {rng}{nonfin}"
+                      + ("; velocities included" if s["has_velocities"] else ""))
+        keys = [k for k in ("subject", "task", "object", "repetition", "motion_name")
+                if rec.meta.get(k) not in (None, "")]
+        if keys:
+            console.print("    " + ", ".join(f"{k}: {rec.meta[k]}" for k in keys))
 
 
 def main() -> None:

@@ -61,7 +61,8 @@ def _default_models() -> dict[str, ModelConfig]:
 class DatasetConfig(_Strict):
     raw: Path = Field(description="folder of raw recordings (searched recursively)")
     format: str = Field("auto", description="reader name, or 'auto' to sniff every file")
-    joints: list[str] | None = Field(None, description="joints to keep, in order; all if unset")
+    joints: list[str] | None = Field(None, min_length=1,
+                                     description="joints to keep, in order; all if unset")
     calibration: Path | None = Field(
         None, description="calibration file for raw-count recordings that name none "
         "(two-point .cal, Shadow cyberglove.cal XML or YAML, gains/offsets .mat)")
@@ -72,6 +73,14 @@ class DatasetConfig(_Strict):
         None, description="MMM reference model XML to read joint limits from; else built-in "
         "tables by joint name")
     models: dict[str, ModelConfig] = Field(default_factory=_default_models)
+
+    @field_validator("joints")
+    @classmethod
+    def _unique_joints(cls, v: list[str] | None) -> list[str] | None:
+        if v is not None and len(set(v)) != len(v):
+            dup = next(j for j in v if v.count(j) > 1)
+            raise ValueError(f"expected each joint once, got {dup!r} twice")
+        return v
 
     @field_validator("models")
     @classmethod
@@ -104,7 +113,7 @@ class DeriveConfig(_Strict):
 class SplitConfig(_Strict):
     ratios: tuple[float, float, float] = Field((2.0, 1.0, 1.0),
                                                description="train:validation:test")
-    seed: int = 0
+    seed: int = Field(0, ge=0)
     stratify: bool = Field(True, description="split each task / grasp type separately")
 
     @field_validator("ratios")
@@ -120,8 +129,18 @@ class ReportConfig(_Strict):
 
     title: str = "synpipe report"
     colors: list[str] = Field(default_factory=lambda: ["#1f77b4", "#d62728", "#2ca02c",
-                                                       "#ff7f0e", "#9467bd"])
-    dpi: int = 110
+                                                       "#ff7f0e", "#9467bd"], min_length=1)
+    dpi: int = Field(110, gt=0, le=1200)
+
+    @field_validator("colors")
+    @classmethod
+    def _colors(cls, v: list[str]) -> list[str]:
+        from matplotlib.colors import is_color_like
+
+        bad = [c for c in v if not is_color_like(c)]
+        if bad:
+            raise ValueError(f"expected matplotlib colours, got {bad[0]!r}")
+        return v
 
 
 class PipelineConfig(_Strict):
@@ -168,8 +187,8 @@ def _format_errors(source: str, exc: ValidationError) -> str:
     for err in exc.errors():
         loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
         got = err.get("input")
-        got_s = "" if isinstance(got, dict) else f", got {got!r}"
         msg = err["msg"].removeprefix("Value error, ")
+        got_s = "" if isinstance(got, dict) or ", got " in msg else f", got {got!r}"
         lines.append(f"{source}: {loc}: {msg}{got_s}")
     return "\n".join(lines)
 

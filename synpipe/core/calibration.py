@@ -500,7 +500,7 @@ def sensor_count_range(calibration: Mapping[str, Any] | np.ndarray) -> tuple[int
     """
     kind = calibration_kind(calibration)
     if kind == "two_point":
-        pts = calibration["points"] if isinstance(calibration, Mapping) else calibration
+        pts = _require(calibration, "points") if isinstance(calibration, Mapping) else calibration
         n = check_two_point(pts).shape[0]
         return n, n
     calibration = cast(Mapping[str, Any], calibration)  # calibration_kind said so
@@ -616,7 +616,7 @@ def joint_angles_from_raw(raw: np.ndarray,
     """
     kind = calibration_kind(calibration)
     if kind == "two_point":
-        pts = calibration["points"] if isinstance(calibration, Mapping) else calibration
+        pts = _require(calibration, "points") if isinstance(calibration, Mapping) else calibration
         return joint_angles_from_two_point(raw, pts)
     calibration = cast(Mapping[str, Any], calibration)  # calibration_kind said so
     if kind == "piecewise_linear":

@@ -42,7 +42,8 @@ from typing import Any
 
 import numpy as np
 
-from synpipe.errors import FormatError
+from synpipe.core.calibration import check_two_point
+from synpipe.errors import CalibrationError, FormatError
 from synpipe.fsutil import atomic_write_text
 from synpipe.io.registry import ReaderSpec, register
 from synpipe.recording import Recording, Units, check_recording
@@ -452,6 +453,10 @@ def read_glove_csv(path: Path | str) -> list[Recording]:
     if points.shape[0] != n_sensors:
         raise err(cal_line)(f"expected {n_sensors} sensor lines in calibration {cal_name!r}, "
                             f"got {points.shape[0]}")
+    try:
+        check_two_point(points)  # a degenerate sensor fails here, not in the calibrate stage
+    except CalibrationError as exc:
+        raise CalibrationError(f"{path}:line {cal_line}: calibration {cal_name!r}: {exc}") from None
 
     if "rate_hz" not in header:
         header["rate_hz"] = float(1.0 / np.median(np.diff(time))) if len(time) > 1 else 0.0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -31,9 +32,12 @@ def joint_limits(names: Sequence[str], model: Path | None = None) -> tuple[np.nd
     return lo, hi
 
 
+_MODEL_ROOT = re.compile(rb"^\s*(<\?xml[^>]*\?>\s*)?(<!--.*?-->\s*)*<Robot\b", re.DOTALL)
+
+
 def _sniff_mmm_model(head: bytes, path: Path) -> bool:
-    text = head.decode("utf-8", "replace")
-    return "<Robot" in text and ("RobotNode" in text or "RootNode" in text)
+    """An XML document whose root element is ``<Robot>`` (Simox / MMM model)."""
+    return _MODEL_ROOT.match(head.removeprefix(b"\xef\xbb\xbf")) is not None
 
 
 def _describe_mmm_model(path: Path) -> str:

@@ -1,4 +1,4 @@
-"""Master Motor Map (MMM) motions, legacy XML layout.
+"""Master Motor Map (MMM) motions, legacy XML layout (and the dispatch to the 2.0 layout).
 
 The legacy layout, as written by the KIT MMMTools before the 2.0 sensor format::
 
@@ -137,6 +137,10 @@ def sniff_mmm(head: bytes, path: Path) -> bool:
 
 # --------------------------------------------------------------------------------------------
 # Error helpers
+
+
+class _SensorLayout(Exception):
+    """Raised by the legacy stream on meeting ``<Sensors>``: the file is in the 2.0 layout."""
 
 
 class _Found(Exception):
@@ -288,7 +292,6 @@ class _Motion:
         self.comments: list[str] = []
         self.has_frames = False
         self.skip = False  # MotionFrames without JointOrder: an object's root trajectory
-        self.sensors = False
         self.n_frames = 0
         # texts of the frames not yet converted, one list per frame element
         self.texts: dict[str, list[str | None]] = {t: [] for t in _FRAME_TAGS}
@@ -318,7 +321,11 @@ _Built = tuple[_Motion, tuple[str, ...], np.ndarray, np.ndarray, dict[str, Any]]
 
 
 def read_mmm(path: Path) -> list[Recording]:
-    """Read every joint motion of a legacy MMM XML file.
+    """Read every joint motion of an MMM XML file, legacy or 2.0 (``<Sensors>``) layout.
+
+    A file in which a ``<Motion>`` has a ``<Sensors>`` child is read by
+    :func:`synpipe.io.mmm_sensors.read_mmm_sensor_layout` (which documents what it returns and
+    raises); what follows is the legacy layout.
 
     Parameters
     ----------
@@ -368,11 +375,16 @@ def read_mmm(path: Path) -> list[Recording]:
         with fh:
             motions, built = _stream(path, fh)
         return _recordings(path, motions, built)
+    except _SensorLayout:
+        pass
     except ET.ParseError as err:
         raise _parse_error(path, err) from None
     finally:
         if gc_was_enabled:
             gc.enable()
+    from synpipe.io.mmm_sensors import read_mmm_sensor_layout  # imports this module
+
+    return read_mmm_sensor_layout(path)
 
 
 def _stream(path: Path, fh: Any) -> tuple[list[_Motion], list[_Built]]:
@@ -421,7 +433,7 @@ def _stream(path: Path, fh: Any) -> tuple[list[_Motion], list[_Built]]:
                     raise FormatError(f"{_at_line(path, line)}: expected one <JointOrder> in "
                                       f"motion {m.name!r}, got a second one")
                 elif tag == "Sensors":
-                    m.sensors = True
+                    raise _SensorLayout  # the MMM 2.0 layout: read_mmm hands the file over
             elif depth == 2:
                 m = None
                 if tag == "Motion":
@@ -506,10 +518,6 @@ def _frame_error(where: str, m: _Motion, held: int) -> None:
 def _recordings(path: Path, motions: list[_Motion], built: list[_Built]) -> list[Recording]:
     """Recordings of the built motions, with ids; errors for files with none."""
     if not built:
-        if any(mo.sensors for mo in motions):
-            line = _line_of(path, _nth("Sensors", 3, 0))
-            raise FormatError(f"{_at_line(path, line)}: expected the legacy MMM layout "
-                              "(<JointOrder>, <MotionFrames>), got the MMM 2.0 <Sensors> layout")
         joint_less = [mo for mo in motions if mo.has_frames and mo.skip]
         if joint_less:
             mo = joint_less[0]

@@ -92,6 +92,12 @@ def _head(path: Path) -> bytes:
         return fh.read(SNIFF_BYTES)
 
 
+def recording_suffixes() -> set[str]:
+    """File name suffixes of the registered recording formats (lower case, with dot)."""
+    _load_builtin()
+    return {s for spec in READERS.values() for s in spec.suffixes}
+
+
 def sniff_aux(path: Path) -> AuxSpec | None:
     """The auxiliary-file spec that claims ``path``, or None."""
     _load_builtin()

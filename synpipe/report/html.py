@@ -45,7 +45,8 @@ def _table(df: pd.DataFrame) -> str:
 
 def render_index(*, title: str, name: str, headline: pd.DataFrame,
                  figures: Mapping[str, Sequence[tuple[str, str]]], models: Sequence[str],
-                 quarantine: Sequence[dict[str, str]]) -> str:
+                 quarantine: Sequence[dict[str, str]],
+                 ignored: Sequence[dict[str, str]] = ()) -> str:
     """The HTML text of ``index.html``; figure and model paths are relative."""
     parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
              f"</title><style>{CSS}</style></head><body>",
@@ -72,5 +73,10 @@ def render_index(*, title: str, name: str, headline: pd.DataFrame,
                      f"<th class='l'>reason</th></tr>{rows}</table>")
     else:
         parts.append("<p>None: every recording went through every stage.</p>")
+    if ignored:
+        parts.append("<h2>Ignored files</h2><p class='note'>No reader recognises these files; "
+                     "they were not read.</p><ul>"
+                     + "".join(f"<li>{html.escape(q['stage'])}: {html.escape(q['item'])}</li>"
+                               for q in ignored) + "</ul>")
     parts.append("</body></html>\n")
     return "\n".join(parts)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -13,9 +14,22 @@ def read_json(path: Path) -> Any:
     return json.loads(Path(path).read_text())
 
 
+def finite_or_none(obj: Any) -> Any:
+    """``obj`` with every non-finite float replaced by None (JSON has no inf or NaN)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite_or_none(v) for v in obj]
+    return obj
+
+
 def write_json(path: Path, obj: Any) -> None:
+    """Strict JSON (no Infinity/NaN: unbounded or unknown values are null)."""
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    Path(path).write_text(json.dumps(obj, indent=1, sort_keys=True) + "\n")
+    Path(path).write_text(json.dumps(finite_or_none(obj), indent=1, sort_keys=True,
+                                     allow_nan=False) + "\n")
 
 
 def write_quarantine(path: Path, upstream: list[dict[str, str]], stage: str,

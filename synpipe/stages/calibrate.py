@@ -5,9 +5,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-import numpy as np
-
-from synpipe.core.calibration import joint_angles_from_raw
+from synpipe.core.calibration import check_sensor_count, joint_angles_from_raw
 from synpipe.engine.context import StageContext, raise_or_quarantine
 from synpipe.errors import CalibrationError
 from synpipe.io.store import read_recordings, read_units, write_recordings
@@ -16,24 +14,30 @@ from synpipe.stages._common import read_json, write_quarantine
 
 
 def calibrate_recording(rec: Recording) -> Recording:
-    """Joint angles of one recording (seed 002, III-A: two-point linear map per sensor)."""
-    if rec.units is Units.RAD:
+    """Joint angles of one recording (seed 002, III-A), with the calibration of its meta.
+
+    Any kind of :mod:`synpipe.core.calibration` (two-point, piecewise-linear,
+    gain/offset, coupled); a sensor count that does not fit names both files.
+    """
+    if rec.units is not Units.COUNTS:  # angles in rad, positions in m: nothing to calibrate
         return rec
     src = rec.meta.get("source_file", rec.id)
     cal = rec.meta.get("calibration")
-    if not cal or "points" not in cal:
+    if not cal or not isinstance(cal, dict):
         raise CalibrationError(f"{src}: expected a calibration with the raw counts, got none")
-    points = np.asarray(cal["points"], dtype=np.float64)
-    if points.shape != (rec.n_joints, 4):
-        raise CalibrationError(f"{src}: expected {rec.n_joints} two-point calibrations in "
-                               f"{cal.get('file', 'the calibration')}, got {points.shape[0]}")
-    q = joint_angles_from_raw(rec.values, points)
+    try:
+        check_sensor_count(cal, rec.n_joints, log=str(src))
+        q = joint_angles_from_raw(rec.values, cal)
+    except CalibrationError as exc:
+        msg = str(exc)
+        raise CalibrationError(msg if msg.startswith(str(src)) else
+                               f"{src}: calibration {cal.get('file', '')}: {msg}") from None
     check_radians(q, rec.joint_names, where=str(src))
     return rec.replace(values=q, units=Units.RAD)
 
 
 def needs_calibration(store: Path) -> bool:
-    return any(u is not Units.RAD for u in read_units(store).values())
+    return any(u is Units.COUNTS for u in read_units(store).values())
 
 
 def run(ctx: StageContext) -> None:

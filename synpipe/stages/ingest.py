@@ -12,7 +12,7 @@ import numpy as np
 from synpipe.engine.context import Failure, StageContext, raise_or_quarantine
 from synpipe.errors import CalibrationError, FormatError, StageError
 from synpipe.io.limits import joint_limits
-from synpipe.io.registry import read_any, sniff_aux, sniff_format
+from synpipe.io.registry import read_any, recording_suffixes, sniff_aux, sniff_format
 from synpipe.io.store import write_recordings
 from synpipe.recording import Recording, Units
 from synpipe.stages._common import write_json, write_quarantine
@@ -42,12 +42,13 @@ def read_file(path: Path, *, root: Path, fmt: str | None, joints: list[str] | No
     ``"unknown"``.  The storage files of a ROS 2 bag folder are read through its
     ``metadata.yaml``, not on their own.
     """
-    if fmt is None:
-        aux = sniff_aux(path)
-        if aux is not None and (aux.kind != "bag_part" or (path.parent / "metadata.yaml").exists()):
-            return [], aux.kind
-        if sniff_format(path) is None:
-            return [], "unknown"
+    aux = sniff_aux(path)
+    if aux is not None and (aux.kind != "bag_part" or (path.parent / "metadata.yaml").exists()):
+        return [], aux.kind
+    if fmt is None and sniff_format(path) is None:
+        if path.stat().st_size == 0 and path.suffix.lower() in recording_suffixes():
+            raise FormatError(f"{path}: expected a recording, got an empty file")
+        return [], "unknown"
     recs = read_any(path, fmt, options)
     rel = path.relative_to(root)
     stem = rel.as_posix().split(".")[0].replace("/", "__")
@@ -141,7 +142,10 @@ def run(ctx: StageContext) -> None:
             continue
         kept.append(rec)
     write_recordings(ctx.out / "recordings.h5", kept)
-    write_quarantine(ctx.out / "quarantine.json", [], ctx.instance, failures)
+    write_quarantine(ctx.out / "quarantine.json",
+                     [{"stage": ctx.instance, "item": lab, "kind": "ignored",
+                       "message": "no reader recognises this file"} for lab in ignored],
+                     ctx.instance, failures)
     limits_model = ctx.inputs["limits_model"]
     lo, hi = joint_limits(ref.joint_names, model=limits_model)
     write_json(ctx.out / "limits.json", {

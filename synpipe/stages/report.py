@@ -58,10 +58,12 @@ def run(ctx: StageContext) -> None:
             f = f"figures/{dataset}_synergies.png"
             synergy_bars_figure(models[key], ctx.out / f, colors, dpi)
             figs.append(("The first synergies as joint-angle changes", f))
-    quarantine = [q for _, p in ctx.inputs["quarantine"] for q in read_json(p)]
+    rows = [q for _, p in ctx.inputs["quarantine"] for q in read_json(p)]
+    quarantine = [q for q in rows if q.get("kind") != "ignored"]
+    ignored = [q for q in rows if q.get("kind") == "ignored"]
     head = headline_table(metrics)
     (ctx.out / "index.html").write_text(render_index(
         title=title, name=ctx.param("name"), headline=head, figures=figures,
         models=[f"models/{m['dataset']}.{m['model']}.json" for m in models.values()],
-        quarantine=quarantine))
+        quarantine=quarantine, ignored=ignored))
     ctx.note(f"{len(metrics)} metric rows, {sum(len(v) for v in figures.values())} figures")

@@ -173,3 +173,16 @@ def test_unknown_force_target(ws: Path) -> None:
     r = run_demo(ws, "--force", "fitt")
     assert r.exit_code == 1
     assert "expected a stage" in error_lines(r)[0]
+
+
+def test_recording_ids_keep_dotted_names_apart_and_refuse_duplicates(ws: Path) -> None:
+    f = one_xml(ws)
+    shutil.copy(f, f.with_name("take.1.xml"))
+    shutil.copy(f, f.with_name("take.2.xml"))
+    r = invoke(ws, "ingest", "--config", str(REPO / "configs" / "demo.yaml"))
+    assert r.exit_code == 0, r.output
+    shutil.copy(f, f.with_name("take.1.XML"))
+    r = invoke(ws, "ingest", "--config", str(REPO / "configs" / "demo.yaml"))
+    assert r.exit_code == 1
+    (line,) = error_lines(r)
+    assert "expected a recording id of its own, got 'take.1'" in line

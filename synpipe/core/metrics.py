@@ -28,4 +28,5 @@ def metric_names(units: str) -> dict[str, str]:
         "mse": f"mse_{units}2",
         "error_pct": "error_pct_max_angle" if units == "rad" else "error_pct_max_abs",
         "mse_velocity": f"mse_velocity_{units}2_s2",
+        "cumulative_explained_variance": "cumulative_explained_variance",
     }

@@ -140,19 +140,26 @@ def reconstruction_curve(model: PosturalSynergies, X: np.ndarray,
     Returns
     -------
     dict of ndarray, each shape (n_components,)
-        ``mse`` (units²) and ``error_pct`` (100·RMSE / max|x|) of the postures, and
-        ``mse_velocity`` when ``X`` has velocity features.
+        ``mse`` (units²) and ``error_pct`` (100·RMSE / max|x|) of the postures,
+        ``mse_velocity`` when ``X`` has velocity features, and
+        ``cumulative_explained_variance``: 1 − SSE_k / SST of ``X`` about the model's
+        mean, in the model's (possibly standardised) feature space, so on the
+        training data it equals the cumulative ``explained_variance_ratio_``.
     """
     X = np.asarray(X, dtype=np.float64)
     A = model.transform(X, model.components_.shape[0])
     resid = X - model.mean_  # in feature units
     peak = float(np.max(np.abs(X[:, :n_joints])))
     n = model.components_.shape[0]
-    out = {"mse": np.empty(n), "error_pct": np.empty(n)}
+    out = {"mse": np.empty(n), "error_pct": np.empty(n),
+           "cumulative_explained_variance": np.empty(n)}
     if X.shape[1] > n_joints:
         out["mse_velocity"] = np.empty(n)
+    sst = float(np.sum((resid / model.scale_) ** 2))
     for k in range(n):
         resid -= np.outer(A[:, k], model.components_[k] * model.scale_)
+        sse = float(np.sum((resid / model.scale_) ** 2))
+        out["cumulative_explained_variance"][k] = 1.0 - sse / sst if sst > 0 else np.nan
         m = float(np.mean(resid[:, :n_joints] ** 2))
         out["mse"][k] = m
         out["error_pct"][k] = 100.0 * np.sqrt(m) / peak if peak > 0 else np.nan

@@ -55,10 +55,7 @@ class Instance:
 
 
 def spec_path() -> Path:
-    """``stages/pipeline.yaml`` of the checkout, else the copy shipped in the package."""
-    repo = Path(__file__).resolve().parents[2] / "stages" / SPEC_FILE
-    if repo.is_file():
-        return repo
+    """The stage definitions shipped in the package (``stages/pipeline.yaml`` links to it)."""
     return Path(str(importlib.resources.files("synpipe.stages").joinpath(SPEC_FILE)))
 
 

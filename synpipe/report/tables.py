@@ -31,6 +31,8 @@ def headline_table(metrics: pd.DataFrame) -> pd.DataFrame:
             "variant": df.variant.iloc[0],
             "n_synergies": k,
             "explained_variance_pct": 100 * _pick(df, "train", "cumulative_explained_variance", k),
+            "test_explained_variance_pct":
+                100 * _pick(df, "test", "cumulative_explained_variance", k),
             "units": units,
             "test_mse": _pick(df, "test", names["mse"], k),
             "test_error_pct": _pick(df, "test", names["error_pct"], k),

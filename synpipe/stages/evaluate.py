@@ -60,7 +60,15 @@ def run(ctx: StageContext) -> None:
             continue
         recs = read_recordings(ctx.inputs["recordings"], ids)
         X = stack_frames(recs, features)
-        rows.extend(error_rows(model, X, nj, split, units))
+        ev_rows = error_rows(model, X, nj, split, units)
+        rows.extend(ev_rows)
+        cum_split = np.array([v for s, m, v, _ in ev_rows if m == "cumulative_explained_variance"])
+        per = np.diff(np.concatenate([[0.0], cum_split]))
+        rows.extend((split, "explained_variance_ratio", float(v), k + 1) for k, v in enumerate(per))
+        for thr in (85, 90):
+            hit = np.flatnonzero(cum_split >= thr / 100 - 1e-12)
+            rows.append((split, f"n_synergies_for_{thr}pct",
+                         float(hit[0] + 1) if hit.size else np.nan, np.nan))
         rows.append((split, "n_recordings", len(ids), np.nan))
         rows.append((split, "n_frames", X.shape[0], np.nan))
         if split == "test":

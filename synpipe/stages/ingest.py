@@ -50,16 +50,40 @@ def read_file(path: Path, *, root: Path, fmt: str | None, joints: list[str] | No
             raise FormatError(f"{path}: expected a recording, got an empty file")
         return [], "unknown"
     recs = read_any(path, fmt, options)
-    rel = path.relative_to(root)
-    stem = rel.as_posix().split(".")[0].replace("/", "__")
-    if rel.name == "metadata.yaml":  # a ROS 2 bag: name it after its folder
-        stem = rel.parent.as_posix().replace("/", "__") or root.name
+    stem = recording_stem(path.relative_to(root), root.name)
     out = []
     for i, rec in enumerate(recs):
         meta = {**rec.meta, "source_file": str(path.relative_to(root.parent))}
-        rid = stem if len(recs) == 1 else f"{stem}__{rec.meta.get('motion_name', i)}"
+        part = rec.meta.get("motion_name") or rec.meta.get("topic") or i
+        rid = stem if len(recs) == 1 else f"{stem}__{_safe(str(part))}"
         out.append(select_joints(rec.replace(id=rid, meta=meta), joints))
     return out, "recording"
+
+
+def _safe(name: str) -> str:
+    """A recording id part: no '/' (HDF5 paths), nothing a file system dislikes."""
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name).strip("_") or "_"
+
+
+def recording_stem(rel: Path, root_name: str) -> str:
+    """Recording id from a path relative to the raw folder: folders joined by ``__``.
+
+    Only the last suffix is dropped, and the double suffixes synpipe writes
+    (``.glove.csv``, ``.hand.csv``), so ``take.1.xml`` and ``take.2.xml`` stay apart.
+    A ROS 2 bag (``<folder>/metadata.yaml``) is named after its folder.
+    """
+    if rel.name == "metadata.yaml":
+        parts = list(rel.parent.parts) or [root_name]
+    else:
+        name = rel.name
+        for double in (".glove.csv", ".hand.csv", ".kinect.csv"):
+            if name.lower().endswith(double):
+                name = name[: -len(double)]
+                break
+        else:
+            name = rel.stem
+        parts = [*rel.parent.parts, name]
+    return "__".join(_safe(p) for p in parts)
 
 
 def calibration_paths(recs: list[Recording], root: Path) -> set[Path]:
@@ -130,7 +154,16 @@ def run(ctx: StageContext) -> None:
     # one dataset = one joint set and one kind of values, or synergies make no sense
     ref = recs[0]
     kept = []
+    seen: dict[str, str] = {}
     for rec in recs:
+        if rec.id in seen:
+            msg = (f"{rec.meta['source_file']}: expected a recording id of its own, got "
+                   f"{rec.id!r}, the id of {seen[rec.id]}; rename one of them")
+            if on_error == "fail":
+                raise FormatError(msg)
+            failures.append(Failure(rec.meta["source_file"], msg))
+            continue
+        seen[rec.id] = rec.meta["source_file"]
         if rec.joint_names != ref.joint_names or rec.units != ref.units:
             msg = (f"{rec.meta['source_file']}: expected the joints and units of "
                    f"{ref.meta['source_file']} ({ref.n_joints} joints, {ref.units.value}), got "

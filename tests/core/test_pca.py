@@ -102,3 +102,13 @@ def test_reconstruction_curve_matches_direct_reconstruction() -> None:
                 mse(X[:, 4:], R[:, 4:]), rel=1e-9, abs=1e-20)
             assert curve["error_pct"][k - 1] == pytest.approx(
                 error_percent_of_max_angle(X[:, :4], R[:, :4]), rel=1e-9, abs=1e-12)
+
+
+def test_curve_explained_variance_on_training_data_equals_ratio() -> None:
+    rng = np.random.default_rng(5)
+    X = rng.normal(size=(500, 6)) @ rng.normal(size=(6, 6))
+    for standardize in (False, True):
+        m = PosturalSynergies(standardize=standardize).fit(X)
+        curve = reconstruction_curve(m, X, n_joints=6)
+        np.testing.assert_allclose(curve["cumulative_explained_variance"],
+                                   np.cumsum(m.explained_variance_ratio_), rtol=1e-10)

@@ -1,0 +1,88 @@
+# The pipeline, declaratively (like dvc.yaml).  One entry per stage, in run order:
+#   module   - the Python module whose run(ctx) loads the inputs, calls synpipe's core
+#              functions and saves the outputs; its code hash (the module and every
+#              synpipe module it imports) is part of the cache key
+#   foreach  - what the stage is instantiated for: each dataset, each (dataset, model)
+#              pair, or nothing (one instance)
+#   inputs   - name: reference.  "raw:{dataset}" is every file under the dataset's raw
+#              folder; "file:<config key>" is the file that key names (none if unset);
+#              "stage:{dataset}/{model}/file" is an output of that instance;
+#              a "*" in place of the instance takes that output of every instance
+#   params   - the config keys the stage reads; only these are part of its key
+#              (report.title / report.colors are cosmetic and declared by no stage)
+#   outputs  - the files the stage must produce (a trailing "/" is a folder)
+stages:
+  - name: ingest
+    module: synpipe.stages.ingest
+    help: Read every raw recording of a dataset into one validated store
+    foreach: [dataset]
+    inputs:
+      raw: "raw:{dataset}"
+      calibration: "file:datasets.{dataset}.calibration"
+      limits_model: "file:datasets.{dataset}.limits_model"
+    params: ["datasets.{dataset}.format", "datasets.{dataset}.joints",
+             "datasets.{dataset}.reader_options", "on_error"]
+    outputs: [recordings.h5, quarantine.json, limits.json]
+
+  - name: calibrate
+    module: synpipe.stages.calibrate
+    help: Raw glove counts to joint angles (two-point linear map per sensor)
+    foreach: [dataset]
+    inputs:
+      recordings: "ingest:{dataset}/recordings.h5"
+      quarantine: "ingest:{dataset}/quarantine.json"
+    params: ["on_error"]
+    outputs: [recordings.h5, quarantine.json]
+
+  - name: derive
+    module: synpipe.stages.derive
+    help: Fill dropped frames, joint velocities by Savitzky-Golay differentiation
+    foreach: [dataset]
+    inputs:
+      recordings: "calibrate:{dataset}/recordings.h5"
+      quarantine: "calibrate:{dataset}/quarantine.json"
+    params: ["derive.window", "derive.polyorder", "derive.max_gap_frames", "on_error"]
+    outputs: [recordings.h5, quarantine.json]
+
+  - name: split
+    module: synpipe.stages.split
+    help: Train / validation / test split by recording (2:1:1, seeded, stratified)
+    foreach: [dataset]
+    inputs:
+      recordings: "derive:{dataset}/recordings.h5"
+    params: ["split.ratios", "split.seed", "split.stratify"]
+    outputs: [split.json]
+
+  - name: fit
+    module: synpipe.stages.fit
+    help: Fit a synergy model on the training split
+    foreach: [dataset, model]
+    inputs:
+      recordings: "derive:{dataset}/recordings.h5"
+      split: "split:{dataset}/split.json"
+      limits: "ingest:{dataset}/limits.json"
+    params: ["datasets.{dataset}.models.{model}"]
+    outputs: [model.npz, model.json]
+
+  - name: evaluate
+    module: synpipe.stages.evaluate
+    help: Reconstruction error and explained variance on the test split
+    foreach: [dataset, model]
+    inputs:
+      recordings: "derive:{dataset}/recordings.h5"
+      split: "split:{dataset}/split.json"
+      model: "fit:{dataset}/{model}/model.npz"
+    params: []
+    outputs: [metrics.parquet, example.npz]
+
+  - name: report
+    module: synpipe.stages.report
+    help: Write metrics.parquet, figures, index.html and model exports under reports/<name>/
+    foreach: []
+    inputs:
+      metrics: "evaluate:*/metrics.parquet"
+      examples: "evaluate:*/example.npz"
+      models: "fit:*/model.json"
+      quarantine: "derive:*/quarantine.json"
+    params: ["name"]
+    outputs: [index.html, metrics.parquet, figures/, models/]

@@ -112,3 +112,24 @@ def test_help_on_every_command() -> None:
                 "report", "status"]:
         r = invoke(cmd, "--help")
         assert r.exit_code == 0 and "--help" in r.output, cmd
+
+
+def test_fit_keeps_synergy_coefficients_of_every_recording(demo_ws: Path) -> None:
+    import h5py
+    import numpy as np
+
+    lock = yaml.safe_load((demo_ws / "data/processed/locks/demo.lock.yaml").read_text())
+    key = lock["stages"]["fit:grasps/pca_pos"]["key"]
+    entry = demo_ws / "data/processed/objects" / key[:2] / key
+    model = json.loads((entry / "model.json").read_text())
+    with h5py.File(entry / "coefficients.h5") as f:
+        assert f.attrs["n_synergies"] == model["n_synergies"] == 6
+        splits = {g.attrs["split"] for g in f["recordings"].values()}
+        assert splits == {"train", "val", "test"} and len(f["recordings"]) == 32
+        rec = next(iter(f["recordings"].values()))
+        alpha = rec["alpha"][()]
+    assert alpha.shape[1] == 6
+    # the exported model maps the coefficients back to postures of the right size
+    mean, scale = np.array(model["mean"]), np.array(model["scale"])
+    posture = mean + scale * (alpha @ np.array(model["components"]))
+    assert posture.shape == (alpha.shape[0], 22) and np.isfinite(posture).all()

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import h5py
 import numpy as np
 
 from synpipe.core.features import (
@@ -9,12 +12,32 @@ from synpipe.core.features import (
     count_unmeasured,
     feature_names,
     feature_units,
+    frames_from_recording,
     stack_frames,
 )
 from synpipe.core.pca import PosturalSynergies, n_for_variance, synergy_ranges
 from synpipe.engine.context import StageContext
 from synpipe.io.store import read_recordings
+from synpipe.recording import Recording
 from synpipe.stages._common import read_json, write_json
+
+
+def write_coefficients(path: Path, model: PosturalSynergies, k: int, features: str,
+                       assign: dict[str, str], recs: list[Recording]) -> None:
+    """Synergy coefficients α = Ê⁺(c − c̄) of every recording, for later stages.
+
+    ``/recordings/<id>/alpha`` (n_frames, k) and ``time`` (n_frames,), with the
+    recording's split as an attribute; frames with unmeasured values are NaN.
+    """
+    with h5py.File(path, "w", track_order=True) as f:
+        f.attrs["n_synergies"] = k
+        grp = f.create_group("recordings", track_order=True)
+        for rec in recs:
+            g = grp.create_group(rec.id)
+            g.attrs["split"] = assign[rec.id]
+            g.create_dataset("time", data=rec.time, track_times=False)
+            g.create_dataset("alpha", data=model.transform(frames_from_recording(rec, features), k),
+                             track_times=False)
 
 
 def run(ctx: StageContext) -> None:
@@ -77,5 +100,7 @@ def run(ctx: StageContext) -> None:
     })
     if n_unmeasured:
         ctx.note(f"{n_unmeasured} training frame(s) with unmeasured values (NaN) left out")
+    write_coefficients(ctx.out / "coefficients.h5", model, k, features, assign,
+                       read_recordings(ctx.inputs["recordings"], list(assign)))
     ctx.note(f"{k} synergies explain {100 * model.explained_variance_ratio_[:k].sum():.1f} % "
              f"of the training variance ({X.shape[0]} frames)")

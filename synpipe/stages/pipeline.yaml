@@ -62,7 +62,7 @@ stages:
       split: "split:{dataset}/split.json"
       limits: "ingest:{dataset}/limits.json"
     params: ["datasets.{dataset}.models.{model}"]
-    outputs: [model.npz, model.json]
+    outputs: [model.npz, model.json, coefficients.h5]
 
   - name: evaluate
     module: synpipe.stages.evaluate

@@ -858,4 +858,6 @@ def write_mmm(path: Path, rec: Recording, *, task: str | None = None, obj: str |
 
 
 
-register(ReaderSpec(format="mmm", suffixes=(".xml",), sniff=sniff_mmm, read=read_mmm))
+register(ReaderSpec(format="mmm", suffixes=(".xml",), sniff=sniff_mmm, read=read_mmm,
+                    description="MMM motion XML (legacy JointOrder/MotionFrames or 2.0 "
+                                "Sensor layout), joint angles in rad"))

@@ -65,6 +65,23 @@ class PosturalSynergies(TransformerMixin, BaseEstimator):
         self.n_features_in_ = X.shape[1]
         return self
 
+    @classmethod
+    def from_arrays(cls, *, mean: np.ndarray, scale: np.ndarray, components: np.ndarray,
+                    explained_variance: np.ndarray,
+                    explained_variance_ratio: np.ndarray) -> PosturalSynergies:
+        """A fitted model from stored arrays (the inverse of saving its attributes)."""
+        m = cls(standardize=bool(np.any(np.asarray(scale) != 1)))
+        m.mean_, m.scale_ = np.asarray(mean), np.asarray(scale)
+        m.components_ = np.asarray(components)
+        m.explained_variance_ = np.asarray(explained_variance)
+        m.explained_variance_ratio_ = np.asarray(explained_variance_ratio)
+        m.n_features_in_ = m.mean_.shape[0]
+        return m
+
+    def posture_basis(self, k: int, n_joints: int) -> np.ndarray:
+        """The posture part of the first ``k`` synergies in feature units, shape (k, n_joints)."""
+        return self.components_[:k, :n_joints] * self.scale_[:n_joints]
+
     def _basis(self, k: int | None) -> np.ndarray:
         k = self.n_components if k is None else k
         return self.components_ if k is None else self.components_[:k]
@@ -121,6 +138,29 @@ def synergy_ranges(mean: np.ndarray, components: np.ndarray, lo: np.ndarray,
             a_lo = np.where(e > 0, (lo - mean) / e, np.where(e < 0, (hi - mean) / e, -np.inf))
         out[i] = (np.max(a_lo), np.min(a_hi)) if inside else (np.nan, np.nan)
     return out
+
+
+def synergy_extremes(mean: np.ndarray, components: np.ndarray,
+                     ranges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Minimum and maximum configuration of each synergy (seed 003, 3.2).
+
+    Parameters
+    ----------
+    mean : ndarray, shape (n_joints,)
+    components : ndarray, shape (k, n_joints)
+    ranges : ndarray, shape (k, 2)
+        From :func:`synergy_ranges`; ±inf where a direction is unbounded.
+
+    Returns
+    -------
+    lo_conf, hi_conf : ndarray, shape (k, n_joints)
+        ``mean + alpha_min e_i`` and ``mean + alpha_max e_i`` (NaN or ±inf entries where
+        the range is NaN or unbounded).
+    """
+    with np.errstate(invalid="ignore"):
+        lo_conf = mean + ranges[:, :1] * components
+        hi_conf = mean + ranges[:, 1:] * components
+    return lo_conf, hi_conf
 
 
 def reconstruction_curve(model: PosturalSynergies, X: np.ndarray,

@@ -19,7 +19,8 @@ img{max-width:100%;border:1px solid #eee;margin:0.5em 0}
 COLUMNS = {
     "dataset": "dataset", "model": "model", "variant": "features",
     "n_synergies": "synergies", "explained_variance_pct": "train variance explained (%)",
-    "test_explained_variance_pct": "test variance explained (%)", "units": "units", "test_mse": "test MSE (units²)",
+    "test_explained_variance_pct": "test variance explained (%)", "units": "units",
+    "test_mse": "test MSE (units²)",
     "test_error_pct": "test error (% of max |value|)",
     "n_synergies_85pct": "n for 85 %", "n_synergies_90pct": "n for 90 %",
     "n_train": "train rec.", "n_test": "test rec.",

@@ -17,12 +17,10 @@ METRIC_COLUMNS = ["dataset", "model", "variant", "split", "metric", "value", "n_
 
 
 def model_from_npz(z: np.lib.npyio.NpzFile) -> PosturalSynergies:
-    m = PosturalSynergies(standardize=bool(np.any(z["scale"] != 1)))
-    m.mean_, m.scale_, m.components_ = z["mean"], z["scale"], z["components"]
-    m.explained_variance_ = z["explained_variance"]
-    m.explained_variance_ratio_ = z["explained_variance_ratio"]
-    m.n_features_in_ = m.mean_.shape[0]
-    return m
+    return PosturalSynergies.from_arrays(
+        mean=z["mean"], scale=z["scale"], components=z["components"],
+        explained_variance=z["explained_variance"],
+        explained_variance_ratio=z["explained_variance_ratio"])
 
 
 def error_rows(model: PosturalSynergies, X: np.ndarray, nj: int, split: str,

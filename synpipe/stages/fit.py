@@ -15,7 +15,7 @@ from synpipe.core.features import (
     frames_from_recording,
     stack_frames,
 )
-from synpipe.core.pca import PosturalSynergies, n_for_variance, synergy_ranges
+from synpipe.core.pca import PosturalSynergies, n_for_variance, synergy_extremes, synergy_ranges
 from synpipe.engine.context import StageContext
 from synpipe.io.store import read_recordings
 from synpipe.recording import Recording
@@ -60,8 +60,9 @@ def run(ctx: StageContext) -> None:
     lo = np.array([-np.inf if v is None else v for v in limits["lo"]])
     hi = np.array([np.inf if v is None else v for v in limits["hi"]])
     # min / max configuration (seed 003, 3.2), on the posture part of each synergy
-    post = (model.components_[:k, :nj] * model.scale_[:nj])
+    post = model.posture_basis(k, nj)
     ranges = synergy_ranges(model.mean_[:nj], post, lo, hi)
+    lo_conf, hi_conf = synergy_extremes(model.mean_[:nj], post, ranges)
     names = feature_names(joints, features)
     np.savez(ctx.out / "model.npz", mean=model.mean_, scale=model.scale_,
              components=model.components_, explained_variance=model.explained_variance_,
@@ -69,12 +70,9 @@ def run(ctx: StageContext) -> None:
              n_joints=nj, features=features, feature_names=np.array(names),
              synergy_ranges=ranges, limits_lo=lo, limits_hi=hi,
              n_train_frames=X.shape[0], n_train_recordings=len(recs), units=units)
-    minmax = [{"synergy": i + 1,
-               "alpha_min": None if np.isnan(a) else float(a),
-               "alpha_max": None if np.isnan(b) else float(b),
-               "min_configuration": None if np.isnan(a) else (model.mean_[:nj] + a * post[i]).tolist(),
-               "max_configuration": None if np.isnan(b) else (model.mean_[:nj] + b * post[i]).tolist()}
-              for i, (a, b) in enumerate(ranges)]
+    minmax = [{"synergy": i + 1, "alpha_min": float(a), "alpha_max": float(b),
+               "min_configuration": lo_conf[i].tolist(), "max_configuration": hi_conf[i].tolist()}
+              for i, (a, b) in enumerate(ranges)]  # non-finite values are written as null
     write_json(ctx.out / "model.json", {
         "format": "synpipe-synergies/1",
         "dataset": ctx.vars["dataset"],

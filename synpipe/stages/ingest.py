@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from synpipe.core.calibration import check_sensor_count
 from synpipe.engine.context import Failure, StageContext, raise_or_quarantine
 from synpipe.errors import CalibrationError, FormatError, StageError
 from synpipe.io.limits import joint_limits
@@ -100,12 +101,9 @@ def attach_calibration(rec: Recording, calibration: dict[str, Any], cal_path: Pa
     """Give a raw-count recording that names no calibration the dataset's calibration."""
     if rec.units is not Units.COUNTS or rec.meta.get("calibration"):
         return rec
-    n_cal = calibration.get("n_sensors")
-    if n_cal is not None and n_cal != rec.n_joints:
-        raise CalibrationError(
-            f"{rec.meta.get('source_file', rec.id)}: expected a calibration for its "
-            f"{rec.n_joints} sensors, got {n_cal} sensors in {cal_path}")
-    return rec.replace(meta={**rec.meta, "calibration": {**calibration, "file": str(cal_path)}})
+    cal = {**calibration, "file": str(cal_path)}
+    check_sensor_count(cal, rec.n_joints, log=str(rec.meta.get("source_file", rec.id)))
+    return rec.replace(meta={**rec.meta, "calibration": cal})
 
 
 def _load_calibration(path: Path) -> dict[str, Any]:

@@ -24,7 +24,7 @@ GENERATORS = [
     ("mutations_kinect_mvnx", "mutations_kinect_mvnx"),
     ("mutations_bag_mmm", "mutations_bag_mmm"),
 ]
-TOTAL: dict[str, int] = {}
+MIN_CASES = 200  # the issue asks for at least 200 across the formats
 
 
 def _run_case(path: Path, regex: str, kind: str) -> str | None:
@@ -52,15 +52,30 @@ def _run_case(path: Path, regex: str, kind: str) -> str | None:
 
 @pytest.mark.parametrize(("module", "func"), GENERATORS)
 def test_mutation_corpus(module: str, func: str, tmp_path: Path) -> None:
-    try:
-        gen = getattr(importlib.import_module(module), func)
-    except ModuleNotFoundError as exc:
-        if exc.name == module:
-            pytest.skip(f"{module} not written yet")
-        raise
+    gen = getattr(importlib.import_module(module), func)
     cases = gen(tmp_path)
     assert cases, f"{module} produced no cases"
     problems = [p for p in (_run_case(*c) for c in cases) if p]
-    TOTAL[module] = len(cases)
     assert not problems, f"{len(problems)} of {len(cases)} cases failed:\n" + "\n".join(
         problems[:15])
+
+
+def test_corpus_size_and_the_cli_path(tmp_path: Path) -> None:
+    """At least 200 cases in all; a sample of them also through ``synpipe inspect``."""
+    from typer.testing import CliRunner
+
+    from synpipe.cli import app
+
+    cases = []
+    for module, func in GENERATORS:
+        gen = getattr(importlib.import_module(module), func)
+        sub = tmp_path / module
+        sub.mkdir()
+        cases += gen(sub)
+    assert len(cases) >= MIN_CASES, len(cases)
+    sample = [c for c in cases if c[2] == "recording"][::25]
+    for path, _regex, _kind in sample:
+        r = CliRunner().invoke(app, ["inspect", str(path)])
+        assert r.exit_code == 1, (path, r.output)
+        assert r.stderr.count("\n") == 1 and r.stderr.startswith("error: "), r.stderr
+        assert "Traceback" not in r.output

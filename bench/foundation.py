@@ -5,7 +5,7 @@ Measured, in one run on this machine:
   default pipeline, cold (empty cache) and again with nothing changed (no-op);
 - MMM ingest throughput of ``read_mmm`` against a bare ``xml.etree.ElementTree.iterparse``
   pass over the same files (the peer doing the least possible work), as a ratio;
-- peak resident memory of the pipeline processes;
+- peak resident memory of the largest pipeline process (main or worker) in the cold run;
 - per-recording Savitzky-Golay velocities against one scipy call over the stacked
   corpus, and our PCA fit against scikit-learn's full-SVD PCA on the same frames.
 No timing is asserted anywhere: the numbers are reported as they come.
@@ -16,7 +16,6 @@ from __future__ import annotations
 import json
 import os
 import platform
-import resource
 import shutil
 import subprocess
 import sys
@@ -38,6 +37,19 @@ def timed(cmd: list[str]) -> float:
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
     return time.perf_counter() - t0
+
+
+_PEAK = ("import resource, subprocess, sys; subprocess.run(sys.argv[1:], check=True, "
+         "stdout=subprocess.DEVNULL); "
+         "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+
+
+def timed_with_peak(cmd: list[str]) -> tuple[float, float]:
+    """Wall time and the peak RSS (MB) of the largest process of ``cmd`` and its workers."""
+    t0 = time.perf_counter()
+    out = subprocess.run([sys.executable, "-c", _PEAK, *cmd], check=True,
+                         capture_output=True, text=True).stdout
+    return time.perf_counter() - t0, int(out.strip().splitlines()[-1]) / 1024
 
 
 def bare_iterparse(paths: list[Path]) -> int:
@@ -167,10 +179,9 @@ def main() -> None:
     WORKSPACE.mkdir(parents=True)
     run = [*SYNPIPE, "run", "--raw", str(CORPUS), "--name", "full", "-C", str(WORKSPACE)]
     console.print("full pipeline, cold cache ...")
-    t_cold = timed(run)
+    t_cold, peak_mb = timed_with_peak(run)
     console.print("full pipeline again, nothing changed ...")
     t_noop = timed(run)
-    peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
 
     from synpipe.io.mmm import read_mmm
 
@@ -189,7 +200,7 @@ def main() -> None:
         "demo_generate_full_s": round(t_gen, 2),
         "pipeline_full_cold_s": round(t_cold, 2),
         "pipeline_full_noop_s": round(t_noop, 2),
-        "peak_rss_mb": round(peak_mb, 1),
+        "peak_rss_largest_pipeline_process_mb": round(peak_mb, 1),
         "mmm_read_mb_s": round(size_mb / t_ours, 1),
         "etree_iterparse_mb_s": round(size_mb / t_bare, 1),
         "mmm_read_vs_iterparse_time_ratio": round(t_ours / t_bare, 2),

@@ -31,7 +31,8 @@ calibration on a 22-slot raw record.  The abduction columns follow the producer'
 convention (absolute finger abduction), not the relative spread their names suggest.
 
 Time: seconds since the first sample, from the date/time fields.  ``meta``:
-``rate_hz`` (from the median step), ``start_time`` (ISO 8601, no time zone),
+``rate_hz`` (from the time stamps, :func:`synpipe.core.derive.nominal_rate`),
+``start_time`` (ISO 8601, no time zone),
 ``switch`` (int array), and ``subject`` / ``task`` / ``object`` from a file name
 ``<prefix>_ex<NN>-rad-<object>-grasp-su<NN>`` (``task`` is ``ex<NN>``; the calibration
 session ``00_calib-rad-su01`` gets task ``calib``).
@@ -103,6 +104,7 @@ from typing import Any
 import numpy as np
 
 from synpipe.core.calibration import check_sensor_count
+from synpipe.core.derive import nominal_rate
 from synpipe.errors import ConfigError, FormatError
 from synpipe.io.calibration_files import (
     CYBERGLOVE_SLOTS,
@@ -186,7 +188,7 @@ def _with_calibration(path: Path, meta: dict[str, Any], n_sensors: int,
 
 
 def _rate_from_time(time: np.ndarray) -> float | None:
-    return round(float(1.0 / np.median(np.diff(time))), 6) if time.size > 1 else None
+    return round(nominal_rate(time), 6) if time.size > 1 else None
 
 
 def _segments_from_labels(labels: np.ndarray) -> list[dict[str, Any]]:
@@ -644,7 +646,7 @@ def read_raw_glove_table(path: Path | str, rate_hz: float | None = None,
     path : path
     rate_hz : float, optional
         Required when there is no time column; ignored for the time otherwise (the
-        rate is then the median step).
+        rate is then estimated from the time stamps).
     calibration : str, optional
         A calibration file (relative to the file's folder) to attach.
 

@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from synpipe.core.calibration import check_two_point
+from synpipe.core.derive import nominal_rate
 from synpipe.errors import CalibrationError, FormatError
 from synpipe.fsutil import atomic_write_text
 from synpipe.io.registry import ReaderSpec, register
@@ -363,7 +364,7 @@ def read_glove_csv(path: Path | str) -> list[Recording]:
         ``units == Units.COUNTS``; ``values`` float64 counts, shape (n_frames, 22);
         ``joint_names == CYBERGLOVE_SENSORS``; ``meta`` holds the header keys,
         ``source_file``, ``source_format == "glove_csv"``, ``rate_hz`` (from the header,
-        else from the median time step) and ``calibration == {"file": <name as in the
+        else estimated from the time stamps) and ``calibration == {"file": <name as in the
         header>, "points": [[angle1, raw1, angle2, raw2], ...]}`` with 22 rows.
 
     Raises
@@ -459,7 +460,7 @@ def read_glove_csv(path: Path | str) -> list[Recording]:
         raise CalibrationError(f"{path}:line {cal_line}: calibration {cal_name!r}: {exc}") from None
 
     if "rate_hz" not in header:
-        header["rate_hz"] = float(1.0 / np.median(np.diff(time))) if len(time) > 1 else 0.0
+        header["rate_hz"] = nominal_rate(time, where=str(path)) if len(time) > 1 else 0.0
     meta = dict(header)
     meta["calibration"] = {"file": cal_name, "points": points.tolist()}
     meta["source_file"] = str(path)

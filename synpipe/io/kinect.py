@@ -63,6 +63,7 @@ from typing import Any
 
 import numpy as np
 
+from synpipe.core.derive import nominal_rate
 from synpipe.core.kinematics import (
     check_marker_layout,
     elbow_angle_from_directions,
@@ -196,8 +197,7 @@ def _recording_id(path: Path, suffixes: Sequence[str]) -> str:
 
 
 def _rate(time: np.ndarray) -> float | None:
-    dt = np.diff(time)
-    return round(float(1.0 / np.median(dt)), 6) if dt.size else None
+    return round(nominal_rate(time), 6) if time.size > 1 else None
 
 
 def _bool_option(path: Path, name: str, value: Any) -> bool:
@@ -298,7 +298,9 @@ def read_kinect_body(path: Path | str, *, derive_elbow: bool = False,
         (n_frames, 75) with NaN where a joint is not tracked.  ``time`` in s from the first
         frame.  ``meta``: ``tracking_state`` (int8, shape (n_frames, 25)), ``kinect_joints``,
         ``tracked_fraction`` (share of joint samples in state 2), ``first_timestamp`` (ticks),
-        ``timestamp_unit == "100ns"``, ``rate_hz`` (from the median step), ``source_file``,
+        ``timestamp_unit == "100ns"``,
+        ``rate_hz`` (from the time stamps, :func:`~synpipe.core.derive.nominal_rate`),
+        ``source_file``,
         ``source_format == "kinect_body"``.
 
     Raises

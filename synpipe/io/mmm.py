@@ -37,6 +37,7 @@ from xml.sax.saxutils import escape, quoteattr
 
 import numpy as np
 
+from synpipe.core.derive import nominal_rate
 from synpipe.errors import FormatError
 from synpipe.fsutil import atomic_write
 from synpipe.io.registry import ReaderSpec, register
@@ -342,7 +343,7 @@ def read_mmm(path: Path) -> list[Recording]:
         in rad (``units == Units.RAD``); ``velocities`` is None (the files' JointVelocity
         is ignored).  ``meta`` holds ``source_file``, ``source_format`` (``"mmm"``),
         ``motion_name``, ``subject`` (``<Subject>`` if given, else the motion name),
-        ``rate_hz`` (1 / median time step in Hz, None for a single frame), ``model_file``
+        ``rate_hz`` (estimated from the time stamps, None for a single frame), ``model_file``
         (None if absent), ``root_position_mm`` and ``root_rotation_rad`` (ndarrays of shape
         (n_frames, 3), in mm and rad, when the frames have them), and when the file has them
         ``height_m``, ``mass_kg``, ``task``, ``object``, ``repetition`` (int) and
@@ -657,8 +658,7 @@ def _build(path: Path, m: _Motion) -> _Built | None:
             _finite(arr, tag, where)
             meta[key] = arr  # (n_frames, 3); the store keeps it as an HDF5 dataset
     m.arrays = {}
-    dt = np.diff(time)
-    meta["rate_hz"] = round(float(1.0 / np.median(dt)), 6) if dt.size else None
+    meta["rate_hz"] = round(nominal_rate(time, where=where), 6) if time.size > 1 else None
     extras = {"height_m": m.height, "mass_kg": m.mass, "task": m.task, "object": m.obj,
               "repetition": m.repetition, "comment": "\n".join(m.comments) or None}
     meta.update({k: v for k, v in extras.items() if v is not None})

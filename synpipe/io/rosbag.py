@@ -45,6 +45,7 @@ from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_
 from rosbags.typesys.msg import normalize_msgtype
 from rosbags.typesys.store import Typestore
 
+from synpipe.core.derive import nominal_rate
 from synpipe.errors import ConfigError, FormatError
 from synpipe.io.registry import AuxSpec, ReaderSpec, register, register_aux
 from synpipe.recording import Recording, Units, check_recording
@@ -392,7 +393,7 @@ def read_rosbag2(path: Path, *, topic: str | None = None, msgtype: str = JOINT_S
         else None.  ``meta`` holds ``source_file``, ``source_format`` (``"rosbag1"`` or
         ``"rosbag2"``), ``storage`` (``"rosbag1"``, ``"sqlite3"``, ``"mcap"``), ``topic``,
         ``msgtype``, ``frame_id`` (of the first message), ``time_origin_ns`` (the first stamp,
-        int ns), ``time_source`` (``"header"`` or ``"bag"``), ``rate_hz`` (1 / median step,
+        int ns), ``time_source`` (``"header"`` or ``"bag"``), ``rate_hz`` (estimated from the stamps,
         None for one message) and the scalar keys of a :data:`META_TOPIC` message if the bag
         has one (``subject``, ``task``, ...).
 
@@ -576,7 +577,7 @@ def _topic_recording(bag: _Bag, store: Typestore, topic: str, conns: list[Connec
         "frame_id": frame_id,
         "time_origin_ns": int(st[0]),
         "time_source": time_source,
-        "rate_hz": round(float(1.0 / np.median(dt)), 6) if dt.size else None,
+        "rate_hz": round(nominal_rate(time), 6) if dt.size else None,
         **extra,
     }
     rec = Recording(id=rid, joint_names=names0, time=time, values=values, units=units,

@@ -105,7 +105,12 @@ def test_real_ltaquet_logs(name: str) -> None:
     (rec,) = read_any(LT / name)
     assert rec.units is Units.RAD and rec.joint_names == LTAQUET_JOINTS
     assert rec.n_frames == rows
-    assert rec.meta["rate_hz"] == pytest.approx(rate, rel=1e-3)
+    # PROVENANCE's rate is 1 / the median of ms-rounded steps (62.5 Hz); the glove's rate
+    # is the mean single-frame step (about 64 Hz), with double steps where frames dropped
+    dt = np.diff(rec.time)
+    single = dt[dt < 1.5 * np.median(dt)]
+    assert rec.meta["rate_hz"] == pytest.approx(1 / single.mean(), rel=2e-3)
+    assert 1 / np.median(dt) == pytest.approx(rate, rel=1e-3)
     assert rec.time[0] == 0.0 and rec.time[-1] == pytest.approx(duration, abs=0.06)
     assert np.all(np.diff(rec.time) > 0)
     assert rec.meta["source_columns"][:22] == [

@@ -84,7 +84,7 @@ def test_real_body_files(name: str) -> None:
     assert np.isnan(rec.values.reshape(-1, 25, 3)[~measured]).all()
     # the unit decision: median step ~330,000 ticks = 33 ms, the 30 Hz Kinect v2 body stream
     assert np.median(np.diff(stamps)) == pytest.approx(330_000, rel=0.01)
-    assert rec.meta["rate_hz"] == pytest.approx(30.3, abs=0.1)
+    assert rec.meta["rate_hz"] == pytest.approx(30.0, abs=0.02)  # Kinect v2: 30 Hz
     assert 5.0 < rec.time[-1] < 7.5  # a gesture lasts seconds, not hours
 
 

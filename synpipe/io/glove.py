@@ -46,6 +46,7 @@ from synpipe.core.calibration import check_two_point
 from synpipe.core.derive import nominal_rate
 from synpipe.errors import CalibrationError, FormatError
 from synpipe.fsutil import atomic_write_text
+from synpipe.io._tables import check_columns, data_rows
 from synpipe.io.registry import ReaderSpec, register
 from synpipe.recording import Recording, Units, check_recording
 
@@ -413,23 +414,9 @@ def read_glove_csv(path: Path | str) -> list[Recording]:
     if n >= len(lines):
         raise err(n + 1)("expected the column header 'time_s,<22 sensor names>', got end of file")
     columns = [c.strip() for c in lines[n].split(",")]
-    expected_cols = ["time_s", *CYBERGLOVE_SENSORS]
-    if columns != expected_cols:
-        if len(columns) != len(expected_cols):
-            raise err(n + 1)(f"expected {len(expected_cols)} columns time_s + "
-                             f"{len(CYBERGLOVE_SENSORS)} CyberGlove sensors, got {len(columns)}")
-        j = next(i for i, (a, b) in enumerate(zip(columns, expected_cols, strict=True))
-                 if a != b)
-        raise err(n + 1)(f"expected column {j + 1} to be {expected_cols[j]!r}, "
-                         f"got {columns[j]!r}")
-    n += 1
-    body = lines[n:]
-    first_data_line = n + 1
-    if not body:
-        raise err(first_data_line)("expected at least one data row, got end of file")
-    for i, line in enumerate(body):
-        if not line.strip():
-            raise err(first_data_line + i)("expected a data row, got an empty line")
+    check_columns(columns, ["time_s", *CYBERGLOVE_SENSORS], err, n + 1,
+                  f"time_s + {len(CYBERGLOVE_SENSORS)} CyberGlove sensors")
+    body, first_data_line = data_rows(lines, n + 1, err)
 
     n_sensors = len(CYBERGLOVE_SENSORS)
     dtype = np.dtype([("t", np.float64), ("c", np.int64, (n_sensors,))])

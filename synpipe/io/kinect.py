@@ -72,6 +72,7 @@ from synpipe.core.kinematics import (
 )
 from synpipe.errors import CalibrationError, ConfigError, FormatError
 from synpipe.fsutil import atomic_write_text
+from synpipe.io._tables import check_columns, data_rows
 from synpipe.io.registry import ReaderSpec, register
 from synpipe.recording import Recording, Units, check_recording
 
@@ -598,22 +599,8 @@ def read_kinect_hand_csv(path: Path | str, *, layout: Any = None,
         raise err(n + 1)("expected the column header 'time_s,thumb_x,...,panel5_z', "
                          "got end of file")
     columns = [c.strip() for c in lines[n].split(",")]
-    if columns != list(_HAND_COLUMNS):
-        if len(columns) != len(_HAND_COLUMNS):
-            raise err(n + 1)(f"expected {len(_HAND_COLUMNS)} columns time_s,thumb_x,...,"
-                             f"panel5_z, got {len(columns)}")
-        j = next(i for i, (a, b) in enumerate(zip(columns, _HAND_COLUMNS, strict=True))
-                 if a != b)
-        raise err(n + 1)(f"expected column {j + 1} to be {_HAND_COLUMNS[j]!r}, "
-                         f"got {columns[j]!r}")
-    n += 1
-    body = lines[n:]
-    first_line = n + 1
-    if not body:
-        raise err(first_line)("expected at least one data row, got end of file")
-    for i, line in enumerate(body):
-        if not line.strip():
-            raise err(first_line + i)("expected a data row, got an empty line")
+    check_columns(columns, _HAND_COLUMNS, err, n + 1, "time_s,thumb_x,...,panel5_z")
+    body, first_line = data_rows(lines, n + 1, err)
 
     def locate(start: int = 0) -> FormatError:
         prev = -math.inf

@@ -19,6 +19,30 @@ datasets:
       pca_pos:    {kind: pca, features: posture, n_synergies: 6}              # seed 002
       pca_posvel: {kind: pca, features: posture_velocity, n_synergies: 12, standardize: true}
 
+  kinect:                         # Kinect fingertips + back-of-hand panel (seed 003): the
+    raw: data/raw/demo/kinect     # fingertips in the palm frame fitted to the panel, in m
+    models:
+      pca_pos:    {kind: pca, features: posture, n_synergies: auto}
+      pca_posvel: {kind: pca, features: posture_velocity, n_synergies: auto, standardize: true}
+  mvnx:                           # Xsens MVN arm motions (seed 004), joint angles deg -> rad
+    raw: data/raw/demo/mvnx
+    joints: [jRightShoulder.x, jRightShoulder.y, jRightShoulder.z, jRightElbow.y, jRightElbow.z,
+             jRightWrist.x, jRightWrist.z, jLeftShoulder.x, jLeftShoulder.y, jLeftShoulder.z,
+             jLeftElbow.y, jLeftElbow.z, jLeftWrist.x, jLeftWrist.z]
+    models:
+      pca_pos:    {kind: pca, features: posture, n_synergies: 5}
+      pca_posvel: {kind: pca, features: posture_velocity, n_synergies: 10, standardize: true}
+  glove_bag:                      # ROS 1 bags of raw glove counts (CyberGlove driver topic)
+    raw: data/raw/demo/glove_bag
+    reader_options: {topic: /cyberglove/raw/joint_states}
+    calibration: data/raw/demo/glove_bag/g01_right.cal   # the bags name no calibration
+    models:
+      pca_pos:    {kind: pca, features: posture, n_synergies: 6}
+  glove_ros2:                     # ROS 2 (MCAP) bags of calibrated glove angles
+    raw: data/raw/demo/glove_ros2
+    models:
+      pca_pos:    {kind: pca, features: posture, n_synergies: 6}
+
 derive:                           # seed 000, III-A
   window: 21
   polyorder: 3

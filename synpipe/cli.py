@@ -70,11 +70,22 @@ def default_config_for(raw: Path, name: str, workspace: Path) -> dict[str, Any]:
                   and any(f.is_file() for f in p.rglob("*")))
     top_files = [p for p in raw.iterdir() if p.is_file() and not p.name.startswith(".")
                  and p.suffix.lower() not in {".md", ".txt", ".json"}]
-    if subs and not top_files:
-        datasets = {_dataset_name(p.name): {"raw": str(p)} for p in subs}
-    else:
-        datasets = {_dataset_name(raw.name): {"raw": str(raw)}}
+    folders = subs if subs and not top_files else [raw]
+    datasets = {_dataset_name(p.name): {"raw": str(p), **_lone_calibration(p)} for p in folders}
     return {"name": name, "datasets": datasets}
+
+
+def _lone_calibration(folder: Path) -> dict[str, str]:
+    """``{"calibration": path}`` when ``folder`` holds exactly one calibration file.
+
+    Raw-count recordings that name no calibration (ROS bags, Ninapro files) are then
+    calibrated with it; recordings that name their own keep theirs.
+    """
+    from synpipe.io.registry import sniff_aux
+
+    cals = [p for p in sorted(folder.rglob("*")) if p.is_file() and not p.name.startswith(".")
+            and (aux := sniff_aux(p)) is not None and aux.kind == "calibration"]
+    return {"calibration": str(cals[0])} if len(cals) == 1 else {}
 
 
 def _load(config: Path, raw: Path | None, name: str | None, workspace: Path,

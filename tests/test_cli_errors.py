@@ -156,9 +156,11 @@ def test_raw_folder_runs_default_pipeline(ws: Path) -> None:
     r = invoke(ws, "run", "--raw", str(ws / "data/raw/demo"), "--name", "mine")
     assert r.exit_code == 0, r.output
     assert (ws / "reports/mine/index.html").is_file()
+    # one dataset per sub-folder, two default models each; the bag folder's lone
+    # calibration file is taken as its calibration
+    folders = {p.name for p in (ws / "data/raw/demo").iterdir() if p.is_dir()}
     assert {p.name for p in (ws / "reports/mine/models").iterdir()} == {
-        "bimanual.pca_pos.json", "bimanual.pca_posvel.json", "grasps.pca_pos.json",
-        "grasps.pca_posvel.json"}
+        f"{d}.{m}.json" for d in folders for m in ("pca_pos", "pca_posvel")}
 
 
 def test_user_files_are_not_modified(ws: Path) -> None:

@@ -40,11 +40,12 @@ def test_demo_outputs_exist_and_parse(demo_ws: Path) -> None:
         png = rep / src.split("'")[0]
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     figures = sorted(p.name for p in (rep / "figures").glob("*.png"))
-    assert len(figures) == 8
+    datasets = yaml.safe_load(Path(CONFIG).read_text())["datasets"]
+    assert len(figures) == 4 * len(datasets)
     m = pd.read_parquet(rep / "metrics.parquet")
     assert {"dataset", "model", "variant", "split", "metric", "value",
             "n_synergies"} <= set(m.columns)
-    assert set(m.dataset) == {"bimanual", "grasps"}
+    assert set(m.dataset) == set(datasets)
     assert m.value.notna().all()
     for f in (rep / "models").glob("*.json"):
         model = json.loads(f.read_text())

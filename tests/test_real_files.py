@@ -17,7 +17,7 @@ def test_ingest_real_mmm_folder(tmp_path: Path) -> None:
                                  "-C", str(tmp_path)])
     assert r.exit_code == 0, r.output
     # the reference model (root <Robot>) is not a motion: ignored, not an error
-    assert "1 recording(s) from 1 file(s); used 1 model file(s)" in r.output
+    assert "1 recording(s) from 1 file(s); other files: 1 model" in r.output
     (store,) = tmp_path.glob("data/processed/objects/*/*/recordings.h5")
     (rec,) = read_recordings(store)
     assert rec.n_joints == 44 and rec.n_frames == 378

@@ -59,10 +59,28 @@ counts through each subject's linear calibration (gain -0.005 .. -0.02 rad/count
 offsets so that every angle within the limits maps into 0..255), written as a
 two-point ``.cal`` file with the reference angles 0 and about 70 % of the upper limit.
 
+Sensor views (:mod:`synpipe.demo.sensors`)
+-------------------------------------------
+The same ground truth as other sensors record it:
+
+- Kinect fingertips + back-of-hand panel (``kinect/*.hand.csv``, 30 Hz): the grasp's glove
+  angles, resampled, go through the hand model of :mod:`synpipe.demo.hand_model` (fingertips
+  in the palm frame, scaled by the subject's hand length); the palm follows a minimum-jerk
+  reach of about 0.28 m in the camera frame while turning slowly; the five panel markers are
+  the panel layout carried by the palm pose; every coordinate gets 1.5 mm Gaussian noise.
+- Xsens MVNX upper body (``mvnx/*.mvnx``, 60 Hz): the 14 MMM arm angles, resampled, become
+  the ZXY joint angles of jLeft/jRight Shoulder, Elbow and Wrist and, by forward kinematics
+  of a fixed trunk and upper arm / forearm / hand of fixed lengths, the segment orientations
+  and positions (so the elbow angle from the segment origins is the MMM elbow flexion).
+- Glove ROS bags: subject g01's grasps as ROS 1 bags of raw counts
+  (``glove_bag/*.bag`` + ``glove_bag/g01_right.cal``), subject g02's as ROS 2 MCAP bags of
+  calibrated angles (``glove_ros2/<id>/``).
+
 Sizes: ``small`` (3 tasks x 2 subjects x 3 reps = 18 bimanual, 4 grasp types x 2
-objects x 2 subjects x 2 reps = 32 grasps) and ``full`` (6 x 2 x 49 = 588 bimanual;
-15 subjects x 8 types x 2 objects x 4 reps = 960 grasps of which 49 seeded
-"failed takes" are left out: 911).
+objects x 2 subjects x 2 reps = 32 grasps; 32 Kinect, 18 MVNX, 16 + 16 bags) and
+``full`` (6 x 2 x 49 = 588 bimanual; 15 subjects x 8 types x 2 objects x 4 reps = 960
+grasps of which 49 seeded "failed takes" are left out: 911; 911 Kinect, the first 5
+repetitions as MVNX: 60, and g01's and g02's grasps as bags).
 """
 
 from __future__ import annotations
@@ -618,9 +636,26 @@ def _previous_files(out: Path) -> set[str] | None:
 
 
 def _remove_stale(out: Path, previous: set[str] | None, written: set[str]) -> None:
-    """Remove files of an earlier demo corpus (other size/seed) that this one lacks."""
+    """Remove files of an earlier demo corpus (other size/seed) that this one lacks.
+
+    Folders inside ``out`` that this leaves empty (a ROS 2 bag folder) are removed too; a
+    folder that still holds a file (the user's) is kept.  Listed paths that leave ``out``
+    (absolute, ``..``) are ignored.
+    """
+    folders: set[Path] = set()
     for rel in sorted((previous or set()) - written):
-        (out / rel).unlink(missing_ok=True)
+        parts = Path(rel).parts
+        if not parts or Path(rel).is_absolute() or ".." in parts:
+            continue
+        path = out / rel
+        if path.is_file() or path.is_symlink():
+            path.unlink()
+        folders.update(out.joinpath(*parts[:k]) for k in range(1, len(parts)))
+    for folder in sorted(folders, key=lambda f: len(f.parts), reverse=True):
+        try:
+            folder.rmdir()  # only when empty
+        except OSError:
+            pass
 
 
 def _model_json(seed: int) -> dict[str, Any]:
@@ -655,8 +690,10 @@ def _model_json(seed: int) -> dict[str, Any]:
     }
 
 
-def _readme(size: DemoSize, seed: int, n_bi: int, n_gr: int) -> str:
+def _readme(size: DemoSize, seed: int, n_bi: int, n_gr: int,
+            n_views: dict[str, int] | None = None) -> str:
     lay = _layout(size)
+    nv = n_views or {}
     return f"""# synpipe demo corpus ({size.value}, seed {seed})
 
 Synthetic recordings written by `synpipe.demo.corpus.write_demo_corpus`; regenerate them
@@ -677,6 +714,18 @@ synergy models, DTW alignment and movement primitives have real structure to rec
   {", ".join(lay.grasp_types)}; {len(lay.gr_subjects)} subjects.
 - `grasps/<subject>_right.cal`: each subject's two-point glove calibration
   (`angle_rad:raw angle_rad:raw` per sensor, asr_cyberglove_lib format).
+- `kinect/<grasp id>.hand.csv`: {nv.get("n_kinect", 0)} grasps as a Kinect sees them,
+  synpipe Kinect hand CSV: the five fingertips and the five markers of the panel on the
+  back of the hand in the camera frame, m, 30 Hz.
+- `mvnx/<bimanual id>.mvnx`: {nv.get("n_mvnx", 0)} bimanual motions as Xsens MVNX 4
+  (configuration UpperBody, 15 segments, 14 joints), 60 Hz, with identity and T-pose
+  calibration frames.
+- `glove_bag/<grasp id>.bag`: {nv.get("n_glove_bag", 0)} grasps of subject g01 as ROS 1 bags,
+  `sensor_msgs/JointState` on `/cyberglove/raw/joint_states` (raw counts); the calibration is
+  `glove_bag/g01_right.cal` (a bag cannot name it: give it to the pipeline as
+  `datasets.<name>.calibration`).
+- `glove_ros2/<grasp id>/`: {nv.get("n_glove_ros2", 0)} grasps of subject g02 as ROS 2 bag
+  folders (MCAP), `sensor_msgs/JointState` on `/cyberglove/calibrated/joint_states` (rad).
 - `ground_truth.json`: the model parameters and every recording's attributes
   (latent values, time warp, speeds, dropped frames).  The pipeline does not read it.
 
@@ -695,7 +744,23 @@ open posture with a logistic profile of random speed, with thumb lead/lag and
 proximal-to-distal delays, noise 0.004 rad and 1..3 dropped frames; angles become counts
 through the subject's linear calibration (gain -0.005..-0.02 rad/count).
 
-The full description is the docstring of `synpipe/demo/corpus.py`.
+Kinect: the grasp's glove angles (resampled to 30 Hz) give the fingertips in the palm frame
+by forward kinematics of a simple hand model (`synpipe/demo/hand_model.py`: three phalanges
+per finger from anthropometric length ratios, flexion towards the palm, spread from the
+abduction sensors; a thumb from ThumbRotate/ThumbMPJ/ThumbIJ/ThumbAb), scaled by the
+subject's hand length; the palm follows a minimum-jerk reach of about 0.28 m in front of the
+camera, turning slowly; fingertips and panel markers get 1.5 mm noise per coordinate.
+
+MVNX: the MMM arm angles (resampled to 60 Hz) are the ZXY joint angles of the Xsens shoulder,
+elbow and wrist joints; forward kinematics of a fixed trunk and an upper arm, forearm and
+hand of fixed lengths (fractions of the subject's height) give the segment orientations and
+positions, so the elbow angle between upper arm and forearm equals the MMM elbow flexion.
+
+Bags: the same glove data, g01 as raw counts (the glove CSV's counts), g02 as the angles a
+calibrated driver publishes (counts through the subject's calibration).
+
+The full description is the docstrings of `synpipe/demo/corpus.py` and
+`synpipe/demo/sensors.py`.
 """
 
 
@@ -703,9 +768,11 @@ def write_demo_corpus(out_dir: Path | str, size: DemoSize, seed: int = 0, *,
                       workers: int | None = None) -> dict[str, int]:
     """Write the demo corpus under ``out_dir``.
 
-    Writes ``bimanual/*.xml``, ``grasps/*.glove.csv``, ``grasps/*_right.cal``,
-    ``README.md`` and ``ground_truth.json``.  Demo files of an earlier corpus in those
-    folders that this one does not contain are removed.  Every file is written
+    Writes ``bimanual/*.xml``, ``grasps/*.glove.csv``, ``grasps/*_right.cal``, the sensor
+    views of :mod:`synpipe.demo.sensors` (``kinect/*.hand.csv``, ``mvnx/*.mvnx``,
+    ``glove_bag/*.bag`` + ``glove_bag/g01_right.cal``, ``glove_ros2/<id>/``), ``README.md`` and
+    ``ground_truth.json``.  Demo files of an earlier corpus in those folders that this one
+    does not contain are removed (and bag folders left empty).  Every file is written
     atomically.
 
     Parameters
@@ -721,13 +788,18 @@ def write_demo_corpus(out_dir: Path | str, size: DemoSize, seed: int = 0, *,
     Returns
     -------
     dict
-        ``{"n_bimanual": int, "n_grasps": int, "bytes": int}`` (bytes of all files).
+        ``{"n_bimanual": int, "n_grasps": int, "n_kinect": int, "n_mvnx": int,
+        "n_glove_bag": int, "n_glove_ros2": int, "bytes": int}`` (bytes of all files).
     """
+    from synpipe.demo import sensors  # builds on this module's generators: import it late
+
     size = DemoSize(size)
     out = Path(out_dir)
     previous = _previous_files(out)
     (out / "bimanual").mkdir(parents=True, exist_ok=True)
     (out / "grasps").mkdir(parents=True, exist_ok=True)
+    for folder in ("kinect", "mvnx", "glove_bag", "glove_ros2"):
+        (out / folder).mkdir(parents=True, exist_ok=True)
     bi_items = list(enumerate(_bimanual_specs(size)))
     gr_items = list(enumerate(_grasp_specs(size, seed)))
     model = _grasp_model(seed)
@@ -741,20 +813,33 @@ def write_demo_corpus(out_dir: Path | str, size: DemoSize, seed: int = 0, *,
         n_chunks = 4 * workers
         bi_attrs = _run(pool, _write_bimanual_chunk, out, size, seed, bi_items, n_chunks)
         gr_attrs = _run(pool, _write_grasp_chunk, out, size, seed, gr_items, n_chunks)
+        views = {
+            "kinect": _run(pool, sensors.write_kinect_chunk, out, size, seed,
+                           sensors.kinect_items(size, seed), n_chunks),
+            "mvnx": _run(pool, sensors.write_mvnx_chunk, out, size, seed,
+                         sensors.mvnx_items(size), n_chunks),
+            "glove_bag": _run(pool, sensors.write_glove_bag_chunk, out, size, seed,
+                              sensors.glove_bag_items(size, seed), n_chunks),
+            "glove_ros2": _run(pool, sensors.write_glove_ros2_chunk, out, size, seed,
+                               sensors.glove_ros2_items(size, seed), n_chunks),
+        }
     finally:
         if pool is not None:
             pool.shutdown()
+    view_cals = sensors.write_calibrations(out, seed)
     written = sorted({a["file"] for a in bi_attrs} | {a["file"] for a in gr_attrs}
-                     | {f"grasps/{s}_right.cal" for s in subjects})
+                     | {f"grasps/{s}_right.cal" for s in subjects}
+                     | {f for attrs in views.values() for a in attrs for f in a["files"]}
+                     | set(view_cals))
     _remove_stale(out, previous, set(written))
+    counts = {f"n_{kind}": len(attrs) for kind, attrs in views.items()}
     truth = {"synpipe_demo": 1, "size": size.value, "seed": seed, "rate_hz": RATE_HZ,
              "files": written,
-             "model": _model_json(seed),
-             "recordings": {"bimanual": bi_attrs, "grasps": gr_attrs}}
+             "model": {**_model_json(seed), "sensors": sensors.model_json(seed)},
+             "recordings": {"bimanual": bi_attrs, "grasps": gr_attrs, **views}}
     atomic_write_text(out / "ground_truth.json", json.dumps(truth, indent=1) + "\n")
-    atomic_write_text(out / "README.md", _readme(size, seed, len(bi_attrs), len(gr_attrs)))
-    files = [out / a["file"] for a in bi_attrs] + [out / a["file"] for a in gr_attrs] \
-        + [out / "grasps" / f"{s}_right.cal" for s in subjects] \
-        + [out / "ground_truth.json", out / "README.md"]
-    return {"n_bimanual": len(bi_attrs), "n_grasps": len(gr_attrs),
+    atomic_write_text(out / "README.md",
+                      _readme(size, seed, len(bi_attrs), len(gr_attrs), counts))
+    files = [out / rel for rel in written] + [out / "ground_truth.json", out / "README.md"]
+    return {"n_bimanual": len(bi_attrs), "n_grasps": len(gr_attrs), **counts,
             "bytes": int(sum(p.stat().st_size for p in files))}

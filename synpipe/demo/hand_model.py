@@ -33,14 +33,16 @@ A chain metacarpal / proximal / distal phalanx from the CMC joint ``b_t``, in a 
 that starts as the palm frame turned by ``beta0 = 40 deg`` about ``z`` (the metacarpal of a flat
 hand points distally and to the radial side)::
 
-    R_cmc = Rz(beta0) Ry(ThumbAb) Rx(rho0 + ThumbRotate)
+    R_cmc = Rz(beta0) Ry(ThumbAb) Rx(rho0 - ThumbRotate)
     tip_t = b_t + R_cmc [ Lm x + Rz(-ThumbMPJ) ( Lp x + Rz(-ThumbIJ) Ld x ) ]
 
-``ThumbAb`` (palmar abduction) lifts the metacarpal out of the palm plane towards ``-z``;
-``ThumbRotate`` (opposition) rolls it about its own axis, which turns the plane in which MPJ
-and IJ flexion bend the thumb from across the palm (``-y`` of the thumb frame) towards the
-palm (``-z``).  ``rho0 = 30 deg`` is the resting roll of the thumb.  With all angles 0 the
-thumb is straight and lies in the plane of its CMC joint.
+``ThumbAb`` (palmar abduction) lifts the metacarpal out of the palm plane towards ``-z``.
+MPJ and IJ flexion bend the thumb towards ``-cos(r) y_t + sin(r) z_t`` of the metacarpal's
+frame, ``r = ThumbRotate - rho0``: at rest (``rho0 = 30 deg`` of resting roll) across and into
+the palm, palmar-ulnar; ``ThumbRotate`` (opposition) rolls the thumb about its metacarpal so
+that, once ``ThumbAb`` has lifted it out of the palm, flexion bends it towards the fingers
+(``z_t`` then points distally and back to the palm).  With all angles 0 the thumb is straight
+and lies in the plane of its CMC joint.
 
 Lengths
 -------
@@ -153,7 +155,7 @@ def fingertips_from_glove_angles(q: ArrayLike, *, hand_length_m: float = HAND_LE
 
     # thumb
     r_cmc = _rot(2, np.full(n, _THUMB_BETA0)) @ _rot(1, col["ThumbAb"]) \
-        @ _rot(0, _THUMB_RHO0 + col["ThumbRotate"])
+        @ _rot(0, _THUMB_RHO0 - col["ThumbRotate"])
     r_mp = r_cmc @ _rot(2, -col["ThumbMPJ"])
     r_ip = r_mp @ _rot(2, -col["ThumbIJ"])
     lm, lp, ld = FINGER_SEGMENTS_M["thumb"]

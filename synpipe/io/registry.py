@@ -137,6 +137,8 @@ def read_any(path: Path | str, fmt: str | None = None,
     """
     _load_builtin()
     path = Path(path)
+    if path.is_dir() and (path / "metadata.yaml").is_file():  # a ROS 2 bag folder
+        path = path / "metadata.yaml"
     if not path.is_file():
         raise FormatError(f"{path}: expected a readable file, got nothing there")
     fmt = fmt or sniff_format(path)

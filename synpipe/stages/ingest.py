@@ -122,6 +122,7 @@ def run(ctx: StageContext) -> None:
     results, failures = ctx.map(reader, files, desc="reading", labels=labels)
     raise_or_quarantine(failures, on_error)
     recs = [rec for r in results if r for rec in r[0]]
+    cal_files = calibration_paths(recs, root)  # those the recordings name themselves
     cal_path = ctx.inputs["calibration"]
     if cal_path is not None:
         calibration = _load_calibration(cal_path)
@@ -134,7 +135,6 @@ def run(ctx: StageContext) -> None:
                     raise
                 failures.append(Failure(str(rec.meta.get("source_file", rec.id)), str(exc)))
         recs = attached
-    cal_files = calibration_paths(recs, root)
     for p in cal_files:  # a calibration outside the raw folder is an input all the same
         ctx.depends_on(p)
     used = {str(p.relative_to(root.resolve())) for p in cal_files
@@ -185,8 +185,11 @@ def run(ctx: StageContext) -> None:
         "hi": [None if not np.isfinite(v) else float(v) for v in hi],
         "units": "rad",
     })
-    aux = ", ".join(f"{n} {k} file(s)" for k, n in sorted(kinds.items())
+    aux = ", ".join(f"{n} {k}" for k, n in sorted(kinds.items())
                     if k not in ("recording", "unknown"))
     ctx.note(f"{len(kept)} recording(s) from {kinds['recording']} file(s)"
-             + (f"; used {aux}" if aux else "")
+             + (f"; other files: {aux}" if aux else "")
+             + (f"; {len(cal_files)} calibration file(s) named by the recordings" if cal_files
+                else "")
+             + (f"; dataset calibration {cal_path.name}" if cal_path is not None else "")
              + (f", {len(failures)} quarantined" if failures else ""))

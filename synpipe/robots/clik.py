@@ -1,0 +1,576 @@
+"""Batched closed-loop inverse kinematics (CLIK): fingertips for hands, orientations for arms.
+
+Pure: arrays in, arrays out.  Everything is vectorised over frames; Python loops run only
+over iterations, warm-start levels and (for the arm) the two sub-problems.
+
+Hands (seeds 003 and 004, 2.1)
+------------------------------
+Position-only targets, one 3-vector per tip.  The unknowns are the *motors* ``m``; the
+coupling is in the Jacobian, ``J_hs = J_h S`` (seed 004, eqs. 2-3), so an under-actuated
+hand (SVH: 20 joints, 9 motors) is solved in motor space and every answer obeys the coupling.
+
+Method: damped least squares with Levenberg-Marquardt step control,
+``dm = (J^T J + lambda (diag(J^T J) + eps I))^-1 J^T e``, accepted only if it lowers the
+squared error, else ``lambda`` grows (x10) and the step is retried; accepted steps shrink it
+(x0.3).  Joint limits: every step is *clamped* to the motor box (a projected LM step); motor
+bounds come from the model (see :meth:`KinematicTree.with_coupling`).  A motor that ends on
+a bound is reported in ``at_limit``.
+
+Independent fingers: the tips and motors split into blocks that share no motor
+(:meth:`KinematicTree.motor_blocks`; for the SVH the spread motor ties index, ring and little
+finger into one block).  The Jacobian is exactly block diagonal, so one batched solve per
+iteration solves every block independently; damping, acceptance, convergence and freezing are
+per (frame, block).
+
+Warm start, all frames at once: frames are solved in strided levels, ``0, 64, 128, ...``
+first (cold start), then ``16, 32, 48, 80, ...``, then multiples of 4, then the rest; each
+level is one vectorised solve whose frames start from the solution of the nearest earlier
+frame of a coarser level (at most ``stride`` frames back).  This warm-starts every frame from
+a frame before it without a sequential sweep.  (Blocks that fail to converge are retried
+from the cold start and from seeded random starts inside the limits, keeping the better.)
+
+Never a silent wrong answer: every frame carries a :class:`ClikStatus`, the per-tip residual
+(m), the iteration count and the limit hits.  A frame with a NaN or infinite target in a
+block gets NaN motors for that block and ``INVALID_TARGET``; a target the hand cannot reach
+ends ``NOT_CONVERGED`` with its residual.  :meth:`ClikResult.require_converged` turns any
+such frame into a :class:`RetargetError`.
+
+Arm (seed 004, 2.4)
+-------------------
+Two CLIKs on orientation targets: the first three joints from the upper-arm orientation,
+then the last four from the hand orientation, the elbow redundancy resolved in the null
+space of the second Jacobian so that the robot's elbow joint follows the human elbow angle
+(eq. 9): ``dq = J^+ e + (I - J^+ J) k (q_elbow* - q)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import IntEnum
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from synpipe.core.kinematics import angle_between, matrix_from_quaternion
+from synpipe.errors import StageError
+from synpipe.robots.tree import KinematicTree, RobotModelError
+
+__all__ = [
+    "ArmResult",
+    "ClikResult",
+    "ClikStatus",
+    "RetargetError",
+    "arm_targets_from_quaternions",
+    "solve_arm",
+    "solve_fingertips",
+]
+
+
+class RetargetError(StageError):
+    """Targets cannot be retargeted (bad shape, or frames that did not converge when required)."""
+
+
+class ClikStatus(IntEnum):
+    """Per-frame outcome of a CLIK solve."""
+
+    CONVERGED = 0
+    NOT_CONVERGED = 1  # residual above tolerance after max_iter or a stall (unreachable, limits)
+    INVALID_TARGET = 2  # NaN / inf in a target of the frame
+
+
+@dataclass(frozen=True, eq=False)
+class ClikResult:
+    """Per-frame result of :func:`solve_fingertips`.
+
+    Attributes
+    ----------
+    motors : ndarray, shape (n_frames, n_motors)
+        NaN for the motors of a block whose target was invalid.
+    joints : ndarray, shape (n_frames, n_joints)
+        ``S motors + q0`` (rad).
+    residual : ndarray, shape (n_frames, n_tips)
+        Distance between reached and target tip (m); NaN where the target was invalid.
+    status : ndarray of int8, shape (n_frames,)
+        :class:`ClikStatus` values, the worst over the frame's blocks.
+    iterations : ndarray of int, shape (n_frames,)
+        LM iterations of the frame's slowest block (restarts included).
+    at_limit : ndarray of bool, shape (n_frames, n_motors)
+        Motor on its lower or upper bound at the solution.
+    tol : float
+        Convergence tolerance on every tip's distance (m).
+    """
+
+    motors: np.ndarray
+    joints: np.ndarray
+    residual: np.ndarray
+    status: np.ndarray
+    iterations: np.ndarray
+    at_limit: np.ndarray
+    tol: float
+
+    @property
+    def converged(self) -> np.ndarray:
+        """bool, shape (n_frames,)."""
+        out: np.ndarray = self.status == ClikStatus.CONVERGED
+        return out
+
+    @property
+    def n_limit_hits(self) -> np.ndarray:
+        """Number of motors on a bound, shape (n_frames,)."""
+        out: np.ndarray = self.at_limit.sum(axis=1)
+        return out
+
+    def require_converged(self) -> ClikResult:
+        """Return self, or raise :class:`RetargetError` naming the first frames that failed."""
+        bad = np.nonzero(self.status != ClikStatus.CONVERGED)[0]
+        if bad.size:
+            f = int(bad[0])
+            res = self.residual[f]
+            raise RetargetError(
+                f"frame {f}: expected every fingertip within {self.tol * 1e3:.3g} mm of its target, got "
+                f"{ClikStatus(int(self.status[f])).name} (max residual {np.nanmax(res) * 1e3 if np.any(np.isfinite(res)) else float('nan'):.3g} mm); "
+                f"{bad.size} of {self.status.size} frames failed, first {bad[:10].tolist()}")
+        return self
+
+
+def _check_targets(targets: ArrayLike, n_tips: int) -> np.ndarray:
+    x = np.asarray(targets, dtype=np.float64)
+    if x.ndim == 2 and x.shape == (n_tips, 3):
+        x = x[None]
+    if x.ndim != 3 or x.shape[1:] != (n_tips, 3):
+        raise RetargetError(f"expected fingertip targets of shape (n_frames, n_tips={n_tips}, 3), "
+                            f"got {np.shape(targets)}")
+    return x
+
+
+def _cold_start(tree: KinematicTree, initial: ArrayLike | None) -> np.ndarray:
+    if initial is not None:
+        m0 = np.asarray(initial, dtype=np.float64)
+        if m0.shape != (tree.n_motors,):
+            raise RetargetError(f"expected an initial motor vector of shape ({tree.n_motors},), got {m0.shape}")
+        if not np.all(np.isfinite(m0)):
+            raise RetargetError("expected a finite initial motor vector, got NaN/inf")
+        return np.clip(m0, tree.motor_lower, tree.motor_upper)
+    lo, hi = tree.motor_lower, tree.motor_upper
+    mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+    return np.clip(mid, lo, hi)
+
+
+class _Blocks:
+    """Index maps of the independent (tips, motors) blocks."""
+
+    def __init__(self, tree: KinematicTree) -> None:
+        blocks = tree.motor_blocks()
+        self.n = len(blocks)
+        self.tip_block = np.zeros(tree.n_tips, dtype=np.intp)
+        self.motor_block = np.zeros(tree.n_motors, dtype=np.intp)
+        self.tip_onehot = np.zeros((tree.n_tips, self.n))
+        for b, (tips, motors) in enumerate(blocks):
+            self.tip_block[tips] = b
+            self.motor_block[motors] = b
+            self.tip_onehot[tips, b] = 1.0
+        self.has_tips = self.tip_onehot.sum(axis=0) > 0
+
+    def max_per_block(self, tip_values: np.ndarray) -> np.ndarray:
+        """(r, T) -> (r, B): max over the block's tips (0 for blocks without tips)."""
+        masked = np.where(self.tip_onehot[None].astype(bool), tip_values[:, :, None], -np.inf)
+        out = masked.max(axis=1)
+        out = np.where(self.has_tips[None], out, 0.0)
+        return out
+
+
+def _eval(tree: KinematicTree, m: np.ndarray, targets: np.ndarray
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Error (r, T, 3), squared tip error (r, T) and motor Jacobian (r, T, 3, M)."""
+    poses, jac = tree.fk_and_jacobian(m @ tree.S.T + tree.q0)
+    err = targets - poses[:, :, :3, 3]
+    jm = jac @ tree.S
+    return err, np.sum(err * err, axis=-1), jm
+
+
+def _lm(tree: KinematicTree, blocks: _Blocks, targets: np.ndarray, m_init: np.ndarray,
+        valid: np.ndarray, tol: float, max_iter: int
+        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Projected LM on all given frames at once.
+
+    Returns motors (n, M), squared tip errors (n, T), iterations (n, B), converged (n, B).
+    """
+    n = targets.shape[0]
+    lo, hi = tree.motor_lower, tree.motor_upper
+    safe_targets = np.where(np.isfinite(targets), targets, 0.0)
+    m = np.clip(m_init, lo, hi)
+    err, sq, jm = _eval(tree, m, safe_targets)
+    lam = np.full((n, blocks.n), 1e-3)
+    iters = np.zeros((n, blocks.n), dtype=np.intp)
+    conv = blocks.max_per_block(sq) < tol * tol
+    stalled = np.zeros_like(conv)
+    mb = blocks.motor_block
+    tb = blocks.tip_block
+    for _ in range(max_iter):
+        active = valid & ~conv & ~stalled
+        rows = np.nonzero(active.any(axis=1))[0]
+        if rows.size == 0:
+            break
+        act = active[rows]
+        J = jm[rows].reshape(rows.size, 3 * tree.n_tips, tree.n_motors)
+        e = err[rows].reshape(rows.size, 3 * tree.n_tips)
+        JtJ = np.einsum("rki,rkj->rij", J, J)
+        g = np.einsum("rki,rk->ri", J, e)
+        diag = np.diagonal(JtJ, axis1=1, axis2=2)
+        damp = lam[rows][:, mb] * (diag + 1e-9)
+        A = JtJ + damp[:, :, None] * np.eye(tree.n_motors)
+        dm = np.linalg.solve(A, g[:, :, None])[:, :, 0]
+        dm = np.where(act[:, mb], dm, 0.0)
+        m_c = np.clip(m[rows] + dm, lo, hi)
+        err_c, sq_c, jm_c = _eval(tree, m_c, safe_targets[rows])
+        old = sq[rows] @ blocks.tip_onehot
+        new = sq_c @ blocks.tip_onehot
+        accept = act & (new < old)
+        # a step that no longer moves anything (clamped at a bound, or converged to a
+        # non-zero residual): the block is stalled, further iterations cannot help
+        moved = np.abs(m_c - m[rows])
+        step = np.zeros((rows.size, blocks.n))
+        np.maximum.at(step.T, mb, moved.T)
+        acc_m = accept[:, mb]
+        acc_t = accept[:, tb]
+        m[rows] = np.where(acc_m, m_c, m[rows])
+        err[rows] = np.where(acc_t[:, :, None], err_c, err[rows])
+        sq[rows] = np.where(acc_t, sq_c, sq[rows])
+        jm[rows] = np.where(acc_t[:, :, None, None], jm_c, jm[rows])
+        lam_r = lam[rows]
+        lam[rows] = np.where(act, np.where(accept, np.maximum(lam_r * 0.3, 1e-12),
+                                           lam_r * 10.0), lam_r)
+        iters[rows] += act
+        conv[rows] = blocks.max_per_block(sq[rows]) < tol * tol
+        stalled[rows] |= act & ((lam[rows] > 1e8) | (step < 1e-15))
+    return m, sq, iters, conv
+
+
+def _levels(n: int, stride: int) -> list[tuple[np.ndarray, np.ndarray | None]]:
+    """Frames per warm-start level and, for each, the earlier frame it starts from."""
+    strides = []
+    s = max(1, stride)
+    while s > 1:
+        strides.append(s)
+        s = max(1, s // 4)
+    strides.append(1)
+    frames = np.arange(n)
+    out: list[tuple[np.ndarray, np.ndarray | None]] = [(frames[frames % strides[0] == 0], None)]
+    for prev, s in zip(strides[:-1], strides[1:], strict=True):
+        f = frames[(frames % s == 0) & (frames % prev != 0)]
+        out.append((f, (f // prev) * prev))
+    return out
+
+
+def solve_fingertips(tree: KinematicTree, targets: ArrayLike, *, tol: float = 1e-6,
+                     max_iter: int = 100, initial: ArrayLike | None = None, warm_start: bool = True,
+                     stride: int = 64, n_restarts: int = 3, seed: int = 0) -> ClikResult:
+    """Motor (and joint) trajectories whose tips reach the targets, all frames at once.
+
+    Parameters
+    ----------
+    tree : KinematicTree
+        Tips in the order of ``targets``' second axis (a hand: five fingertips).
+    targets : ndarray, shape (n_frames, n_tips, 3)
+        Tip positions in the tree's root frame (m).
+    tol : float
+        A tip has converged when it is within ``tol`` (m) of its target.
+    max_iter : int
+        LM iterations per (frame, block) and per attempt.
+    initial : ndarray, shape (n_motors,), optional
+        Cold-start motors; mid-range of the motor limits (0 where unbounded) by default.
+    warm_start : bool
+        Start each frame from an earlier frame's solution (strided levels, see module doc);
+        otherwise every frame starts cold.
+    stride : int
+        Coarsest warm-start stride.
+    n_restarts : int
+        Extra attempts for blocks that did not converge: the cold start, then seeded random
+        starts in the motor limits.  The best attempt per block is kept.
+    seed : int
+        Seed of the random restarts (the result is deterministic).
+
+    Returns
+    -------
+    ClikResult
+    """
+    x = _check_targets(targets, tree.n_tips)
+    if not (np.isfinite(tol) and tol > 0):
+        raise RetargetError(f"expected a tolerance > 0 (m), got {tol}")
+    if max_iter < 1:
+        raise RetargetError(f"expected max_iter >= 1, got {max_iter}")
+    n = x.shape[0]
+    blocks = _Blocks(tree)
+    cold = _cold_start(tree, initial)
+    finite_tip = np.all(np.isfinite(x), axis=2)  # (n, T)
+    valid = (~finite_tip).astype(np.float64) @ blocks.tip_onehot == 0  # (n, B)
+    m = np.tile(cold, (n, 1))
+    sq = np.full((n, tree.n_tips), np.inf)
+    iters = np.zeros((n, blocks.n), dtype=np.intp)
+    conv = np.zeros((n, blocks.n), dtype=bool)
+    levels = _levels(n, stride) if warm_start else [(np.arange(n), None)]
+    for frames, source in levels:
+        if frames.size == 0:
+            continue
+        init = np.tile(cold, (frames.size, 1))
+        if source is not None:
+            ok = conv[source].all(axis=1) & valid[source].all(axis=1)
+            init[ok] = m[source[ok]]
+        mf, sqf, itf, cf = _lm(tree, blocks, x[frames], init, valid[frames], tol, max_iter)
+        m[frames], sq[frames], iters[frames], conv[frames] = mf, sqf, itf, cf
+    rng = np.random.default_rng(seed)
+    lo, hi = tree.motor_lower, tree.motor_upper
+    span_lo = np.where(np.isfinite(lo), lo, cold - np.pi / 2)
+    span_hi = np.where(np.isfinite(hi), hi, cold + np.pi / 2)
+    for r in range(n_restarts):
+        retry = valid & ~conv
+        rows = np.nonzero(retry.any(axis=1))[0]
+        if rows.size == 0:
+            break
+        start = np.tile(cold, (rows.size, 1)) if r == 0 else rng.uniform(span_lo, span_hi,
+                                                                          (rows.size, tree.n_motors))
+        redo = retry[rows][:, blocks.motor_block]
+        init = np.where(redo, start, m[rows])
+        mf, sqf, itf, cf = _lm(tree, blocks, x[rows], init, valid[rows] & retry[rows], tol, max_iter)
+        better = retry[rows] & ((sqf @ blocks.tip_onehot) < (sq[rows] @ blocks.tip_onehot))
+        bm = better[:, blocks.motor_block]
+        bt = better[:, blocks.tip_block]
+        m[rows] = np.where(bm, mf, m[rows])
+        sq[rows] = np.where(bt, sqf, sq[rows])
+        conv[rows] = np.where(better, cf, conv[rows])
+        iters[rows] += itf * retry[rows]
+    invalid_m = ~valid[:, blocks.motor_block]
+    m = np.where(invalid_m, np.nan, m)
+    residual = np.where(finite_tip & valid[:, blocks.tip_block], np.sqrt(sq), np.nan)
+    status = np.full(n, ClikStatus.CONVERGED, dtype=np.int8)
+    status[(~conv & valid).any(axis=1)] = ClikStatus.NOT_CONVERGED
+    status[(~valid).any(axis=1)] = ClikStatus.INVALID_TARGET
+    span = np.maximum(np.abs(m), 1.0) * 1e-12
+    at_limit = (np.isfinite(lo) & (m - lo <= span)) | (np.isfinite(hi) & (hi - m <= span))
+    return ClikResult(motors=m, joints=m @ tree.S.T + tree.q0, residual=residual, status=status,
+                      iterations=iters.max(axis=1), at_limit=at_limit & ~invalid_m, tol=float(tol))
+
+
+# ---------------------------------------------------------------------------------------------
+# arm
+
+
+def _rotvec_of(R: np.ndarray) -> np.ndarray:
+    """Rotation vectors (..., 3) of rotation matrices (..., 3, 3), robust near pi."""
+    tr = np.clip((np.trace(R, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
+    angle = np.arccos(tr)
+    v = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0],
+                  R[..., 1, 0] - R[..., 0, 1]], axis=-1)
+    s = np.sin(angle)
+    small = s < 1e-6
+    with np.errstate(invalid="ignore", divide="ignore"):
+        generic = v * (angle / (2.0 * np.where(small, 1.0, s)))[..., None]
+    out = np.where(small[..., None] & (angle < 1.0), 0.5 * v, generic)
+    near_pi = small & (angle >= 1.0)
+    if np.any(near_pi):
+        # R = 2 a a^T - I at pi: the axis is the column of R + I with the largest norm
+        M = R[near_pi] + np.eye(3)
+        k = np.argmax(np.linalg.norm(M, axis=-2), axis=-1)
+        a = M[np.arange(M.shape[0]), :, k]
+        a = a / np.linalg.norm(a, axis=-1, keepdims=True)
+        out[near_pi] = a * angle[near_pi][:, None]
+    return out
+
+
+def _check_rotations(R: ArrayLike, what: str) -> np.ndarray:
+    r = np.asarray(R, dtype=np.float64)
+    if r.ndim != 3 or r.shape[1:] != (3, 3):
+        raise RetargetError(f"expected {what} rotations of shape (n_frames, 3, 3), got {np.shape(R)}")
+    return r
+
+
+def arm_targets_from_quaternions(q_upper_arm: ArrayLike, q_forearm: ArrayLike, q_hand: ArrayLike, *,
+                                 base: ArrayLike | None = None, upper_offset: ArrayLike | None = None,
+                                 hand_offset: ArrayLike | None = None,
+                                 long_axis: ArrayLike = (0.0, 0.0, 1.0)
+                                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Orientation targets and the human elbow angle from segment quaternions (seed 004, 2.4).
+
+    Parameters
+    ----------
+    q_upper_arm, q_forearm, q_hand : ndarray, shape (n_frames, 4)
+        Segment orientations ``(w, x, y, z)`` in the world frame (Xsens MVNX ``orientation``).
+    base : ndarray, shape (3, 3), optional
+        World to robot-base rotation (calibration; identity by default).
+    upper_offset, hand_offset : ndarray, shape (3, 3), optional
+        Constant segment-to-robot-frame rotations (calibration; identity by default):
+        ``R_target = base @ R_segment @ offset``.
+    long_axis : ndarray, shape (3,)
+        Segment axis along the bone, in segment coordinates.  MVN segment frames coincide
+        with the global frame (z up) in the N-pose, where the arm hangs: the default is z.
+
+    Returns
+    -------
+    R_upper, R_hand : ndarray, shape (n_frames, 3, 3)
+    elbow : ndarray, shape (n_frames,)
+        ``arccos(v_a . v_f / (|v_a| |v_f|))`` (eq. 9), rad; 0 with the arm straight.
+    """
+    qa, qf, qh = (np.asarray(q, dtype=np.float64) for q in (q_upper_arm, q_forearm, q_hand))
+    for name, q in (("upper-arm", qa), ("forearm", qf), ("hand", qh)):
+        if q.ndim != 2 or q.shape[1] != 4:
+            raise RetargetError(f"expected {name} quaternions of shape (n_frames, 4), got {q.shape}")
+    if not (qa.shape == qf.shape == qh.shape):
+        raise RetargetError(f"expected quaternions of one shape, got {qa.shape}, {qf.shape}, {qh.shape}")
+    B = np.eye(3) if base is None else np.asarray(base, dtype=np.float64)
+    Ou = np.eye(3) if upper_offset is None else np.asarray(upper_offset, dtype=np.float64)
+    Oh = np.eye(3) if hand_offset is None else np.asarray(hand_offset, dtype=np.float64)
+    Ra, Rf, Rh = matrix_from_quaternion(qa), matrix_from_quaternion(qf), matrix_from_quaternion(qh)
+    axis = np.asarray(long_axis, dtype=np.float64)
+    elbow = angle_between(Ra @ axis, Rf @ axis)
+    return B @ Ra @ Ou, B @ Rh @ Oh, elbow
+
+
+@dataclass(frozen=True, eq=False)
+class ArmResult:
+    """Per-frame result of :func:`solve_arm`.
+
+    Attributes
+    ----------
+    joints : ndarray, shape (n_frames, n_joints)
+        Rad; NaN for frames with invalid targets.
+    upper_error, hand_error : ndarray, shape (n_frames,)
+        Remaining orientation error of the two CLIKs (rad).
+    elbow_error : ndarray, shape (n_frames,)
+        ``q_elbow - elbow_sign * elbow`` at the solution (rad).
+    status : ndarray of int8, shape (n_frames,)
+        :class:`ClikStatus`.
+    iterations : ndarray of int, shape (n_frames,)
+    at_limit : ndarray of bool, shape (n_frames, n_joints)
+    """
+
+    joints: np.ndarray
+    upper_error: np.ndarray
+    hand_error: np.ndarray
+    elbow_error: np.ndarray
+    status: np.ndarray
+    iterations: np.ndarray
+    at_limit: np.ndarray
+
+    @property
+    def converged(self) -> np.ndarray:
+        out: np.ndarray = self.status == ClikStatus.CONVERGED
+        return out
+
+
+def _orientation_clik(tree: KinematicTree, tip: int, R_target: np.ndarray, q: np.ndarray,
+                      free: np.ndarray, tol: float, max_iter: int, rows_ok: np.ndarray,
+                      null_joint: int | None = None, null_target: np.ndarray | None = None,
+                      null_gain: float = 0.5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """DLS on the orientation of one tip over the ``free`` joints; others stay as in ``q``."""
+    n = q.shape[0]
+    q = q.copy()
+    lo, hi = tree.lower[free], tree.upper[free]
+    iters = np.zeros(n, dtype=np.intp)
+    err = np.full(n, np.inf)
+    done = ~rows_ok
+    lam = 1e-6
+    for _ in range(max_iter + 1):
+        rows = np.nonzero(~done)[0]
+        if rows.size == 0:
+            break
+        poses, jac = tree.fk_and_jacobian(q[rows], angular=True)
+        Rc = poses[:, tip, :3, :3]
+        e = _rotvec_of(R_target[rows] @ np.swapaxes(Rc, -1, -2))  # world frame
+        err[rows] = np.linalg.norm(e, axis=-1)
+        J = jac[:, tip, 3:, :][:, :, free]  # (r, 3, k)
+        null_ok = np.ones(rows.size, dtype=bool)
+        if null_joint is not None and null_target is not None:
+            k = int(np.nonzero(free == null_joint)[0][0])
+            null_ok = np.abs(q[rows, null_joint] - null_target[rows]) < tol
+        finished = (err[rows] < tol) & null_ok
+        done[rows[finished]] = True
+        if np.all(finished):
+            break
+        keep = ~finished
+        rows, J, e = rows[keep], J[keep], e[keep]
+        JJt = J @ np.swapaxes(J, -1, -2) + lam * np.eye(3)
+        Jpinv = np.swapaxes(J, -1, -2) @ np.linalg.inv(JJt)  # (r, k, 3)
+        dq = (Jpinv @ e[:, :, None])[:, :, 0]
+        if null_joint is not None and null_target is not None:
+            z = np.zeros((rows.size, free.size))
+            z[:, k] = null_gain * (null_target[rows] - q[rows, null_joint])
+            N = np.eye(free.size) - Jpinv @ J
+            dq += (N @ z[:, :, None])[:, :, 0]
+        q[np.ix_(rows, free)] = np.clip(q[np.ix_(rows, free)] + dq, lo, hi)
+        iters[rows] += 1
+    return q, err, iters
+
+
+def solve_arm(tree: KinematicTree, R_upper: ArrayLike, R_hand: ArrayLike, elbow: ArrayLike, *,
+              upper_tip: str = "upper_arm", hand_tip: str = "flange",
+              shoulder_joints: tuple[int, ...] = (0, 1, 2), wrist_joints: tuple[int, ...] = (3, 4, 5, 6),
+              elbow_joint: int = 3, elbow_sign: float = 1.0, tol: float = 1e-8, max_iter: int = 200,
+              initial: ArrayLike | None = None, null_gain: float = 1.0) -> ArmResult:
+    """Arm joints from upper-arm and hand orientations with the elbow in the null space.
+
+    The first CLIK moves ``shoulder_joints`` so that tip ``upper_tip`` has orientation
+    ``R_upper``; the second moves ``wrist_joints`` (shoulder fixed) so that ``hand_tip`` has
+    ``R_hand``, with the null-space task ``q[elbow_joint] -> elbow_sign * elbow`` (seed 004,
+    2.4 and eq. 9).  Both are solved for all frames at once.
+
+    Parameters
+    ----------
+    tree : KinematicTree
+        Without coupling (motors are joints), e.g. :func:`synpipe.robots.models.kuka_lwr4p`.
+    R_upper, R_hand : ndarray, shape (n_frames, 3, 3)
+        Target orientations in the robot base frame (see :func:`arm_targets_from_quaternions`).
+    elbow : ndarray, shape (n_frames,)
+        Human elbow angle (rad).
+    tol : float
+        On the orientation errors (rad) and on the elbow null-space task (rad).
+    initial : ndarray, shape (n_joints,), optional
+        Start for every frame; mid-range of the limits by default.
+
+    Returns
+    -------
+    ArmResult
+    """
+    if tree.n_motors != tree.n_joints or not np.allclose(tree.S, np.eye(tree.n_joints)):
+        raise RobotModelError(f"robot {tree.name!r}: solve_arm expects an uncoupled arm (S = I), got S "
+                              f"of shape {tree.S.shape}")
+    Ru = _check_rotations(R_upper, "upper-arm")
+    Rh = _check_rotations(R_hand, "hand")
+    el = np.asarray(elbow, dtype=np.float64)
+    n = Ru.shape[0]
+    if Rh.shape[0] != n or el.shape != (n,):
+        raise RetargetError(f"expected {n} frames of hand rotations and elbow angles, got "
+                            f"{Rh.shape[0]} and {el.shape}")
+    for j in (*shoulder_joints, *wrist_joints, elbow_joint):
+        if not 0 <= j < tree.n_joints:
+            raise RobotModelError(f"robot {tree.name!r}: expected joint indices in [0, {tree.n_joints}), got {j}")
+    if elbow_joint not in wrist_joints:
+        raise RobotModelError(f"robot {tree.name!r}: expected the elbow joint {elbow_joint} among the "
+                              f"wrist-CLIK joints {wrist_joints}")
+    ut, ht = tree.tip_index(upper_tip), tree.tip_index(hand_tip)
+    ok = (np.all(np.isfinite(Ru), axis=(1, 2)) & np.all(np.isfinite(Rh), axis=(1, 2))
+          & np.isfinite(el))
+    if initial is None:
+        lo, hi = tree.lower, tree.upper
+        q_init = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+    else:
+        q_init = np.asarray(initial, dtype=np.float64)
+        if q_init.shape != (tree.n_joints,):
+            raise RetargetError(f"expected an initial joint vector of shape ({tree.n_joints},), got {q_init.shape}")
+    q = np.tile(q_init, (n, 1))
+    Ru_s = np.where(ok[:, None, None], Ru, np.eye(3))
+    Rh_s = np.where(ok[:, None, None], Rh, np.eye(3))
+    target_elbow = np.clip(elbow_sign * np.where(ok, el, 0.0), tree.lower[elbow_joint],
+                           tree.upper[elbow_joint])
+    q, e1, it1 = _orientation_clik(tree, ut, Ru_s, q, np.asarray(shoulder_joints), tol, max_iter, ok)
+    q, e2, it2 = _orientation_clik(tree, ht, Rh_s, q, np.asarray(wrist_joints), tol, max_iter, ok,
+                                   null_joint=elbow_joint, null_target=target_elbow, null_gain=null_gain)
+    elbow_err = q[:, elbow_joint] - elbow_sign * el
+    status = np.full(n, ClikStatus.CONVERGED, dtype=np.int8)
+    status[(e1 >= tol) | (e2 >= tol) | (np.abs(elbow_err) >= max(tol, 1e-6))] = ClikStatus.NOT_CONVERGED
+    status[~ok] = ClikStatus.INVALID_TARGET
+    q = np.where(ok[:, None], q, np.nan)
+    span = 1e-12
+    at_limit = ((q - tree.lower <= span) | (tree.upper - q <= span)) & ok[:, None]
+    return ArmResult(joints=q, upper_error=np.where(ok, e1, np.nan), hand_error=np.where(ok, e2, np.nan),
+                     elbow_error=np.where(ok, elbow_err, np.nan), status=status,
+                     iterations=it1 + it2, at_limit=at_limit)

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from conftest import two_dataset_config
 from typer.testing import CliRunner
 
 from synpipe.cli import app
@@ -29,7 +30,7 @@ def ws(tmp_path: Path, corpus: Path) -> Path:
 
 
 def run(ws: Path, *extra: str, config: Path | None = None):
-    r = CliRunner().invoke(app, ["run", "--config", str(config or REPO / "configs/demo.yaml"),
+    r = CliRunner().invoke(app, ["run", "--config", str(config or two_dataset_config(ws)),
                                  "-C", str(ws), *extra])
     assert r.exit_code == 0, r.output
     return r
@@ -41,7 +42,7 @@ def ran(result) -> list[str]:
 
 def test_force_report_publishes_cosmetic_change(ws: Path, tmp_path: Path) -> None:
     run(ws)
-    cfg = yaml.safe_load((REPO / "configs/demo.yaml").read_text())
+    cfg = yaml.safe_load(two_dataset_config(ws).read_text())
     cfg["report"]["title"] = "A new title"
     p = tmp_path / "c.yaml"
     p.write_text(yaml.safe_dump(cfg))

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from conftest import two_dataset_config
 from typer.testing import CliRunner
 
 from synpipe.cli import app
@@ -36,7 +37,7 @@ def invoke(ws: Path, *args: str):
 
 
 def run_demo(ws: Path, *extra: str):
-    return invoke(ws, "run", "--config", str(REPO / "configs" / "demo.yaml"), *extra)
+    return invoke(ws, "run", "--config", str(two_dataset_config(ws)), *extra)
 
 
 def error_lines(result) -> list[str]:

@@ -11,11 +11,11 @@ from pathlib import Path
 
 import pytest
 import yaml
+from conftest import two_dataset_config
 
 from synpipe.demo.corpus import DemoSize, write_demo_corpus
 
 REPO = Path(__file__).resolve().parents[2]
-CONFIG = str(REPO / "configs" / "demo.yaml")
 
 
 @pytest.fixture
@@ -25,7 +25,8 @@ def ws(tmp_path: Path) -> Path:
 
 
 def start(ws: Path, *extra: str) -> subprocess.Popen[str]:
-    return subprocess.Popen([sys.executable, "-m", "synpipe", "run", "--config", CONFIG,
+    return subprocess.Popen([sys.executable, "-m", "synpipe", "run", "--config",
+                             str(two_dataset_config(ws)),
                              "-C", str(ws), *extra], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, start_new_session=True)
 

@@ -54,6 +54,9 @@ def run(ctx: StageContext) -> None:
         k = n_for_variance(model.explained_variance_ratio_, mc["variance_threshold"])
     else:
         k = min(int(mc["n_synergies"]), model.components_.shape[0])
+        if k < int(mc["n_synergies"]):
+            ctx.note(f"n_synergies {mc['n_synergies']} asked for, but there are only {k} "
+                     "features: using all of them")
     joints = list(recs[0].joint_names)
     nj = len(joints)
     limits = read_json(ctx.inputs["limits"])

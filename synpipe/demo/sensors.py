@@ -433,8 +433,8 @@ def mvnx_one(seed: int, size: DemoSize, index: int, spec: tuple[str, str, int]
         "joint_segments": {j: XSENS_JOINT_SEGMENTS[j] for j in UPPER_BODY_JOINTS},
         "calibration": _calibration_poses(height), "subject": b["subject"],
         "start_ms": _T0_MS + index * _TAKE_GAP_S * 1000,
-        "comment": f"synpipe demo: {b['task']} ({b['object']}), repetition {b['repetition']}, "
-                   f"from {b['file']}",
+        "comment": f"synpipe demo: task={b['task']}; object={b['object']}; "
+                   f"repetition={b['repetition']}; from {b['file']}",
         "configuration": "UpperBody",
     }
     attrs: dict[str, Any] = {

@@ -169,6 +169,7 @@ class _Parser:
         self.text: list[str] | None = None
         self.version = ""
         self.mvn: dict[str, str] = {}
+        self.comment: list[str] | None = None  # the file's top-level <comment>
         self.subject: dict[str, str] | None = None
         self.subject_line = 0
         self.segments: list[str] = []
@@ -216,7 +217,9 @@ class _Parser:
         self.stack.append(tag)
         parent = self.stack[-2]
         if depth == 1:
-            if tag == "mvn":
+            if tag == "comment":
+                self.comment = []
+            elif tag == "mvn":
                 self.mvn = dict(attrs)
             elif tag == "subject":
                 if self.subject is not None:
@@ -289,6 +292,8 @@ class _Parser:
     def chars(self, data: str) -> None:
         if self.text is not None:
             self.text.append(data)
+        elif self.comment is not None and len(self.stack) == 2 and self.stack[-1] == "comment":
+            self.comment.append(data)
 
     def end(self, name: str) -> None:
         tag = self.stack.pop()
@@ -506,6 +511,10 @@ def read_mvnx(path: Path | str, *, derive_elbow: bool = False) -> list[Recording
                                  else np.empty((0, n_seg, 3))),
         "joint_angle_convention": "MVNX jointAngle (ZXY Euler, ISB), degrees in the file, rad here",
     }
+    comment = "".join(ps.comment or []).strip()
+    if comment:
+        meta["comment"] = comment
+        meta.update(labels_from_comment(comment))
     if all(s is not None for s in ps.stamp_ms):
         meta["timestamp_ms"] = np.asarray(ps.stamp_ms, dtype=np.int64)
     for key, attr in (("configuration", "configuration"), ("rec_date", "recDate"),
@@ -558,6 +567,21 @@ def _check_quaternions(q: np.ndarray, segments: Sequence[str], path: Path, what:
 
 def _fmt(values: Iterable[float]) -> str:
     return " ".join(f"{v:.6f}" for v in values)
+
+
+_COMMENT_LABEL = re.compile(r"\b(task|object|repetition)\s*=\s*([^;,\s]+)")
+
+
+def labels_from_comment(comment: str) -> dict[str, Any]:
+    """``task``, ``object`` and ``repetition`` written as ``key=value`` in the file comment.
+
+    MVNX has no field for them; synpipe's writer puts ``task=pour; object=jug;
+    repetition=1`` in ``<comment>`` and the reader takes them back from there.
+    """
+    out: dict[str, Any] = {}
+    for key, value in _COMMENT_LABEL.findall(comment):
+        out[key] = int(value) if key == "repetition" and value.isdigit() else value
+    return out
 
 
 def write_mvnx(path: Path | str, *, time: np.ndarray, joint_angles: np.ndarray,

@@ -348,3 +348,11 @@ def test_mutation_corpus_size(tmp_path: Path) -> None:
     cases = mutations_kinect_mvnx(tmp_path)
     assert len(cases) >= 60
     assert len({p.name for p, _, _ in cases}) == len(cases)
+
+
+def test_task_labels_come_back_from_the_comment() -> None:
+    from synpipe.io.mvnx import labels_from_comment
+
+    assert labels_from_comment("synpipe demo: task=pour; object=jug; repetition=3; from x") == {
+        "task": "pour", "object": "jug", "repetition": 3}
+    assert labels_from_comment("recorded in the lab, 2018") == {}

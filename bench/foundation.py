@@ -172,7 +172,7 @@ def bare_iterparse_any(paths: list[Path]) -> int:
 
 
 def main() -> None:
-    console = Console()
+    console = Console(width=150)
     console.print("writing the full demo corpus ...")
     t_gen = timed([*SYNPIPE, "demo", "--size", "full", "--out", str(CORPUS)])
     shutil.rmtree(WORKSPACE, ignore_errors=True)
@@ -220,7 +220,7 @@ def main() -> None:
     table.add_column("measure")
     table.add_column("value", justify="right")
     for k, v in result.items():
-        if not isinstance(v, dict):
+        if not isinstance(v, (dict, list)):
             table.add_row(k, str(v))
     console.print(table)
     rt = Table(title="readers on the full demo corpus (rate_vs_bare = our MB/s / bare MB/s)")

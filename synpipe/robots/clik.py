@@ -40,7 +40,9 @@ Arm (seed 004, 2.4)
 Two CLIKs on orientation targets: the first three joints from the upper-arm orientation,
 then the last four from the hand orientation, the elbow redundancy resolved in the null
 space of the second Jacobian so that the robot's elbow joint follows the human elbow angle
-(eq. 9): ``dq = J^+ e + (I - J^+ J) k (q_elbow* - q)``.
+(eq. 9), with the task-priority form of the null-space projection (Siciliano and Slotine
+1991): ``dq = J^+ e + (J_2 N)^+ (k (q_elbow* - q_elbow) - J_2 J^+ e)``, ``N = I - J^+ J``,
+``J_2 = e_elbow^T``.
 """
 
 from __future__ import annotations
@@ -126,9 +128,10 @@ class ClikResult:
         if bad.size:
             f = int(bad[0])
             res = self.residual[f]
+            worst = float(np.nanmax(res)) * 1e3 if np.any(np.isfinite(res)) else float("nan")
             raise RetargetError(
                 f"frame {f}: expected every fingertip within {self.tol * 1e3:.3g} mm of its target, got "
-                f"{ClikStatus(int(self.status[f])).name} (max residual {np.nanmax(res) * 1e3 if np.any(np.isfinite(res)) else float('nan'):.3g} mm); "
+                f"{ClikStatus(int(self.status[f])).name} (max residual {worst:.3g} mm); "
                 f"{bad.size} of {self.status.size} frames failed, first {bad[:10].tolist()}")
         return self
 
@@ -147,7 +150,8 @@ def _cold_start(tree: KinematicTree, initial: ArrayLike | None) -> np.ndarray:
     if initial is not None:
         m0 = np.asarray(initial, dtype=np.float64)
         if m0.shape != (tree.n_motors,):
-            raise RetargetError(f"expected an initial motor vector of shape ({tree.n_motors},), got {m0.shape}")
+            raise RetargetError(f"expected an initial motor vector of shape ({tree.n_motors},), "
+                                f"got {m0.shape}")
         if not np.all(np.isfinite(m0)):
             raise RetargetError("expected a finite initial motor vector, got NaN/inf")
         return np.clip(m0, tree.motor_lower, tree.motor_upper)
@@ -216,8 +220,15 @@ def _lm(tree: KinematicTree, blocks: _Blocks, targets: np.ndarray, m_init: np.nd
         e = err[rows].reshape(rows.size, 3 * tree.n_tips)
         JtJ = np.einsum("rki,rkj->rij", J, J)
         g = np.einsum("rki,rk->ri", J, e)
+        # active set: a motor on a bound that the gradient pushes further out is held there,
+        # so that the step slides along the bound instead of being clamped back to it
+        mr = m[rows]
+        held = ((mr <= lo) & (g < 0)) | ((mr >= hi) & (g > 0))
+        keep = ~held
+        JtJ = JtJ * (keep[:, :, None] & keep[:, None, :])
+        g = np.where(keep, g, 0.0)
         diag = np.diagonal(JtJ, axis1=1, axis2=2)
-        damp = lam[rows][:, mb] * (diag + 1e-9)
+        damp = lam[rows][:, mb] * (diag + 1e-9) + held
         A = JtJ + damp[:, :, None] * np.eye(tree.n_motors)
         dm = np.linalg.solve(A, g[:, :, None])[:, :, 0]
         dm = np.where(act[:, mb], dm, 0.0)
@@ -264,7 +275,8 @@ def _levels(n: int, stride: int) -> list[tuple[np.ndarray, np.ndarray | None]]:
 
 def solve_fingertips(tree: KinematicTree, targets: ArrayLike, *, tol: float = 1e-6,
                      max_iter: int = 100, initial: ArrayLike | None = None, warm_start: bool = True,
-                     stride: int = 64, n_restarts: int = 3, seed: int = 0) -> ClikResult:
+                     stride: int = 64, n_restarts: int = 6, n_candidates: int = 32,
+                     seed: int = 0) -> ClikResult:
     """Motor (and joint) trajectories whose tips reach the targets, all frames at once.
 
     Parameters
@@ -287,6 +299,9 @@ def solve_fingertips(tree: KinematicTree, targets: ArrayLike, *, tol: float = 1e
     n_restarts : int
         Extra attempts for blocks that did not converge: the cold start, then seeded random
         starts in the motor limits.  The best attempt per block is kept.
+    n_candidates : int
+        Random candidates per random restart; each block starts from the candidate whose
+        tips are nearest its targets.
     seed : int
         Seed of the random restarts (the result is deterministic).
 
@@ -327,8 +342,18 @@ def solve_fingertips(tree: KinematicTree, targets: ArrayLike, *, tol: float = 1e
         rows = np.nonzero(retry.any(axis=1))[0]
         if rows.size == 0:
             break
-        start = np.tile(cold, (rows.size, 1)) if r == 0 else rng.uniform(span_lo, span_hi,
-                                                                          (rows.size, tree.n_motors))
+        if r == 0:
+            start = np.tile(cold, (rows.size, 1))
+        else:
+            # multi-start seeding: of n_candidates random starts, each block takes the one
+            # whose tips are closest to the target (one batched forward kinematics)
+            cand = rng.uniform(span_lo, span_hi, (rows.size, n_candidates, tree.n_motors))
+            tips = tree.fk(cand.reshape(-1, tree.n_motors) @ tree.S.T + tree.q0)
+            d2 = np.sum((tips.reshape(rows.size, n_candidates, tree.n_tips, 3)
+                         - np.where(np.isfinite(x[rows]), x[rows], 0.0)[:, None]) ** 2, axis=-1)
+            best = np.argmin(d2 @ blocks.tip_onehot, axis=1)  # (rows, B)
+            pick = best[:, blocks.motor_block]  # (rows, M)
+            start = np.take_along_axis(cand, pick[:, None, :], axis=1)[:, 0]
         redo = retry[rows][:, blocks.motor_block]
         init = np.where(redo, start, m[rows])
         mf, sqf, itf, cf = _lm(tree, blocks, x[rows], init, valid[rows] & retry[rows], tol, max_iter)
@@ -346,7 +371,8 @@ def solve_fingertips(tree: KinematicTree, targets: ArrayLike, *, tol: float = 1e
     status[(~conv & valid).any(axis=1)] = ClikStatus.NOT_CONVERGED
     status[(~valid).any(axis=1)] = ClikStatus.INVALID_TARGET
     span = np.maximum(np.abs(m), 1.0) * 1e-12
-    at_limit = (np.isfinite(lo) & (m - lo <= span)) | (np.isfinite(hi) & (hi - m <= span))
+    # a motor with lower == upper is fixed by design (GraspIt's locked DOFs), not a limit hit
+    at_limit = ((np.isfinite(lo) & (m - lo <= span)) | (np.isfinite(hi) & (hi - m <= span))) & (lo < hi)
     return ClikResult(motors=m, joints=m @ tree.S.T + tree.q0, residual=residual, status=status,
                       iterations=iters.max(axis=1), at_limit=at_limit & ~invalid_m, tol=float(tol))
 
@@ -365,7 +391,7 @@ def _rotvec_of(R: np.ndarray) -> np.ndarray:
     small = s < 1e-6
     with np.errstate(invalid="ignore", divide="ignore"):
         generic = v * (angle / (2.0 * np.where(small, 1.0, s)))[..., None]
-    out = np.where(small[..., None] & (angle < 1.0), 0.5 * v, generic)
+    out = np.where((small & (angle < 1.0))[..., None], 0.5 * v, generic)
     near_pi = small & (angle >= 1.0)
     if np.any(near_pi):
         # R = 2 a a^T - I at pi: the axis is the column of R + I with the largest norm
@@ -492,10 +518,14 @@ def _orientation_clik(tree: KinematicTree, tip: int, R_target: np.ndarray, q: np
         Jpinv = np.swapaxes(J, -1, -2) @ np.linalg.inv(JJt)  # (r, k, 3)
         dq = (Jpinv @ e[:, :, None])[:, :, 0]
         if null_joint is not None and null_target is not None:
-            z = np.zeros((rows.size, free.size))
-            z[:, k] = null_gain * (null_target[rows] - q[rows, null_joint])
+            # task priority (Siciliano & Slotine 1991): the elbow task J2 = e_k acts only in
+            # the null space N of the orientation task,
+            # dq = J^+ e + (J2 N)^+ (k (q_elbow* - q_elbow) - J2 J^+ e)
             N = np.eye(free.size) - Jpinv @ J
-            dq += (N @ z[:, :, None])[:, :, 0]
+            J2N = N[:, k, :]  # (r, n_free): row k of N = e_k^T N (N is symmetric)
+            e2 = null_gain * (null_target[rows] - q[rows, null_joint]) - dq[:, k]
+            denom = np.sum(J2N * J2N, axis=1) + lam
+            dq += J2N * (e2 / denom)[:, None]
         q[np.ix_(rows, free)] = np.clip(q[np.ix_(rows, free)] + dq, lo, hi)
         iters[rows] += 1
     return q, err, iters
@@ -505,7 +535,8 @@ def solve_arm(tree: KinematicTree, R_upper: ArrayLike, R_hand: ArrayLike, elbow:
               upper_tip: str = "upper_arm", hand_tip: str = "flange",
               shoulder_joints: tuple[int, ...] = (0, 1, 2), wrist_joints: tuple[int, ...] = (3, 4, 5, 6),
               elbow_joint: int = 3, elbow_sign: float = 1.0, tol: float = 1e-8, max_iter: int = 200,
-              initial: ArrayLike | None = None, null_gain: float = 1.0) -> ArmResult:
+              initial: ArrayLike | None = None, null_gain: float = 1.0, n_restarts: int = 6,
+              seed: int = 0) -> ArmResult:
     """Arm joints from upper-arm and hand orientations with the elbow in the null space.
 
     The first CLIK moves ``shoulder_joints`` so that tip ``upper_tip`` has orientation
@@ -525,6 +556,11 @@ def solve_arm(tree: KinematicTree, R_upper: ArrayLike, R_hand: ArrayLike, elbow:
         On the orientation errors (rad) and on the elbow null-space task (rad).
     initial : ndarray, shape (n_joints,), optional
         Start for every frame; mid-range of the limits by default.
+    null_gain : float
+        Gain of the elbow task in the null space (1: the full correction per iteration).
+    n_restarts, seed : int
+        Frames whose CLIK did not converge (a solution branch beyond the joint limits) are
+        retried from seeded random joints; the better attempt is kept.
 
     Returns
     -------
@@ -542,7 +578,8 @@ def solve_arm(tree: KinematicTree, R_upper: ArrayLike, R_hand: ArrayLike, elbow:
                             f"{Rh.shape[0]} and {el.shape}")
     for j in (*shoulder_joints, *wrist_joints, elbow_joint):
         if not 0 <= j < tree.n_joints:
-            raise RobotModelError(f"robot {tree.name!r}: expected joint indices in [0, {tree.n_joints}), got {j}")
+            raise RobotModelError(f"robot {tree.name!r}: expected joint indices in "
+                                  f"[0, {tree.n_joints}), got {j}")
     if elbow_joint not in wrist_joints:
         raise RobotModelError(f"robot {tree.name!r}: expected the elbow joint {elbow_joint} among the "
                               f"wrist-CLIK joints {wrist_joints}")
@@ -555,15 +592,48 @@ def solve_arm(tree: KinematicTree, R_upper: ArrayLike, R_hand: ArrayLike, elbow:
     else:
         q_init = np.asarray(initial, dtype=np.float64)
         if q_init.shape != (tree.n_joints,):
-            raise RetargetError(f"expected an initial joint vector of shape ({tree.n_joints},), got {q_init.shape}")
+            raise RetargetError(f"expected an initial joint vector of shape ({tree.n_joints},), "
+                                f"got {q_init.shape}")
     q = np.tile(q_init, (n, 1))
     Ru_s = np.where(ok[:, None, None], Ru, np.eye(3))
     Rh_s = np.where(ok[:, None, None], Rh, np.eye(3))
     target_elbow = np.clip(elbow_sign * np.where(ok, el, 0.0), tree.lower[elbow_joint],
                            tree.upper[elbow_joint])
-    q, e1, it1 = _orientation_clik(tree, ut, Ru_s, q, np.asarray(shoulder_joints), tol, max_iter, ok)
-    q, e2, it2 = _orientation_clik(tree, ht, Rh_s, q, np.asarray(wrist_joints), tol, max_iter, ok,
-                                   null_joint=elbow_joint, null_target=target_elbow, null_gain=null_gain)
+    rng = np.random.default_rng(seed)
+
+    def clik(tip: int, R: np.ndarray, q: np.ndarray, free: np.ndarray,
+             null_joint: int | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        q, e, it = _orientation_clik(tree, tip, R, q, free, tol, max_iter, ok, null_joint=null_joint,
+                                     null_target=target_elbow, null_gain=null_gain)
+        lo = np.where(np.isfinite(tree.lower[free]), tree.lower[free], -np.pi)
+        hi = np.where(np.isfinite(tree.upper[free]), tree.upper[free], np.pi)
+        for _ in range(n_restarts):
+            # a wrist or shoulder solution beyond the joint limits traps the clamped iteration;
+            # the frames that did not converge start again from seeded random joints
+            bad = ok & ~(e < tol)
+            if null_joint is not None:
+                bad |= ok & ~(np.abs(q[:, null_joint] - target_elbow) < max(tol, 1e-9))
+            rows = np.nonzero(bad)[0]
+            if rows.size == 0:
+                break
+            q_try = q[rows].copy()
+            q_try[:, free] = rng.uniform(lo, hi, (rows.size, free.size))
+            sub_ok = np.ones(rows.size, dtype=bool)
+            q_new, e_new, it_new = _orientation_clik(
+                tree, tip, R[rows], q_try, free, tol, max_iter, sub_ok, null_joint=null_joint,
+                null_target=target_elbow[rows], null_gain=null_gain)
+            cost_new, cost_old = e_new, e[rows]
+            if null_joint is not None:
+                cost_new = cost_new + np.abs(q_new[:, null_joint] - target_elbow[rows])
+                cost_old = cost_old + np.abs(q[rows, null_joint] - target_elbow[rows])
+            better = cost_new < cost_old
+            q[rows[better]] = q_new[better]
+            e[rows[better]] = e_new[better]
+            it[rows] += it_new
+        return q, e, it
+
+    q, e1, it1 = clik(ut, Ru_s, q, np.asarray(shoulder_joints), None)
+    q, e2, it2 = clik(ht, Rh_s, q, np.asarray(wrist_joints), elbow_joint)
     elbow_err = q[:, elbow_joint] - elbow_sign * el
     status = np.full(n, ClikStatus.CONVERGED, dtype=np.int8)
     status[(e1 >= tol) | (e2 >= tol) | (np.abs(elbow_err) >= max(tol, 1e-6))] = ClikStatus.NOT_CONVERGED

@@ -15,11 +15,13 @@ Only the readers here touch files (the XML/JSON references); everything else is 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -32,7 +34,6 @@ from synpipe.robots.tree import (
     OriginJoint,
     Tip,
     coupling_from_mimic,
-    transform,
     tree_from_dh,
     tree_from_joint_origins,
 )
@@ -222,7 +223,7 @@ def _svh_floats(text: str, side: float, where: str) -> tuple[float, float, float
     return out[0], out[1], out[2]
 
 
-def _read_svh_json(path: Path) -> list[dict[str, object]]:
+def _read_svh_json(path: Path) -> list[dict[str, Any]]:
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
         joints = doc["joints"]
@@ -248,6 +249,11 @@ def schunk_svh(*, coupling: str = "eq1", side: float = 1.0, tip_offset_m: float 
     - the palm joint ``q_p_o`` of eq. (1): a placeholder joint that moves no tip, limits
       those of ``Thumb_Opposition`` (eq. 1 drives both with ``0.5 m0``).
 
+    Consequence, to keep in mind: with the thumb's fixed ``z -> virtual_a`` rotation missing,
+    the Thumb_Opposition axis comes out parallel to the thumb flexion axes, so this thumb
+    moves in a plane.  The model is consistent (FK, Jacobians, CLIK, couplings) but its
+    geometry is not the real SVH until the fixed joints are added to the reference data.
+
     Parameters
     ----------
     coupling : {"eq1", "json"}
@@ -263,7 +269,8 @@ def schunk_svh(*, coupling: str = "eq1", side: float = 1.0, tip_offset_m: float 
     if coupling not in ("eq1", "json"):
         raise ConfigError(f"schunk_svh: expected coupling 'eq1' or 'json', got {coupling!r}")
     path = _reference_file(reference_dir, "schunk_svh/svh_joints_derived.json")
-    raw = {str(j.get("name")): j for j in _read_svh_json(path) if isinstance(j, dict)}
+    raw: dict[str, dict[str, Any]] = {str(j.get("name")): j for j in _read_svh_json(path)
+                                      if isinstance(j, dict)}
     missing = [n for n in _SVH_JSON_NAME.values() if n is not None and n not in raw]
     if missing:
         raise FormatError(f"{path}: expected SVH joints {missing}, got none of that name")
@@ -295,14 +302,14 @@ def schunk_svh(*, coupling: str = "eq1", side: float = 1.0, tip_offset_m: float 
     placed: set[str] = set()
     pending = list(joints)
     while pending:
-        nxt = [j for j in pending if j.parent is None or j.parent in placed]
+        nxt = [oj for oj in pending if oj.parent is None or oj.parent in placed]
         if not nxt:
             raise FormatError(f"{path}: the SVH joints do not form a tree (cycle among "
-                              f"{[j.name for j in pending]})")
-        for j in nxt:
-            ordered.append(j)
-            placed.add(j.name)
-        pending = [j for j in pending if j.name not in placed]
+                              f"{[oj.name for oj in pending]})")
+        for oj in nxt:
+            ordered.append(oj)
+            placed.add(oj.name)
+        pending = [oj for oj in pending if oj.name not in placed]
     tips = [Tip(c, d, (tip_offset_m, 0.0, 0.0)) for c, d in
             (("thumb", "q_t_dip"), ("index", "q_i_dip"), ("middle", "q_m_dip"),
              ("ring", "q_r_dip"), ("little", "q_l_dip"))]
@@ -359,7 +366,8 @@ def svh_coupling_differences(*, rtol: float = 1e-3, reference_dir: Path | str | 
     lacks.
     """
     path = _reference_file(reference_dir, "schunk_svh/svh_joints_derived.json")
-    raw = {str(j.get("name")): j for j in _read_svh_json(path) if isinstance(j, dict)}
+    raw: dict[str, dict[str, Any]] = {str(j.get("name")): j for j in _read_svh_json(path)
+                                      if isinstance(j, dict)}
     out: list[CouplingDifference] = []
     for k, ref_joint in enumerate(_SVH_MOTOR_JOINT):
         ref_row = next(r for r, n in enumerate(SVH_EQ1_JOINTS) if _SVH_JSON_NAME[n] == ref_joint)
@@ -369,7 +377,7 @@ def svh_coupling_differences(*, rtol: float = 1e-3, reference_dir: Path | str | 
             if s == 0:
                 continue
             js = _SVH_JSON_NAME[eq_name]
-            ratio = s / ref
+            ratio = float(s / ref)
             if js is None or js not in raw:
                 out.append(CouplingDifference(eq_name, js, SVH_EQ1_MOTORS[k], "missing_joint", ratio,
                                               float("nan")))
@@ -536,12 +544,6 @@ def kuka_lwr4p() -> KinematicTree:
     tree = tree_from_dh([DHChain(name="arm", links=links)], name="kuka_lwr4p",
                         source="De Luca, DH exercise KUKA LWR 4; KUKA LWR 4+ specification")
     # add the upper-arm tip at frame 3 (an extra tip on the same chain)
-    import dataclasses
-
     return dataclasses.replace(
         tree, tip_names=("upper_arm", "flange"), tip_parents=np.array([2, 6]),
         tip_offsets=np.stack([np.eye(4), np.eye(4)]))
-
-
-def _unused() -> None:  # keep transform imported for readers that need it later
-    transform()

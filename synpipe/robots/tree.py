@@ -341,7 +341,8 @@ class KinematicTree:
                                   f"got {chains.tolist()}")
         tp = np.asarray(self.tip_parents)
         if np.any((tp < 0) | (tp >= nj)):
-            raise RobotModelError(f"robot {self.name!r}: tip parents must index {nj} joints, got {tp.tolist()}")
+            raise RobotModelError(f"robot {self.name!r}: tip parents must index {nj} joints, "
+                                  f"got {tp.tolist()}")
         for lo_key, hi_key, names in (("lower", "upper", self.joint_names),
                                       ("motor_lower", "motor_upper", self.motor_names)):
             lo = np.asarray(getattr(self, lo_key), dtype=np.float64)
@@ -403,7 +404,8 @@ class KinematicTree:
     def tip_index(self, name: str) -> int:
         """Index of the tip called ``name``."""
         if name not in self.tip_names:
-            raise RobotModelError(f"robot {self.name!r}: expected a tip in {list(self.tip_names)}, got {name!r}")
+            raise RobotModelError(f"robot {self.name!r}: expected a tip in {list(self.tip_names)}, "
+                                  f"got {name!r}")
         return self.tip_names.index(name)
 
     # ------------------------------------------------------------------ input checks
@@ -453,7 +455,8 @@ class KinematicTree:
         nm = S.shape[1]
         q0 = np.zeros(self.n_joints) if coupling.q0 is None else np.asarray(coupling.q0, dtype=np.float64)
         if q0.shape != (self.n_joints,):
-            raise RobotModelError(f"robot {self.name!r}: expected q0 of shape ({self.n_joints},), got {q0.shape}")
+            raise RobotModelError(f"robot {self.name!r}: expected q0 of shape ({self.n_joints},), "
+                                  f"got {q0.shape}")
         names = coupling.motor_names or tuple(f"m{k}" for k in range(nm))
         lo, hi = _motor_limits_from_joint_limits(S, q0, self.lower, self.upper)
         if coupling.motor_lower is not None:

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 from synpipe.errors import FormatError
+
+BOM = "\ufeff"
 
 ErrAt = Callable[[int], Callable[[str], FormatError]]
 
@@ -37,3 +40,28 @@ def data_rows(lines: Sequence[str], start: int, err_at: ErrAt) -> tuple[list[str
         if not row.strip():
             raise err_at(first + i)("expected a data row, got an empty line")
     return body, first
+
+
+def read_lines(path: Path) -> list[str]:
+    """Lines of a UTF-8 text file without their endings (LF, CRLF or a bare CR); BOM dropped.
+
+    Raises
+    ------
+    FormatError
+        If the file cannot be read or is not UTF-8 (naming the line of the bad byte).
+    """
+    try:
+        data = Path(path).read_bytes()
+    except OSError as exc:
+        raise FormatError(f"{path}: expected a readable file, got {exc.strerror}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise FormatError(f"{path}:line {line}: expected UTF-8 text, got byte "
+                          f"0x{data[exc.start]:02x}") from None
+    text = text.removeprefix(BOM).replace("\r\n", "\n").replace("\r", "\n")
+    lines = text.split("\n")
+    if lines and lines[-1] == "":
+        lines.pop()  # the final line ending
+    return lines

@@ -55,7 +55,8 @@ from synpipe.core.calibration import (
     ltaquet_abduction_steps,
 )
 from synpipe.errors import CalibrationError, FormatError
-from synpipe.io.glove import CYBERGLOVE_SENSORS, _read_lines, _short, read_two_point_cal
+from synpipe.io._tables import read_lines
+from synpipe.io.glove import CYBERGLOVE_SENSORS, _short, read_two_point_cal
 from synpipe.io.registry import SNIFF_BYTES, AuxSpec, register_aux
 
 MAT_MAGIC = b"MATLAB 5.0 MAT-file"
@@ -297,7 +298,7 @@ def read_shadow_cal_yaml(path: Path | str) -> dict[str, Any]:
     import yaml
 
     path = Path(path)
-    text = "\n".join(_read_lines(path))
+    text = "\n".join(read_lines(path))
     try:
         root = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.MarkedYAMLError as exc:

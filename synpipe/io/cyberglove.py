@@ -106,6 +106,7 @@ import numpy as np
 from synpipe.core.calibration import check_sensor_count
 from synpipe.core.derive import nominal_rate
 from synpipe.errors import ConfigError, FormatError
+from synpipe.io._tables import read_lines
 from synpipe.io.calibration_files import (
     CYBERGLOVE_SLOTS,
     MAT_MAGIC,
@@ -114,7 +115,7 @@ from synpipe.io.calibration_files import (
     mat_variables,
     read_calibration,
 )
-from synpipe.io.glove import CYBERGLOVE_SENSORS, _read_lines, _short
+from synpipe.io.glove import CYBERGLOVE_SENSORS, _short
 from synpipe.io.registry import AuxSpec, ReaderSpec, register, register_aux
 from synpipe.recording import Recording, Units, check_recording
 
@@ -265,7 +266,7 @@ def read_ltaquet_annotation(path: Path | str, n_frames: int | None = None,
         ``<path>:line <n>: expected ..., got ...``.
     """
     path = Path(path)
-    lines = _read_lines(path)
+    lines = read_lines(path)
     out: list[dict[str, Any]] = []
     prev_end = 0
     for n, line in enumerate(lines, start=1):
@@ -331,7 +332,7 @@ def read_ltaquet_txt(path: Path | str) -> list[Recording]:
         a malformed annotation file (naming that file).
     """
     path = Path(path)
-    lines = _read_lines(path)
+    lines = read_lines(path)
     while lines and not lines[-1].strip():
         lines.pop()
     if not lines:
@@ -668,7 +669,7 @@ def read_raw_glove_table(path: Path | str, rate_hz: float | None = None,
     """
     path = Path(path)
     rate = _rate_option(path, rate_hz)
-    lines = _read_lines(path)
+    lines = read_lines(path)
     while lines and not lines[-1].strip():
         lines.pop()
     if not lines:
@@ -748,7 +749,7 @@ def read_raw_glove_table(path: Path | str, rate_hz: float | None = None,
 
 def _numeric_rows(path: Path, comment: str | None = None) -> list[list[float]]:
     rows: list[list[float]] = []
-    for n, line in enumerate(_read_lines(path), start=1):
+    for n, line in enumerate(read_lines(path), start=1):
         s = line.strip()
         if not s or (comment is not None and s.startswith(comment)):
             continue

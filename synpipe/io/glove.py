@@ -46,7 +46,7 @@ from synpipe.core.calibration import check_two_point
 from synpipe.core.derive import nominal_rate
 from synpipe.errors import CalibrationError, FormatError
 from synpipe.fsutil import atomic_write_text
-from synpipe.io._tables import check_columns, data_rows
+from synpipe.io._tables import check_columns, data_rows, read_lines
 from synpipe.io.registry import ReaderSpec, register
 from synpipe.recording import Recording, Units, check_recording
 
@@ -102,7 +102,6 @@ _REQUIRED_KEYS = ("subject", "task", "calibration")
 _OPTIONAL_KEYS = ("object", "hand", "rate_hz", "object_size_m", "repetition")
 _HEADER_ORDER = ("subject", "task", "object", "hand", "rate_hz", "calibration",
                  "object_size_m", "repetition")
-_BOM = "\ufeff"
 _HEADER_RE = re.compile(r"#\s*([A-Za-z_][A-Za-z0-9_]*)\s*:\s*(.*?)\s*$")
 _CAL_RE = re.compile(r"^\s*(\S+?):(\S+)\s+(\S+?):(\S+)\s*$")
 
@@ -114,27 +113,6 @@ _CAL_RE = re.compile(r"^\s*(\S+?):(\S+)\s+(\S+?):(\S+)\s*$")
 
 
 
-
-
-def _read_lines(path: Path) -> list[str]:
-    """Lines of a text file without their endings (LF, CRLF or CR); BOM dropped."""
-    try:
-        data = Path(path).read_bytes()
-    except OSError as exc:
-        raise FormatError(f"{path}: expected a readable file, got {exc.strerror}") from None
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = data[: exc.start].count(b"\n") + 1
-        raise FormatError(f"{path}:line {line}: expected UTF-8 text, got byte "
-                          f"0x{data[exc.start]:02x}") from None
-    if text.startswith(_BOM):
-        text = text[1:]
-    text = text.replace("\r\n", "\n").replace("\r", "\n")
-    lines = text.split("\n")
-    if lines and lines[-1] == "":
-        lines.pop()  # the final line ending
-    return lines
 
 
 def _short(s: str, n: int = 60) -> str:
@@ -172,7 +150,7 @@ def read_two_point_cal(path: Path | str) -> np.ndarray:
         is not a finite number, or an empty file.
     """
     path = Path(path)
-    lines = _read_lines(path)
+    lines = read_lines(path)
     while lines and not lines[-1].strip():
         lines.pop()  # trailing blank lines
     if not lines:
@@ -375,7 +353,7 @@ def read_glove_csv(path: Path | str) -> list[Recording]:
         including a missing or malformed calibration file.
     """
     path = Path(path)
-    lines = _read_lines(path)
+    lines = read_lines(path)
 
     def err(n: int) -> Callable[[str], FormatError]:
         return lambda msg: FormatError(f"{path}:line {n}: {msg}")

@@ -72,7 +72,7 @@ from synpipe.core.kinematics import (
 )
 from synpipe.errors import CalibrationError, ConfigError, FormatError
 from synpipe.fsutil import atomic_write_text
-from synpipe.io._tables import check_columns, data_rows
+from synpipe.io._tables import check_columns, data_rows, read_lines
 from synpipe.io.registry import ReaderSpec, register
 from synpipe.recording import Recording, Units, check_recording
 
@@ -144,7 +144,6 @@ _HAND_REQUIRED = ("subject", "task")
 _HAND_OPTIONAL = ("object", "hand", "rate_hz", "repetition", "panel_layout_m")
 _HAND_ORDER = ("subject", "task", "object", "hand", "rate_hz", "repetition", "panel_layout_m")
 _HEADER_RE = re.compile(r"#\s*([A-Za-z_][A-Za-z0-9_]*)\s*:\s*(.*?)\s*$")
-_BOM = "\ufeff"
 
 _N_JOINTS = len(KINECT_V2_JOINTS)
 _BODY_FIELDS = 1 + 4 * _N_JOINTS  # time stamp + 25 x (x, y, z, state)
@@ -152,26 +151,6 @@ _BODY_FIELDS = 1 + 4 * _N_JOINTS  # time stamp + 25 x (x, y, z, state)
 
 # --------------------------------------------------------------------------------------------
 # helpers
-
-
-def _read_lines(path: Path) -> list[str]:
-    """Lines of a text file without their endings (LF, CRLF or CR); BOM dropped."""
-    try:
-        data = Path(path).read_bytes()
-    except OSError as exc:
-        raise FormatError(f"{path}: expected a readable file, got {exc.strerror}") from None
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = data[: exc.start].count(b"\n") + 1
-        raise FormatError(f"{path}:line {line}: expected UTF-8 text, got byte "
-                          f"0x{data[exc.start]:02x}") from None
-    if text.startswith(_BOM):
-        text = text[1:]
-    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
-    if lines and lines[-1] == "":
-        lines.pop()  # the final line ending
-    return lines
 
 
 def _short(s: str, n: int = 40) -> str:
@@ -319,7 +298,7 @@ def read_kinect_body(path: Path | str, *, derive_elbow: bool = False,
     if inferred not in ("keep", "nan"):
         raise ConfigError(f"{path}: expected 'keep' or 'nan' for reader option 'inferred', "
                           f"got {inferred!r}")
-    lines = _read_lines(path)
+    lines = read_lines(path)
     if not lines or all(not ln.strip() for ln in lines):
         raise FormatError(f"{path}:line 1: expected a Kinect v2 body frame, got an empty file")
     for i, line in enumerate(lines):
@@ -562,7 +541,7 @@ def read_kinect_hand_csv(path: Path | str, *, layout: Any = None,
     if limit is None or not math.isfinite(limit) or limit <= 0:
         raise ConfigError(f"{path}: expected a positive number of metres for reader option "
                           f"'max_residual_m', got {max_residual_m!r}")
-    lines = _read_lines(path)
+    lines = read_lines(path)
 
     def err(n: int) -> Callable[[str], FormatError]:
         return lambda msg: FormatError(f"{path}:line {n}: {msg}")

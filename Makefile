@@ -27,9 +27,11 @@ test: $(STAMP)
 tables: $(STAMP)
 	$(BIN)/python tests/expected_tables.py --write
 
-## bench: reports/bench/foundation.json, the full corpus against the peer baselines
+## bench: reports/bench/{foundation,robots}.json, the full corpus and CLIK against the peer baselines
 bench: $(STAMP)
+	$(BIN)/python -m pip install -q -e '.[dev,bench]'
 	$(BIN)/python bench/foundation.py
+	$(BIN)/python bench/robots.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check synpipe tests bench

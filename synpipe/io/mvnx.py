@@ -437,6 +437,319 @@ def _float(s: str | None) -> float | None:
         return None
 
 
+# --------------------------------------------------------------------------------------------
+# Fast path: ElementTree's C parser and bulk number conversion, for well-formed files only
+
+
+class _Parsed:
+    """What :func:`read_mvnx` builds the recording from (by either path)."""
+
+    __slots__ = ("angles", "cal_orient", "cal_pos", "cal_types", "comment", "connectors",
+                 "joints", "mvn", "orient", "pos", "rate", "segments", "sensors", "stamp_ms",
+                 "subject", "time_ms", "version")
+
+    def __init__(self, *, version: str, mvn: dict[str, str], comment: str,
+                 subject: dict[str, str], rate: float, segments: list[str], sensors: list[str],
+                 joints: list[str], connectors: list[list[str]], time_ms: np.ndarray,
+                 stamp_ms: np.ndarray | None, orient: np.ndarray, pos: np.ndarray,
+                 angles: np.ndarray, cal_types: list[str], cal_orient: list[np.ndarray],
+                 cal_pos: list[np.ndarray]) -> None:
+        self.version, self.mvn, self.comment, self.subject = version, mvn, comment, subject
+        self.rate, self.segments, self.sensors, self.joints = rate, segments, sensors, joints
+        self.connectors, self.time_ms, self.stamp_ms = connectors, time_ms, stamp_ms
+        self.orient, self.pos, self.angles = orient, pos, angles
+        self.cal_types, self.cal_orient, self.cal_pos = cal_types, cal_orient, cal_pos
+
+
+def _parsed_slow(path: Path) -> _Parsed:
+    """The expat reader: every check in document order, each error with its line or frame."""
+    ps = _Parser(path)
+    ps.run()
+    subject = ps.subject or {}
+    rate = _float(subject.get("frameRate"))
+    if rate is None or not math.isfinite(rate) or rate <= 0:
+        raise FormatError(f"{path}:line {ps.subject_line}: expected a positive frameRate in "
+                          f"<subject>, got {subject.get('frameRate')!r}")
+    stamps = (np.asarray(ps.stamp_ms, dtype=np.int64)
+              if all(s is not None for s in ps.stamp_ms) else None)
+    return _Parsed(version=ps.version, mvn=ps.mvn, comment="".join(ps.comment or []),
+                   subject=subject, rate=rate, segments=ps.segments, sensors=ps.sensors,
+                   joints=ps.joints, connectors=ps.connectors,
+                   time_ms=np.asarray(ps.time_ms, dtype=np.float64), stamp_ms=stamps,
+                   orient=np.stack(ps.orient), pos=np.stack(ps.pos), angles=np.stack(ps.angles),
+                   cal_types=ps.cal_types, cal_orient=ps.cal_orient, cal_pos=ps.cal_pos)
+
+
+class _Unsure(Exception):
+    """The fast path cannot vouch for the file: the expat reader decides (and says why)."""
+
+
+_NSB = "{" + MVNX_NAMESPACE + "}"
+_T = {t: _NSB + t for t in ("mvnx", "mvn", "comment", "subject", "segments", "segment",
+                            "sensors", "sensor", "joints", "joint", "connector1", "connector2",
+                            "frames", "frame", *_FRAME_DATA)}
+_T_FRAME, _T_ORIENT, _T_POS, _T_ANGLE = (_T[t] for t in ("frame", *_FRAME_DATA))
+_CHUNK = 4096  # normal frames whose texts are converted together
+_READ = 16 << 10  # bytes fed to the parser at a time
+_MS = re.compile(r"\s*-?\d+\s*")
+_MS_ALL = re.compile(r"(?:\s*-?\d+\s*,)*")
+
+
+def _bulk_numbers(texts: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """All numbers of ``texts`` and how many each text holds, as ``str.split`` + ``float`` would.
+
+    Arrow splits on ASCII whitespace and casts each token with a correctly rounded parser
+    (the value ``float`` gives); a token that holds anything else (an underscore, other
+    whitespace, a word, an empty token) fails the cast, and the expat reader takes over.
+    """
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    arr = pa.array(texts, type=pa.string())
+    toks = pc.ascii_split_whitespace(arr)
+    try:
+        flat = pc.cast(toks.flatten(), pa.float64())
+    except pa.ArrowInvalid:  # leading or trailing whitespace (empty tokens): trim and retry
+        toks = pc.ascii_split_whitespace(pc.ascii_trim_whitespace(arr))
+        try:
+            flat = pc.cast(toks.flatten(), pa.float64())
+        except pa.ArrowInvalid:
+            raise _Unsure from None
+    if flat.null_count:
+        raise _Unsure
+    counts = pc.list_value_length(toks).to_numpy(zero_copy_only=False)
+    return np.asarray(flat.to_numpy(zero_copy_only=False), dtype=np.float64), counts
+
+
+def _parsed_fast(path: Path) -> _Parsed:
+    """:func:`_parsed_fast_or_unsure`, with any surprise (an exception) left to the expat reader."""
+    try:
+        return _parsed_fast_or_unsure(path)
+    except _Unsure:
+        raise
+    except Exception:  # noqa: BLE001 - malformed, unreadable, ...: the expat reader says what
+        raise _Unsure from None
+
+
+def _parsed_fast_or_unsure(path: Path) -> _Parsed:
+    """Read a file whose structure and numbers pass every check, or raise :class:`_Unsure`.
+
+    Strict where the expat reader is lenient (a second ``<frames>``, nested elements in a
+    number element, ...): anything unusual goes to the expat reader, which gives the same
+    result or the error with its line or frame.
+    """
+    import xml.etree.ElementTree as ET
+
+    o_t: list[str] = []
+    p_t: list[str] = []
+    a_t: list[str] = []
+    done: list[tuple[np.ndarray, np.ndarray, int]] = []
+    times: list[str | None] = []
+    stamps: list[str | None] = []
+    cal: list[tuple[str | None, _Frame]] = []
+    n_frame_elems = 0
+    ok_tags = {_T_FRAME}
+    sig: list[str] = []
+    ix = (0, 0, 0)
+    nsb, nsl = _NSB, len(_NSB)
+
+    def flush() -> None:
+        n = len(o_t)
+        if n:
+            done.append((*_bulk_numbers(o_t + p_t + a_t), n))
+            o_t.clear()
+            p_t.clear()
+            a_t.clear()
+
+    try:
+        pull: ET.XMLPullParser[Any] = ET.XMLPullParser(events=("end",))
+        el: Any = None
+        with open(path, "rb") as fh:
+            while chunk := fh.read(_READ):
+                pull.feed(chunk)
+                for _event, el in pull.read_events():  # type: ignore[misc]
+                    tag = el.tag
+                    if tag == _T_FRAME:
+                        n_frame_elems += 1
+                        get = el.get
+                        kind = get("type")
+                        tags = [c.tag for c in el]
+                        if kind == "normal":
+                            if tags != sig:
+                                if any(tags.count(t) != 1 for t in (_T_ORIENT, _T_POS, _T_ANGLE)):
+                                    raise _Unsure
+                                sig = tags
+                                ix = (tags.index(_T_ORIENT), tags.index(_T_POS),
+                                      tags.index(_T_ANGLE))
+                            eo, ep, ea = el[ix[0]], el[ix[1]], el[ix[2]]
+                            if len(eo) or len(ep) or len(ea):
+                                raise _Unsure
+                            o_t.append(eo.text or "")
+                            p_t.append(ep.text or "")
+                            a_t.append(ea.text or "")
+                            times.append(get("time"))
+                            stamps.append(get("ms"))
+                            if len(o_t) >= _CHUNK:
+                                flush()
+                        else:
+                            fr = _Frame({}, 0)
+                            for c in el:
+                                local = c.tag[nsl:]
+                                if local in _FRAME_DATA:
+                                    if local in fr.texts or len(c):
+                                        raise _Unsure
+                                    fr.texts[local] = c.text or ""
+                            cal.append((kind, fr))
+                        el.clear()
+                    elif tag not in ok_tags:
+                        if tag[:nsl] != nsb:
+                            raise _Unsure
+                        ok_tags.add(tag)
+            pull.close()  # a truncated file fails here
+        flush()
+        if next(pull.read_events(), None) is not None or el is None:
+            raise _Unsure
+        root = el  # the last element to end
+    except _Unsure:
+        raise
+    except Exception:  # noqa: BLE001 - malformed, unreadable, ...: the expat reader says what
+        raise _Unsure from None
+
+    # the header, checked as the expat reader does
+    version = root.get("version")
+    if root.tag != _T["mvnx"] or version not in MVNX_VERSIONS:
+        raise _Unsure
+    mvn: dict[str, str] = {}
+    comment = ""
+    subject_el = None
+    for child in root:
+        tag = child.tag
+        if tag == _T["subject"]:
+            if subject_el is not None:
+                raise _Unsure
+            subject_el = child
+            continue
+        if len(child):
+            raise _Unsure
+        if tag == _T["comment"]:
+            comment = child.text or ""
+        elif tag == _T["mvn"]:
+            mvn = dict(child.attrib)
+    if subject_el is None:
+        raise _Unsure
+    subject = dict(subject_el.attrib)
+    segments: list[str] = []
+    sensors: list[str] = []
+    joints: list[str] = []
+    connectors: list[list[str]] = []
+    frames_el = None
+    for sec in subject_el:
+        tag = sec.tag
+        if tag == _T["frames"]:
+            if frames_el is not None:
+                raise _Unsure
+            frames_el = sec
+        elif tag in (_T["segments"], _T["sensors"], _T["joints"]):
+            if frames_el is not None and len(sec):
+                raise _Unsure
+            for d in sec:
+                label = d.get("label", "")
+                if tag == _T["segments"] and d.tag == _T["segment"]:
+                    if not label or label in segments:
+                        raise _Unsure
+                    segments.append(label)
+                elif tag == _T["sensors"] and d.tag == _T["sensor"]:
+                    sensors.append(label)
+                elif tag == _T["joints"]:
+                    if d.tag == _T["joint"]:
+                        if not label or label in joints:
+                            raise _Unsure
+                        joints.append(label)
+                        connectors.append(["", ""])
+                    for c in d:
+                        if c.tag in (_T["connector1"], _T["connector2"]):
+                            if len(c):
+                                raise _Unsure
+                            if d.tag == _T["joint"]:
+                                connectors[-1][0 if c.tag == _T["connector1"] else 1] = \
+                                    (c.text or "").strip()
+    if frames_el is None or not segments or not joints:
+        raise _Unsure
+    if sum(1 for f in frames_el if f.tag == _T_FRAME) != n_frame_elems:
+        raise _Unsure  # a <frame> somewhere else
+    n_seg, n_j = len(segments), len(joints)
+    for a, key, have in ((frames_el.attrib, "segmentCount", n_seg),
+                         (frames_el.attrib, "jointCount", n_j),
+                         (subject, "segmentCount", n_seg)):
+        if key in a and a[key].strip() != str(have):
+            raise _Unsure
+    rate = _float(subject.get("frameRate"))
+    if rate is None or not math.isfinite(rate) or rate <= 0:
+        raise _Unsure
+
+    # calibration frames, one by one (the expat reader's checks)
+    ps = _Parser(path)
+    ps.segments, ps.joints = segments, joints
+    cal_types: list[str] = []
+    cal_orient: list[np.ndarray] = []
+    cal_pos: list[np.ndarray] = []
+    for kind, fr in cal:
+        if kind not in CALIBRATION_TYPES or kind in cal_types:
+            raise _Unsure
+        try:
+            q, x = ps.pose(fr, "", "")
+        except FormatError:
+            raise _Unsure from None
+        cal_types.append(kind)
+        cal_orient.append(q)
+        cal_pos.append(x)
+
+    # time stamps
+    n = len(times)
+    if not n or None in times:
+        raise _Unsure
+    t_str: list[str] = times  # type: ignore[assignment]
+    if "_" in "".join(t_str):
+        raise _Unsure
+    try:
+        time_ms = np.array(list(map(float, t_str)), dtype=np.float64)
+    except ValueError:
+        raise _Unsure from None
+    if not np.isfinite(time_ms).all() or (np.diff(time_ms) <= 0).any():
+        raise _Unsure
+    stamp_ms = None
+    if None not in stamps:
+        s_str: list[str] = stamps  # type: ignore[assignment]
+        joined = ",".join(s_str) + ","
+        if joined.count(",") != n or _MS_ALL.fullmatch(joined) is None:
+            raise _Unsure
+        stamp_ms = np.asarray(list(map(int, s_str)), dtype=np.int64)
+    elif any(s is not None and not _MS.fullmatch(s) for s in stamps):
+        raise _Unsure
+
+    # the numbers: counts, finiteness, unit quaternions
+    per = (4 * n_seg, 3 * n_seg, 3 * n_j)
+    parts: list[list[np.ndarray]] = [[], [], []]
+    for vals, counts, m in done:
+        for k in range(3):
+            if (counts[k * m:(k + 1) * m] != per[k]).any():
+                raise _Unsure
+        start = 0
+        for k in range(3):
+            parts[k].append(vals[start:start + m * per[k]])
+            start += m * per[k]
+    orient, pos, angles = (np.concatenate(p).reshape(n, -1) for p in parts)
+    if not (np.isfinite(orient).all() and np.isfinite(pos).all() and np.isfinite(angles).all()):
+        raise _Unsure
+    if (quaternion_norm_error(orient.reshape(n, n_seg, 4)) > QUATERNION_TOL).any():
+        raise _Unsure
+    return _Parsed(version=version, mvn=mvn, comment=comment, subject=subject, rate=rate,
+                   segments=segments, sensors=sensors, joints=joints, connectors=connectors,
+                   time_ms=time_ms, stamp_ms=stamp_ms, orient=orient.reshape(n, n_seg, 4),
+                   pos=pos.reshape(n, n_seg, 3), angles=angles, cal_types=cal_types,
+                   cal_orient=cal_orient, cal_pos=cal_pos)
+
+
 def read_mvnx(path: Path | str, *, derive_elbow: bool = False) -> list[Recording]:
     """Read an Xsens MVNX file (version 3 or 4) as one recording of joint angles.
 
@@ -478,19 +791,18 @@ def read_mvnx(path: Path | str, *, derive_elbow: bool = False) -> list[Recording
     if not isinstance(derive_elbow, bool):
         raise ConfigError(f"{path}: expected true or false for reader option 'derive_elbow', "
                           f"got {derive_elbow!r}")
-    ps = _Parser(path)
-    ps.run()
-    subject = ps.subject or {}
-    rate = _float(subject.get("frameRate"))
-    if rate is None or not math.isfinite(rate) or rate <= 0:
-        raise FormatError(f"{path}:line {ps.subject_line}: expected a positive frameRate in "
-                          f"<subject>, got {subject.get('frameRate')!r}")
+    try:
+        ps = _parsed_fast(path)
+    except _Unsure:
+        ps = _parsed_slow(path)
+    subject = ps.subject
+    rate = ps.rate
     n_seg = len(ps.segments)
-    time = np.asarray(ps.time_ms, dtype=np.float64) / 1000.0
-    values = np.deg2rad(np.stack(ps.angles))
+    time = ps.time_ms / 1000.0
+    values = np.deg2rad(ps.angles)
     names = tuple(f"{j}.{c}" for j in ps.joints for c in "xyz")
-    orient = np.stack(ps.orient)
-    pos = np.stack(ps.pos)
+    orient = ps.orient
+    pos = ps.pos
     meta: dict[str, Any] = {
         "source_file": str(path),
         "source_format": "mvnx",
@@ -511,12 +823,12 @@ def read_mvnx(path: Path | str, *, derive_elbow: bool = False) -> list[Recording
                                  else np.empty((0, n_seg, 3))),
         "joint_angle_convention": "MVNX jointAngle (ZXY Euler, ISB), degrees in the file, rad here",
     }
-    comment = "".join(ps.comment or []).strip()
+    comment = ps.comment.strip()
     if comment:
         meta["comment"] = comment
         meta.update(labels_from_comment(comment))
-    if all(s is not None for s in ps.stamp_ms):
-        meta["timestamp_ms"] = np.asarray(ps.stamp_ms, dtype=np.int64)
+    if ps.stamp_ms is not None:
+        meta["timestamp_ms"] = ps.stamp_ms
     for key, attr in (("configuration", "configuration"), ("rec_date", "recDate"),
                       ("original_filename", "originalFilename")):
         if subject.get(attr):

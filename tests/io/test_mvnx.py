@@ -356,3 +356,30 @@ def test_task_labels_come_back_from_the_comment() -> None:
     assert labels_from_comment("synpipe demo: task=pour; object=jug; repetition=3; from x") == {
         "task": "pour", "object": "jug", "repetition": 3}
     assert labels_from_comment("recorded in the lab, 2018") == {}
+
+
+@pytest.mark.parametrize("chunk", [3, 4096])
+def test_fast_path_agrees_with_the_expat_reader(tmp_path: Path, chunk: int,
+                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    # the bulk reader (ElementTree + Arrow) must give what the expat reader gives, bit for bit
+    import synpipe.io.mvnx as mod
+
+    monkeypatch.setattr(mod, "_CHUNK", chunk)
+    monkeypatch.setattr(mod, "_READ", 512)
+    synthetic_mvnx_v3(tmp_path / "a.mvnx", n=10)
+    synthetic_mvnx_v4(tmp_path / "b.mvnx", n=10)
+    pretty = tmp_path / "c.mvnx"  # numbers on their own lines: trimmed, still the fast path
+    pretty.write_text(mvnx_v3_text(5).replace("<position>", "<position>\n  ")
+                      .replace("</position>", " \n</position>"))
+    for path in [tmp_path / "a.mvnx", tmp_path / "b.mvnx", pretty] + ([MVNX] if MVNX.is_file()
+                                                                      else []):
+        fast = mod._parsed_fast(path)
+        slow = mod._parsed_slow(path)
+        for key in mod._Parsed.__slots__:
+            a, b = getattr(fast, key), getattr(slow, key)
+            if isinstance(a, np.ndarray):
+                assert a.dtype == b.dtype and np.array_equal(a, b), (path, key)
+            elif key in ("cal_orient", "cal_pos"):
+                assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True)), (path, key)
+            else:
+                assert a == b, (path, key)

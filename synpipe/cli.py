@@ -18,7 +18,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from synpipe.config import OnError, PipelineConfig, load_config
+from synpipe.config import OnError, PipelineConfig, default_config_for, load_config
 from synpipe.errors import ConfigError, SynpipeError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
@@ -52,40 +52,6 @@ JobsOpt = Annotated[int | None, typer.Option("--jobs", "-j", min=1,
                                              help="worker processes (default: config, 2)")]
 NoWaitOpt = Annotated[bool, typer.Option(
     "--no-wait", help="refuse instead of waiting when another run holds the workspace")]
-
-
-def _dataset_name(folder: str) -> str:
-    """A valid dataset name from a folder name (``2024.01.15`` -> ``2024_01_15``)."""
-    name = "".join(c if c.isalnum() or c in "-_" else "_" for c in folder).strip("_")
-    return name or "recordings"
-
-
-def default_config_for(raw: Path, name: str, workspace: Path) -> dict[str, Any]:
-    """The default pipeline for a folder: one dataset per sub-folder holding files."""
-    raw = raw.resolve()  # a command-line path: relative to the current folder
-    if not raw.is_dir():
-        raise ConfigError(f"--raw {raw}: expected a folder of recordings, got "
-                          f"{'a file' if raw.exists() else 'nothing there'}")
-    subs = sorted(p for p in raw.iterdir() if p.is_dir() and not p.name.startswith(".")
-                  and any(f.is_file() for f in p.rglob("*")))
-    top_files = [p for p in raw.iterdir() if p.is_file() and not p.name.startswith(".")
-                 and p.suffix.lower() not in {".md", ".txt", ".json"}]
-    folders = subs if subs and not top_files else [raw]
-    datasets = {_dataset_name(p.name): {"raw": str(p), **_lone_calibration(p)} for p in folders}
-    return {"name": name, "datasets": datasets}
-
-
-def _lone_calibration(folder: Path) -> dict[str, str]:
-    """``{"calibration": path}`` when ``folder`` holds exactly one calibration file.
-
-    Raw-count recordings that name no calibration (ROS bags, Ninapro files) are then
-    calibrated with it; recordings that name their own keep theirs.
-    """
-    from synpipe.io.registry import sniff_aux
-
-    cals = [p for p in sorted(folder.rglob("*")) if p.is_file() and not p.name.startswith(".")
-            and (aux := sniff_aux(p)) is not None and aux.kind == "calibration"]
-    return {"calibration": str(cals[0])} if len(cals) == 1 else {}
 
 
 def _load(config: Path, raw: Path | None, name: str | None, workspace: Path,

@@ -47,6 +47,8 @@ space of the second Jacobian so that the robot's elbow joint follows the human e
 
 from __future__ import annotations
 
+import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import IntEnum
 
@@ -192,10 +194,13 @@ def _eval(tree: KinematicTree, m: np.ndarray, targets: np.ndarray
     return err, np.sum(err * err, axis=-1), jm
 
 
-def _lm(tree: KinematicTree, blocks: _Blocks, targets: np.ndarray, m_init: np.ndarray,
-        valid: np.ndarray, tol: float, max_iter: int
-        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Projected LM on all given frames at once.
+def _lm_dense(tree: KinematicTree, blocks: _Blocks, targets: np.ndarray, m_init: np.ndarray,
+              valid: np.ndarray, tol: float, max_iter: int
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Projected LM on all given frames at once, on the whole-hand Jacobian (reference solver).
+
+    Same method and per-block semantics as :func:`_lm_blocks`, which is what
+    :func:`solve_fingertips` uses; kept to check it against.
 
     Returns motors (n, M), squared tip errors (n, T), iterations (n, B), converged (n, B).
     """
@@ -257,6 +262,305 @@ def _lm(tree: KinematicTree, blocks: _Blocks, targets: np.ndarray, m_init: np.nd
     return m, sq, iters, conv
 
 
+class _Group:
+    """Blocks of one shape (``T`` tips, ``K`` motors), padded to one chain length ``L``.
+
+    Every tip is solved along its own serial chain (root to tip), written with the joint
+    rotations about z: ``P_0 = C_0``, ``P_{l+1} = P_l Rz(q_l) C_{l+1}``, tip ``= P_L`` (3x4 top
+    rows), where ``C_0 = base pre_0 R_0``, ``C_l = R_{l-1}^T post_{l-1} pre_l R_l``,
+    ``C_L = R_{L-1}^T post_{L-1} tip`` and ``R_l`` turns z onto joint ``l``'s axis
+    (``Rot(a, q) = R_a Rz(q) R_a^T``).  Chains shorter than ``L`` are padded at the root with
+    fixed identity joints (zero coupling rows), so the padding moves nothing.
+    """
+
+    def __init__(self, tree: KinematicTree, ids: list[int],
+                 blocks: list[tuple[np.ndarray, np.ndarray]]) -> None:
+        self.ids = np.array(ids, dtype=np.intp)  # global block indices
+        self.tips = np.stack([blocks[b][0] for b in ids])  # (G, T)
+        self.motors = np.stack([blocks[b][1] for b in ids])  # (G, K)
+        G, T = self.tips.shape
+        K = self.motors.shape[1]
+        paths = [[tree.tip_path(int(t)) for t in self.tips[g]] for g in range(G)]
+        L = max(len(p) for row in paths for p in row)
+        self.G, self.T, self.K, self.L = G, T, K, L
+        C = np.zeros((G, L + 1, T, 4, 4))
+        Sb = np.zeros((G, T, L, K))
+        q0 = np.zeros((G, T, L))
+        for g in range(G):
+            col = {int(k): i for i, k in enumerate(self.motors[g])}
+            for t in range(T):
+                path = paths[g][t]
+                pad = L - len(path)
+                M = np.array(tree.bases[tree.chain_of_joint[path[0]]])
+                for lv in range(L):
+                    if lv < pad:
+                        C[g, lv, t] = M
+                        M = np.eye(4)
+                        continue
+                    j = int(path[lv - pad])
+                    R = _frame_onto(tree.axes[j])
+                    C[g, lv, t] = M @ tree.pre[j] @ R
+                    M = R.T @ tree.post[j]
+                    q0[g, t, lv] = tree.q0[j]
+                    for k in np.nonzero(tree.S[j])[0]:
+                        Sb[g, t, lv, col[int(k)]] = tree.S[j, k]
+                C[g, L, t] = M @ tree.tip_offsets[int(self.tips[g, t])]
+        self.C = C[..., :3, :]  # (G, L+1, T, 3, 4): the constant bottom row is dropped
+        self.C4 = np.ascontiguousarray(C)
+        self.Sb = Sb
+        # (G, L*T, K) and (G, L*T): joint values in (lv, t) order from the motors
+        self.Sflat = np.ascontiguousarray(Sb.transpose(0, 2, 1, 3).reshape(G, L * T, K))
+        self.q0flat = np.ascontiguousarray(q0.transpose(0, 2, 1).reshape(G, L * T))
+        self.identity = L == K and T == 1 and bool(np.all(Sb == np.eye(K)))
+        self.lo = tree.motor_lower[self.motors]  # (G, K)
+        self.hi = tree.motor_upper[self.motors]
+
+
+_SMALL = 48  # below this many problems, fewer numpy calls beat cheaper ones
+
+
+def _frame_onto(axis: np.ndarray) -> np.ndarray:
+    """A rotation (4x4) whose z column is the unit ``axis``; the identity for +z."""
+    z = np.asarray(axis, dtype=np.float64)
+    if z[0] == 0.0 and z[1] == 0.0 and z[2] > 0:
+        return np.eye(4)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    T = np.eye(4)
+    T[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+    return T
+
+
+_GROUPS: weakref.WeakKeyDictionary[KinematicTree, list[_Group]] = weakref.WeakKeyDictionary()
+
+
+def _groups(tree: KinematicTree) -> list[_Group]:
+    """The tree's blocks with tips, grouped by shape (cached per tree)."""
+    out = _GROUPS.get(tree)
+    if out is None:
+        blocks = tree.motor_blocks()
+        shapes: dict[tuple[int, int], list[int]] = {}
+        for b, (tips, motors) in enumerate(blocks):
+            if tips.size:
+                shapes.setdefault((tips.size, motors.size), []).append(b)
+        out = [_Group(tree, ids, blocks) for ids in shapes.values()]
+        _GROUPS[tree] = out
+    return out
+
+
+def _segments(blk: np.ndarray, G: int) -> list[tuple[int, int, int]]:
+    """(block, start, stop) of the runs of a sorted block-id array."""
+    if G == 1:
+        return [(0, 0, blk.size)]
+    cuts = np.searchsorted(blk, np.arange(G + 1)).tolist()
+    return [(g, cuts[g], cuts[g + 1]) for g in range(G) if cuts[g + 1] > cuts[g]]
+
+
+def _group_eval(grp: _Group, m: np.ndarray, blk: np.ndarray, x: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Error (T, n, 3), squared tip error (T, n) and motor Jacobian (T, n, 3, K) of n problems.
+
+    ``blk`` (sorted) is each problem's block within the group, ``x`` (T, n, 3) its targets.
+    """
+    n = m.shape[0]
+    T, L, K = grp.T, grp.L, grp.K
+    small = n < _SMALL and grp.G > 1
+    segs = [(0, 0, n)] if small else _segments(blk, grp.G)
+    if small:  # few problems: per-problem constants in one batched product, not per block
+        q = (np.matmul(grp.Sflat[blk], m[:, :, None])[:, :, 0] + grp.q0flat[blk]).T
+    else:
+        q = np.empty((L * T, n))
+        for g, a, b in segs:
+            np.matmul(grp.Sflat[g], m[a:b].T, out=q[:, a:b])
+            q[:, a:b] += grp.q0flat[g][:, None]
+    c = np.cos(q).reshape(L, T, n, 1)
+    s = np.sin(q).reshape(L, T, n, 1)
+    P = np.empty((T, n, 3, 4))
+    Y = np.empty((T, n, 3, 4))
+    W = np.empty((T, n, 3, L))  # world joint axes
+    Org = np.empty((T, n, 3, L))  # world joint origins
+    if small:
+        P[:] = grp.C[blk, 0].transpose(1, 0, 2, 3)
+    else:
+        for g, a, b in segs:
+            P[:, a:b] = grp.C[g, 0][:, None]
+    for lv in range(L):
+        W[..., lv] = P[..., 2]
+        Org[..., lv] = P[..., 3]
+        cl, sl = c[lv], s[lv]
+        np.multiply(cl, P[..., 0], out=Y[..., 0])
+        Y[..., 0] += sl * P[..., 1]
+        np.multiply(cl, P[..., 1], out=Y[..., 1])
+        Y[..., 1] -= sl * P[..., 0]
+        Y[..., 2:] = P[..., 2:]
+        C4 = grp.C4[:, lv + 1]
+        if small:
+            np.matmul(Y, C4[blk].transpose(1, 0, 2, 3), out=P)
+            continue
+        for g, a, b in segs:
+            for t in range(T):
+                np.matmul(Y[t, a:b].reshape(-1, 4), C4[g, t], out=P[t, a:b].reshape(-1, 4))
+    p = P[..., 3]  # (T, n, 3)
+    e = x - p
+    sq = np.einsum("tnr,tnr->tn", e, e)
+    d = p[..., None] - Org  # (T, n, 3, L)
+    Jq = np.empty((T, n, 3, L))
+    Jq[:, :, 0] = W[:, :, 1] * d[:, :, 2] - W[:, :, 2] * d[:, :, 1]
+    Jq[:, :, 1] = W[:, :, 2] * d[:, :, 0] - W[:, :, 0] * d[:, :, 2]
+    Jq[:, :, 2] = W[:, :, 0] * d[:, :, 1] - W[:, :, 1] * d[:, :, 0]
+    if grp.identity:
+        return e, sq, Jq
+    if small:
+        return e, sq, np.matmul(Jq, grp.Sb[blk].transpose(1, 0, 2, 3))
+    J = np.empty((T, n, 3, K))
+    for g, a, b in segs:
+        for t in range(T):
+            np.matmul(Jq[t, a:b].reshape(-1, L), grp.Sb[g, t], out=J[t, a:b].reshape(-1, K))
+    return e, sq, J
+
+
+def _spd_solve(A: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """Solve the symmetric positive definite systems ``A x = g``: A (K, K, n), g (K, n).
+
+    Closed-form Cholesky unrolled over the (small) size K and vectorised over n problems.
+    A pivot that rounding makes non-positive is floored (the damped systems are SPD).
+    """
+    K = A.shape[0]
+    Lm: list[list[np.ndarray]] = [[A[0, 0]] * K for _ in range(K)]
+    inv: list[np.ndarray] = []
+    for j in range(K):
+        d = A[j, j].copy()
+        for k in range(j):
+            d -= Lm[j][k] * Lm[j][k]
+        ij = 1.0 / np.sqrt(np.maximum(d, 1e-300))
+        inv.append(ij)
+        for i in range(j + 1, K):
+            v = A[i, j].copy()
+            for k in range(j):
+                v -= Lm[i][k] * Lm[j][k]
+            v *= ij
+            Lm[i][j] = v
+    y: list[np.ndarray] = []
+    for i in range(K):
+        v = g[i].copy()
+        for k in range(i):
+            v -= Lm[i][k] * y[k]
+        v *= inv[i]
+        y.append(v)
+    out = np.empty_like(g)
+    for i in range(K - 1, -1, -1):
+        v = y[i].copy()
+        for k in range(i + 1, K):
+            v -= Lm[k][i] * out[k]
+        v *= inv[i]
+        out[i] = v
+    return out
+
+
+def _lm_group(grp: _Group, x: np.ndarray, m0: np.ndarray, valid: np.ndarray, tol: float,
+              max_iter: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Projected LM on a flat batch of (frame, block) problems of one group.
+
+    ``x`` (T, N, 3) targets, ``m0`` (N, K) starts (inside the limits), ``valid`` (N,); problems
+    are block-major (``N = G n``).  Converged and stalled problems leave the batch (which is
+    compacted) as soon as they are done.  Returns motors (N, K), squared tip errors (T, N),
+    iterations (N,) and converged (N,).
+    """
+    N, K = m0.shape
+    n = N // grp.G
+    tol2 = tol * tol
+    blk = np.repeat(np.arange(grp.G), n)
+    out_m = m0.copy()
+    e, out_sq, J = _group_eval(grp, out_m, blk, x)
+    out_it = np.zeros(N, dtype=np.intp)
+    out_conv = out_sq.max(axis=0) < tol2
+    idx = np.nonzero(valid & ~out_conv)[0]
+    m = out_m[idx]
+    e, sq, J, xa = e[:, idx], out_sq[:, idx], J[:, idx], x[:, idx]
+    blk = blk[idx]
+    lo, hi = grp.lo[blk], grp.hi[blk]
+    lam = np.full(idx.size, 1e-3)
+    it = np.zeros(idx.size, dtype=np.intp)
+    eyeK = np.eye(K, dtype=bool)
+    for _ in range(max_iter):
+        if idx.size == 0:
+            break
+        A = np.einsum("tnri,tnrj->ijn", J, J)  # (K, K, n)
+        gv = np.einsum("tnri,tnr->in", J, e)  # (K, n)
+        # active set: a motor on a bound that the gradient pushes further out is held there
+        mT = m.T
+        held = ((mT <= lo.T) & (gv < 0)) | ((mT >= hi.T) & (gv > 0))  # (K, n)
+        if held.any():
+            keep = ~held
+            A *= keep[:, None] & keep[None, :]
+            gv[held] = 0.0
+        diag = A[eyeK]  # (K, n)
+        A[eyeK] = diag + lam * (diag + 1e-9) + held
+        if idx.size < _SMALL:  # few problems left: one LAPACK call beats the unrolled loop
+            dm = np.linalg.solve(A.transpose(2, 0, 1), gv.T[:, :, None])[:, :, 0]
+        else:
+            dm = _spd_solve(A, gv).T
+        m_c = np.clip(m + dm, lo, hi)
+        e_c, sq_c, J_c = _group_eval(grp, m_c, blk, xa)
+        accept = sq_c.sum(axis=0) < sq.sum(axis=0)
+        # a step that no longer moves anything: the problem is stalled
+        step = np.abs(m_c - m).max(axis=1)
+        np.copyto(m, m_c, where=accept[:, None])
+        np.copyto(e, e_c, where=accept[None, :, None])
+        np.copyto(sq, sq_c, where=accept[None, :])
+        np.copyto(J, J_c, where=accept[None, :, None, None])
+        lam = np.where(accept, np.maximum(lam * 0.3, 1e-12), lam * 10.0)
+        it += 1
+        conv = sq.max(axis=0) < tol2
+        done = conv | (lam > 1e8) | (step < 1e-15)
+        if done.any():
+            f = idx[done]
+            out_m[f], out_sq[:, f], out_it[f], out_conv[f] = m[done], sq[:, done], it[done], conv[done]
+            keep_p = ~done
+            idx = idx[keep_p]
+            m, e, sq, J, xa = m[keep_p], e[:, keep_p], sq[:, keep_p], J[:, keep_p], xa[:, keep_p]
+            blk, lo, hi, lam, it = blk[keep_p], lo[keep_p], hi[keep_p], lam[keep_p], it[keep_p]
+    if idx.size:
+        out_m[idx], out_sq[:, idx], out_it[idx] = m, sq, it
+        out_conv[idx] = sq.max(axis=0) < tol2
+    return out_m, out_sq, out_it, out_conv
+
+
+def _lm_blocks(tree: KinematicTree, blocks: _Blocks, targets: np.ndarray, m_init: np.ndarray,
+               valid: np.ndarray, tol: float, max_iter: int
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Projected LM on all given frames at once, block by block as flat (frame, block) batches.
+
+    The same method as :func:`_lm_dense` (the Jacobian is exactly block diagonal, so the
+    solutions agree), on small per-block systems: per-chain FK and Jacobians, closed-form
+    Cholesky solves, and converged problems dropped from the batch.
+
+    Returns motors (n, M), squared tip errors (n, T), iterations (n, B), converged (n, B).
+    """
+    n = targets.shape[0]
+    m_out = np.clip(m_init, tree.motor_lower, tree.motor_upper)
+    safe = np.where(np.isfinite(targets), targets, 0.0)
+    sq_out = np.zeros((n, tree.n_tips))
+    iters = np.zeros((n, blocks.n), dtype=np.intp)
+    conv = np.ones((n, blocks.n), dtype=bool)  # a block without tips has nothing to reach
+    for grp in _groups(tree):
+        G, T, K = grp.G, grp.T, grp.K
+        m0 = m_out[:, grp.motors].transpose(1, 0, 2).reshape(G * n, K)
+        x = safe[:, grp.tips].transpose(2, 1, 0, 3).reshape(T, G * n, 3)
+        val = valid[:, grp.ids].T.reshape(G * n)
+        mg, sqg, itg, cg = _lm_group(grp, np.ascontiguousarray(x), m0, val, tol, max_iter)
+        m_out[:, grp.motors] = mg.reshape(G, n, K).transpose(1, 0, 2)
+        sq_out[:, grp.tips] = sqg.reshape(T, G, n).transpose(2, 1, 0)
+        iters[:, grp.ids] = itg.reshape(G, n).T
+        conv[:, grp.ids] = cg.reshape(G, n).T
+    return m_out, sq_out, iters, conv
+
+
+_LM = Callable[[KinematicTree, _Blocks, np.ndarray, np.ndarray, np.ndarray, float, int],
+               tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+
+
 def _levels(n: int, stride: int) -> list[tuple[np.ndarray, np.ndarray | None]]:
     """Frames per warm-start level and, for each, the earlier frame it starts from."""
     strides = []
@@ -309,6 +613,15 @@ def solve_fingertips(tree: KinematicTree, targets: ArrayLike, *, tol: float = 1e
     -------
     ClikResult
     """
+    return _solve_fingertips(tree, targets, _lm_blocks, tol=tol, max_iter=max_iter, initial=initial,
+                             warm_start=warm_start, stride=stride, n_restarts=n_restarts,
+                             n_candidates=n_candidates, seed=seed)
+
+
+def _solve_fingertips(tree: KinematicTree, targets: ArrayLike, lm: _LM, *, tol: float, max_iter: int,
+                      initial: ArrayLike | None, warm_start: bool, stride: int, n_restarts: int,
+                      n_candidates: int, seed: int) -> ClikResult:
+    """:func:`solve_fingertips` with the LM solver ``lm`` (:func:`_lm_blocks` or :func:`_lm_dense`)."""
     x = _check_targets(targets, tree.n_tips)
     if not (np.isfinite(tol) and tol > 0):
         raise RetargetError(f"expected a tolerance > 0 (m), got {tol}")
@@ -331,7 +644,7 @@ def solve_fingertips(tree: KinematicTree, targets: ArrayLike, *, tol: float = 1e
         if source is not None:
             ok = conv[source].all(axis=1) & valid[source].all(axis=1)
             init[ok] = m[source[ok]]
-        mf, sqf, itf, cf = _lm(tree, blocks, x[frames], init, valid[frames], tol, max_iter)
+        mf, sqf, itf, cf = lm(tree, blocks, x[frames], init, valid[frames], tol, max_iter)
         m[frames], sq[frames], iters[frames], conv[frames] = mf, sqf, itf, cf
     rng = np.random.default_rng(seed)
     lo, hi = tree.motor_lower, tree.motor_upper
@@ -356,7 +669,7 @@ def solve_fingertips(tree: KinematicTree, targets: ArrayLike, *, tol: float = 1e
             start = np.take_along_axis(cand, pick[:, None, :], axis=1)[:, 0]
         redo = retry[rows][:, blocks.motor_block]
         init = np.where(redo, start, m[rows])
-        mf, sqf, itf, cf = _lm(tree, blocks, x[rows], init, valid[rows] & retry[rows], tol, max_iter)
+        mf, sqf, itf, cf = lm(tree, blocks, x[rows], init, valid[rows] & retry[rows], tol, max_iter)
         better = retry[rows] & ((sqf @ blocks.tip_onehot) < (sq[rows] @ blocks.tip_onehot))
         bm = better[:, blocks.motor_block]
         bt = better[:, blocks.tip_block]

@@ -401,6 +401,18 @@ class KinematicTree:
         out: np.ndarray = self._tip_ancestors  # type: ignore[attr-defined]
         return out
 
+    def tip_path(self, tip: int) -> np.ndarray:
+        """Joint indices from the chain root to tip ``tip``'s parent joint (the joints that move it)."""
+        if not 0 <= tip < self.n_tips:
+            raise RobotModelError(f"robot {self.name!r}: expected a tip index in [0, {self.n_tips}), "
+                                  f"got {tip}")
+        path: list[int] = []
+        k = int(self.tip_parents[tip])
+        while k >= 0:
+            path.append(k)
+            k = int(self.parents[k])
+        return np.array(path[::-1], dtype=np.intp)
+
     def tip_index(self, name: str) -> int:
         """Index of the tip called ``name``."""
         if name not in self.tip_names:

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import re
+from collections.abc import Callable, Collection, Sequence
 from pathlib import Path
+from typing import Any
 
 from synpipe.errors import FormatError
 
 BOM = "\ufeff"
+HEADER_RE = re.compile(r"#\s*([A-Za-z_][A-Za-z0-9_]*)\s*:\s*(.*?)\s*$")
 
 ErrAt = Callable[[int], Callable[[str], FormatError]]
 
@@ -65,3 +68,50 @@ def read_lines(path: Path) -> list[str]:
     if lines and lines[-1] == "":
         lines.pop()  # the final line ending
     return lines
+
+
+def short(s: str, n: int = 60) -> str:
+    """``s`` quoted for a message, cut after ``n`` characters."""
+    return repr(s if len(s) <= n else s[:n] + "...")
+
+
+def read_magic_header(lines: Sequence[str], err_at: ErrAt, *, magic: str, version: int,
+                      required: Collection[str], optional: Collection[str],
+                      order: Sequence[str], parse: Callable[[str, str, Callable[[str],
+                                                                               FormatError]], Any],
+                      clip: int = 60) -> tuple[dict[str, Any], dict[str, int], int]:
+    """The ``# <magic> <version>`` line and the ``# key: value`` lines after it.
+
+    Each key may appear once and must be in ``required`` or ``optional``;
+    ``parse(key, value, err)`` converts a value.  Returns the header, the 1-based line
+    of each key, and the index of the first line after it (the column header).
+    """
+    if not lines or (len(lines) == 1 and not lines[0].strip()):
+        raise err_at(1)(f"expected '{magic} {version}', got an empty file")
+    if not lines[0].startswith(magic):
+        raise err_at(1)(f"expected '{magic} {version}', got {short(lines[0], clip)}")
+    got = lines[0][len(magic):].strip()
+    if got != str(version):
+        raise err_at(1)(f"expected format version {version}, got {short(got, clip)}")
+    header: dict[str, Any] = {}
+    key_line: dict[str, int] = {}
+    n = 1
+    while n < len(lines) and lines[n].startswith("#"):
+        m = HEADER_RE.fullmatch(lines[n])
+        if m is None:
+            raise err_at(n + 1)(f"expected a header line '# key: value', got "
+                                f"{short(lines[n], clip)}")
+        key, value = m.group(1), m.group(2)
+        if key not in required and key not in optional:
+            raise err_at(n + 1)(f"expected a header key among {', '.join(order)}, got {key!r}")
+        if key in header:
+            raise err_at(n + 1)(f"expected header key {key!r} once, got it again "
+                                f"(first on line {key_line[key]})")
+        header[key] = parse(key, value, err_at(n + 1))
+        key_line[key] = n + 1
+        n += 1
+    for key in required:
+        if key not in header:
+            raise err_at(n + 1)(f"expected a header line '# {key}: ...', got none before the "
+                                "column header")
+    return header, key_line, n

@@ -55,8 +55,8 @@ from synpipe.core.calibration import (
     ltaquet_abduction_steps,
 )
 from synpipe.errors import CalibrationError, FormatError
-from synpipe.io._tables import read_lines
-from synpipe.io.glove import CYBERGLOVE_SENSORS, _short, read_two_point_cal
+from synpipe.io._tables import read_lines, short
+from synpipe.io.glove import CYBERGLOVE_SENSORS, read_two_point_cal
 from synpipe.io.registry import SNIFF_BYTES, AuxSpec, register_aux
 
 MAT_MAGIC = b"MATLAB 5.0 MAT-file"
@@ -108,7 +108,7 @@ def _sensor_from_shadow(name: str, err: Callable[[str], FormatError]) -> str:
     bare = name[len(SHADOW_PREFIX):] if name.startswith(SHADOW_PREFIX) else None
     if bare not in CYBERGLOVE_SENSORS:
         raise err(f"expected a joint name G_<sensor> with a CyberGlove sensor "
-                  f"(G_ThumbRotate ... G_WristYaw), got {_short(name)}")
+                  f"(G_ThumbRotate ... G_WristYaw), got {short(name)}")
     return str(bare)
 
 
@@ -238,7 +238,7 @@ def read_shadow_cal_xml(path: Path | str) -> dict[str, Any]:
                     raise err(f"expected a {key} attribute on <calib>, got none")
                 v = _finite(attrs[key])
                 if v is None:
-                    raise err(f"expected a finite number as {key}, got {_short(attrs[key])}")
+                    raise err(f"expected a finite number as {key}, got {short(attrs[key])}")
                 pt.append(v)
             if not 0.0 <= pt[0] <= 1.0:
                 raise err(f"expected a normalised raw_value in 0..1, got {pt[0]:g}")
@@ -251,7 +251,7 @@ def read_shadow_cal_xml(path: Path | str) -> dict[str, Any]:
 
     def chars(text: str) -> None:
         if text.strip() and len(stack) != 0:
-            raise err(f"expected only elements, got text {_short(text.strip())}")
+            raise err(f"expected only elements, got text {short(text.strip())}")
 
     parser.StartElementHandler = start
     parser.EndElementHandler = end
@@ -332,7 +332,7 @@ def read_shadow_cal_yaml(path: Path | str) -> dict[str, Any]:
         v = _finite(node.value) if isinstance(node, yaml.ScalarNode) and node.tag in (
             "tag:yaml.org,2002:int", "tag:yaml.org,2002:float") else None
         if v is None:
-            got = _short(node.value) if isinstance(node, yaml.ScalarNode) else f"a {node.id}"
+            got = short(node.value) if isinstance(node, yaml.ScalarNode) else f"a {node.id}"
             raise at(node)(f"expected a finite number as {what}, got {got}")
         return v
 
@@ -357,7 +357,7 @@ def read_shadow_cal_yaml(path: Path | str) -> dict[str, Any]:
             if not isinstance(p, yaml.SequenceNode) or len(p.value) != 2:
                 got = (f"{len(p.value)} value{'' if len(p.value) == 1 else 's'}"
                        if isinstance(p, yaml.SequenceNode) else
-                       _short(str(getattr(p, "value", p.id))))
+                       short(str(getattr(p, "value", p.id))))
                 raise at(p)(f"expected a point [raw, deg] for {name_node.value}, got {got}")
             raw = number(p.value[0], "raw value")
             deg = number(p.value[1], "calibrated value (deg)")
@@ -410,7 +410,7 @@ def load_mat(path: Path) -> dict[str, Any]:
     except Exception as exc:  # noqa: BLE001 - scipy raises many types for a broken file
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise FormatError(f"{path}: expected a readable MATLAB v5 MAT-file, got "
-                          f"{_short(msg, 80)}") from None
+                          f"{short(msg, 80)}") from None
 
 
 def _mat_vector(path: Path, mat: dict[str, Any], key: str) -> np.ndarray:

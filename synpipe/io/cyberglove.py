@@ -106,7 +106,7 @@ import numpy as np
 from synpipe.core.calibration import check_sensor_count
 from synpipe.core.derive import nominal_rate
 from synpipe.errors import ConfigError, FormatError
-from synpipe.io._tables import read_lines
+from synpipe.io._tables import read_lines, short
 from synpipe.io.calibration_files import (
     CYBERGLOVE_SLOTS,
     MAT_MAGIC,
@@ -115,7 +115,7 @@ from synpipe.io.calibration_files import (
     mat_variables,
     read_calibration,
 )
-from synpipe.io.glove import CYBERGLOVE_SENSORS, _short
+from synpipe.io.glove import CYBERGLOVE_SENSORS
 from synpipe.io.registry import AuxSpec, ReaderSpec, register, register_aux
 from synpipe.recording import Recording, Units, check_recording
 
@@ -229,7 +229,7 @@ def _ltaquet_line_error(path: Path, lines: list[str]) -> FormatError:
             if j < 5 or j == 6:
                 if not re.fullmatch(r"[+-]?\d+", field):
                     return FormatError(f"{path}:line {n}: expected an integer as {what}, got "
-                                       f"{_short(field)}")
+                                       f"{short(field)}")
             else:
                 try:
                     v = float(field)
@@ -237,7 +237,7 @@ def _ltaquet_line_error(path: Path, lines: list[str]) -> FormatError:
                     v = math.nan
                 if not math.isfinite(v):
                     return FormatError(f"{path}:line {n}: expected a finite number as {what}, "
-                                       f"got {_short(field)}")
+                                       f"got {short(field)}")
     return FormatError(f"{path}: expected a well-formed log, got one numpy cannot parse")
 
 
@@ -276,7 +276,7 @@ def read_ltaquet_annotation(path: Path | str, n_frames: int | None = None,
         parts = s.split(None, 2)
         if len(parts) != 3 or not all(re.fullmatch(r"\d+", p) for p in parts[:2]):
             raise FormatError(f"{path}:line {n}: expected '<first frame> <last frame> <label>', "
-                              f"got {_short(s)}")
+                              f"got {short(s)}")
         first, last, label = int(parts[0]), int(parts[1]), parts[2].strip()
         if first < 1 or last < first:
             raise FormatError(f"{path}:line {n}: expected 1 <= first frame <= last frame, got "
@@ -685,7 +685,7 @@ def read_raw_glove_table(path: Path | str, rate_hz: float | None = None,
         s = sensor_name(f)
         if s is None:
             raise FormatError(f"{path}:line 1: expected a glove sensor name (ThumbRotate, "
-                              f"G_ThumbRotate, T-TMCJ, sensor1 ...), got {_short(f)}")
+                              f"G_ThumbRotate, T-TMCJ, sensor1 ...), got {short(f)}")
         if s in names:
             raise FormatError(f"{path}:line 1: expected each sensor once, got {s!r} twice")
         names.append(s)
@@ -720,7 +720,7 @@ def read_raw_glove_table(path: Path | str, rate_hz: float | None = None,
                 if not math.isfinite(v):
                     col = fields[j]
                     raise FormatError(f"{path}:line {i + 2}: expected a finite number for "
-                                      f"{col}, got {_short(p.strip())}")
+                                      f"{col}, got {short(p.strip())}")
     if table is None:  # every field parses on its own, but not as a table
         raise FormatError(f"{path}: expected a table of numbers, got one numpy cannot parse")
     if time_scale is not None:
@@ -760,7 +760,7 @@ def _numeric_rows(path: Path, comment: str | None = None) -> list[list[float]]:
             except ValueError:
                 v = math.nan
             if not math.isfinite(v):
-                raise FormatError(f"{path}:line {n}: expected a finite number, got {_short(f)}")
+                raise FormatError(f"{path}:line {n}: expected a finite number, got {short(f)}")
             row.append(v)
         if rows and len(row) != len(rows[0]):
             raise FormatError(f"{path}:line {n}: expected {len(rows[0])} values like the first "

@@ -46,7 +46,7 @@ from synpipe.core.calibration import check_two_point
 from synpipe.core.derive import nominal_rate
 from synpipe.errors import CalibrationError, FormatError
 from synpipe.fsutil import atomic_write_text
-from synpipe.io._tables import check_columns, data_rows, read_lines
+from synpipe.io._tables import check_columns, data_rows, read_lines, read_magic_header, short
 from synpipe.io.registry import ReaderSpec, register
 from synpipe.recording import Recording, Units, check_recording
 
@@ -102,7 +102,6 @@ _REQUIRED_KEYS = ("subject", "task", "calibration")
 _OPTIONAL_KEYS = ("object", "hand", "rate_hz", "object_size_m", "repetition")
 _HEADER_ORDER = ("subject", "task", "object", "hand", "rate_hz", "calibration",
                  "object_size_m", "repetition")
-_HEADER_RE = re.compile(r"#\s*([A-Za-z_][A-Za-z0-9_]*)\s*:\s*(.*?)\s*$")
 _CAL_RE = re.compile(r"^\s*(\S+?):(\S+)\s+(\S+?):(\S+)\s*$")
 
 
@@ -113,10 +112,6 @@ _CAL_RE = re.compile(r"^\s*(\S+?):(\S+)\s+(\S+?):(\S+)\s*$")
 
 
 
-
-
-def _short(s: str, n: int = 60) -> str:
-    return repr(s if len(s) <= n else s[:n] + "...")
 
 
 def _recording_id(path: Path) -> str:
@@ -161,7 +156,7 @@ def read_two_point_cal(path: Path | str) -> np.ndarray:
         m = _CAL_RE.match(line)
         if m is None:
             raise FormatError(f"{path}:line {n}: expected two calibration points "
-                              f"'angle:raw angle:raw', got {_short(line)}")
+                              f"'angle:raw angle:raw', got {short(line)}")
         row = []
         for field, what in zip(m.groups(), ("angle", "raw count", "angle", "raw count"),
                                strict=True):
@@ -171,7 +166,7 @@ def read_two_point_cal(path: Path | str) -> np.ndarray:
                 v = math.nan
             if not math.isfinite(v):
                 raise FormatError(f"{path}:line {n}: expected a finite number as {what}, "
-                                  f"got {_short(field)}")
+                                  f"got {short(field)}")
             row.append(v)
         rows.append(row)
     return np.asarray(rows, dtype=np.float64)
@@ -286,13 +281,13 @@ def _parse_header_value(key: str, value: str, err: Callable[[str], FormatError])
         except ValueError:
             x = math.nan
         if not math.isfinite(x) or x <= 0:
-            raise err(f"expected a positive number for {key}, got {_short(value)}")
+            raise err(f"expected a positive number for {key}, got {short(value)}")
         return x
     if key == "repetition":
         try:
             return int(value)
         except ValueError:
-            raise err(f"expected an integer for repetition, got {_short(value)}") from None
+            raise err(f"expected an integer for repetition, got {short(value)}") from None
     if not value:
         raise err(f"expected a value for {key}, got an empty one")
     return value
@@ -313,7 +308,7 @@ def _locate_body_error(path: Path, body: list[str], first_line: int) -> FormatEr
         except ValueError:
             t = math.nan
         if not math.isfinite(t):
-            return FormatError(f"{path}:line {n}: expected a time in s, got {_short(fields[0])}")
+            return FormatError(f"{path}:line {n}: expected a time in s, got {short(fields[0])}")
         if t <= prev_t:
             return FormatError(f"{path}:line {n}: expected increasing time stamps, got "
                                f"{t:g} s after {prev_t:g} s")
@@ -322,7 +317,7 @@ def _locate_body_error(path: Path, body: list[str], first_line: int) -> FormatEr
             s = field.strip()
             if not re.fullmatch(r"[+-]?\d+", s):
                 return FormatError(f"{path}:line {n}: expected an integer count for {name}, "
-                                   f"got {_short(field)}")
+                                   f"got {short(field)}")
             if not 0 <= int(s) <= COUNT_MAX:
                 return FormatError(f"{path}:line {n}: expected a count in 0..{COUNT_MAX} for "
                                    f"{name}, got {int(s)}")
@@ -358,36 +353,9 @@ def read_glove_csv(path: Path | str) -> list[Recording]:
     def err(n: int) -> Callable[[str], FormatError]:
         return lambda msg: FormatError(f"{path}:line {n}: {msg}")
 
-    if not lines or (len(lines) == 1 and not lines[0].strip()):
-        raise err(1)(f"expected '{MAGIC} {VERSION}', got an empty file")
-    first = lines[0]
-    if not first.startswith(MAGIC):
-        raise err(1)(f"expected '{MAGIC} {VERSION}', got {_short(first)}")
-    version = first[len(MAGIC):].strip()
-    if version != str(VERSION):
-        raise err(1)(f"expected format version {VERSION}, got {_short(version)}")
-
-    header: dict[str, Any] = {}
-    key_line: dict[str, int] = {}
-    n = 1
-    while n < len(lines) and lines[n].startswith("#"):
-        m = _HEADER_RE.fullmatch(lines[n])
-        if m is None:
-            raise err(n + 1)(f"expected a header line '# key: value', got {_short(lines[n])}")
-        key, value = m.group(1), m.group(2)
-        if key not in _REQUIRED_KEYS and key not in _OPTIONAL_KEYS:
-            known = ", ".join(_HEADER_ORDER)
-            raise err(n + 1)(f"expected a header key among {known}, got {key!r}")
-        if key in header:
-            raise err(n + 1)(f"expected header key {key!r} once, got it again "
-                             f"(first on line {key_line[key]})")
-        header[key] = _parse_header_value(key, value, err(n + 1))
-        key_line[key] = n + 1
-        n += 1
-    for key in _REQUIRED_KEYS:
-        if key not in header:
-            raise err(n + 1)(f"expected a header line '# {key}: ...', got none before the "
-                             "column header")
+    header, key_line, n = read_magic_header(lines, err, magic=MAGIC, version=VERSION,
+                                            required=_REQUIRED_KEYS, optional=_OPTIONAL_KEYS,
+                                            order=_HEADER_ORDER, parse=_parse_header_value)
 
     if n >= len(lines):
         raise err(n + 1)("expected the column header 'time_s,<22 sensor names>', got end of file")

@@ -72,7 +72,7 @@ from synpipe.core.kinematics import (
 )
 from synpipe.errors import CalibrationError, ConfigError, FormatError
 from synpipe.fsutil import atomic_write_text
-from synpipe.io._tables import check_columns, data_rows, read_lines
+from synpipe.io._tables import check_columns, data_rows, read_lines, read_magic_header, short
 from synpipe.io.registry import ReaderSpec, register
 from synpipe.recording import Recording, Units, check_recording
 
@@ -143,7 +143,6 @@ _HAND_COLUMNS: tuple[str, ...] = ("time_s",) + tuple(
 _HAND_REQUIRED = ("subject", "task")
 _HAND_OPTIONAL = ("object", "hand", "rate_hz", "repetition", "panel_layout_m")
 _HAND_ORDER = ("subject", "task", "object", "hand", "rate_hz", "repetition", "panel_layout_m")
-_HEADER_RE = re.compile(r"#\s*([A-Za-z_][A-Za-z0-9_]*)\s*:\s*(.*?)\s*$")
 
 _N_JOINTS = len(KINECT_V2_JOINTS)
 _BODY_FIELDS = 1 + 4 * _N_JOINTS  # time stamp + 25 x (x, y, z, state)
@@ -151,10 +150,6 @@ _BODY_FIELDS = 1 + 4 * _N_JOINTS  # time stamp + 25 x (x, y, z, state)
 
 # --------------------------------------------------------------------------------------------
 # helpers
-
-
-def _short(s: str, n: int = 40) -> str:
-    return repr(s if len(s) <= n else s[:n] + "...")
 
 
 def _number(s: str) -> float | None:
@@ -217,22 +212,22 @@ def _body_row_error(path: Path, n: int, line: str, prev_t: float | None) -> Form
     ts = fields[0].strip()
     if not re.fullmatch(r"\d+", ts):
         return FormatError(f"{where}: expected an integer time stamp (100-ns ticks), "
-                           f"got {_short(fields[0])}")
+                           f"got {short(fields[0], 40)}")
     for j, name in enumerate(KINECT_V2_JOINTS):
         state = _number(fields[4 + 4 * j])
         if state not in (0.0, 1.0, 2.0):
             return FormatError(f"{where}: expected a tracking state 0, 1 or 2 for {name}, got "
-                               f"{_short(fields[4 + 4 * j])}")
+                               f"{short(fields[4 + 4 * j], 40)}")
         for c in range(3):
             field = fields[1 + 4 * j + c]
             v = _number(field)
             if v is None:
                 return FormatError(f"{where}: expected a number as {'xyz'[c]} of {name}, "
-                                   f"got {_short(field)}")
+                                   f"got {short(field, 40)}")
             if state != NOT_TRACKED and not math.isfinite(v):
                 what = "tracked" if state == TRACKED else "inferred"
                 return FormatError(f"{where}: expected a finite {'xyz'[c]} for {name} "
-                                   f"({what}), got {_short(field)}")
+                                   f"({what}), got {short(field, 40)}")
     t = int(ts)
     if prev_t is not None and t <= prev_t:
         return FormatError(f"{where}: expected increasing time stamps, got {t} after "
@@ -449,7 +444,7 @@ def _check_layout(layout: Any, err: Callable[[str], Exception]) -> np.ndarray:
     try:
         arr = np.asarray(layout, dtype=np.float64)
     except (ValueError, TypeError):
-        raise err(f"expected a panel layout of 5 points x y z in m, got {_short(repr(layout))}"
+        raise err(f"expected a panel layout of 5 points x y z in m, got {short(repr(layout), 40)}"
                   ) from None
     if arr.shape != (len(PANEL_MARKERS), 3):
         raise err(f"expected a panel layout of shape ({len(PANEL_MARKERS)}, 3) in m, "
@@ -464,18 +459,18 @@ def _hand_header_value(key: str, value: str, err: Callable[[str], FormatError]) 
     if key == "rate_hz":
         x = _number(value)
         if x is None or not math.isfinite(x) or x <= 0:
-            raise err(f"expected a positive number for rate_hz, got {_short(value)}")
+            raise err(f"expected a positive number for rate_hz, got {short(value, 40)}")
         return x
     if key == "repetition":
         if not re.fullmatch(r"[+-]?\d+", value):
-            raise err(f"expected an integer for repetition, got {_short(value)}")
+            raise err(f"expected an integer for repetition, got {short(value, 40)}")
         return int(value)
     if key == "panel_layout_m":
         try:
             layout = _parse_layout(value)
         except ValueError:
             raise err("expected panel_layout_m as 5 'x y z' triples separated by ';', "
-                      f"got {_short(value)}") from None
+                      f"got {short(value, 40)}") from None
         return _check_layout(layout, err)
     if not value:
         raise err(f"expected a value for {key}, got an empty one")
@@ -492,7 +487,7 @@ def _hand_row_error(path: Path, n: int, line: str, prev_t: float) -> FormatError
         v = _number(field)
         if v is None or not math.isfinite(v):
             what = "a time in s" if col == "time_s" else f"a finite position in m for {col}"
-            return FormatError(f"{where}: expected {what}, got {_short(field)}")
+            return FormatError(f"{where}: expected {what}, got {short(field, 40)}")
     t = float(fields[0])
     if t <= prev_t:
         return FormatError(f"{where}: expected increasing time stamps, got {t:g} s after "
@@ -546,34 +541,9 @@ def read_kinect_hand_csv(path: Path | str, *, layout: Any = None,
     def err(n: int) -> Callable[[str], FormatError]:
         return lambda msg: FormatError(f"{path}:line {n}: {msg}")
 
-    if not lines or (len(lines) == 1 and not lines[0].strip()):
-        raise err(1)(f"expected '{HAND_MAGIC} {HAND_VERSION}', got an empty file")
-    if not lines[0].startswith(HAND_MAGIC):
-        raise err(1)(f"expected '{HAND_MAGIC} {HAND_VERSION}', got {_short(lines[0])}")
-    version = lines[0][len(HAND_MAGIC):].strip()
-    if version != str(HAND_VERSION):
-        raise err(1)(f"expected format version {HAND_VERSION}, got {_short(version)}")
-    header: dict[str, Any] = {}
-    key_line: dict[str, int] = {}
-    n = 1
-    while n < len(lines) and lines[n].startswith("#"):
-        m = _HEADER_RE.fullmatch(lines[n])
-        if m is None:
-            raise err(n + 1)(f"expected a header line '# key: value', got {_short(lines[n])}")
-        key, value = m.group(1), m.group(2)
-        if key not in _HAND_REQUIRED and key not in _HAND_OPTIONAL:
-            raise err(n + 1)(f"expected a header key among {', '.join(_HAND_ORDER)}, "
-                             f"got {key!r}")
-        if key in header:
-            raise err(n + 1)(f"expected header key {key!r} once, got it again "
-                             f"(first on line {key_line[key]})")
-        header[key] = _hand_header_value(key, value, err(n + 1))
-        key_line[key] = n + 1
-        n += 1
-    for key in _HAND_REQUIRED:
-        if key not in header:
-            raise err(n + 1)(f"expected a header line '# {key}: ...', got none before the "
-                             "column header")
+    header, _, n = read_magic_header(lines, err, magic=HAND_MAGIC, version=HAND_VERSION,
+                                  required=_HAND_REQUIRED, optional=_HAND_OPTIONAL,
+                                  order=_HAND_ORDER, parse=_hand_header_value, clip=40)
     if n >= len(lines):
         raise err(n + 1)("expected the column header 'time_s,thumb_x,...,panel5_z', "
                          "got end of file")

@@ -29,3 +29,22 @@ def two_dataset_config(folder: Path) -> Path:
     path = folder / "demo2.yaml"
     path.write_text(yaml.safe_dump(cfg, sort_keys=False))
     return path
+
+
+@pytest.fixture(scope="session")
+def small_demo_corpus(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The small demo corpus, written once per test session; copy it before changing it."""
+    from synpipe.demo.corpus import DemoSize, write_demo_corpus
+
+    out = tmp_path_factory.mktemp("small_demo") / "demo"
+    write_demo_corpus(out, DemoSize.SMALL, seed=0)
+    return out
+
+
+@pytest.fixture
+def demo_ws(tmp_path: Path, small_demo_corpus: Path) -> Path:
+    """A workspace in tmp_path with a private copy of the small demo corpus in data/raw/demo."""
+    import shutil
+
+    shutil.copytree(small_demo_corpus, tmp_path / "data" / "raw" / "demo")
+    return tmp_path

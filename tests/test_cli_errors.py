@@ -12,24 +12,15 @@ from conftest import two_dataset_config
 from typer.testing import CliRunner
 
 from synpipe.cli import app
-from synpipe.demo.corpus import DemoSize, write_demo_corpus
 from synpipe.io.mmm import MMM_ARM_JOINTS, write_mmm
 from synpipe.recording import Recording
 
 REPO = Path(__file__).resolve().parents[1]
 
 
-@pytest.fixture(scope="module")
-def corpus(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    root = tmp_path_factory.mktemp("corpus")
-    write_demo_corpus(root / "demo", DemoSize.SMALL, seed=0)
-    return root / "demo"
-
-
 @pytest.fixture
-def ws(tmp_path: Path, corpus: Path) -> Path:
-    shutil.copytree(corpus, tmp_path / "data" / "raw" / "demo")
-    return tmp_path
+def ws(demo_ws: Path) -> Path:
+    return demo_ws
 
 
 def invoke(ws: Path, *args: str):

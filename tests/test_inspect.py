@@ -9,14 +9,11 @@ from conftest import SHARED_REAL, needs_real
 from typer.testing import CliRunner
 
 from synpipe.cli import app
-from synpipe.demo.corpus import DemoSize, write_demo_corpus
 
 
-@pytest.fixture(scope="module")
-def demo(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("inspect") / "demo"
-    write_demo_corpus(out, DemoSize.SMALL, seed=0)
-    return out
+@pytest.fixture
+def demo(small_demo_corpus: Path) -> Path:
+    return small_demo_corpus
 
 
 def inspect(*paths: Path):

@@ -221,7 +221,7 @@ class Pipeline:
 
     # -- running ----------------------------------------------------------------------
     def run(self, *, target: str | None = None, force: list[str] | None = None,
-            dry_run: bool = False, publish: bool = True) -> list[Outcome]:
+            dry_run: bool = False) -> list[Outcome]:
         plan = self.select(target)
         forced = downstream_of(self.instances, set().union(*(self.match(f) for f in force or [])))
         entries: dict[str, Entry] = {}
@@ -261,7 +261,7 @@ class Pipeline:
                 self.lock[inst.id] = record
                 self._write_lock()
             self.memo.save()
-        if publish and "report" in entries:
+        if "report" in entries:
             self._publish(entries["report"])
         return outcomes
 

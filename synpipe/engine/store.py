@@ -54,10 +54,7 @@ class Store:
     def entry_path(self, key: str) -> Path:
         return self.objects / key[:2] / key
 
-    def has(self, key: str) -> bool:
-        return (self.entry_path(key) / MANIFEST).is_file()
-
-    def get(self, key: str, *, validate: bool = True, discard: bool = True) -> Entry | None:
+    def get(self, key: str, *, discard: bool = True) -> Entry | None:
         """The valid entry for ``key``, or None.
 
         A corrupt entry is reported with a warning and, unless ``discard`` is False
@@ -82,7 +79,7 @@ class Store:
                 if f.stat().st_size != info["size"]:
                     problem = f"{name} has {f.stat().st_size} bytes, expected {info['size']}"
                     break
-                if validate and hash_file(f) != info["hash"]:
+                if hash_file(f) != info["hash"]:
                     problem = f"{name} does not match its hash"
                     break
         except (OSError, ValueError, KeyError, TypeError) as exc:

@@ -13,8 +13,6 @@ from synpipe.errors import StageError
 from synpipe.io.store import read_recordings
 from synpipe.stages._common import read_json
 
-METRIC_COLUMNS = ["dataset", "model", "variant", "split", "metric", "value", "n_synergies"]
-
 
 def model_from_npz(z: np.lib.npyio.NpzFile) -> PosturalSynergies:
     return PosturalSynergies.from_arrays(

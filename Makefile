@@ -17,7 +17,7 @@ install: $(STAMP)
 # The SVH model is read from ../shared (GPL data, never copied here); without it the demo
 # leaves out the two SVH datasets.
 SVH_JSON := ../shared/data/real/reference/schunk_svh/svh_joints_derived.json
-DEMO_WITHOUT := $(if $(wildcard $(SVH_JSON)),,--without kinect_svh --without grasps_svh)
+DEMO_WITHOUT := $(if $(wildcard $(SVH_JSON)),,--without kinect_svh --without grasps_svh --without vmp_svh)
 
 ## demo: write the small demo corpus and run every stage; report in reports/demo/
 demo: $(STAMP)
@@ -33,13 +33,16 @@ test: $(STAMP)
 tables: $(STAMP)
 	$(BIN)/python tests/expected_tables.py --write
 
-## bench: reports/bench/{foundation,robots,whole_motions}.json, the full corpus, CLIK, DTW alignment
-## and MFPCA against the peer baselines
+## bench: reports/bench/{foundation,robots,whole_motions,neural,vae_widths}.json: the full corpus,
+## CLIK, DTW alignment, MFPCA, VAE training / smoothness / geodesics against the peer baselines,
+## and the VAE layer-width search
 bench: $(STAMP)
 	$(BIN)/python -m pip install -q -e '.[dev,bench]'
 	$(BIN)/python bench/foundation.py
 	$(BIN)/python bench/robots.py
 	$(BIN)/python bench/whole_motions.py
+	$(BIN)/python bench/neural.py
+	$(BIN)/python bench/vae_widths.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check synpipe tests bench

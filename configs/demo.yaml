@@ -11,17 +11,28 @@ datasets:
     joints: [LSx_joint, LSy_joint, LSz_joint, LEx_joint, LEz_joint, LWx_joint, LWy_joint,
              RSx_joint, RSy_joint, RSz_joint, REx_joint, REz_joint, RWx_joint, RWy_joint]
     models:
-      pca_pos:    {kind: pca, features: posture, n_synergies: 5}              # seed 000
-      pca_posvel: {kind: pca, features: posture_velocity, n_synergies: 10, standardize: true}
-      ae_pos:     {kind: ae, features: posture, n_synergies: 5}                 # seed 000, IV
-      vae_pos:    {kind: vae, features: posture, n_synergies: 5}
-      vae_posvel: {kind: vae, features: posture_velocity, n_synergies: 10}
+      # seed 000: PCA against AE / VAE; `sweep` refits at latent dimensions 1..14 (Fig. 2), the
+      # VAEs' `generate` makes motions between key configurations (V-C, Table II)
+      pca_pos:    {kind: pca, features: posture, n_synergies: 5, sweep: {}}
+      pca_posvel: {kind: pca, features: posture_velocity, n_synergies: 10, standardize: true, sweep: {}}
+      ae_pos:     {kind: ae, features: posture, n_synergies: 5, sweep: {epochs: 60}}
+      ae_posvel:  {kind: ae, features: posture_velocity, n_synergies: 10, sweep: {epochs: 60}}
+      vae_pos:    {kind: vae, features: posture, n_synergies: 5, generate: {}}
+      vae_posvel: {kind: vae, features: posture_velocity, n_synergies: 10, generate: {}}
   grasps:                         # CyberGlove grasps, raw counts + two-point calibrations
     raw: data/raw/demo/grasps
     models:
       pca_pos:    {kind: pca, features: posture, n_synergies: 6}              # seed 002
       pca_posvel: {kind: pca, features: posture_velocity, n_synergies: 12, standardize: true}
-      cvae_pos:   {kind: cvae, features: posture, n_synergies: 3}   # seed 001: on grasp type and size
+      # seed 001: PCA, VAE and GP-LVM of the same latent dimension (smoothness, regrasps), and the
+      # CVAE on grasp type and size (the thumb-index fingertip distance of the hand model)
+      pca_pos3:   {kind: pca, features: posture, n_synergies: 3}
+      vae_pos:    {kind: vae, features: posture, n_synergies: 3}
+      gplvm_pos:  {kind: gplvm, features: posture, n_synergies: 3, epochs: 100}
+      cvae_pos:   {kind: cvae, features: posture, n_synergies: 3}
+      # seed 002: a via-point movement primitive per grasp type on the trajectories of 6 PCA
+      # synergies (20 kernels); `generate` adapts them (start, goal, via-points, tau)
+      vmp:        {kind: vmp, n_synergies: 6, n_kernels: 20, generate: {}}
 
   kinect:                         # Kinect fingertips + back-of-hand panel (seed 003): the
     raw: data/raw/demo/kinect     # fingertips in the palm frame fitted to the panel, in m
@@ -65,6 +76,14 @@ datasets:
       pca_pos:    {kind: pca, features: posture, n_synergies: 1}
   grasps_svh:                     # ... and on the 9 SVH motors, one glove sensor per joint
     retarget: {source: grasps, target: schunk_svh}
+    models:
+      pca_pos:    {kind: pca, features: posture, n_synergies: 3}
+  vmp_prosthesis:                 # the grasps the synergy primitives generate, on the prosthesis
+    retarget: {source: grasps, generated: vmp, target: kit_prosthesis}   # (seed 002, IV-C)
+    models:
+      pca_pos:    {kind: pca, features: posture, n_synergies: 1}
+  vmp_svh:                        # ... and on the SVH (needs ../shared, like grasps_svh)
+    retarget: {source: grasps, generated: vmp, target: schunk_svh}
     models:
       pca_pos:    {kind: pca, features: posture, n_synergies: 3}
   mvnx_kuka:                      # the right arm of the MVNX motions on the KUKA LWR 4+ (seed 004)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import enum
+import math
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -179,11 +180,95 @@ def _stage_command(stage: str, doc: str) -> None:
     app.command(name=stage)(cmd)
 
 
+def _numbers(text: str, option: str) -> list[float]:
+    """``v1,v2,...`` as floats; a ConfigError naming ``option`` otherwise."""
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ConfigError(f"{option}: expected comma-separated numbers, got {text!r}") from None
+    if not all(math.isfinite(v) for v in values):
+        raise ConfigError(f"{option}: expected finite numbers, got {text!r}")
+    return values
+
+
+def _via_point(text: str) -> tuple[float, list[float]]:
+    """``PHASE:v1,v2,...`` as (phase, values)."""
+    phase, sep, values = text.partition(":")
+    if not sep or not values:
+        raise ConfigError(f"--via: expected PHASE:v1,v2,... (e.g. 0.5:1.2,0,0.3), got {text!r}")
+    try:
+        p = float(phase)
+    except ValueError:
+        raise ConfigError(f"--via: expected a number for the phase before ':', got {phase!r}") from None
+    return p, _numbers(values, f"--via {phase}")
+
+
+def _generate_command(doc: str) -> None:
+    """The generate stage command, with the primitive mode (``--primitive TYPE``)."""
+    def cmd(config: ConfigOpt = DEFAULT_CONFIG, raw: RawOpt = None, name: NameOpt = None,
+            dry_run: DryOpt = False, force: ForceOpt = None, on_error: OnErrorOpt = None,
+            jobs: JobsOpt = None, no_wait: NoWaitOpt = False,
+            workspace: WorkspaceOpt = Path("."),
+            primitive: Annotated[str | None, typer.Option(
+                "--primitive", help="instead of running the stage: write one grasp of this grasp type's "
+                                    "exported synergy primitive (kind: vmp)")] = None,
+            model: Annotated[Path | None, typer.Option(
+                "--model", help="--primitive: the exported primitive JSON (default: the one vmp model "
+                                "in reports/NAME/models/)")] = None,
+            start: Annotated[str | None, typer.Option(
+                "--start", help="--primitive: start posture, v1,v2,... (k synergy values, or the joint "
+                                "angles in rad with --joints); default the demonstrations' mean")] = None,
+            goal: Annotated[str | None, typer.Option(
+                "--goal", help="--primitive: goal posture, like --start")] = None,
+            via: Annotated[list[str] | None, typer.Option(
+                "--via", help="--primitive: via-point PHASE:v1,v2,... (PHASE in [0, 1]: 0 start, 1 goal; "
+                              "values like --start); repeatable")] = None,
+            tau: Annotated[float, typer.Option(
+                "--tau", help="--primitive: temporal scaling (2: twice as fast)")] = 1.0,
+            joints: Annotated[bool, typer.Option(
+                "--joints", help="--primitive: --start, --goal and --via are joint angles (rad)")] = False,
+            out: Annotated[Path | None, typer.Option(
+                "--out", help="--primitive: .csv or .h5 file to write (default "
+                              "reports/NAME/generated/TYPE.csv)")] = None) -> None:
+        if primitive is None:
+            _run("generate", config=config, workspace=workspace, raw=raw, name=name, force=force,
+                 dry_run=dry_run, on_error=on_error, jobs=jobs, no_wait=no_wait)
+            return
+        from synpipe.stages._primitives import (
+            find_primitive_export,
+            load_primitive_export,
+            primitive_trajectory,
+            write_trajectory,
+        )
+
+        with user_errors():
+            vias = [_via_point(v) for v in via or []]
+            s0 = None if start is None else _numbers(start, "--start")
+            s1 = None if goal is None else _numbers(goal, "--goal")
+            if model is None or out is None:  # the report folder of the config's name
+                report_dir = workspace / "reports" / _load(config, raw, name, workspace, None, None).name
+            model = model or find_primitive_export(report_dir / "models")
+            rec = primitive_trajectory(load_primitive_export(model), primitive, start=s0, goal=s1, via=vias,
+                                       tau=tau, joint_space=joints)
+            path = out or report_dir / "generated" / f"{primitive}.csv"
+            fmt = write_trajectory(path, rec)
+        console.print(f"wrote {path}: {primitive} grasp, {rec.n_frames} frames over {rec.time[-1]:.3f} s "
+                      f"(tau {tau:g}, {len(vias)} via-point(s), {rec.meta['clipped_frames']} frame(s) "
+                      f"clipped to the joint limits), {fmt}")
+
+    cmd.__doc__ = (f"{doc} (runs the stages before it as needed); with --primitive TYPE, writes one grasp "
+                   "of an exported synergy primitive instead.")
+    app.command(name="generate")(cmd)
+
+
 def _register_stage_commands() -> None:
     from synpipe.engine.spec import load_specs
 
     for spec in load_specs():
-        _stage_command(spec.name, spec.help)
+        if spec.name == "generate":
+            _generate_command(spec.help)
+        else:
+            _stage_command(spec.name, spec.help)
 
 
 _register_stage_commands()

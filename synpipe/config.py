@@ -35,16 +35,37 @@ class GenerateConfig(_Strict):
     """Motions generated in synergy space from the fitted model (the ``generate`` stage)."""
 
     frames: int = Field(50, ge=1, description="frames per straight segment of a generated path")
+    tasks: list[str] | None = Field(None, min_length=1, description="ae / vae: the example actions (one "
+                                    "segmented test recording each); default the first two tasks")
+    geodesic_points: int = Field(50, ge=3, description="ae / vae: collocation points per geodesic")
+
+
+class SweepConfig(_Strict):
+    """Reconstruction error against the latent dimension on the validation split (seed 000, Fig. 2)."""
+
+    dims: list[int] = Field(default_factory=lambda: list(range(1, 15)), min_length=1,
+                            description="latent dimensions (synergies) to fit, each >= 1")
+    epochs: int | None = Field(None, ge=1, description="ae / vae: training epochs per dimension "
+                               "(default: the model's epochs)")
+
+    @field_validator("dims")
+    @classmethod
+    def _dims(cls, v: list[int]) -> list[int]:
+        if any(d < 1 for d in v):
+            raise ValueError(f"expected latent dimensions >= 1, got {v}")
+        return sorted(set(v))
 
 
 class ModelConfig(_Strict):
     """One synergy model fitted on one dataset."""
 
-    kind: Literal["pca", "mfpca", "manipulation", "ae", "vae", "cvae"] = Field(
+    kind: Literal["pca", "mfpca", "manipulation", "ae", "vae", "cvae", "gplvm", "vmp"] = Field(
         "pca", description="pca: postural synergies; mfpca: multivariate functional PCA of the aligned "
         "motions (needs the dataset's align section); manipulation: grasp synergies extended by "
         "manipulation synergies on the residual (seed 003); ae / vae / cvae: neural synergy "
-        "spaces (seeds 000, 001; n_synergies is the latent dimension)")
+        "spaces (seeds 000, 001; n_synergies is the latent dimension); gplvm: Bayesian GP-LVM "
+        "baseline (seed 001, gpytorch); vmp: via-point movement primitives per grasp type on the "
+        "trajectories of n_synergies PCA synergies (seed 002)")
     features: Features = Features.POSTURE
     n_synergies: int | Literal["auto"] = Field(
         "auto", description="synergies used for the headline numbers; 'auto' = fewest reaching "
@@ -63,12 +84,16 @@ class ModelConfig(_Strict):
                               "(with the latent layer, three layers in the encoder and the decoder)")
     epochs: int = Field(300, ge=1, description="ae/vae/cvae: training epochs (seed 000: 300)")
     seed: int = Field(0, ge=0, description="ae/vae/cvae: seed of the initialisation and batching")
+    n_kernels: int = Field(20, ge=1, description="vmp: Gaussian kernels of the shape modulation "
+                           "(seed 002: 20)")
     generate: GenerateConfig | None = Field(
         None, description="generate motions in synergy space with this model ({} for the defaults)")
+    sweep: SweepConfig | None = Field(
+        None, description="error against the latent dimension on the validation split ({} for 1..14)")
 
     @model_validator(mode="after")
     def _latent(self) -> ModelConfig:
-        if self.kind in ("ae", "vae", "cvae") and self.n_synergies == "auto":
+        if self.kind in ("ae", "vae", "cvae", "gplvm") and self.n_synergies == "auto":
             raise ValueError(f"n_synergies: expected the latent dimension (a number) for a {self.kind}, "
                              "got auto")
         return self
@@ -100,6 +125,9 @@ class RetargetConfig(_Strict):
                         "are retargeted: Kinect fingertips (CLIK) or glove angles (joint map) for "
                         "hands, MVNX for the arm")
     target: RobotName = Field(description="built-in robot model")
+    generated: str | None = Field(
+        None, description="retarget the motions this model of the source dataset generates (its "
+        "generate section) instead of the source's recordings, e.g. the synergy primitives' grasps")
     robot_options: dict[str, Any] = Field(
         default_factory=dict, description="keyword options of the robot model, e.g. {coupled: "
         "false} (UB Hand IV) or {coupling: json} (SVH)")
@@ -255,6 +283,11 @@ class PipelineConfig(_Strict):
                 raise ValueError(f"{name}.retarget.source: expected a dataset with a raw folder "
                                  f"(one of {sorted(k for k, x in v.items() if x.raw is not None)}), "
                                  f"got {d.retarget.source!r}")
+            gen = d.retarget.generated
+            if gen is not None and (gen not in src.models or src.models[gen].generate is None):
+                ok = sorted(k for k, m in src.models.items() if m.generate is not None)
+                raise ValueError(f"{name}.retarget.generated: expected a model of {d.retarget.source} with a "
+                                 f"generate section (one of {ok}), got {gen!r}")
         return v
 
     @field_validator("name")

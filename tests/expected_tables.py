@@ -26,7 +26,7 @@ TOLERANCES = EXPECTED / "tolerances.yaml"
 
 
 #: The demo datasets that need the SVH model from ../shared (GPL data, not in the project).
-SVH_DATASETS = ("kinect_svh", "grasps_svh")
+SVH_DATASETS = ("kinect_svh", "grasps_svh", "vmp_svh")
 SVH_JSON = REPO.parent / "shared" / "data" / "real" / "reference" / "schunk_svh" / "svh_joints_derived.json"
 
 

@@ -104,3 +104,32 @@ def test_neural_models_need_a_latent_dimension() -> None:
     cfg = load_config(data={"datasets": {"a": {"raw": "x", "models": {"v": vae}}}})
     m = cfg.datasets["a"].models["v"]
     assert (m.hidden, m.epochs) == ([64, 32], 300)  # seed 000, Table I: 300 epochs
+
+
+def test_retargeting_generated_motions_runs_after_their_generate() -> None:
+    """retarget.generated: the motions a model of the source generates, scheduled after it."""
+    from synpipe.engine.spec import expand, load_specs
+
+    grasps = {"raw": "g", "models": {"vmp": {"kind": "vmp", "n_synergies": 6, "generate": {}},
+                                     "pca_pos": {"kind": "pca"}}}
+    cfg = load_config(data={"datasets": {"grasps": grasps, "pro": {"retarget": {
+        "source": "grasps", "generated": "vmp", "target": "kit_prosthesis"}}}})
+    order = [i.id for i in expand(load_specs(), cfg)]
+    insts = {i.id: i for i in expand(load_specs(), cfg)}
+    assert "generate:grasps/vmp" in insts["retarget:pro"].upstream
+    assert order.index("generate:grasps/vmp") < order.index("retarget:pro") < order.index("derive:pro")
+    for i, inst in enumerate(order):  # every instance after everything it reads
+        assert insts[inst].upstream <= set(order[:i]), inst
+    with pytest.raises(ConfigError, match=r"pro.retarget.generated: expected a model of grasps with a "
+                                          r"generate section \(one of \['vmp'\]\), got 'pca_pos'"):
+        load_config(data={"datasets": {"grasps": grasps, "pro": {"retarget": {
+            "source": "grasps", "generated": "pca_pos", "target": "kit_prosthesis"}}}})
+
+
+def test_sweep_dims_are_positive_and_sorted() -> None:
+    m = {"kind": "ae", "n_synergies": 5, "sweep": {"dims": [3, 1, 2, 3]}}
+    cfg = load_config(data={"datasets": {"a": {"raw": "x", "models": {"m": m}}}})
+    assert cfg.datasets["a"].models["m"].sweep.dims == [1, 2, 3]
+    m["sweep"] = {"dims": [0, 2]}
+    with pytest.raises(ConfigError, match="expected latent dimensions >= 1"):
+        load_config(data={"datasets": {"a": {"raw": "x", "models": {"m": m}}}})

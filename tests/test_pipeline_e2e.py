@@ -190,3 +190,31 @@ def test_fit_keeps_synergy_coefficients_of_every_recording(demo_ws: Path) -> Non
     mean, scale = np.array(model["mean"]), np.array(model["scale"])
     posture = mean + scale * (alpha @ np.array(model["components"]))
     assert posture.shape == (alpha.shape[0], 22) and np.isfinite(posture).all()
+
+
+def test_latent_spaces_report_table2_sweep_and_smoothness(demo_ws: Path) -> None:
+    import numpy as np
+
+    rep = demo_ws / "reports" / "demo"
+    metrics = pd.read_parquet(rep / "metrics.parquet")
+    motions = metrics[metrics.metric.str.startswith("motion_mse.")]
+    # Table II: two example actions x (reconstruction, euclidean, riemannian) x two references
+    # (the reconstruction has none against itself), for the posture and posture+velocity VAEs
+    for model in ("vae_pos", "vae_posvel"):
+        m = motions[(motions.dataset == "bimanual") & (motions.model == model)]
+        assert len(m) == 2 * (2 + 2 + 1), m
+        assert np.isfinite(m.value).all() and (m.value >= 0).all()
+    lock = yaml.safe_load((demo_ws / "data/processed/locks/demo.lock.yaml").read_text())
+    key = lock["stages"]["generate:bimanual/vae_pos"]["key"]
+    gen = json.loads((demo_ws / "data/processed/objects" / key[:2] / key / "generate.json").read_text())
+    assert gen["geodesics"] and gen["geodesics_not_longer"] == len(gen["geodesics"])
+    sweep = pd.read_parquet(rep / "sweep.parquet")
+    assert sweep[sweep.dataset == "bimanual"].dim.tolist() == list(range(1, 15))
+    # PCA with every component reconstructs exactly
+    assert sweep.loc[sweep.dim == 14, "pca_pos"].iloc[0] < 1e-20
+    smooth = metrics[metrics.metric == "latent_smoothness_S"]
+    assert {"pca_pos3", "vae_pos", "cvae_pos"} <= set(smooth[smooth.dataset == "grasps"].model)
+    assert (smooth.value > 0).all()
+    figures = {p.name for p in (rep / "figures").glob("*.png")}
+    assert {"bimanual_latent_dimension.png", "bimanual_vae_pos_latent_map.png",
+            "bimanual_vae_pos_motions.png", "grasps_decoded_grid.png", "bimanual_training.png"} <= figures

@@ -6,15 +6,22 @@
   [Ê Ŵ], between the reference grasp and the boundary configurations of a manipulation
   (there and back to each bound: c_i0 -> c_max -> c_i0 -> c_min -> c_i0).
 - **Arm motions** (seed 004, 2.5): a motion from chosen MFPCA scores.
+- **Latent paths between key configurations** (seed 000, V-C): a curve in the latent space
+  per segment of a demonstration (a straight line or a geodesic), each traversed with the
+  minimum-jerk time law over the segment's demonstrated duration, so that the motion starts
+  and ends every segment at rest (:func:`key_frames`, :func:`timed_segments`).
 
 Every generated posture is clipped to the joint limits, and how often is reported.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
+from typing import Any
+
 import numpy as np
 
-__all__ = ["clip_to_limits", "piecewise_linear"]
+__all__ = ["clip_to_limits", "key_frames", "minimum_jerk", "piecewise_linear", "timed_segments"]
 
 
 def piecewise_linear(points: np.ndarray, frames_per_segment: int) -> np.ndarray:
@@ -39,3 +46,56 @@ def clip_to_limits(x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> tuple
     out = np.clip(x, lo, hi)
     return out, np.any(out != x, axis=1)
 
+
+
+def minimum_jerk(s: np.ndarray) -> np.ndarray:
+    """The minimum-jerk time law 10 s³ − 15 s⁴ + 6 s⁵ on [0, 1]: zero velocity and acceleration
+    at both ends (Flash and Hogan 1985)."""
+    s = np.clip(np.asarray(s, dtype=np.float64), 0.0, 1.0)
+    return s ** 3 * (10.0 - 15.0 * s + 6.0 * s ** 2)
+
+
+def key_frames(time: np.ndarray, segments: Sequence[dict[str, Any]]) -> np.ndarray:
+    """Frames of the key configurations of a segmented demonstration: the frame nearest to each
+    segment's start (``start_s``) and the one nearest to the last segment's end (``end_s``).
+
+    Returns increasing frame indices (duplicates removed), at least two.
+    """
+    t = np.asarray(time, dtype=np.float64)
+    if not segments:
+        raise ValueError("expected at least one segment, got none")
+    stamps = [float(s["start_s"]) for s in segments] + [float(segments[-1]["end_s"])]
+    idx = np.unique([int(np.argmin(np.abs(t - ts))) for ts in stamps])
+    if idx.size < 2:
+        raise ValueError(f"expected segments spanning at least two frames, got key frame(s) {idx.tolist()}")
+    return idx
+
+
+def timed_segments(time: np.ndarray, keys: np.ndarray,
+                   path: Callable[[int, np.ndarray], np.ndarray]) -> np.ndarray:
+    """Points of a motion made of one curve per segment between consecutive key frames.
+
+    Parameters
+    ----------
+    time : ndarray, shape (n_frames,)
+        Time stamps of the demonstration, s.
+    keys : ndarray of int, shape (m,)
+        Increasing key frames, ``keys[0] = 0`` and ``keys[-1] = n_frames - 1`` for a motion
+        covering the whole demonstration.
+    path : callable
+        ``path(i, s)``: the points, shape (len(s), k), of segment i (from key i to key i + 1)
+        at curve parameters ``s`` in [0, 1] (s = 0 and 1 at the keys).
+
+    Returns
+    -------
+    points : ndarray, shape (keys[-1] - keys[0] + 1, k)
+        One point per frame from ``keys[0]`` to ``keys[-1]``: frame f of segment i is at
+        ``minimum_jerk((t_f − t_i) / (t_{i+1} − t_i))``, the same time law for every curve.
+    """
+    t = np.asarray(time, dtype=np.float64)
+    parts = []
+    for i in range(len(keys) - 1):
+        a, b = int(keys[i]), int(keys[i + 1])
+        frames = t[a:b + 1] if i == 0 else t[a + 1:b + 1]
+        parts.append(path(i, minimum_jerk((frames - t[a]) / (t[b] - t[a]))))
+    return np.vstack(parts)

@@ -71,12 +71,13 @@ EnergyForm = Literal["difference", "metric"]
 
 
 def _as_tensor(z: object, dtype: torch.dtype | None, name: str) -> torch.Tensor:
-    """``z`` as a floating tensor; a tensor keeps its dtype unless ``dtype`` is given."""
+    """``z`` as a floating tensor; a tensor keeps its dtype unless ``dtype`` is given, anything else
+    (numpy arrays, lists) becomes float64 unless ``dtype`` is given."""
     if isinstance(z, torch.Tensor):
         t = z if dtype is None else z.to(dtype)
     else:
         t = torch.as_tensor(np.asarray(z, dtype=np.float64),
-                            dtype=dtype if dtype is not None else torch.get_default_dtype())
+                            dtype=dtype if dtype is not None else torch.float64)
     if not t.is_floating_point():
         t = t.to(torch.get_default_dtype())
     if not bool(torch.isfinite(t).all()):

@@ -566,6 +566,26 @@ def subject_calibration(subject: str, seed: int = 0) -> np.ndarray:
 # ---------------------------------------------------------------------- writing
 
 
+#: Phase boundaries of the bimanual segments (reach, two halves of the action, retract):
+#: the key configurations of seed 000, V-C are the postures at these phases.
+BIMANUAL_SEGMENTS: tuple[tuple[float, str], ...] = ((0.2, "reach"), (0.5, "act_1"), (0.8, "act_2"),
+                                                    (1.0, "retract"))
+
+
+def segment_annotation(phase: np.ndarray) -> str:
+    """The interval annotation (ltaquet format, 1-based inclusive frames) of a bimanual motion.
+
+    A segment ends at the last frame whose phase is below its boundary (the last one at the
+    last frame), so the segments tile the recording.
+    """
+    lines, first = ["# interval   annotation"], 1
+    for bound, label in BIMANUAL_SEGMENTS:
+        last = phase.size if bound >= 1.0 else max(first, int(np.searchsorted(phase, bound)))
+        lines.append(f"{first:4d} {last:4d}    {label}")
+        first = last + 1
+    return "\n".join(lines) + "\n"
+
+
 def _write_bimanual_chunk(out_dir: Path, size: DemoSize, seed: int,
                           items: list[tuple[int, tuple[str, str, int]]]) -> list[dict[str, Any]]:
     done = []
@@ -573,6 +593,8 @@ def _write_bimanual_chunk(out_dir: Path, size: DemoSize, seed: int,
         rec, attrs = _bimanual_one(seed, size, index, spec)
         write_mmm(out_dir / attrs["file"], rec, task=attrs["task"], obj=attrs["object"],
                   repetition=attrs["repetition"])
+        annot = (out_dir / attrs["file"]).with_name(f"{attrs['id']}_annot.txt")
+        atomic_write_text(annot, segment_annotation(attrs["phase"]))
         done.append(_jsonable(attrs))
     return done
 
@@ -704,7 +726,9 @@ synergy models, DTW alignment and movement primitives have real structure to rec
 ## Layout
 
 - `bimanual/<subject>_<task>_<rep>.xml`: {n_bi} bimanual arm motions, legacy MMM XML,
-  14 arm joints ({", ".join(MMM_ARM_JOINTS)}), rad, 100 Hz.
+  14 arm joints ({", ".join(MMM_ARM_JOINTS)}), rad, 100 Hz; beside each, its segment
+  annotation `<subject>_<task>_<rep>_annot.txt` (reach, act_1, act_2, retract, ending at
+  the phases 0.2, 0.5, 0.8, 1 of the motion; the real glove logs' interval format).
   Tasks: {", ".join(f"{t} ({BIMANUAL_TASKS[t]})" for t in lay.tasks)};
   subjects {", ".join(lay.bi_subjects)}; {lay.bi_reps} repetitions each;
   durations {lay.bi_duration[0]:g}..{lay.bi_duration[1]:g} s.

@@ -63,7 +63,7 @@ from synpipe.core.anthropometry import BUCHHOLZ_RATIOS as _RATIOS
 from synpipe.core.anthropometry import HAND_LENGTH_M
 from synpipe.io.glove import CYBERGLOVE_SENSORS
 
-__all__ = ["FINGER_SEGMENTS_M", "HAND_LENGTH_M", "fingertips_from_glove_angles"]
+__all__ = ["FINGER_BASES_M", "FINGER_SEGMENTS_M", "HAND_LENGTH_M", "fingertips_from_glove_angles"]
 
 #: Segment lengths in m for :data:`HAND_LENGTH_M`, per finger (thumb: metacarpal, proximal,
 #: distal; the others: proximal, middle, distal phalanx).
@@ -83,6 +83,9 @@ _MCP_M = np.array([
     [0.021, -0.029, 0.0],
 ])
 _THUMB_CMC_M = np.array([-0.030, 0.022, -0.012])
+#: The thumb CMC and the index, middle, ring and little MCP joints in the palm frame, m, for
+#: :data:`HAND_LENGTH_M` (the order of :func:`fingertips_from_glove_angles`; for drawing).
+FINGER_BASES_M = np.vstack([_THUMB_CMC_M, _MCP_M])
 _THUMB_BETA0 = np.deg2rad(40.0)
 _THUMB_RHO0 = np.deg2rad(30.0)
 _ARCH_AXIS_Y_M = 0.006  # the palm's x axis through the middle finger

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import multiprocessing
 import os
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any, TypeVar
@@ -82,6 +83,20 @@ class StageContext:
             if k == dotted_suffix or k.endswith("." + dotted_suffix):
                 return v
         raise KeyError(dotted_suffix)
+
+    @contextlib.contextmanager
+    def progress(self, desc: str, total: int) -> Iterator[Callable[[str], None]]:
+        """A progress bar of ``total`` steps; yields ``step(info)``, which advances it by one and
+        shows ``info`` (e.g. the current losses) beside it.  Silent when not on a terminal."""
+        with Progress(TextColumn(f"  {self.instance} {desc}"), BarColumn(), MofNCompleteColumn(),
+                      TimeElapsedColumn(), TextColumn("{task.fields[info]}"), console=self.console,
+                      transient=True, disable=not self.console.is_terminal) as bar:
+            task = bar.add_task(desc, total=total, info="")
+
+            def step(info: str = "") -> None:
+                bar.update(task, advance=1, info=info)
+
+            yield step
 
     def note(self, msg: str) -> None:
         self.notes.append(msg)

@@ -103,10 +103,9 @@ def expand(specs: list[StageSpec], cfg: PipelineConfig) -> list[Instance]:
     input ``"a:{dataset}/f | b:{dataset}/f"`` is the first alternative whose instance exists.
     """
     data = cfg.model_dump(mode="json")
-    by_stage: dict[str, list[Instance]] = {}
-    ids: set[str] = set()
     out: list[Instance] = []
-    for spec in specs:
+    combos_of: dict[str, list[dict[str, str]]] = {}
+    for spec in specs:  # every instance first: an input may name a later stage's instance
         combos: list[dict[str, str]] = [{}]
         if "dataset" in spec.foreach:
             combos = [{"dataset": d} for d in cfg.datasets]
@@ -114,8 +113,12 @@ def expand(specs: list[StageSpec], cfg: PipelineConfig) -> list[Instance]:
             combos = [{**c, "model": m} for c in combos for m in cfg.datasets[c["dataset"]].models]
         if spec.when is not None:
             combos = [c for c in combos if _is_set(data, spec.when.format(**c))]
+        combos_of[spec.name] = combos
+    by_stage = {name: [instance_id(name, c) for c in combos] for name, combos in combos_of.items()}
+    ids = {i for group in by_stage.values() for i in group}
+    for spec in specs:
         insts = []
-        for vars in combos:
+        for vars in combos_of[spec.name]:
             extra = {k: str(lookup(data, key.format(**vars))) for k, key in spec.vars}
             refs = []
             for name, alternatives in spec.inputs.items():
@@ -134,17 +137,31 @@ def expand(specs: list[StageSpec], cfg: PipelineConfig) -> list[Instance]:
                     continue
                 inst_part, _, fname = rest.rpartition("/")
                 if inst_part == "*":
-                    ups = tuple(i.id for i in by_stage[src])
+                    ups = tuple(by_stage[src])
                     refs.append(InputRef(name=name, upstream=ups, file=fname, many=True))
                 else:
                     refs.append(InputRef(name=name, upstream=(_upstream_id(src, inst_part),), file=fname))
             params = {p.format(**vars): lookup(data, p.format(**vars)) for p in spec.params}
             insts.append(Instance(id=instance_id(spec.name, vars), stage=spec, vars=vars,
                                   inputs=tuple(refs), params=params))
-        by_stage[spec.name] = insts
-        ids.update(i.id for i in insts)
         out.extend(insts)
-    return out
+    return _upstream_first(out)
+
+
+def _upstream_first(instances: list[Instance]) -> list[Instance]:
+    """The instances in spec order, except that each comes after everything it reads (a stable
+    topological order: a retarget of generated motions runs after their generate)."""
+    done: set[str] = set()
+    left = list(instances)
+    ordered: list[Instance] = []
+    while left:
+        i = next((k for k, inst in enumerate(left) if inst.upstream <= done), None)
+        if i is None:
+            raise ConfigError(f"expected stage inputs without a cycle, got one through {left[0].id}")
+        inst = left.pop(i)
+        ordered.append(inst)
+        done.add(inst.id)
+    return ordered
 
 
 def _upstream_id(stage: str, inst_part: str) -> str:

@@ -61,7 +61,8 @@ def render_index(*, title: str, name: str, headline: pd.DataFrame,
                  figures: Mapping[str, Sequence[tuple[str, str]]], models: Sequence[str],
                  quarantine: Sequence[dict[str, str]],
                  ignored: Sequence[dict[str, str]] = (), retarget: pd.DataFrame | None = None,
-                 aligned: pd.DataFrame | None = None, generated: pd.DataFrame | None = None) -> str:
+                 aligned: pd.DataFrame | None = None, generated: pd.DataFrame | None = None,
+                 tables: Sequence[tuple[str, str, pd.DataFrame, str]] = ()) -> str:
     """The HTML text of ``index.html``; figure and model paths are relative."""
     parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
              f"</title><style>{CSS}</style></head><body>",
@@ -84,7 +85,7 @@ def render_index(*, title: str, name: str, headline: pd.DataFrame,
             ("Generated motions", "Motions generated in synergy space (grasp paths through the open "
              "hand, manipulations between boundary configurations, arm motions from MFPCA scores), "
              "clipped to the joint limits and compared with the human demonstration where there is "
-             "one.", generated, "generate.parquet")):
+             "one.", generated, "generate.parquet"), *tables):
         if table is not None and len(table):
             parts += [f"<h2>{title}</h2>",
                       f"<p class='note'>{html.escape(note)} <a href='{file}'>{file}</a>.</p>", _table(table)]

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from synpipe.core.metrics import metric_names
@@ -119,3 +120,58 @@ def generate_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:
             for s in sorted(summaries, key=lambda d: (d["dataset"], d["model"]))]
     return pd.DataFrame(rows, columns=["dataset", "model", "kind", "generated", "with_demonstration",
                                        "gen_mse", "gen_error_pct", "clipped_frames_pct", "units"])
+
+
+def motion_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:
+    """Seed 000's Table II: MSE of the reconstructed, Euclidean and Riemannian motions against the
+    demonstration (ground truth) and against the reconstruction, per example action and model."""
+    rows = [{"dataset": s["dataset"], "model": s["model"], "features": s["features"], **t}
+            for s in sorted(summaries, key=lambda d: (d["dataset"], d["model"]))
+            if s["kind"] == "latent_paths" for t in s["table2"]]
+    cols = ["dataset", "model", "features", "task", "recording", "method", "key_configurations",
+            "mse_ground_truth", "mse_reconstruction"]
+    return pd.DataFrame(rows, columns=cols)
+
+
+def motion_metric_rows(table: pd.DataFrame, units: dict[tuple[str, str], str]) -> pd.DataFrame:
+    """Table II as rows of metrics.parquet (metric ``motion_mse.<task>.<method>.vs_<reference>``)."""
+    rows = []
+    for r in table.itertuples():
+        for ref in ("ground_truth", "reconstruction"):
+            value = getattr(r, f"mse_{ref}")
+            if value is None or pd.isna(value):
+                continue
+            rows.append({"dataset": r.dataset, "model": r.model, "variant": r.features,
+                         "units": units.get((r.dataset, r.model), "rad"), "split": "test",
+                         "metric": f"motion_mse.{r.task}.{r.method}.vs_{ref}", "value": float(value),
+                         "n_synergies": pd.NA, "headline": False})
+    return pd.DataFrame(rows)
+
+
+def sweep_table(sweeps: list[dict[str, Any]]) -> pd.DataFrame:
+    """Validation MSE per latent dimension (rows) and model (columns), per dataset (seed 000, Fig. 2)."""
+    rows = [{"dataset": s["dataset"], "dim": d, f"{s['model']}": m}
+            for s in sweeps for d, m in zip(s["dims"], s["mse"], strict=True)]
+    if not rows:
+        return pd.DataFrame(columns=["dataset", "dim"])
+    df = pd.DataFrame(rows).groupby(["dataset", "dim"], as_index=False).first()
+    return df.sort_values(["dataset", "dim"]).reset_index(drop=True)
+
+
+SMOOTHNESS_METRICS = ("latent_smoothness_S", "latent_smoothness_V", "posture_variation_step_0.1",
+                      "regrasp_step_ratio", "regrasp_path_ratio")
+
+
+def smoothness_table(metrics: pd.DataFrame) -> pd.DataFrame:
+    """Latent smoothness (seed 001 S, V; seed 000's posture variation) and regrasp scores per model."""
+    df = metrics[metrics.metric.isin(SMOOTHNESS_METRICS)]
+    if df.empty:
+        return pd.DataFrame(columns=["dataset", "model", "latent_dim", *SMOOTHNESS_METRICS])
+    wide = df.pivot_table(index=["dataset", "model"], columns="metric", values="value", aggfunc="first")
+    dims = df.groupby(["dataset", "model"]).n_synergies.max()
+    wide.insert(0, "latent_dim", dims.reindex(wide.index).astype("Int64"))
+    out = wide.reset_index()
+    for m in SMOOTHNESS_METRICS:
+        if m not in out:
+            out[m] = np.nan
+    return out[["dataset", "model", "latent_dim", *SMOOTHNESS_METRICS]]

@@ -19,30 +19,77 @@ import h5py
 import numpy as np
 import torch
 
-from synpipe.core.features import frames_from_recording
+from synpipe.core.anthropometry import HAND_LENGTH_M
+from synpipe.core.features import POSTURE, frames_from_recording
+from synpipe.core.gplvm import STATE_FORMAT as GPLVM_FORMAT
+from synpipe.core.gplvm import SynergyGPLVM
 from synpipe.core.metrics import metric_names
 from synpipe.core.vae import SynergyAE, SynergyCVAE, SynergyVAE, condition_matrix
+from synpipe.demo.hand_model import fingertips_from_glove_angles
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
+from synpipe.io.glove import CYBERGLOVE_SENSORS
 from synpipe.io.store import read_recordings
-from synpipe.recording import Recording
+from synpipe.recording import Recording, Units
 from synpipe.stages._common import read_json, write_json
 from synpipe.stages._metrics import metrics_frame
+from synpipe.stages._smoothness import decoded_grid, final_postures, regrasp_rows, smoothness_rows
 
 CLASSES: dict[str, type[SynergyAE]] = {"ae": SynergyAE, "vae": SynergyVAE, "cvae": SynergyCVAE}
+LatentModel = SynergyAE | SynergyGPLVM
+
+
+def new_model(kind: str, k: int, mc: dict[str, Any], epochs: int | None = None,
+              progress: Any = None) -> LatentModel:
+    """An untrained model of ``kind`` with the model section's settings."""
+    n = mc["epochs"] if epochs is None else epochs
+    if kind == "gplvm":
+        return SynergyGPLVM(n_latent=k, epochs=n, seed=mc["seed"], progress=progress)
+    return CLASSES[kind](n_latent=k, hidden=tuple(mc["hidden"]), epochs=n, seed=mc["seed"], progress=progress)
+
+
+def grasp_size(r: Recording) -> float:
+    """The grasp size of a recording, m (seed 001): the thumb–index fingertip distance of its final
+    posture by forward kinematics of the hand model where one exists (the 22 CyberGlove joints in
+    rad, :mod:`synpipe.demo.hand_model`, scaled by ``hand_length_m`` when the metadata has it),
+    else ``object_size_m`` from the metadata."""
+    ok = np.all(np.isfinite(r.values), axis=1)
+    if tuple(r.joint_names) == tuple(CYBERGLOVE_SENSORS) and r.units is Units.RAD and ok.any():
+        length = float(r.meta.get("hand_length_m", HAND_LENGTH_M))
+        tips = fingertips_from_glove_angles(r.values[np.flatnonzero(ok)[-1:]], hand_length_m=length)[0]
+        return float(np.linalg.norm(tips[0] - tips[1]))
+    if "object_size_m" not in r.meta:
+        raise StageError(f"{r.meta.get('source_file', r.id)}: expected object_size_m (the grasp size) in "
+                         "the recording's metadata for a cvae (no hand model for its joints), got none")
+    return float(r.meta["object_size_m"])
 
 
 def conditions(recs: list[Recording], counts: list[int], categories: list[str]) -> np.ndarray:
     """The CVAE condition of every frame (``counts[i]`` of recording i): one-hot grasp type and
-    grasp size (seed 001)."""
+    grasp size (:func:`grasp_size`, seed 001)."""
     types, sizes = [], []
     for r, n in zip(recs, counts, strict=True):
-        if "object_size_m" not in r.meta:
-            raise StageError(f"{r.meta.get('source_file', r.id)}: expected object_size_m (the grasp "
-                             "size) in the recording's metadata for a cvae, got none")
         types += [str(r.meta.get("task", ""))] * n
-        sizes += [float(r.meta["object_size_m"])] * n
+        sizes += [grasp_size(r)] * n
     return condition_matrix(types, np.array(sizes), categories)
+
+
+def latent_rows(model: LatentModel, kind: str, X_train: np.ndarray, c_train: np.ndarray | None,
+                categories: list[str], test: list[Recording],
+                nj: int) -> tuple[list[tuple[str, str, float, float]], np.ndarray]:
+    """Smoothness of the latent space and regrasps through it (:mod:`synpipe.stages._smoothness`)."""
+    Z = model.transform(X_train, c_train)
+    conds: list[np.ndarray | None] | None = None
+    if c_train is not None:  # one condition per grasp type: its one-hot and its mean size
+        k = len(categories)
+        conds = [np.concatenate([np.eye(k)[i], [c_train[c_train[:, i] == 1, k:].mean()]])
+                 for i in range(k) if np.any(c_train[:, i] == 1)]
+    rows = smoothness_rows(model.inverse_transform, Z, nj, conds)
+    if all("object_size_m" in r.meta for r in test):
+        finals = [(q, None if kind != "cvae" else conditions([r], [1], categories)[0])
+                  for _, r, q in final_postures(test)]
+        rows += regrasp_rows(model.transform, model.inverse_transform, finals, nj, Z.shape[1])
+    return rows, decoded_grid(model.inverse_transform, Z, nj, None if conds is None else conds[0])
 
 
 def _frames(recs: list[Recording], features: str) -> tuple[np.ndarray, np.ndarray, list[int]]:
@@ -64,8 +111,11 @@ def fit_neural(ctx: StageContext, mc: dict[str, Any]) -> None:
     k = int(mc["n_synergies"])
     categories = sorted({str(r.meta.get("task", "")) for r in recs})
     c = conditions(recs, counts, categories)[ok] if mc["kind"] == "cvae" else None
-    model = CLASSES[mc["kind"]](n_latent=k, hidden=tuple(mc["hidden"]), epochs=mc["epochs"],
-                                seed=mc["seed"]).fit(X[ok], c)
+    with ctx.progress("training", mc["epochs"]) as step:
+        def show(row: dict[str, float]) -> None:
+            step("  ".join(f"{key} {v:.4g}" for key, v in row.items() if key != "epoch"))
+
+        model = new_model(mc["kind"], k, mc, progress=show).fit(X[ok], c)
     buf = io.BytesIO()
     torch.save(model.to_state(), buf)
     joints = list(recs[0].joint_names)
@@ -77,14 +127,12 @@ def fit_neural(ctx: StageContext, mc: dict[str, Any]) -> None:
         "format": "synpipe-neural-synergies/1", "dataset": ds, "model": model_name, "kind": mc["kind"],
         "features": features, "joint_names": joints, "units": recs[0].units.value, "n_synergies": k,
         "n_train_recordings": len(recs), "n_train_frames": int(ok.sum()),
-        "architecture": {"hidden": list(mc["hidden"]), "activation": "tanh", "latent": k,
-                         "encoder": "Gaussian (mean, log std)" if mc["kind"] != "ae" else "deterministic",
-                         "decoder": "Gaussian (mean; std from the RBF precision network, step 2)"},
-        "training": {"epochs": mc["epochs"], "seed": mc["seed"], "optimizer": "Adam, lr 1e-3",
-                     "kl_weight": "0 for the first half, then linearly to 1", "l1": 1e-7, "grad_clip": 1.0},
-        "conditions": {"grasp_types": categories, "size": "object_size_m"} if mc["kind"] == "cvae" else None,
+        **_description(mc, k, model),
+        "conditions": {"grasp_types": categories, "size": "thumb-index fingertip distance of the hand "
+                       "model (glove joints), else object_size_m"} if mc["kind"] == "cvae" else None,
         "normalisation": {"mean": model.mean_.tolist(), "scale": model.scale_.tolist()},
-        "weights": f"models/{ds}.{model_name}.pt (SynergyAE.load)",
+        "weights": f"models/{ds}.{model_name}.pt "
+                   f"({'SynergyGPLVM' if mc['kind'] == 'gplvm' else 'SynergyAE'}.load)",
         "loss_final": {key: float(vals[-1]) for key, vals in model.history_.items()},
         # a single latent size: no per-component ratios; kept for the common export keys
         "mean": model.mean_.tolist(), "explained_variance_ratio": [],
@@ -96,9 +144,28 @@ def fit_neural(ctx: StageContext, mc: dict[str, Any]) -> None:
              f"({mc['epochs']} epochs, final loss {model.history_['total'][-1]:.4g})")
 
 
-def load_model(z: Any) -> SynergyAE:
+def _description(mc: dict[str, Any], k: int, model: LatentModel) -> dict[str, Any]:
+    """The architecture and training of the exported model, for its JSON description."""
+    if isinstance(model, SynergyGPLVM):
+        return {"architecture": {"model": "Bayesian GP-LVM (gpytorch)", "latent": k,
+                                 "kernel": "scaled RBF, ARD", "inducing_points": model.n_inducing_,
+                                 "likelihood": "Gaussian, a noise variance per feature"},
+                "training": {"epochs": mc["epochs"], "seed": mc["seed"], "optimizer": f"Adam, lr {model.lr}",
+                             "objective": "negative ELBO (variational latent points, SVI)",
+                             "frames_kept": int(len(model.train_index_))}}
+    return {"architecture": {"hidden": list(mc["hidden"]), "activation": "tanh", "latent": k,
+                             "encoder": "Gaussian (mean, log std)" if mc["kind"] != "ae" else "deterministic",
+                             "decoder": "Gaussian (mean; std from the RBF precision network, step 2)"},
+            "training": {"epochs": mc["epochs"], "seed": mc["seed"], "optimizer": "Adam, lr 1e-3",
+                         "kl_weight": "0 for the first half, then linearly to 1", "l1": 1e-7,
+                         "grad_clip": 1.0}}
+
+
+def load_model(z: Any) -> LatentModel:
     """The trained model from ``model.npz`` (the bytes of its ``.pt`` file)."""
     state = torch.load(io.BytesIO(np.asarray(z["torch_state"]).tobytes()), weights_only=True)
+    if state.get("format") == GPLVM_FORMAT:
+        return SynergyGPLVM.from_state(state)
     return SynergyAE.from_state(state)
 
 
@@ -130,6 +197,8 @@ def evaluate_neural(ctx: StageContext, z: Any) -> None:
                  (split, "n_recordings", len(ids), np.nan)]
         for thr in (85, 90):  # one latent size: not defined
             rows.append((split, f"n_synergies_for_{thr}pct", np.nan, np.nan))
+        if split == "train":
+            train_frames = (Xo, c)
         if split != "train":
             rows += [(split, names["mse"], m, k_head),
                      (split, names["error_pct"], 100 * np.sqrt(m) / peak, k_head),
@@ -146,6 +215,10 @@ def evaluate_neural(ctx: StageContext, z: Any) -> None:
                        "n_synergies": k_head}
     if example is None:
         raise StageError(f"{ds}: expected test recordings to evaluate on, got none")
+    if features == POSTURE:
+        test = read_recordings(ctx.inputs["recordings"], sorted(k for k, v in assign.items() if v == "test"))
+        smooth, example["grid_postures"] = latent_rows(model, kind, *train_frames, categories, test, nj)
+        rows += smooth
     df = metrics_frame(rows, dataset=ds, model=model_name, variant=features, units=units, k_head=k_head)
     df.to_parquet(ctx.out / "metrics.parquet", index=False)
     np.savez(ctx.out / "example.npz", **example)

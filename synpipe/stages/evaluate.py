@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from synpipe.core.features import frames_from_recording, stack_frames
+from synpipe.core.features import POSTURE, frames_from_recording, stack_frames
 from synpipe.core.metrics import metric_names
 from synpipe.core.pca import PosturalSynergies, n_for_variance, reconstruction_curve
 from synpipe.engine.context import StageContext
@@ -14,6 +14,7 @@ from synpipe.stages._common import read_json
 from synpipe.stages._functional import evaluate_mfpca
 from synpipe.stages._manipulation import evaluate_manipulation
 from synpipe.stages._metrics import metrics_frame
+from synpipe.stages._smoothness import decoded_grid, final_postures, regrasp_rows, smoothness_rows
 
 
 def model_from_npz(z: np.lib.npyio.NpzFile) -> PosturalSynergies:
@@ -32,6 +33,26 @@ def error_rows(model: PosturalSynergies, X: np.ndarray, nj: int, split: str,
             for k in range(model.components_.shape[0]) for key, values in curve.items()]
 
 
+def latent_rows(model: PosturalSynergies, k: int, nj: int, assign: dict[str, str],
+                ctx: StageContext) -> tuple[list[tuple[str, str, float, float]], np.ndarray]:
+    """Smoothness of the k-synergy space and regrasps through it (:mod:`synpipe.stages._smoothness`)."""
+    train = read_recordings(ctx.inputs["recordings"], sorted(i for i, v in assign.items() if v == "train"))
+    X = stack_frames(train, POSTURE)
+    Z = model.transform(X[np.all(np.isfinite(X), axis=1)], k)
+
+    def decode(A: np.ndarray, c: np.ndarray | None) -> np.ndarray:
+        return model.inverse_transform(A)
+
+    def encode(Q: np.ndarray, c: np.ndarray | None) -> np.ndarray:
+        return model.transform(Q, k)
+
+    rows = smoothness_rows(decode, Z, nj)
+    test = read_recordings(ctx.inputs["recordings"], sorted(i for i, v in assign.items() if v == "test"))
+    if all("object_size_m" in r.meta for r in test):
+        rows += regrasp_rows(encode, decode, [(q, None) for _, _, q in final_postures(test)], nj, k)
+    return rows, decoded_grid(decode, Z, nj)
+
+
 def run(ctx: StageContext) -> None:
     dataset, model_name = ctx.vars["dataset"], ctx.vars["model"]
     with np.load(ctx.inputs["model"]) as z:
@@ -40,7 +61,11 @@ def run(ctx: StageContext) -> None:
             return evaluate_mfpca(ctx, z)
         if kind == "manipulation":
             return evaluate_manipulation(ctx, z)
-        if kind in ("ae", "vae", "cvae"):
+        if kind == "vmp":
+            from synpipe.stages._primitives import evaluate_vmp
+
+            return evaluate_vmp(ctx, z)
+        if kind in ("ae", "vae", "cvae", "gplvm"):
             from synpipe.stages._neural import evaluate_neural  # torch only where needed
 
             return evaluate_neural(ctx, z)
@@ -86,6 +111,9 @@ def run(ctx: StageContext) -> None:
                        "joint_names": np.array(rec.joint_names), "n_synergies": k_head}
     if example is None:
         raise StageError(f"{dataset}: expected test recordings to evaluate on, got none")
+    if features == POSTURE:
+        smooth, example["grid_postures"] = latent_rows(model, k_head, nj, assign, ctx)
+        rows += smooth
     df = metrics_frame(rows, dataset=dataset, model=model_name, variant=features, units=units,
                        k_head=k_head)
     df.to_parquet(ctx.out / "metrics.parquet", index=False)

@@ -48,7 +48,11 @@ def run(ctx: StageContext) -> None:
         return fit_mfpca(ctx, mc)
     if mc["kind"] == "manipulation":
         return fit_manipulation(ctx, mc)
-    if mc["kind"] in ("ae", "vae", "cvae"):
+    if mc["kind"] == "vmp":
+        from synpipe.stages._primitives import fit_vmp
+
+        return fit_vmp(ctx, mc)
+    if mc["kind"] in ("ae", "vae", "cvae", "gplvm"):
         from synpipe.stages._neural import fit_neural  # torch only where a model needs it
 
         return fit_neural(ctx, mc)

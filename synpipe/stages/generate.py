@@ -7,7 +7,9 @@ Per fitted model with a ``generate`` section, for every test recording that has 
 - ``manipulation``: the reference grasp -> each boundary configuration of the manipulation
   and back, linear in the extended basis (seed 003);
 - ``mfpca``: the motion from the recording's first K scores, and new motions at +-2 SD of
-  each score (seed 004, 2.5).
+  each score (seed 004, 2.5);
+- ``ae`` / ``vae``: reconstruction, straight latent lines and geodesics between the key
+  configurations of segmented demonstrations (seed 000, V-C; :mod:`synpipe.stages._latent`).
 
 Generated postures are clipped to the joint limits (the frames that needed it are counted);
 where a human demonstration exists the generated motion is compared with it (MSE, and the
@@ -131,12 +133,22 @@ def run(ctx: StageContext) -> None:
     with np.load(ctx.inputs["model"]) as z:
         kind = str(z["kind"]) if "kind" in z.files else "pca"
         lo, hi = _limits(ctx, len(recs[0].joint_names)) if recs else (np.zeros(0), np.zeros(0))
+        if kind in ("ae", "vae"):
+            from synpipe.stages._latent import generate_latent  # torch only where needed
+            from synpipe.stages._neural import load_model
+
+            generate_latent(ctx, load_model(z), recs, gc, lo, hi, str(z["features"]))
+            return
         if kind == "pca":
             if str(z["features"]) not in ("posture", "posture_velocity"):
                 raise StageError(f"{ds}/{model_name}: expected a posture model, got {z['features']}")
             made = _grasps(z, recs, gc["frames"], lo, hi)
         elif kind == "manipulation":
             made = _manipulations(z, recs, gc["frames"], lo, hi)
+        elif kind == "vmp":
+            from synpipe.stages._primitives import generate_vmp
+
+            return generate_vmp(ctx, z, recs, gc, lo, hi)
         else:
             made = _arm(ctx, z, recs, lo, hi)
     if not made:

@@ -12,6 +12,7 @@ import numpy as np
 from synpipe.core.calibration import check_sensor_count
 from synpipe.engine.context import Failure, StageContext, raise_or_quarantine
 from synpipe.errors import CalibrationError, FormatError, StageError
+from synpipe.io.cyberglove import annotation_for, read_ltaquet_annotation
 from synpipe.io.limits import joint_limits
 from synpipe.io.registry import read_any, recording_suffixes, sniff_aux, sniff_format
 from synpipe.io.store import write_recordings
@@ -52,13 +53,29 @@ def read_file(path: Path, *, root: Path, fmt: str | None, joints: list[str] | No
         return [], "unknown"
     recs = read_any(path, fmt, options)
     stem = recording_stem(path.relative_to(root), root.name)
+    annot = annotation_for(path) if len(recs) == 1 and "segments" not in recs[0].meta else None
     out = []
     for i, rec in enumerate(recs):
         meta = {**rec.meta, "source_file": str(path.relative_to(root.parent))}
+        if annot is not None:
+            meta["segments"] = read_ltaquet_annotation(annot, rec.n_frames, path.name)
+            meta["annotation_file"] = annot.name
+        if "segments" in meta:
+            meta["segments"] = segment_times(meta["segments"], rec.time)
         part = rec.meta.get("motion_name") or rec.meta.get("topic") or i
         rid = stem if len(recs) == 1 else f"{stem}__{_safe(str(part))}"
         out.append(select_joints(rec.replace(id=rid, meta=meta), joints))
     return out, "recording"
+
+
+def segment_times(segments: list[dict[str, Any]], time: np.ndarray) -> list[dict[str, Any]]:
+    """Segments (``start``/``end`` frame indices, end exclusive) with their times, s.
+
+    ``start_s`` is the time of the first frame and ``end_s`` that of the last, so that the
+    segments survive stages that change the frame count (derive fills dropped frames).
+    """
+    return [{**s, "start_s": float(time[int(s["start"])]), "end_s": float(time[int(s["end"]) - 1])}
+            for s in segments]
 
 
 def _safe(name: str) -> str:

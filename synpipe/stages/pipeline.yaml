@@ -45,13 +45,15 @@ stages:
     help: Human fingertips / arm orientations to robot joint trajectories (batched CLIK)
     foreach: [dataset]
     when: "datasets.{dataset}.retarget"
-    vars: {source: "datasets.{dataset}.retarget.source"}
+    vars: {source: "datasets.{dataset}.retarget.source", generated: "datasets.{dataset}.retarget.generated"}
     inputs:
-      recordings: "calibrate:{source}/recordings.h5"
+      # the motions a model of the source generated (retarget.generated), else its recordings
+      recordings: "generate:{source}/{generated}/generated.h5 | calibrate:{source}/recordings.h5"
       quarantine: "calibrate:{source}/quarantine.json"
       subjects: "file:datasets.{dataset}.retarget.subjects"
     # every retarget key but `subjects`: that file is an input, hashed by its content
     params: ["datasets.{dataset}.retarget.source", "datasets.{dataset}.retarget.target",
+             "datasets.{dataset}.retarget.generated",
              "datasets.{dataset}.retarget.robot_options", "datasets.{dataset}.retarget.space",
              "datasets.{dataset}.retarget.scaling", "datasets.{dataset}.retarget.reference",
              "datasets.{dataset}.retarget.side", "datasets.{dataset}.retarget.tol_mm",
@@ -97,15 +99,30 @@ stages:
       split: "split:{dataset}/split.json"
       limits: "ingest:{dataset}/limits.json | retarget:{dataset}/limits.json"
       aligned: "align:{dataset}/aligned.h5 | none"
-    # every model key but `generate` (which only the generate stage reads)
+    # every model key but `generate` and `sweep` (read only by the generate and sweep stages)
     params: ["datasets.{dataset}.models.{model}.kind", "datasets.{dataset}.models.{model}.features",
              "datasets.{dataset}.models.{model}.n_synergies",
              "datasets.{dataset}.models.{model}.variance_threshold",
              "datasets.{dataset}.models.{model}.standardize", "datasets.{dataset}.models.{model}.method",
              "datasets.{dataset}.models.{model}.weights",
              "datasets.{dataset}.models.{model}.n_manipulation", "datasets.{dataset}.models.{model}.hidden",
-             "datasets.{dataset}.models.{model}.epochs", "datasets.{dataset}.models.{model}.seed"]
+             "datasets.{dataset}.models.{model}.epochs", "datasets.{dataset}.models.{model}.seed",
+             "datasets.{dataset}.models.{model}.n_kernels"]
     outputs: [model.npz, model.json, coefficients.h5]
+
+  - name: sweep
+    module: synpipe.stages.sweep
+    help: Validation error against the latent dimension, a model per dimension (seed 000, Fig. 2)
+    foreach: [dataset, model]
+    when: "datasets.{dataset}.models.{model}.sweep"
+    inputs:
+      recordings: "derive:{dataset}/recordings.h5"
+      split: "split:{dataset}/split.json"
+    params: ["datasets.{dataset}.models.{model}.kind", "datasets.{dataset}.models.{model}.features",
+             "datasets.{dataset}.models.{model}.standardize", "datasets.{dataset}.models.{model}.hidden",
+             "datasets.{dataset}.models.{model}.epochs", "datasets.{dataset}.models.{model}.seed",
+             "datasets.{dataset}.models.{model}.sweep"]
+    outputs: [sweep.json]
 
   - name: evaluate
     module: synpipe.stages.evaluate
@@ -149,6 +166,7 @@ stages:
       aligned: "align:*/aligned.h5"
       generated: "generate:*/generate.json"
       generated_examples: "generate:*/example.npz"
+      sweeps: "sweep:*/sweep.json"
     params: ["name"]
-    outputs: [index.html, metrics.parquet, retarget.parquet, align.parquet, generate.parquet, figures/,
-              models/]
+    outputs: [index.html, metrics.parquet, retarget.parquet, align.parquet, generate.parquet,
+              sweep.parquet, figures/, models/]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 from typing import Any
@@ -11,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from synpipe.engine.context import StageContext
+from synpipe.io.glove import CYBERGLOVE_SENSORS
 from synpipe.report.figures import (
     alignment_figure,
     error_figure,
@@ -23,7 +25,30 @@ from synpipe.report.figures import (
     variance_figure,
 )
 from synpipe.report.html import render_index
-from synpipe.report.tables import align_table, generate_table, headline_table, retarget_table
+from synpipe.report.latent_figures import (
+    latent_map_figure,
+    loss_curves_figure,
+    posture_grid_figure,
+    sigma_band_figure,
+    sweep_figure,
+)
+from synpipe.report.primitive_figures import (
+    adaptation_figure,
+    kernel_sweep_figure,
+    primitive_band_figure,
+    primitive_error_figure,
+    primitive_tables,
+)
+from synpipe.report.tables import (
+    align_table,
+    generate_table,
+    headline_table,
+    motion_metric_rows,
+    motion_table,
+    retarget_table,
+    smoothness_table,
+    sweep_table,
+)
 from synpipe.stages._common import read_json
 
 METRIC_COLUMNS = ["dataset", "model", "variant", "units", "split", "metric", "value",
@@ -43,6 +68,12 @@ def run(ctx: StageContext) -> None:
     colors, dpi, title = ctx.cosmetic["colors"], ctx.cosmetic["dpi"], ctx.cosmetic["title"]
     metrics = pd.concat([pd.read_parquet(p) for _, p in ctx.inputs["metrics"]],
                         ignore_index=True)[METRIC_COLUMNS]
+    gen_summaries = [read_json(p) for _, p in ctx.inputs["generated"]]
+    motions = motion_table(gen_summaries)
+    units = {(m, n): u for m, n, u in metrics[["dataset", "model", "units"]].drop_duplicates().itertuples(
+        index=False)}
+    if len(motions):
+        metrics = pd.concat([metrics, motion_metric_rows(motions, units)], ignore_index=True)
     metrics.to_parquet(ctx.out / "metrics.parquet", index=False)
     figdir = ctx.out / "figures"
     figdir.mkdir()
@@ -53,14 +84,17 @@ def run(ctx: StageContext) -> None:
         m = read_json(p)
         models[inst.partition(":")[2]] = m
         shutil.copyfile(p, ctx.out / "models" / f"{m['dataset']}.{m['model']}.json")
-        if m["kind"] in ("ae", "vae", "cvae"):  # the torch state, reloadable by SynergyAE.load
+        if m["kind"] in ("ae", "vae", "cvae", "gplvm"):  # torch state: SynergyAE / SynergyGPLVM.load
             with np.load(arrays[inst]) as z:
                 (ctx.out / "models" / f"{m['dataset']}.{m['model']}.pt").write_bytes(
                     np.asarray(z["torch_state"]).tobytes())
     examples = {inst.partition(":")[2]: p for inst, p in ctx.inputs["examples"]}
     figures: dict[str, list[tuple[str, str]]] = {}
+    sweeps = [read_json(p) for _, p in ctx.inputs["sweeps"]]
+    prim_tables: list[tuple[str, str, pd.DataFrame, str]] = []
     for dataset in sorted(metrics.dataset.unique()):
         figs = figures.setdefault(dataset, [])
+        _latent_figures(ctx, dataset, models, arrays, examples, sweeps, figs, colors, dpi)
         f = f"figures/{dataset}_variance.png"
         variance_figure(metrics, dataset, ctx.out / f, colors, dpi)
         figs.append(("Explained variance per synergy and cumulative (training split)", f))
@@ -73,6 +107,8 @@ def run(ctx: StageContext) -> None:
                 mfpca_figure(m, ctx.out / f, colors, dpi)
                 figs.append((f"{m['model']}: mean functions and the first functional principal "
                              "components, and the motion at +-2 SD of each score (seed 004, Fig. 6)", f))
+            if m["dataset"] == dataset and m["kind"] == "vmp":
+                prim_tables += _primitive_figures(ctx, m, metrics, examples, figs, colors, dpi)
             if m["dataset"] == dataset and m["kind"] == "manipulation":
                 f = f"figures/{dataset}_{m['model']}_curves.png"
                 manipulation_figure(metrics, dataset, m["model"], ctx.out / f, colors, dpi)
@@ -122,15 +158,23 @@ def run(ctx: StageContext) -> None:
             (f"{dataset}, {summary['by']} {group}: time-normalised and DTW-aligned motions "
              f"(reference {summary['groups'][group]['reference']}, band {summary['band']:g}), "
              "warping paths and costs", f))
-    gen_summaries = [read_json(p) for _, p in ctx.inputs["generated"]]
     generated = generate_table(gen_summaries)
     generated.to_parquet(ctx.out / "generate.parquet", index=False)
     for (_, p), summary in zip(ctx.inputs["generated_examples"], gen_summaries, strict=True):
         with np.load(p) as z:
             ex = {k: z[k] for k in z.files}
+        dataset, model = summary["dataset"], summary["model"]
+        if summary["kind"] == "latent_paths":
+            _motion_figures(ctx, summary, ex, figures.setdefault(dataset, []), colors, dpi)
+            continue
+        if summary["kind"] == "vmp":
+            f = f"figures/{dataset}_{model}_adaptation.png"
+            adaptation_figure(ex, ctx.out / f, colors, dpi, title=f"{dataset}/{model}: adapting a primitive")
+            figures.setdefault(dataset, []).append(
+                (f"{dataset}/{model}: one primitive adapted by τ, goal, sampled weights (top) and via-points "
+                 "(bottom: open first, thumb or fingers first, regrasp; seed 002, III-B)", f))
         if not ex["recorded"].size:
             continue
-        dataset, model = summary["dataset"], summary["model"]
         f = f"figures/{dataset}_{model}_generated.png"
         cap = (f"{dataset}/{model}: a motion generated in synergy space ({summary['kind']}; the "
                f"dashed line) against the human demonstration of test recording {ex['id']}")
@@ -140,9 +184,112 @@ def run(ctx: StageContext) -> None:
     quarantine = [q for q in rows if q.get("kind") != "ignored"]
     ignored = [q for q in rows if q.get("kind") == "ignored"]
     head = headline_table(metrics)
+    sweep = sweep_table(sweeps)
+    sweep.to_parquet(ctx.out / "sweep.parquet", index=False)
+    smooth = smoothness_table(metrics)
+    extra = [
+        ("Motions between key configurations (seed 000, Table II)",
+         "Joint-angle MSE (rad², posture joints) of the reconstruction, of straight latent lines "
+         "(Euclidean) and of geodesics (Riemannian) between the key configurations of a segmented test "
+         "demonstration, both re-timed by the same minimum-jerk law, against the demonstration (ground "
+         "truth) and against the reconstruction. Also in", motions, "metrics.parquet"),
+        ("Latent dimension (seed 000, Fig. 2)", "Reconstruction MSE on the validation split, one model "
+         "per latent dimension.", sweep, "sweep.parquet"),
+        ("Latent smoothness and regrasps (seeds 000, 001)",
+         "S and V: mean and variance over a grid of the training codes' bounding box of s_i, the mean "
+         "joint-space distance between D(z_i) and its 2·d axis neighbours; posture variation: mean "
+         "distance between postures 0.1 apart in latent space; regrasps: straight latent lines between "
+         "the final postures of two grasp types, decoded: largest over mean step (1 = uniform) and path "
+         "length over the straight joint-space distance (1 = straight). Rows in", smooth, "metrics.parquet"),
+        *prim_tables,
+    ]
     (ctx.out / "index.html").write_text(render_index(
         title=title, name=ctx.param("name"), headline=head, figures=figures, retarget=retarget,
-        aligned=aligned, generated=generated,
+        aligned=aligned, generated=generated, tables=extra,
         models=[f"models/{m['dataset']}.{m['model']}.json" for m in models.values()],
         quarantine=quarantine, ignored=ignored))
     ctx.note(f"{len(metrics)} metric rows, {sum(len(v) for v in figures.values())} figures")
+
+
+def _latent_figures(ctx: StageContext, dataset: str, models: dict[str, Any], arrays: dict[str, Path],
+                    examples: dict[str, Path], sweeps: list[dict[str, Any]], figs: list[tuple[str, str]],
+                    colors: list[str], dpi: int) -> None:
+    """Fig. 2 (latent dimension), the training curves and the 5×5 decoded grids of one dataset."""
+    mine = [s for s in sweeps if s["dataset"] == dataset]
+    if mine:
+        f = f"figures/{dataset}_latent_dimension.png"
+        sweep_figure(mine, ctx.out / f, colors, dpi)
+        figs.append(("Validation MSE against the latent dimension (seed 000, Fig. 2)", f))
+    neural = {k: m for k, m in models.items()
+              if m["dataset"] == dataset and m["kind"] in ("ae", "vae", "cvae")}
+    histories = {}
+    for inst, m in sorted(neural.items()):
+        with np.load(arrays[f"fit:{inst}"]) as z:
+            histories[m["model"]] = json.loads(str(z["history"]))
+    if histories:
+        f = f"figures/{dataset}_training.png"
+        loss_curves_figure(histories, ctx.out / f, colors, dpi)
+        figs.append(("Training losses per epoch (first step; α·KLD − RQ, α = 0 for the first half)", f))
+    grids = {}
+    for inst, m in sorted(models.items()):
+        if m["dataset"] != dataset or inst not in examples or \
+                tuple(m.get("joint_names", ())) != tuple(CYBERGLOVE_SENSORS):
+            continue
+        with np.load(examples[inst]) as z:
+            if "grid_postures" in z.files and z["grid_postures"].shape[-1] == 22:
+                grids[f"{m['model']} ({m['kind']})"] = z["grid_postures"]
+    if grids:
+        f = f"figures/{dataset}_decoded_grid.png"
+        posture_grid_figure(grids, ctx.out / f, f"{dataset}: postures decoded from a 5×5 grid over the "
+                            "first two latent axes (seed 001, Fig. 3)", dpi)
+        figs.append(("Postures decoded from a 5×5 grid over the first two latent axes of each model, drawn "
+                     "from the hand model's forward kinematics (fingertips, back of the hand view; "
+                     "seed 001, Fig. 3)", f))
+
+
+def _motion_figures(ctx: StageContext, summary: dict[str, Any], ex: dict[str, np.ndarray],
+                    figs: list[tuple[str, str]], colors: list[str], dpi: int) -> None:
+    """The latent map with the paths (seed 000, Figs. 5-6) and the σ-band trajectories (Fig. 3)."""
+    dataset, model = summary["dataset"], summary["model"]
+    f = f"figures/{dataset}_{model}_latent_map.png"
+    latent_map_figure(ex, ctx.out / f, f"{dataset}/{model}: log volume of the Riemannian metric", colors, dpi)
+    figs.append((f"{dataset}/{model}: log √det M(z) over the first two latent axes, the test trajectories "
+                 f"(white), and the Euclidean and Riemannian paths between the key configurations of "
+                 f"{ex['id']} (seed 000, Figs. 5-6)", f))
+    f = f"figures/{dataset}_{model}_motions.png"
+    cap = (f"{dataset}/{model}: test recording {ex['id']} ({ex['task']}), its reconstruction with ±2σ of "
+           "the decoder, and the Euclidean and Riemannian motions between its key configurations "
+           "(seed 000, Fig. 3)")
+    sigma_band_figure(ex, ctx.out / f, cap, colors, dpi)
+    figs.append((cap, f))
+
+
+def _primitive_figures(ctx: StageContext, m: dict[str, Any], metrics: pd.DataFrame, examples: dict[str, Path],
+                       figs: list[tuple[str, str]], colors: list[str],
+                       dpi: int) -> list[tuple[str, str, pd.DataFrame, str]]:
+    """Synergy primitives (seed 002): band, kernel sweep and error figures; the error and peer tables."""
+    dataset, model = m["dataset"], m["model"]
+    with np.load(examples[f"{dataset}/{model}"]) as z:
+        ev = {k: z[k] for k in z.files}
+    f = f"figures/{dataset}_{model}_primitives.png"
+    primitive_band_figure(ev, ctx.out / f, colors, dpi, title=f"{dataset}/{model}: synergy primitives")
+    figs.append((f"{model}: per grasp type the training demonstrations in the first synergies, the "
+                 "primitive's mean and its ±2σ band (seed 002, III-B)", f))
+    f = f"figures/{dataset}_{model}_kernels.png"
+    n_kernels = next(iter(m["primitives"].values()))["n_kernels"]
+    kernel_sweep_figure(ev, ctx.out / f, colors, dpi, n_kernels=n_kernels)
+    figs.append((f"{model}: representation error of the primitive against the number of kernels "
+                 "(seed 002, Fig. 2)", f))
+    f = f"figures/{dataset}_{model}_errors.png"
+    primitive_error_figure(metrics, dataset, model, ctx.out / f, colors, dpi)
+    figs.append((f"{model}: representation error per grasp type of the PCA synergies, the primitive and "
+                 "both in sequence, test split (seed 002, Fig. 3)", f))
+    prim = primitive_tables(metrics, dataset, model)
+    return [(f"Synergy primitives: representation error ({dataset}/{model}, seed 002 IV-A)",
+             "Test split; 100·RMSE / max joint angle over every time step, no time shifting; the primitive "
+             "conditioned on each demonstration's start and goal, and on three via-points at 1/4, 1/2, 3/4 "
+             "of it. Rows in", prim["errors"], "metrics.parquet"),
+            (f"Synergy primitives against ProMP and DMP ({dataset}/{model})",
+             "The same training demonstrations and the same conditioning, scored the same way on the test "
+             "split (DMPs have no via-points); fit time summed over the grasp types. Rows in", prim["peers"],
+             "metrics.parquet")]

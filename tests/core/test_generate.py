@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from synpipe.core.align import resample
-from synpipe.core.generate import clip_to_limits, piecewise_linear
+from synpipe.core.generate import clip_to_limits, key_frames, minimum_jerk, piecewise_linear, timed_segments
 
 
 def test_piecewise_linear_passes_through_every_point() -> None:
@@ -32,3 +32,31 @@ def test_resample_keeps_the_ends() -> None:
     y = resample(x, 21)
     np.testing.assert_allclose(y[[0, -1]], x[[0, -1]])
     np.testing.assert_allclose(y[::2], x, atol=1e-12)
+
+
+def test_minimum_jerk_starts_and_ends_at_rest() -> None:
+    s = np.linspace(0.0, 1.0, 1001)
+    y = minimum_jerk(s)
+    assert y[0] == 0.0 and y[-1] == 1.0
+    v = np.gradient(y, s)
+    assert abs(v[0]) < 1e-5 and abs(v[-1]) < 1e-5
+    assert np.all(np.diff(y) >= 0) and y[500] == pytest.approx(0.5)
+
+
+def test_key_frames_are_segment_starts_and_the_last_end() -> None:
+    t = np.arange(0.0, 1.01, 0.01)
+    segs = [{"start_s": 0.0, "end_s": 0.3}, {"start_s": 0.31, "end_s": 0.7}, {"start_s": 0.71, "end_s": 1.0}]
+    assert key_frames(t, segs).tolist() == [0, 31, 71, 100]
+    with pytest.raises(ValueError, match="at least one segment"):
+        key_frames(t, [])
+
+
+def test_timed_segments_pass_the_keys_at_rest_with_one_point_per_frame() -> None:
+    t = np.linspace(0.0, 2.0, 201)
+    keys = np.array([0, 80, 200])
+    pts = np.array([[0.0, 0.0], [1.0, 2.0], [-1.0, 0.5]])
+    out = timed_segments(t, keys, lambda i, s: pts[i] + s[:, None] * (pts[i + 1] - pts[i]))
+    assert out.shape == (201, 2)
+    np.testing.assert_allclose(out[keys], pts, atol=1e-12)
+    speed = np.linalg.norm(np.diff(out, axis=0), axis=1)
+    assert speed[0] < 1e-3 * speed.max() and speed[79] < 1e-2 * speed.max()  # at rest at a key

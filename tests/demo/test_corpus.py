@@ -299,3 +299,22 @@ def test_demo_size_values() -> None:
     assert DemoSize("small") is DemoSize.SMALL and DemoSize("full") is DemoSize.FULL
     with pytest.raises(ValueError):
         DemoSize("huge")
+
+
+def test_bimanual_segment_annotations_tile_each_motion_at_the_known_phases(small_dir: Path,
+                                                                           bimanual: list) -> None:
+    from synpipe.demo.corpus import BIMANUAL_SEGMENTS
+    from synpipe.stages.ingest import read_file
+
+    root = small_dir / "bimanual"
+    for rec, attrs in bimanual[:4]:
+        recs, kind = read_file(root / f"{rec.id}.xml", root=root, fmt=None, joints=None, options={})
+        assert kind == "recording"
+        segs = recs[0].meta["segments"]
+        assert [s["label"] for s in segs] == [lab for _, lab in BIMANUAL_SEGMENTS]
+        assert segs[0]["start"] == 0 and segs[-1]["end"] == rec.n_frames
+        assert all(a["end"] == b["start"] for a, b in zip(segs, segs[1:], strict=False))
+        phase = np.asarray(attrs["phase"])
+        for s, (bound, _) in zip(segs[:-1], BIMANUAL_SEGMENTS[:-1], strict=False):
+            assert phase[s["end"] - 1] < bound <= phase[s["end"]]  # ends at the phase boundary
+            assert s["end_s"] == pytest.approx(rec.time[s["end"] - 1])

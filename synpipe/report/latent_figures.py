@@ -1,0 +1,134 @@
+"""Report figures of the latent synergy spaces (seeds 000 and 001; matplotlib, Agg, PNG)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from synpipe.report.figures import _save, plt
+
+
+def sweep_figure(sweeps: Sequence[Mapping[str, Any]], path: Path, colors: Sequence[str], dpi: int) -> None:
+    """Validation MSE against the latent dimension, one line per model (seed 000, Fig. 2)."""
+    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    for i, s in enumerate(sorted(sweeps, key=lambda s: s["model"])):
+        ax.plot(s["dims"], s["mse"], "o-", ms=3, color=colors[i % len(colors)],
+                label=f"{s['model']} ({s['kind']}, {s['features']})")
+    ax.set_yscale("log")
+    ax.set_xlabel("latent dimension (synergies)")
+    ax.set_ylabel(f"validation MSE ({sweeps[0]['units']})")
+    ax.legend(fontsize=7)
+    ax.set_title(f"{sweeps[0]['dataset']}: reconstruction error against the latent dimension", fontsize=9)
+    _save(fig, path, dpi)
+
+
+def loss_curves_figure(histories: Mapping[str, Mapping[str, Sequence[float]]], path: Path,
+                       colors: Sequence[str], dpi: int) -> None:
+    """Training losses per epoch of every neural model of a dataset (first training step)."""
+    keys = sorted({k for h in histories.values() for k in h})
+    fig, axes = plt.subplots(1, len(keys), figsize=(3.6 * len(keys), 3.0), squeeze=False)
+    for ax, key in zip(axes[0], keys, strict=True):
+        for i, (model, h) in enumerate(sorted(histories.items())):
+            if key in h and len(h[key]):
+                ax.plot(np.arange(1, len(h[key]) + 1), h[key], lw=1.0, color=colors[i % len(colors)],
+                        label=model)
+        ax.set_xlabel("epoch")
+        ax.set_title(key, fontsize=9)
+        ax.tick_params(labelsize=7)
+    axes[0, 0].legend(fontsize=7)
+    _save(fig, path, dpi)
+
+
+def latent_map_figure(ex: Mapping[str, np.ndarray], path: Path, title: str, colors: Sequence[str],
+                      dpi: int) -> None:
+    """log √det M over the first two latent axes with the test trajectories and the example's
+    Euclidean and Riemannian paths between its key configurations (seed 000, Figs. 5-6)."""
+    fig, ax = plt.subplots(figsize=(6.0, 4.8))
+    x, y, lv = ex["map_x"], ex["map_y"], ex["map_log_volume"]
+    if y.size > 1:
+        im = ax.pcolormesh(x, y, lv, shading="auto", cmap="viridis")
+        fig.colorbar(im, ax=ax, label="log volume  log √det M(z)")
+    Z, off = ex["latent_test"], ex["latent_test_offsets"]
+    for a, b in zip(off[:-1], off[1:], strict=True):
+        ax.plot(Z[a:b, 0], Z[a:b, 1] if Z.shape[1] > 1 else np.zeros(b - a), color="w", lw=0.6, alpha=0.7)
+    for key, col, lab in (("latent_euclidean", colors[1 % len(colors)], "Euclidean"),
+                          ("latent_riemannian", colors[3 % len(colors)], "Riemannian")):
+        P = ex[key]
+        ax.plot(P[:, 0], P[:, 1] if P.shape[1] > 1 else np.zeros(len(P)), color=col, lw=1.6, label=lab)
+    K = ex["latent_keys"]
+    ax.plot(K[:, 0], K[:, 1] if K.shape[1] > 1 else np.zeros(len(K)), "o", color="r", ms=4,
+            label="key configurations")
+    ax.set_xlabel("z1")
+    ax.set_ylabel("z2 (the other axes at the test codes' mean)")
+    ax.legend(fontsize=7, loc="upper right")
+    ax.set_title(title, fontsize=9)
+    _save(fig, path, dpi)
+
+
+def sigma_band_figure(ex: Mapping[str, np.ndarray], path: Path, title: str, colors: Sequence[str],
+                      dpi: int, n_joints: int = 10) -> None:
+    """Demonstration, reconstruction ± 2σ of the decoder, Euclidean and Riemannian paths between the
+    key configurations, for the first joints (seed 000, Fig. 3 b-c)."""
+    t = ex["time"]
+    names = [str(n) for n in ex["joint_names"]][:n_joints]
+    cols = 2
+    rows = int(np.ceil(len(names) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(3.4 * cols, 1.55 * rows), sharex=True, squeeze=False)
+    keys = ex["key_frames"]
+    for j, ax in enumerate(axes.flat):
+        if j >= len(names):
+            ax.axis("off")
+            continue
+        r, s = ex["reconstructed"][:, j], ex["reconstructed_std"][:, j]
+        ax.fill_between(t, r - 2 * s, r + 2 * s, color=colors[0], alpha=0.2, lw=0)
+        ax.plot(t, ex["recorded"][:, j], color="k", lw=1.0, label="demonstration")
+        ax.plot(t, r, color=colors[0], lw=1.0, label="reconstruction ± 2σ")
+        ax.plot(t, ex["euclidean"][:, j], color=colors[1 % len(colors)], lw=1.0, ls="--", label="Euclidean")
+        ax.plot(t, ex["riemannian"][:, j], color=colors[3 % len(colors)], lw=1.0, ls=":", label="Riemannian")
+        ax.plot(t[keys], ex["recorded"][keys, j], "o", color="r", ms=2.5, label="key configurations")
+        ax.set_title(names[j], fontsize=8)
+        ax.tick_params(labelsize=7)
+    axes.flat[0].legend(fontsize=6)
+    fig.suptitle(title, fontsize=9)
+    fig.supxlabel("time (s)", fontsize=8)
+    fig.supylabel("angle (rad)", fontsize=8)
+    _save(fig, path, dpi)
+
+
+def _hand_side(ax: Any, q: np.ndarray) -> None:
+    """One glove posture drawn from the hand model's forward kinematics (palm frame, x-z view)."""
+    from synpipe.demo.hand_model import FINGER_BASES_M, fingertips_from_glove_angles
+
+    tips = fingertips_from_glove_angles(q[None])[0]
+    for f in range(5):
+        b, e = FINGER_BASES_M[f], tips[f]
+        ax.plot([b[0], e[0]], [b[1], e[1]], "-", lw=1.2, color="C0" if f == 0 else "C1")
+        ax.plot(e[0], e[1], "o", ms=2, color="k")
+    ax.plot(FINGER_BASES_M[:, 0], FINGER_BASES_M[:, 1], "-", lw=0.8, color="0.5")
+
+
+def posture_grid_figure(grids: Mapping[str, np.ndarray], path: Path, title: str, dpi: int) -> None:
+    """A 5×5 grid of decoded glove postures per model over its first two latent axes, each drawn
+    from the hand model (fingertips in the palm frame, seen from the back of the hand; seed 001,
+    Fig. 3)."""
+    models = sorted(grids)
+    n = grids[models[0]].shape[0]
+    fig = plt.figure(figsize=(3.3 * len(models), 3.5))
+    sub = fig.subfigures(1, len(models), squeeze=False)[0]
+    for sf, model in zip(sub, models, strict=True):
+        axes = sf.subplots(n, n)
+        for i in range(n):
+            for j in range(n):
+                ax = axes[n - 1 - i, j]
+                _hand_side(ax, grids[model][i, j])
+                ax.set_aspect("equal")
+                ax.set_xlim(-0.06, 0.13)
+                ax.set_ylim(-0.07, 0.10)
+                ax.axis("off")
+        sf.suptitle(model, fontsize=9)
+    fig.suptitle(title, fontsize=9, y=1.0)
+    fig.savefig(path, dpi=dpi, metadata={"Software": None}, bbox_inches="tight")
+    plt.close(fig)

@@ -1,0 +1,168 @@
+"""generate for the (V)AE synergy spaces: motions between key configurations (seed 000, V-C).
+
+For each example action (``generate.tasks``, default the first two tasks of the test split
+whose recordings are segmented) the first segmented test recording of that task is the
+demonstration.  Its key configurations are its postures at the segment boundaries (the
+demo corpus's annotations, or a real log's interval annotation file).  Three motions are
+made from it:
+
+- ``reconstruction``: every frame through the encoder and the decoder mean (with the
+  decoder's standard deviation, for the figure's band);
+- ``euclidean``: straight latent lines between consecutive key configurations;
+- ``riemannian``: geodesics of the pull-back metric M = J_μᵀJ_μ + J_σᵀJ_σ between them
+  (:func:`synpipe.core.riemann.geodesic`, the fixed-point method);
+
+the last two re-timed by the same minimum-jerk law over each demonstrated segment, so they
+start and end every segment at rest and have the demonstration's frames.  Seed 000's
+Table II is their joint-angle MSE (rad², posture joints) against the demonstration (the
+ground truth) and against the reconstruction, over the frames from the first to the last key
+configuration.  Every geodesic's energy is compared with its straight line's (it must not be
+larger) and the solver's convergence is counted.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+from synpipe.core.features import frames_from_recording
+from synpipe.core.generate import clip_to_limits, key_frames, timed_segments
+from synpipe.core.riemann import GeodesicResult, curve_energy, geodesic, log_volume, straight_line
+from synpipe.core.vae import SynergyAE
+from synpipe.engine.context import StageContext
+from synpipe.errors import StageError
+from synpipe.io.store import write_recordings
+from synpipe.recording import Recording
+from synpipe.stages._common import write_json
+
+METHODS = ("reconstruction", "euclidean", "riemannian")
+# The fixed-point solver: relative residual 1e-6 (a geodesic to well within the curve's
+# discretisation), at most 300 iterations; a pair that does not converge (a long path through a
+# strongly curved region) is polished by minimising the discretised energy from the best
+# iterate, and counted as not converged.
+GEODESIC_TOL = 1e-6
+GEODESIC_ITERATIONS = 300
+_GRID = 60  # latent map resolution per axis (figure)
+
+
+def _examples(recs: list[Recording], tasks: list[str] | None) -> list[Recording]:
+    segmented = [r for r in recs if r.meta.get("segments")]
+    if not segmented:
+        raise StageError("expected segmented test recordings (meta 'segments', from an interval "
+                         "annotation beside the raw file) to generate motions between key "
+                         "configurations, got none")
+    have = sorted({str(r.meta.get("task", "")) for r in segmented})
+    chosen = tasks if tasks is not None else have[:2]
+    missing = [t for t in chosen if t not in have]
+    if missing:
+        raise StageError(f"expected a segmented test recording of task {missing[0]!r} (generate.tasks), "
+                         f"got tasks {', '.join(have)}")
+    return [next(r for r in segmented if str(r.meta.get("task", "")) == t) for t in chosen]
+
+
+def _latent_map(model: SynergyAE, codes: list[np.ndarray]) -> dict[str, np.ndarray]:
+    """log √det M over the first two latent axes (the others at the codes' mean), for the figure."""
+    Z = np.vstack(codes)
+    lo, hi = Z.min(axis=0), Z.max(axis=0)
+    pad = 0.25 * (hi - lo)
+    gx = np.linspace(lo[0] - pad[0], hi[0] + pad[0], _GRID)
+    gy = np.linspace(lo[1] - pad[1], hi[1] + pad[1], _GRID) if Z.shape[1] > 1 else np.zeros(1)
+    grid = np.tile(Z.mean(axis=0), (gx.size * gy.size, 1))
+    xx, yy = np.meshgrid(gx, gy)
+    grid[:, 0] = xx.ravel()
+    if Z.shape[1] > 1:
+        grid[:, 1] = yy.ravel()
+    with torch.no_grad():
+        lv = log_volume(model.decoder_torch, torch.as_tensor(grid, dtype=torch.float64))
+    return {"map_x": gx, "map_y": gy, "map_log_volume": lv.cpu().numpy().reshape(gy.size, gx.size)}
+
+
+def generate_latent(ctx: StageContext, model: SynergyAE, recs: list[Recording], gc: dict[str, Any],
+                    lo: np.ndarray, hi: np.ndarray, features: str) -> None:
+    ds, model_name = ctx.vars["dataset"], ctx.vars["model"]
+    nj = len(recs[0].joint_names)
+    n_points = int(gc["geodesic_points"])
+    table: list[dict[str, Any]] = []
+    made: list[Recording] = []
+    energies: list[dict[str, Any]] = []
+    example: dict[str, Any] = {}
+    codes = []
+    for r in recs:  # every test trajectory, for the latent map
+        X = frames_from_recording(r, features)
+        codes.append(model.transform(X[np.all(np.isfinite(X), axis=1)]))
+    n_clipped = 0
+    for r in _examples(recs, gc.get("tasks")):
+        X = frames_from_recording(r, features)
+        if not np.all(np.isfinite(X)):
+            raise StageError(f"{r.id}: expected every frame measured (derive fills gaps), got NaN")
+        keys = key_frames(r.time, r.meta["segments"])
+        Z = model.transform(X)
+        mean, std = model.decode_mean_std(Z)
+        Zk = Z[keys]
+        f64 = torch.float64  # the models' dtype: numpy input would otherwise become float32
+        geos = [geodesic(model.decoder_torch, Zk[i], Zk[i + 1], n_points, max_iter=GEODESIC_ITERATIONS,
+                         tol=GEODESIC_TOL, fallback="minimise", dtype=f64) for i in range(len(keys) - 1)]
+        for i, g in enumerate(geos):
+            line = curve_energy(model.decoder_torch, straight_line(Zk[i], Zk[i + 1], n_points, dtype=f64))
+            energies.append({"recording": r.id, "segment": i, "energy_line": float(line),
+                             "energy_geodesic": g.energy, "converged": g.converged, "method": g.method,
+                             "iterations": g.n_iter})
+        def straight(i: int, s: np.ndarray, Zk: np.ndarray = Zk) -> np.ndarray:
+            return Zk[i] + s[:, None] * (Zk[i + 1] - Zk[i])
+
+        def curve(i: int, s: np.ndarray, geos: list[GeodesicResult] = geos) -> np.ndarray:
+            return geos[i].evaluate(s)
+
+        paths = {"euclidean": timed_segments(r.time, keys, straight),
+                 "riemannian": timed_segments(r.time, keys, curve)}
+        span = slice(int(keys[0]), int(keys[-1]) + 1)
+        truth, recon = r.values[span], mean[span, :nj]
+        motions = {"reconstruction": recon}
+        for name, Zp in paths.items():
+            q, clipped = clip_to_limits(model.inverse_transform(Zp)[:, :nj], lo, hi)
+            n_clipped += int(clipped.sum())
+            motions[name] = q
+            meta = {k: v for k, v in r.meta.items() if isinstance(v, (str, int, float, bool))}
+            meta.update({"source_recording": r.id, "generated": f"{name}_key_configurations"})
+            made.append(Recording(id=f"{r.id}_{name}", joint_names=r.joint_names,
+                                  time=r.time[span] - r.time[span][0], values=q, units=r.units, meta=meta))
+        task = str(r.meta.get("task", ""))
+        for name in METHODS:
+            row = {"task": task, "recording": r.id, "method": name, "features": features,
+                   "key_configurations": int(len(keys)),
+                   "mse_ground_truth": float(np.mean((motions[name] - truth) ** 2)),
+                   "mse_reconstruction": (None if name == "reconstruction"
+                                          else float(np.mean((motions[name] - recon) ** 2)))}
+            table.append(row)
+        if not example:
+            example = {"id": r.id, "task": task, "time": r.time[span] - r.time[span][0], "recorded": truth,
+                       "reconstructed": recon, "reconstructed_std": std[span, :nj],
+                       "euclidean": motions["euclidean"], "riemannian": motions["riemannian"],
+                       "key_frames": keys - keys[0], "joint_names": np.array(r.joint_names),
+                       "units": r.units.value, "n_synergies": Z.shape[1],
+                       "latent_euclidean": paths["euclidean"], "latent_riemannian": paths["riemannian"],
+                       "latent_keys": Zk}
+    example.update(_latent_map(model, codes))
+    offsets = np.cumsum([0] + [c.shape[0] for c in codes])
+    example.update({"latent_test": np.vstack(codes), "latent_test_offsets": offsets})
+    write_recordings(ctx.out / "generated.h5", made)
+    n_frames = sum(m.n_frames for m in made)
+    riem = [t for t in table if t["method"] == "riemannian"]
+    write_json(ctx.out / "generate.json", {
+        "dataset": ds, "model": model_name, "kind": "latent_paths", "features": features,
+        "n_generated": len(made), "n_with_demonstration": len(made),
+        "mse_mean": float(np.mean([t["mse_ground_truth"] for t in riem])),
+        "error_pct_mean": None, "clipped_frames_pct": 100.0 * n_clipped / max(n_frames, 1),
+        "units": recs[0].units.value, "table2": table, "geodesics": energies,
+        "geodesics_not_longer": int(sum(e["energy_geodesic"] <= e["energy_line"] * (1 + 1e-9)
+                                        for e in energies)),
+        "geodesics_converged": int(sum(e["converged"] for e in energies)),
+        "generated": [{"id": m.id, "source": m.meta["source_recording"], "kind": m.meta["generated"],
+                       "n_frames": m.n_frames} for m in made]})
+    np.savez(ctx.out / "example.npz", **example)
+    worse = [e for e in energies if e["energy_geodesic"] > e["energy_line"] * (1 + 1e-9)]
+    ctx.note(f"{len(made)} motion(s) between key configurations; {len(energies)} geodesic(s), "
+             f"{sum(e['converged'] for e in energies)} converged, {len(worse)} with more energy than "
+             "the line")

@@ -1,0 +1,113 @@
+"""Latent smoothness and regrasp rows of evaluate, for every latent synergy model (seeds 000, 001).
+
+Measured the same way for PCA, AE, VAE, CVAE and GP-LVM posture models, on the decoder mean
+restricted to the posture joints, over the region the training codes cover:
+
+- ``latent_smoothness_S`` / ``latent_smoothness_V``: seed 001's S and V on a Cartesian grid of
+  the training codes' bounding box, with the 2·d axis neighbours of every vertex (the full
+  3^d − 1 neighbourhood is :func:`synpipe.core.riemann.grid_smoothness`'s ``"full"`` option,
+  offered for d <= 4); the grid has as many vertices per axis as keep it near
+  :data:`GRID_VERTICES` in all;
+- ``posture_variation_step_0.1``: seed 000's mean posture variation between latent neighbours
+  one step of 0.1 apart (10 000 random points of the box);
+- ``regrasp_*`` (datasets with several grasp types in the test split, seed 001): the final
+  postures of the first test grasp of every type are encoded, every pair joined by a straight
+  latent line of :data:`REGRASP_STEPS` steps (a CVAE's condition interpolated alongside) and
+  decoded; the decoded trajectory is scored by its largest step over its mean step
+  (``regrasp_step_ratio``, 1 for a uniformly traversed path) and by its joint-space length over
+  the straight joint-space distance (``regrasp_path_ratio``, 1 for a straight path).
+
+For a CVAE, S, V and the posture variation are averaged over the grasp types, each with its
+own condition (one-hot type, the type's mean size).
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable
+
+import numpy as np
+
+from synpipe.core.riemann import grid_smoothness, mean_posture_variation
+from synpipe.recording import Recording
+
+GRID_VERTICES = 100_000
+REGRASP_STEPS = 50
+MAX_DIM = 8  # above this a grid with >= 3 vertices per axis is too large to decode
+
+Encode = Callable[[np.ndarray, np.ndarray | None], np.ndarray]
+Decode = Callable[[np.ndarray, np.ndarray | None], np.ndarray]
+Row = tuple[str, str, float, float]
+
+
+def _per_axis(d: int) -> int:
+    return int(min(20, max(3, np.floor(GRID_VERTICES ** (1.0 / d)))))
+
+
+def smoothness_rows(decode: Decode, Z_train: np.ndarray, nj: int,
+                    conditions: list[np.ndarray | None] | None = None) -> list[Row]:
+    """S, V and the posture variation of the training region; ``conditions``: CVAE only."""
+    d = Z_train.shape[1]
+    if d > MAX_DIM:
+        return []
+    S, V, P = [], [], []
+    for c in conditions or [None]:
+        def dec(Z: np.ndarray, c: np.ndarray | None = c) -> np.ndarray:
+            C = None if c is None else np.tile(c, (Z.shape[0], 1))
+            return decode(Z, C)[:, :nj]
+        g = grid_smoothness(dec, Z_train, n_per_axis=_per_axis(d), neighbourhood="axis")
+        S.append(g.S)
+        V.append(g.V)
+        P.append(mean_posture_variation(dec, Z_train, step=0.1))
+    return [("train", "latent_smoothness_S", float(np.mean(S)), d),
+            ("train", "latent_smoothness_V", float(np.mean(V)), d),
+            ("train", "posture_variation_step_0.1", float(np.mean(P)), d)]
+
+
+def final_postures(recs: list[Recording]) -> list[tuple[str, Recording, np.ndarray]]:
+    """(type, recording, final posture) of the first test grasp of every type (sorted)."""
+    out = []
+    for task in sorted({str(r.meta.get("task", "")) for r in recs}):
+        r = next(r for r in recs if str(r.meta.get("task", "")) == task)
+        ok = np.all(np.isfinite(r.values), axis=1)
+        if ok.any():
+            out.append((task, r, r.values[np.flatnonzero(ok)[-1]]))
+    return out
+
+
+def regrasp_rows(encode: Encode, decode: Decode, finals: list[tuple[np.ndarray, np.ndarray | None]],
+                 nj: int, d: int) -> list[Row]:
+    """Straight latent regrasps between every pair of ``finals`` (posture, condition)."""
+    if len(finals) < 2:
+        return []
+    step_ratio, path_ratio = [], []
+    s = np.linspace(0.0, 1.0, REGRASP_STEPS + 1)[:, None]
+    for (q0, c0), (q1, c1) in itertools.combinations(finals, 2):
+        z0 = encode(q0[None], None if c0 is None else c0[None])[0]
+        z1 = encode(q1[None], None if c1 is None else c1[None])[0]
+        C = None if c0 is None or c1 is None else c0 + s * (c1 - c0)
+        Q = decode(z0 + s * (z1 - z0), C)[:, :nj]
+        steps = np.linalg.norm(np.diff(Q, axis=0), axis=1)
+        chord = float(np.linalg.norm(Q[-1] - Q[0]))
+        step_ratio.append(float(steps.max() / steps.mean()) if steps.mean() > 0 else np.nan)
+        path_ratio.append(float(steps.sum() / chord) if chord > 0 else np.nan)
+    return [("test", "regrasp_step_ratio", float(np.nanmean(step_ratio)), d),
+            ("test", "regrasp_path_ratio", float(np.nanmean(path_ratio)), d),
+            ("test", "regrasp_pairs", float(len(step_ratio)), np.nan)]
+
+
+def decoded_grid(decode: Decode, Z_train: np.ndarray, nj: int, c: np.ndarray | None = None,
+                 n: int = 5) -> np.ndarray:
+    """Postures decoded from an n×n grid over the first two latent axes of the training codes'
+    bounding box, the other axes at the codes' mean (seed 001, Fig. 3); shape (n, n, nj),
+    ``[i, j]`` at the i-th value of axis 2 and the j-th of axis 1."""
+    lo, hi = Z_train.min(axis=0), Z_train.max(axis=0)
+    d = Z_train.shape[1]
+    g1 = np.linspace(lo[0], hi[0], n)
+    g2 = np.linspace(lo[1], hi[1], n) if d > 1 else np.zeros(n)
+    Z = np.tile(Z_train.mean(axis=0), (n * n, 1))
+    Z[:, 0] = np.tile(g1, n)
+    if d > 1:
+        Z[:, 1] = np.repeat(g2, n)
+    C = None if c is None else np.tile(c, (n * n, 1))
+    return decode(Z, C)[:, :nj].reshape(n, n, nj)

@@ -1,0 +1,71 @@
+"""sweep: reconstruction error against the latent dimension (seed 000, Fig. 2).
+
+For a model with a ``sweep`` section, a model of the same kind and settings is fitted on the
+training split for every latent dimension in ``sweep.dims`` and its reconstruction MSE
+(posture joints, data units², e.g. rad²) measured on the validation split.  A PCA is fitted
+once (its first k components are the k-dimensional PCA); an autoencoder or VAE is trained
+once per dimension (``sweep.epochs`` epochs each, default the model's).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from synpipe.core.features import stack_frames
+from synpipe.core.pca import PosturalSynergies
+from synpipe.engine.context import StageContext
+from synpipe.errors import StageError
+from synpipe.io.store import read_recordings
+from synpipe.recording import Recording
+from synpipe.stages._common import read_json, section, write_json
+
+KINDS = ("pca", "ae", "vae")
+
+
+def _split_frames(ctx: StageContext, assign: dict[str, str], split: str,
+                  features: str) -> tuple[np.ndarray, Recording]:
+    """The fully measured frames of a split, and its first recording."""
+    ids = sorted(k for k, v in assign.items() if v == split)
+    if not ids:
+        raise StageError(f"{ctx.vars['dataset']}: expected {split} recordings for the sweep, got none")
+    recs = read_recordings(ctx.inputs["recordings"], ids)
+    X = stack_frames(recs, features)
+    return X[np.all(np.isfinite(X), axis=1)], recs[0]
+
+
+def run(ctx: StageContext) -> None:
+    ds, model_name = ctx.vars["dataset"], ctx.vars["model"]
+    mc = section(ctx.params, f"datasets.{ds}.models.{model_name}.")
+    sc: dict[str, Any] = mc["sweep"]
+    if mc["kind"] not in KINDS:
+        raise StageError(f"{ds}/{model_name}: expected a sweep on a model of kind {', '.join(KINDS)}, "
+                         f"got {mc['kind']}")
+    assign = read_json(ctx.inputs["split"])["assignment"]
+    features = mc["features"]
+    Xtr, first = _split_frames(ctx, assign, "train", features)
+    Xval, _ = _split_frames(ctx, assign, "val", features)
+    nj = first.n_joints
+    dims = [d for d in sc["dims"] if d <= Xtr.shape[1]]
+    mse: list[float] = []
+    if mc["kind"] == "pca":
+        pca = PosturalSynergies(standardize=mc["standardize"]).fit(Xtr)
+        for d in dims:
+            mse.append(float(np.mean((pca.reconstruct(Xval, d)[:, :nj] - Xval[:, :nj]) ** 2)))
+    else:
+        from synpipe.stages._neural import CLASSES  # torch only where needed
+
+        epochs = sc["epochs"] or mc["epochs"]
+        for d in dims:
+            model = CLASSES[mc["kind"]](n_latent=d, hidden=tuple(mc["hidden"]), epochs=epochs,
+                                        seed=mc["seed"]).fit(Xtr)
+            mse.append(float(np.mean((model.reconstruct(Xval)[:, :nj] - Xval[:, :nj]) ** 2)))
+    write_json(ctx.out / "sweep.json", {
+        "dataset": ds, "model": model_name, "kind": mc["kind"], "features": features, "split": "val",
+        "dims": dims, "mse": mse, "n_train_frames": int(Xtr.shape[0]), "n_val_frames": int(Xval.shape[0]),
+        "epochs": None if mc["kind"] == "pca" else (sc["epochs"] or mc["epochs"]),
+        "units": f"{first.units.value}^2"})
+    ctx.note(f"validation MSE at {len(dims)} latent dimension(s): "
+             + ", ".join(f"{d}: {m:.3g}" for d, m in list(zip(dims, mse, strict=True))[:4])
+             + (" ..." if len(dims) > 4 else ""))

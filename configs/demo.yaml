@@ -17,8 +17,8 @@ datasets:
       pca_posvel: {kind: pca, features: posture_velocity, n_synergies: 10, standardize: true, sweep: {}}
       ae_pos:     {kind: ae, features: posture, n_synergies: 5, sweep: {epochs: 60}}
       ae_posvel:  {kind: ae, features: posture_velocity, n_synergies: 10, sweep: {epochs: 60}}
-      vae_pos:    {kind: vae, features: posture, n_synergies: 5, generate: {}}
-      vae_posvel: {kind: vae, features: posture_velocity, n_synergies: 10, generate: {}}
+      vae_pos:    {kind: vae, features: posture, n_synergies: 5, generate: {tasks: [pour, wipe]}}
+      vae_posvel: {kind: vae, features: posture_velocity, n_synergies: 10, generate: {tasks: [pour, wipe]}}
   grasps:                         # CyberGlove grasps, raw counts + two-point calibrations
     raw: data/raw/demo/grasps
     models:

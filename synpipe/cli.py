@@ -228,8 +228,9 @@ def _generate_command(doc: str) -> None:
             joints: Annotated[bool, typer.Option(
                 "--joints", help="--primitive: --start, --goal and --via are joint angles (rad)")] = False,
             out: Annotated[Path | None, typer.Option(
-                "--out", help="--primitive: .csv or .h5 file to write (default "
-                              "reports/NAME/generated/TYPE.csv)")] = None) -> None:
+                "--out", help="--primitive: file to write, .csv (a synpipe angles CSV) or .h5 (a synpipe "
+                              "store); default generated/TYPE.angles.csv in the workspace (-C), outside "
+                              "reports/, which is replaced when the report is republished")] = None) -> None:
         if primitive is None:
             _run("generate", config=config, workspace=workspace, raw=raw, name=name, force=force,
                  dry_run=dry_run, on_error=on_error, jobs=jobs, no_wait=no_wait)
@@ -245,12 +246,12 @@ def _generate_command(doc: str) -> None:
             vias = [_via_point(v) for v in via or []]
             s0 = None if start is None else _numbers(start, "--start")
             s1 = None if goal is None else _numbers(goal, "--goal")
-            if model is None or out is None:  # the report folder of the config's name
+            if model is None:  # the one export in the report folder of the config's name
                 report_dir = workspace / "reports" / _load(config, raw, name, workspace, None, None).name
-            model = model or find_primitive_export(report_dir / "models")
+                model = find_primitive_export(report_dir / "models")
             rec = primitive_trajectory(load_primitive_export(model), primitive, start=s0, goal=s1, via=vias,
                                        tau=tau, joint_space=joints)
-            path = out or report_dir / "generated" / f"{primitive}.csv"
+            path = out or workspace / "generated" / f"{primitive}.angles.csv"
             fmt = write_trajectory(path, rec)
         console.print(f"wrote {path}: {primitive} grasp, {rec.n_frames} frames over {rec.time[-1]:.3f} s "
                       f"(tau {tau:g}, {len(vias)} via-point(s), {rec.meta['clipped_frames']} frame(s) "

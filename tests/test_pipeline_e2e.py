@@ -60,11 +60,23 @@ def test_demo_outputs_exist_and_parse(demo_ws: Path) -> None:
     assert aligned and sorted(set(special)) == ["manipulation", "mfpca"]
     generating = sorted(f"{k}/{m}" for k, d in datasets.items() for m, c in d["models"].items()
                         if "generate" in c)
+    kinds_of = {k: {c.get("kind", "pca") for c in d["models"].values()} for k, d in datasets.items()}
+    # a generating model: one figure against its demonstration; a VAE's motions between key
+    # configurations: the latent map and the motions; a primitive: also its adaptation panel
+    latent_gen = [g for g in generating
+                  if datasets[g.split("/")[0]]["models"][g.split("/")[1]]["kind"] == "vae"]
+    vmps = [k for k, d in datasets.items() for c in d["models"].values() if c.get("kind") == "vmp"]
+    swept = [k for k, d in datasets.items() if any("sweep" in c for c in d["models"].values())]
+    trained = [k for k, ks in kinds_of.items() if ks & {"ae", "vae", "cvae"}]
+    gloves = [k for k in datasets if f"{k}_decoded_grid.png" in figures]
+    assert {"grasps", "glove_bag", "glove_ros2"} <= set(gloves)  # 22 glove joints: drawn from the hand model
     assert len(figures) == (4 * len(datasets) + len(retargeted) + len(aligned) + len(special)
-                            + len(generating))
+                            + len(generating) + len(latent_gen) + 4 * len(vmps) + len(swept)
+                            + len(trained) + len(gloves))
     gen = pd.read_parquet(rep / "generate.parquet")
     assert [f"{d}/{m}" for d, m in zip(gen.dataset, gen.model, strict=True)] == generating
-    assert set(gen.kind) == {"pca", "manipulation", "mfpca"} and (gen.with_demonstration > 0).all()
+    assert set(gen.kind) == {"pca", "manipulation", "mfpca", "latent_paths", "vmp"}
+    assert (gen.with_demonstration > 0).all()
     assert (gen.gen_error_pct > 0).all()
     assert ((gen.clipped_frames_pct >= 0) & (gen.clipped_frames_pct <= 100)).all()
     assert "Generated motions" in html
@@ -74,7 +86,8 @@ def test_demo_outputs_exist_and_parse(demo_ws: Path) -> None:
     assert [f"{d}_retargeted_frame.png" for d in retargeted] == [f for f in figures if "retargeted" in f]
     rt = pd.read_parquet(rep / "retarget.parquet")
     assert list(rt.dataset) == retargeted and "Retargeting" in html
-    robots = {"ub_hand_iv", "kuka_lwr4p", "kit_prosthesis"}
+    robots = {"ub_hand_iv", "kuka_lwr4p", "kit_prosthesis"}  # (vmp_*: the primitives' grasps)
+    assert rt[rt.dataset == "vmp_prosthesis"].recordings.iloc[0] > 0
     assert set(rt.robot) == robots | ({"schunk_svh_eq1", "schunk_svh_eq1_glove"} if not left_out() else set())
     assert ((rt.converged_pct >= 0) & (rt.converged_pct <= 100)).all() and (rt.frames > 0).all()
     hands = rt[rt.source == "kinect"]
@@ -88,7 +101,7 @@ def test_demo_outputs_exist_and_parse(demo_ws: Path) -> None:
     missing = m[m.value.isna()]
     assert missing.metric.str.match(r"n_synergies_for_\d+pct").all()
     neural = {k for d in datasets.values() for k, c in d["models"].items()
-              if c.get("kind") in ("ae", "vae", "cvae")}
+              if c.get("kind") in ("ae", "vae", "cvae", "gplvm")}
     assert ((missing.split != "train") | missing.model.isin(neural)).all()
     kinds = set()
     for f in (rep / "models").glob("*.json"):
@@ -104,12 +117,22 @@ def test_demo_outputs_exist_and_parse(demo_ws: Path) -> None:
         elif model["kind"] == "manipulation":
             assert model["n_synergies"] == model["n_grasp_synergies"] + model["n_manipulation_synergies"]
             assert len(model["E"]) == len(model["joint_names"])
+        elif model["kind"] == "vmp":  # a primitive per grasp type on the synergy basis
+            assert len(model["components"]) == model["n_synergies"]
+            for prim in model["primitives"].values():
+                k = prim["n_kernels"]
+                assert len(prim["weight_mean"]) == k and len(prim["weight_cov"]) == k * model["n_synergies"]
+        elif model["kind"] == "gplvm":
+            from synpipe.core.gplvm import SynergyGPLVM
+
+            gp = SynergyGPLVM.load(rep / model["weights"].split(" ")[0])
+            assert gp.n_latent == model["n_synergies"]
         else:  # ae / vae / cvae: the weights beside the description, reloadable in one call
             from synpipe.core.vae import SynergyAE
 
             net = SynergyAE.load(rep / model["weights"].split(" ")[0])
             assert net.n_latent == model["n_synergies"] and type(net).__name__.lower().endswith(model["kind"])
-    assert kinds == {"pca", "mfpca", "manipulation", "ae", "vae", "cvae"}
+    assert kinds == {"pca", "mfpca", "manipulation", "ae", "vae", "cvae", "gplvm", "vmp"}
     bim = json.loads((rep / "models" / "bimanual.pca_pos.json").read_text())
     assert bim["joint_names"][0] == "LSx_joint" and len(bim["joint_names"]) == 14
     for s in bim["synergy_ranges"]:  # min/max configurations inside the MMM limits
@@ -213,7 +236,7 @@ def test_latent_spaces_report_table2_sweep_and_smoothness(demo_ws: Path) -> None
     # PCA with every component reconstructs exactly
     assert sweep.loc[sweep.dim == 14, "pca_pos"].iloc[0] < 1e-20
     smooth = metrics[metrics.metric == "latent_smoothness_S"]
-    assert {"pca_pos3", "vae_pos", "cvae_pos"} <= set(smooth[smooth.dataset == "grasps"].model)
+    assert {"pca_pos3", "vae_pos", "cvae_pos", "gplvm_pos"} <= set(smooth[smooth.dataset == "grasps"].model)
     assert (smooth.value > 0).all()
     figures = {p.name for p in (rep / "figures").glob("*.png")}
     assert {"bimanual_latent_dimension.png", "bimanual_vae_pos_latent_map.png",

@@ -17,14 +17,14 @@ import yaml
 from typer.testing import CliRunner
 
 from synpipe.cli import app
-from synpipe.core.vmp import VMP
+from synpipe.core.vmp import VMP, trajectory_band
 from synpipe.engine.store import Store
 from synpipe.errors import StageError
 from synpipe.io.glove import CYBERGLOVE_SENSORS
 from synpipe.io.registry import read_any
 from synpipe.io.store import read_recordings
-from synpipe.recording import Recording
-from synpipe.stages._primitives import primitive_band, primitive_trajectory, write_trajectory
+from synpipe.recording import Recording, Units
+from synpipe.stages._primitives import primitive_trajectory, write_trajectory
 
 REPO = Path(__file__).resolve().parents[1]
 NAME = "vmp_test"
@@ -155,13 +155,13 @@ def test_report_tables(metrics: pd.DataFrame) -> None:
         value(metrics, "test", "vmp_error_pct.start_goal"))
 
 
-def test_primitive_band_matches_samples() -> None:
+def test_trajectory_band_matches_samples() -> None:
     rng = np.random.default_rng(0)
     p = np.linspace(0.0, 1.0, 60)
     demos = [np.column_stack([np.tanh(8 * (p - 0.5 + rng.normal(0, 0.05))) + rng.normal(0, 0.1),
                               np.sin(3 * p) * rng.uniform(0.5, 1.5)]) for _ in range(12)]
     vmp = VMP(n_kernels=8).fit(demos)
-    mean, sd = primitive_band(vmp, p)
+    mean, sd = trajectory_band(vmp, p)
     ys = np.stack([vmp.at(p, w=w) for w in vmp.sample(4000, seed=1)])
     assert np.allclose(mean, vmp.at(p)) and np.allclose(sd[[0, -1]], 0.0, atol=1e-9)
     assert np.allclose(ys.std(axis=0), sd, atol=0.05 * sd.max())
@@ -223,19 +223,26 @@ def test_cli_writes_a_trajectory(ws: Path, export: dict) -> None:
     assert r.stdout.strip().startswith(f"wrote {ws / 'x.csv'}") and len(r.stdout.strip().splitlines()) == 1
     r1 = cli_primitive(ws, "--goal", fmt(goal), "--via", f"0.5:{fmt(via)}", "--out", str(ws / "y.h5"))
     assert r1.exit_code == 0, r1.output
-    (fast,) = read_any(ws / "x.csv")  # the CSV comes back through synpipe's readers
+    assert "synpipe angles CSV" in r.stdout
+    assert (ws / "x.csv").read_text().startswith("# synpipe-angles 1\n# units: rad\n")
+    (fast,) = read_any(ws / "x.csv")  # the CSV comes back through synpipe's readers, as angles
     (slow,) = read_recordings(ws / "y.h5")
-    assert list(fast.joint_names) == export["joint_names"]
+    assert fast.meta["source_format"] == "angles_csv" and fast.units is Units.RAD
+    assert fast.n_joints == 22 and list(fast.joint_names) == export["joint_names"]
+    assert fast.meta["task"] == "tripod" and fast.meta["tau"] == 2.0 and fast.meta["via_progress"] == [0.5]
     assert fast.time[-1] == pytest.approx(p["duration"] / 2) and slow.time[-1] == pytest.approx(p["duration"])
     assert fast.time[-1] == pytest.approx(slow.time[-1] / 2)  # tau = 2 halves the duration
     prog = fast.time / fast.time[-1]
     at_via = np.array([np.interp(0.5, prog, fast.values[:, j]) for j in range(22)])
     assert np.allclose(at_via, decode(export, np.round(via, 6)), atol=2e-3)  # it passes the via-point
     assert np.allclose(fast.values[-1], decode(export, np.round(goal, 6)), atol=1e-9)
-    # the default output: reports/NAME/generated/TYPE.csv
+    # the default output: generated/TYPE.angles.csv in the workspace, not in the report folder
+    # (which is replaced when the report is republished)
     r2 = cli_primitive(ws, "--tau", "1.5")
     assert r2.exit_code == 0, r2.output
-    assert (ws / "reports" / NAME / "generated" / "tripod.csv").is_file()
+    (default,) = read_any(ws / "generated" / "tripod.angles.csv")
+    assert default.id == "tripod" and default.units is Units.RAD and default.n_joints == 22
+    assert not (ws / "reports" / NAME / "generated").exists()
 
 
 @pytest.mark.parametrize(("args", "match"), [
@@ -272,8 +279,9 @@ def test_primitive_trajectory_in_joint_space(export: dict, tmp_path: Path) -> No
     with pytest.raises(StageError, match="--via: expected via-points at distinct phases"):
         primitive_trajectory(export, "power_sphere", via=[(0.3, [0.0] * 6), (0.3, [0.1] * 6)])
     odd = Recording(id="x", joint_names=("a", "b"), time=np.arange(3.0), values=np.zeros((3, 2)))
-    with pytest.raises(StageError, match="--out: expected a .h5 file for joints"):
-        write_trajectory(tmp_path / "x.csv", odd)
+    assert write_trajectory(tmp_path / "x.csv", odd).startswith("synpipe angles CSV")  # any joint names
+    (back,) = read_any(tmp_path / "x.csv")
+    assert back.joint_names == ("a", "b") and back.units is Units.RAD and back.n_frames == 3
     write_trajectory(tmp_path / "x.h5", odd)
     assert read_recordings(tmp_path / "x.h5")[0].n_frames == 3
     assert not list(tmp_path.glob(".*.tmp"))  # written through a temporary file, renamed into place

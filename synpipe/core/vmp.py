@@ -78,7 +78,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from synpipe.errors import StageError
 
-__all__ = ["VMP", "error_pct", "kernel_sweep", "via_point_from_joints"]
+__all__ = ["VMP", "error_pct", "goal_from_size", "kernel_sweep", "trajectory_band", "via_point_from_joints"]
 
 Array = NDArray[np.float64]
 #: A via-point: (progress in [0, 1], synergy values, shape (n_dims,)).
@@ -626,3 +626,55 @@ def kernel_sweep(demos: Sequence[ArrayLike], n_kernels: Sequence[int], *, width:
         rep = np.concatenate([vmp.reproduce(c, n_via=n_via) for c in checked])
         out[i] = error_pct(rep, ref, pk) if pk > 0 else np.nan
     return out
+
+
+def goal_from_size(sizes: Sequence[float], goals: np.ndarray) -> dict[str, Any] | None:
+    """The least-squares line ``goal = intercept + slope * size`` of a grasp type's final synergy points
+    ``goals`` (n, d) on its object sizes (n,), per synergy, to adapt the goal to an object size;
+    None with fewer than two distinct (finite) sizes."""
+    x = np.asarray(sizes, dtype=np.float64)
+    if np.unique(x[np.isfinite(x)]).size < 2 or not np.all(np.isfinite(x)):
+        return None
+    A = np.column_stack([np.ones_like(x), x])
+    coef, *_ = np.linalg.lstsq(A, goals, rcond=None)
+    resid = goals - A @ coef
+    return {"intercept": coef[0].tolist(), "slope": coef[1].tolist(),
+            "object_size_m": sorted(set(x.tolist())),
+            "residual_rms": np.sqrt(np.mean(resid ** 2, axis=0)).tolist()}
+
+
+def trajectory_band(vmp: VMP, progress: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and standard deviation of the primitive at its mean start and goal.
+
+    With start and goal fixed the trajectory is affine in the weights,
+    ``y_j(p) = c_j(p) + a(p)^T w_j`` (``a`` = the kernels less their straight-line interpolation
+    between the two ends, which the elementary trajectory absorbs), so under the weights' Gaussian
+    ``Var y_j(p) = a(p)^T Sigma_jj a(p)`` exactly, with ``Sigma_jj`` the covariance of synergy j's
+    column of weights.  ``a`` is read off the primitive itself, one kernel at a time.
+
+    Parameters
+    ----------
+    vmp : VMP
+        Fitted.
+    progress : ndarray, shape (n,)
+        In [0, 1].
+
+    Returns
+    -------
+    mean, sd : ndarray, shape (n, n_dims)
+    """
+    p = np.asarray(progress, dtype=np.float64)
+    W = vmp.weight_mean_
+    K, d = W.shape
+    mean = vmp.at(p)
+    a = np.empty((p.shape[0], K))
+    for kk in range(K):
+        dW = W.copy()
+        dW[kk] += 1.0
+        a[:, kk] = (vmp.at(p, w=dW) - mean)[:, 0]
+    var = np.empty((p.shape[0], d))
+    cov = vmp.weight_cov_
+    for j in range(d):
+        S = cov[j::d, j::d]
+        var[:, j] = np.einsum("nk,kl,nl->n", a, S, a)
+    return mean, np.sqrt(np.clip(var, 0.0, None))

@@ -303,7 +303,8 @@ def _bimanual_one(seed: int, size: DemoSize, index: int,
     phi, warp = _time_warp(rng, tau)
     scale = 1.0 + rng.normal(0.0, 0.12, LATENT_DIM)
     z = model.latent(task, phi, scale)
-    q = model.decode(z, subject) + rng.normal(0.0, _BIMANUAL_NOISE_RAD, (n, model.lo.size))
+    clean = model.decode(z, subject)
+    q = clean + rng.normal(0.0, _BIMANUAL_NOISE_RAD, (n, model.lo.size))
     q = np.clip(q, model.lo, model.hi)
     dropped = _drop(rng, n, 0, 3)
     keep = np.setdiff1d(np.arange(n), dropped)
@@ -317,7 +318,8 @@ def _bimanual_one(seed: int, size: DemoSize, index: int,
              "object": obj, "repetition": rep, "duration_s": (n - 1) / RATE_HZ,
              "n_frames": int(keep.size), "dropped_frames": dropped.tolist(),
              "latent_scale": scale.tolist(), "time_warp": warp,
-             "phase": phi[keep], "latent": z[keep]}
+             "phase": phi[keep], "latent": z[keep],
+             "annotation": segment_annotation(keep / RATE_HZ, np.clip(clean, model.lo, model.hi)[keep])}
     return rec, attrs
 
 
@@ -566,23 +568,41 @@ def subject_calibration(subject: str, seed: int = 0) -> np.ndarray:
 # ---------------------------------------------------------------------- writing
 
 
-#: Phase boundaries of the bimanual segments (reach, two halves of the action, retract):
-#: the key configurations of seed 000, V-C are the postures at these phases.
-BIMANUAL_SEGMENTS: tuple[tuple[float, str], ...] = ((0.2, "reach"), (0.5, "act_1"), (0.8, "act_2"),
-                                                    (1.0, "retract"))
-
-
-def segment_annotation(phase: np.ndarray) -> str:
+def segment_annotation(time: np.ndarray, posture: np.ndarray) -> str:
     """The interval annotation (ltaquet format, 1-based inclusive frames) of a bimanual motion.
 
-    A segment ends at the last frame whose phase is below its boundary (the last one at the
-    last frame), so the segments tile the recording.
+    The known segmentation, like the real glove logs' (``.rest``, ``reach``, ``.grasp``, ...):
+    the noise-free joint angles of the ground truth (``posture``, shape (n_frames, n_joints),
+    before sensor noise) are cut into ``move`` runs and ``.hold`` runs, a frame holding where
+    the joint speed ‖dq/dt‖ is below 15 % of its peak; runs shorter than 5 % of the recording
+    join the run before them.  A move is cut again where it reverses (a wiping or stirring
+    stroke): at the local minima of the speed whose prominence is at least 20 % of the peak,
+    4 % of the recording apart and from the move's ends.  The key configurations of seed 000,
+    V-C are the postures at the cuts.
     """
-    lines, first = ["# interval   annotation"], 1
-    for bound, label in BIMANUAL_SEGMENTS:
-        last = phase.size if bound >= 1.0 else max(first, int(np.searchsorted(phase, bound)))
-        lines.append(f"{first:4d} {last:4d}    {label}")
-        first = last + 1
+    from scipy.signal import find_peaks
+
+    speed = np.linalg.norm(np.gradient(posture, time, axis=0), axis=1)
+    n = speed.size
+    holding = speed < 0.15 * speed.max()
+    cuts = [0] + [i for i in range(1, n) if holding[i] != holding[i - 1]] + [n]
+    runs = [(a, b, bool(holding[a])) for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
+    merged: list[list[Any]] = []
+    for a, b, hold in runs:
+        if merged and (b - a < 0.05 * n or merged[-1][2] == hold):
+            merged[-1][1] = b
+        else:
+            merged.append([a, b, hold])
+    gap = max(1, int(0.04 * n))
+    reversals, _ = find_peaks(-speed, prominence=0.2 * speed.max(), distance=gap)
+    pieces: list[tuple[int, int, bool]] = []
+    for a, b, hold in merged:
+        inner = [] if hold else [int(c) for c in reversals if a + gap <= c <= b - gap]
+        bounds = [a, *inner, b]
+        pieces += [(x, y, hold) for x, y in zip(bounds[:-1], bounds[1:], strict=True)]
+    lines = ["# interval   annotation"]
+    for a, b, hold in pieces:
+        lines.append(f"{a + 1:4d} {b:4d}    {'.hold' if hold else 'move'}")
     return "\n".join(lines) + "\n"
 
 
@@ -594,7 +614,7 @@ def _write_bimanual_chunk(out_dir: Path, size: DemoSize, seed: int,
         write_mmm(out_dir / attrs["file"], rec, task=attrs["task"], obj=attrs["object"],
                   repetition=attrs["repetition"])
         annot = (out_dir / attrs["file"]).with_name(f"{attrs['id']}_annot.txt")
-        atomic_write_text(annot, segment_annotation(attrs["phase"]))
+        atomic_write_text(annot, attrs["annotation"])
         done.append(_jsonable(attrs))
     return done
 
@@ -727,8 +747,8 @@ synergy models, DTW alignment and movement primitives have real structure to rec
 
 - `bimanual/<subject>_<task>_<rep>.xml`: {n_bi} bimanual arm motions, legacy MMM XML,
   14 arm joints ({", ".join(MMM_ARM_JOINTS)}), rad, 100 Hz; beside each, its segment
-  annotation `<subject>_<task>_<rep>_annot.txt` (reach, act_1, act_2, retract, ending at
-  the phases 0.2, 0.5, 0.8, 1 of the motion; the real glove logs' interval format).
+  annotation `<subject>_<task>_<rep>_annot.txt` (`move` and `.hold` runs of the noise-free
+  joint angles; the real glove logs' interval format).
   Tasks: {", ".join(f"{t} ({BIMANUAL_TASKS[t]})" for t in lay.tasks)};
   subjects {", ".join(lay.bi_subjects)}; {lay.bi_reps} repetitions each;
   durations {lay.bi_duration[0]:g}..{lay.bi_duration[1]:g} s.

@@ -116,7 +116,7 @@ def posture_grid_figure(grids: Mapping[str, np.ndarray], path: Path, title: str,
     Fig. 3)."""
     models = sorted(grids)
     n = grids[models[0]].shape[0]
-    fig = plt.figure(figsize=(3.3 * len(models), 3.5))
+    fig = plt.figure(figsize=(3.3 * len(models), 3.9))
     sub = fig.subfigures(1, len(models), squeeze=False)[0]
     for sf, model in zip(sub, models, strict=True):
         axes = sf.subplots(n, n)
@@ -128,7 +128,7 @@ def posture_grid_figure(grids: Mapping[str, np.ndarray], path: Path, title: str,
                 ax.set_xlim(-0.06, 0.13)
                 ax.set_ylim(-0.07, 0.10)
                 ax.axis("off")
-        sf.suptitle(model, fontsize=9)
-    fig.suptitle(title, fontsize=9, y=1.0)
+        sf.suptitle(model, fontsize=9, y=0.94)
+    fig.suptitle(title, fontsize=10, y=1.04)
     fig.savefig(path, dpi=dpi, metadata={"Software": None}, bbox_inches="tight")
     plt.close(fig)

@@ -129,7 +129,7 @@ def motion_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:
             for s in sorted(summaries, key=lambda d: (d["dataset"], d["model"]))
             if s["kind"] == "latent_paths" for t in s["table2"]]
     cols = ["dataset", "model", "features", "task", "recording", "method", "key_configurations",
-            "mse_ground_truth", "mse_reconstruction"]
+            "mse_ground_truth", "mse_reconstruction", "error_pct_ground_truth"]
     return pd.DataFrame(rows, columns=cols)
 
 

@@ -130,9 +130,10 @@ def generate_latent(ctx: StageContext, model: SynergyAE, recs: list[Recording], 
                                   time=r.time[span] - r.time[span][0], values=q, units=r.units, meta=meta))
         task = str(r.meta.get("task", ""))
         for name in METHODS:
+            mse = float(np.mean((motions[name] - truth) ** 2))
             row = {"task": task, "recording": r.id, "method": name, "features": features,
-                   "key_configurations": int(len(keys)),
-                   "mse_ground_truth": float(np.mean((motions[name] - truth) ** 2)),
+                   "key_configurations": int(len(keys)), "mse_ground_truth": mse,
+                   "error_pct_ground_truth": float(100 * np.sqrt(mse) / np.max(np.abs(truth))),
                    "mse_reconstruction": (None if name == "reconstruction"
                                           else float(np.mean((motions[name] - recon) ** 2)))}
             table.append(row)
@@ -153,8 +154,10 @@ def generate_latent(ctx: StageContext, model: SynergyAE, recs: list[Recording], 
     write_json(ctx.out / "generate.json", {
         "dataset": ds, "model": model_name, "kind": "latent_paths", "features": features,
         "n_generated": len(made), "n_with_demonstration": len(made),
+        # the generated (Riemannian) motions against their demonstrations
         "mse_mean": float(np.mean([t["mse_ground_truth"] for t in riem])),
-        "error_pct_mean": None, "clipped_frames_pct": 100.0 * n_clipped / max(n_frames, 1),
+        "error_pct_mean": float(np.mean([t["error_pct_ground_truth"] for t in riem])),
+        "clipped_frames_pct": 100.0 * n_clipped / max(n_frames, 1),
         "units": recs[0].units.value, "table2": table, "geodesics": energies,
         "geodesics_not_longer": int(sum(e["energy_geodesic"] <= e["energy_line"] * (1 + 1e-9)
                                         for e in energies)),

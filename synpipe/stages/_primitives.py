@@ -86,17 +86,16 @@ import numpy as np
 from synpipe.core.generate import clip_to_limits
 from synpipe.core.metrics import metric_names
 from synpipe.core.pca import PosturalSynergies, n_for_variance, reconstruction_curve
-from synpipe.core.vmp import VMP, error_pct, via_point_from_joints
+from synpipe.core.vmp import VMP, error_pct, goal_from_size, trajectory_band, via_point_from_joints
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
-from synpipe.fsutil import atomic_write_text
 from synpipe.io.store import read_recordings, write_recordings
 from synpipe.recording import Recording, Units, group_of
 from synpipe.stages._common import read_json, read_limits, write_json
 from synpipe.stages._metrics import metrics_frame
 
 __all__ = ["EXPORT_FORMAT", "evaluate_vmp", "find_primitive_export", "fit_vmp", "generate_vmp",
-           "load_primitive_export", "primitive_band", "primitive_trajectory", "write_trajectory"]
+           "load_primitive_export", "primitive_trajectory", "write_trajectory"]
 
 #: ``format`` of the exported ``model.json``.
 EXPORT_FORMAT = "synpipe-synergy-primitives/1"
@@ -188,19 +187,6 @@ class _Space:
         return out
 
 
-def _goal_line(sizes: Sequence[float], goals: np.ndarray) -> dict[str, Any] | None:
-    """Least squares ``goal = intercept + slope * size`` per synergy (None: < 2 distinct sizes)."""
-    x = np.asarray(sizes, dtype=np.float64)
-    if np.unique(x[np.isfinite(x)]).size < 2 or not np.all(np.isfinite(x)):
-        return None
-    A = np.column_stack([np.ones_like(x), x])
-    coef, *_ = np.linalg.lstsq(A, goals, rcond=None)
-    resid = goals - A @ coef
-    return {"intercept": coef[0].tolist(), "slope": coef[1].tolist(),
-            "object_size_m": sorted(set(x.tolist())),
-            "residual_rms": np.sqrt(np.mean(resid ** 2, axis=0)).tolist()}
-
-
 def _rate_hz(recs: Sequence[Recording]) -> float:
     steps = np.concatenate([np.diff(np.asarray(r.time, dtype=np.float64)) for r in recs if r.n_frames > 1])
     return float(1.0 / np.median(steps)) if steps.size else 100.0
@@ -244,7 +230,7 @@ def fit_vmp(ctx: StageContext, mc: dict[str, Any]) -> None:
             "sampling": len(group) >= 2,
             "demonstrations": [r.id for r in group],
             "demonstration_object_size_m": [None if not math.isfinite(s) else s for s in sizes],
-            "goal_from_object_size": _goal_line(sizes, np.stack([d[-1] for d in demos])),
+            "goal_from_object_size": goal_from_size(sizes, np.stack([d[-1] for d in demos])),
         }
         if len(group) < 2:
             ctx.note(f"{gtype}: a single training demonstration; its primitive cannot be sampled")
@@ -284,43 +270,6 @@ def fit_vmp(ctx: StageContext, mc: dict[str, Any]) -> None:
 
 
 # ----------------------------------------------------------------------------- evaluate
-
-
-def primitive_band(vmp: VMP, progress: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Mean and standard deviation of the primitive at its mean start and goal.
-
-    With start and goal fixed the trajectory is affine in the weights,
-    ``y_j(p) = c_j(p) + a(p)^T w_j`` (``a`` = the kernels less their straight-line interpolation
-    between the two ends, which the elementary trajectory absorbs), so under the weights' Gaussian
-    ``Var y_j(p) = a(p)^T Sigma_jj a(p)`` exactly, with ``Sigma_jj`` the covariance of synergy j's
-    column of weights.  ``a`` is read off the primitive itself, one kernel at a time.
-
-    Parameters
-    ----------
-    vmp : VMP
-        Fitted.
-    progress : ndarray, shape (n,)
-        In [0, 1].
-
-    Returns
-    -------
-    mean, sd : ndarray, shape (n, n_dims)
-    """
-    p = np.asarray(progress, dtype=np.float64)
-    W = vmp.weight_mean_
-    K, d = W.shape
-    mean = vmp.at(p)
-    a = np.empty((p.shape[0], K))
-    for kk in range(K):
-        dW = W.copy()
-        dW[kk] += 1.0
-        a[:, kk] = (vmp.at(p, w=dW) - mean)[:, 0]
-    var = np.empty((p.shape[0], d))
-    cov = vmp.weight_cov_
-    for j in range(d):
-        S = cov[j::d, j::d]
-        var[:, j] = np.einsum("nk,kl,nl->n", a, S, a)
-    return mean, np.sqrt(np.clip(var, 0.0, None))
 
 
 def _pool(parts: Sequence[tuple[np.ndarray, np.ndarray]], peak: float) -> float:
@@ -521,7 +470,7 @@ def _band_arrays(prims: Mapping[str, VMP], train: Mapping[str, list[Item]],
         for j, (_, s, _) in enumerate(train.get(t, [])):
             src = np.linspace(0.0, 1.0, s.shape[0])
             demos[i, j] = np.column_stack([np.interp(p, src, s[:, c]) for c in range(d)])
-        mean[i], sd[i] = primitive_band(prims[t], p)
+        mean[i], sd[i] = trajectory_band(prims[t], p)
     return {"band_types": np.array(types), "band_progress": p, "band_demos": demos, "band_mean": mean,
             "band_sd": sd, "band_duration": np.array([prims[t].duration_ for t in types])}
 
@@ -787,13 +736,12 @@ def primitive_trajectory(export: Mapping[str, Any], grasp_type: str, *,
 def write_trajectory(path: Path, rec: Recording) -> str:
     """Write a generated trajectory atomically; the format by suffix; returns its name.
 
-    ``.csv``: a header ``time_s,<joint names>`` and one row per frame (shortest round-trip
-    decimals) -- the layout synpipe's ``raw_glove_table`` reader reads back (it labels the values
-    ``counts``, since the layout carries no units; they are the joint angles in rad).  Only for
-    joints that reader knows by name (the CyberGlove sensors).  ``.h5``: a synpipe recording store
-    (:func:`synpipe.io.store.write_recordings`), units and metadata kept.
+    ``.csv`` (conventionally ``<name>.angles.csv``; any ``.csv`` name is written as given): a
+    synpipe angles CSV (:func:`synpipe.io.angles.write_angles_csv`) -- units, joint names, exact
+    values and the generation metadata, read back by every synpipe reader front door.  ``.h5``: a
+    synpipe recording store (:func:`synpipe.io.store.write_recordings`), units and metadata kept.
     """
-    from synpipe.io.cyberglove import sensor_name
+    from synpipe.io.angles import write_angles_csv
 
     path = Path(path)
     suffix = path.suffix.lower()
@@ -801,15 +749,8 @@ def write_trajectory(path: Path, rec: Recording) -> str:
         raise StageError(f"--out: expected a .csv or .h5 file, got {path.name!r}")
     path.parent.mkdir(parents=True, exist_ok=True)
     if suffix == ".csv":
-        unknown = [j for j in rec.joint_names if sensor_name(j) is None]
-        if unknown:
-            raise StageError(f"--out: expected a .h5 file for joints synpipe's CSV reader does not know "
-                             f"({unknown[0]}), got {path.name!r}")
-        lines = [",".join(("time_s", *rec.joint_names))]
-        lines += [",".join(repr(float(x)) for x in (t, *row))
-                  for t, row in zip(rec.time.tolist(), rec.values.tolist(), strict=True)]
-        atomic_write_text(path, "\n".join(lines) + "\n")
-        return "csv (time_s + joint angles in rad)"
+        write_angles_csv(path, rec)
+        return f"synpipe angles CSV (time_s + {rec.n_joints} joint values in {rec.units.value})"
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
     try:

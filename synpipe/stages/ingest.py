@@ -87,14 +87,14 @@ def recording_stem(rel: Path, root_name: str) -> str:
     """Recording id from a path relative to the raw folder: folders joined by ``__``.
 
     Only the last suffix is dropped, and the double suffixes synpipe writes
-    (``.glove.csv``, ``.hand.csv``), so ``take.1.xml`` and ``take.2.xml`` stay apart.
+    (``.glove.csv``, ``.hand.csv``, ``.angles.csv``), so ``take.1.xml`` and ``take.2.xml`` stay apart.
     A ROS 2 bag (``<folder>/metadata.yaml``) is named after its folder.
     """
     if rel.name == "metadata.yaml":
         parts = list(rel.parent.parts) or [root_name]
     else:
         name = rel.name
-        for double in (".glove.csv", ".hand.csv", ".kinect.csv"):
+        for double in (".glove.csv", ".hand.csv", ".kinect.csv", ".angles.csv"):
             if name.lower().endswith(double):
                 name = name[: -len(double)]
                 break

@@ -301,20 +301,23 @@ def test_demo_size_values() -> None:
         DemoSize("huge")
 
 
-def test_bimanual_segment_annotations_tile_each_motion_at_the_known_phases(small_dir: Path,
-                                                                           bimanual: list) -> None:
-    from synpipe.demo.corpus import BIMANUAL_SEGMENTS
+def test_bimanual_segment_annotations_are_its_move_and_hold_runs(small_dir: Path, bimanual: list) -> None:
     from synpipe.stages.ingest import read_file
 
     root = small_dir / "bimanual"
-    for rec, attrs in bimanual[:4]:
+    hold_speed, move_speed = [], []
+    for rec, _ in bimanual:
         recs, kind = read_file(root / f"{rec.id}.xml", root=root, fmt=None, joints=None, options={})
         assert kind == "recording"
         segs = recs[0].meta["segments"]
-        assert [s["label"] for s in segs] == [lab for _, lab in BIMANUAL_SEGMENTS]
         assert segs[0]["start"] == 0 and segs[-1]["end"] == rec.n_frames
         assert all(a["end"] == b["start"] for a, b in zip(segs, segs[1:], strict=False))
-        phase = np.asarray(attrs["phase"])
-        for s, (bound, _) in zip(segs[:-1], BIMANUAL_SEGMENTS[:-1], strict=False):
-            assert phase[s["end"] - 1] < bound <= phase[s["end"]]  # ends at the phase boundary
-            assert s["end_s"] == pytest.approx(rec.time[s["end"] - 1])
+        labels = [s["label"] for s in segs]
+        assert set(labels) <= {"move", ".hold"}
+        assert all(a != b or a == "move" for a, b in zip(labels, labels[1:], strict=False))
+        assert all(s["start_s"] == pytest.approx(rec.time[s["start"]]) for s in segs)
+        speed = np.linalg.norm(np.gradient(rec.values, rec.time, axis=0), axis=1)
+        for s in segs:
+            (hold_speed if s["label"] == ".hold" else move_speed).append(speed[s["start"]:s["end"]].mean())
+    assert len(hold_speed) >= len(bimanual)  # the motions do pause
+    assert np.median(hold_speed) < 0.5 * np.median(move_speed)

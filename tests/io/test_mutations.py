@@ -23,6 +23,7 @@ GENERATORS = [
     ("mutations_cyberglove", "mutations_cyberglove"),
     ("mutations_kinect_mvnx", "mutations_kinect_mvnx"),
     ("mutations_bag_mmm", "mutations_bag_mmm"),
+    ("mutations_angles_csv", "mutations_angles_csv"),
 ]
 MIN_CASES = 200  # the issue asks for at least 200 across the formats
 

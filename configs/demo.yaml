@@ -29,7 +29,7 @@ datasets:
       pca_pos3:   {kind: pca, features: posture, n_synergies: 3}
       vae_pos:    {kind: vae, features: posture, n_synergies: 3}
       gplvm_pos:  {kind: gplvm, features: posture, n_synergies: 3, epochs: 100}
-      cvae_pos:   {kind: cvae, features: posture, n_synergies: 3}
+      cvae_pos:   {kind: cvae, features: posture, n_synergies: 3, generate: {}}   # postures by type, size
       # seed 002: a via-point movement primitive per grasp type on the trajectories of 6 PCA
       # synergies (20 kernels); `generate` adapts them (start, goal, via-points, tau)
       vmp:        {kind: vmp, n_synergies: 6, n_kernels: 20, generate: {}}

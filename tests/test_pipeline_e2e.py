@@ -75,7 +75,7 @@ def test_demo_outputs_exist_and_parse(demo_ws: Path) -> None:
                             + len(trained) + len(gloves))
     gen = pd.read_parquet(rep / "generate.parquet")
     assert [f"{d}/{m}" for d, m in zip(gen.dataset, gen.model, strict=True)] == generating
-    assert set(gen.kind) == {"pca", "manipulation", "mfpca", "latent_paths", "vmp"}
+    assert set(gen.kind) == {"pca", "manipulation", "mfpca", "latent_paths", "vmp", "cvae_postures"}
     assert (gen.with_demonstration > 0).all()
     assert (gen.gen_error_pct > 0).all()
     assert ((gen.clipped_frames_pct >= 0) & (gen.clipped_frames_pct <= 100)).all()

@@ -644,8 +644,19 @@ class SynergyAE(TransformerMixin, BaseEstimator):
         return np.asarray(self.decode_mean_std(Z, c)[1] ** -2.0)
 
     def inverse_transform(self, Z: np.ndarray, c: np.ndarray | None = None) -> np.ndarray:
-        """Postures (decoder means) in data units, shape (n_samples, n_features)."""
-        return self.decode_mean_std(Z, c)[0]
+        """Postures (decoder means) in data units, shape (n_samples, n_features).
+
+        The mean network only: the RBF standard deviation (:meth:`decode_mean_std`) is not
+        evaluated, which makes decoding the many points of the smoothness measures several
+        times faster.
+        """
+        check_is_fitted(self, "network_")
+        Zm, C = self._check_z(Z, c)
+        t = self._tensors()
+        with torch.no_grad():
+            cs = None if C is None else self._std_c(self._t(C))
+            mu = self.network_.decode(self._t(Zm), cs) * t["scale"] + t["mean"]
+        return np.asarray(mu.cpu().double().numpy())
 
     def reconstruct(self, X: np.ndarray, c: np.ndarray | None = None) -> np.ndarray:
         """``inverse_transform(transform(X))``, shape (n_samples, n_features)."""

@@ -30,7 +30,7 @@ import torch
 from synpipe.core.features import frames_from_recording
 from synpipe.core.generate import clip_to_limits, key_frames, timed_segments
 from synpipe.core.riemann import GeodesicResult, curve_energy, geodesic, log_volume, straight_line
-from synpipe.core.vae import SynergyAE
+from synpipe.core.vae import SynergyAE, SynergyCVAE
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
 from synpipe.io.store import write_recordings
@@ -38,6 +38,7 @@ from synpipe.recording import Recording
 from synpipe.stages._common import write_json
 
 METHODS = ("reconstruction", "euclidean", "riemannian")
+CVAE_SAMPLES = 10  # postures generated per requested (type, size)
 # The fixed-point solver: relative residual 1e-6 (a geodesic to well within the curve's
 # discretisation), at most 300 iterations; a pair that does not converge (a long path through a
 # strongly curved region) is polished by minimising the discretised energy from the best
@@ -169,3 +170,60 @@ def generate_latent(ctx: StageContext, model: SynergyAE, recs: list[Recording], 
     ctx.note(f"{len(made)} motion(s) between key configurations; {len(energies)} geodesic(s), "
              f"{sum(e['converged'] for e in energies)} converged, {len(worse)} with more energy than "
              "the line")
+
+
+def generate_conditional(ctx: StageContext, model: SynergyCVAE, recs: list[Recording], categories: list[str],
+                         lo: np.ndarray, hi: np.ndarray, n: int = CVAE_SAMPLES) -> None:
+    """Postures of a requested grasp type and size from a conditional VAE (seed 001).
+
+    For every test grasp of a type the model knows, its own type and grasp size
+    (:func:`~synpipe.stages._neural.grasp_size`) are requested, ``n`` postures decoded from
+    latent draws z ~ N(0, I) (:meth:`SynergyCVAE.generate`, seeded by the grasp's index) and
+    compared with the grasp's final posture: the MSE of their mean and their spread, and, where
+    the joints have a hand model, the grasp size the generated postures have against the size
+    requested.  The postures are written as one recording per grasp (frame i = sample i).
+    """
+    from synpipe.stages._neural import conditions, hand_grasp_size  # the CVAE's own conditioning
+
+    ds, model_name = ctx.vars["dataset"], ctx.vars["model"]
+    rows: list[dict[str, Any]] = []
+    made: list[Recording] = []
+    finals: list[np.ndarray] = []
+    n_clipped = 0
+    grasps = [r for r in recs if str(r.meta.get("task", "")) in categories and "manipulation" not in r.meta]
+    for i, r in enumerate(grasps):
+        ok = np.flatnonzero(np.all(np.isfinite(r.values), axis=1))
+        if not ok.size:
+            continue
+        final = r.values[ok[-1]]
+        c = conditions([r], [1], categories)[0]
+        Q, clipped = clip_to_limits(model.generate(c, n, seed=i), lo, hi)
+        n_clipped += int(clipped.sum())
+        meta = {k: v for k, v in r.meta.items() if isinstance(v, (str, int, float, bool))}
+        meta.update({"source_recording": r.id, "generated": "cvae_postures", "requested_size": float(c[-1])})
+        made.append(Recording(id=f"{r.id}_cvae", joint_names=r.joint_names,
+                              time=np.arange(n, dtype=np.float64), values=Q, units=r.units, meta=meta))
+        finals.append(final)
+        mse = float(np.mean((Q.mean(axis=0) - final) ** 2))
+        sizes = [s for q in Q if (s := hand_grasp_size(q, r.joint_names, r.units, r.meta)) is not None]
+        rows.append({"id": made[-1].id, "source": r.id, "kind": "cvae_postures",
+                     "task": str(r.meta.get("task", "")), "n_frames": n, "clipped_frames": int(clipped.sum()),
+                     "mse": mse, "error_pct": float(100 * np.sqrt(mse) / np.max(np.abs(final))),
+                     "spread_rad": float(np.sqrt(np.mean(Q.var(axis=0)))), "requested_size": float(c[-1]),
+                     "achieved_size": float(np.mean(sizes)) if sizes else None})
+    if not rows:
+        raise StageError(f"{ds}/{model_name}: expected test grasps of the model's types "
+                         f"({', '.join(categories)}), got none")
+    write_recordings(ctx.out / "generated.h5", made)
+    size_err = [abs(r["achieved_size"] - r["requested_size"]) for r in rows if r["achieved_size"] is not None]
+    write_json(ctx.out / "generate.json", {
+        "dataset": ds, "model": model_name, "kind": "cvae_postures", "n_generated": len(made),
+        "n_with_demonstration": len(rows), "mse_mean": float(np.mean([r["mse"] for r in rows])),
+        "error_pct_mean": float(np.mean([r["error_pct"] for r in rows])),
+        "clipped_frames_pct": 100.0 * n_clipped / max(n * len(made), 1), "units": recs[0].units.value,
+        "size_error_mean_m": float(np.mean(size_err)) if size_err else None, "generated": rows})
+    np.savez(ctx.out / "example.npz", id=made[0].meta["source_recording"], time=made[0].time,
+             recorded=np.tile(finals[0], (n, 1)), reconstructed=made[0].values,
+             joint_names=np.array(made[0].joint_names), n_synergies=-1, units=made[0].units.value)
+    ctx.note(f"{len(made)} test grasp(s): {n} postures each for their type and size"
+             + (f"; mean grasp-size error {1000 * np.mean(size_err):.1f} mm" if size_err else ""))

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import io
 import json
+from collections.abc import Mapping
 from typing import Any
 
 import h5py
@@ -48,16 +49,25 @@ def new_model(kind: str, k: int, mc: dict[str, Any], epochs: int | None = None,
     return CLASSES[kind](n_latent=k, hidden=tuple(mc["hidden"]), epochs=n, seed=mc["seed"], progress=progress)
 
 
+def hand_grasp_size(q: np.ndarray, joint_names: tuple[str, ...], units: Units,
+                    meta: Mapping[str, Any]) -> float | None:
+    """The thumb–index fingertip distance (m) of one posture by forward kinematics of the glove hand
+    model (:mod:`synpipe.demo.hand_model`, scaled by ``hand_length_m`` when the metadata has it);
+    None when the joints are not the 22 CyberGlove joints in rad (no hand model)."""
+    if tuple(joint_names) != tuple(CYBERGLOVE_SENSORS) or units is not Units.RAD:
+        return None
+    length = float(meta.get("hand_length_m", HAND_LENGTH_M))
+    tips = fingertips_from_glove_angles(np.asarray(q, dtype=np.float64)[None], hand_length_m=length)[0]
+    return float(np.linalg.norm(tips[0] - tips[1]))
+
+
 def grasp_size(r: Recording) -> float:
-    """The grasp size of a recording, m (seed 001): the thumb–index fingertip distance of its final
-    posture by forward kinematics of the hand model where one exists (the 22 CyberGlove joints in
-    rad, :mod:`synpipe.demo.hand_model`, scaled by ``hand_length_m`` when the metadata has it),
-    else ``object_size_m`` from the metadata."""
-    ok = np.all(np.isfinite(r.values), axis=1)
-    if tuple(r.joint_names) == tuple(CYBERGLOVE_SENSORS) and r.units is Units.RAD and ok.any():
-        length = float(r.meta.get("hand_length_m", HAND_LENGTH_M))
-        tips = fingertips_from_glove_angles(r.values[np.flatnonzero(ok)[-1:]], hand_length_m=length)[0]
-        return float(np.linalg.norm(tips[0] - tips[1]))
+    """The grasp size of a recording, m (seed 001): :func:`hand_grasp_size` of its final posture
+    where the joints have a hand model, else ``object_size_m`` from the metadata."""
+    ok = np.flatnonzero(np.all(np.isfinite(r.values), axis=1))
+    size = hand_grasp_size(r.values[ok[-1]], r.joint_names, r.units, r.meta) if ok.size else None
+    if size is not None:
+        return size
     if "object_size_m" not in r.meta:
         raise StageError(f"{r.meta.get('source_file', r.id)}: expected object_size_m (the grasp size) in "
                          "the recording's metadata for a cvae (no hand model for its joints), got none")

@@ -9,7 +9,8 @@ Per fitted model with a ``generate`` section, for every test recording that has 
 - ``mfpca``: the motion from the recording's first K scores, and new motions at +-2 SD of
   each score (seed 004, 2.5);
 - ``ae`` / ``vae``: reconstruction, straight latent lines and geodesics between the key
-  configurations of segmented demonstrations (seed 000, V-C; :mod:`synpipe.stages._latent`).
+  configurations of segmented demonstrations (seed 000, V-C; :mod:`synpipe.stages._latent`);
+- ``cvae``: postures for the grasp type and size of every test grasp (seed 001).
 
 Generated postures are clipped to the joint limits (the frames that needed it are counted);
 where a human demonstration exists the generated motion is compared with it (MSE, and the
@@ -133,11 +134,15 @@ def run(ctx: StageContext) -> None:
     with np.load(ctx.inputs["model"]) as z:
         kind = str(z["kind"]) if "kind" in z.files else "pca"
         lo, hi = _limits(ctx, len(recs[0].joint_names)) if recs else (np.zeros(0), np.zeros(0))
-        if kind in ("ae", "vae"):
-            from synpipe.stages._latent import generate_latent  # torch only where needed
+        if kind in ("ae", "vae", "cvae"):
+            from synpipe.stages._latent import generate_conditional, generate_latent  # torch only here
             from synpipe.stages._neural import load_model
 
-            generate_latent(ctx, load_model(z), recs, gc, lo, hi, str(z["features"]))
+            model = load_model(z)
+            if kind == "cvae":
+                generate_conditional(ctx, model, recs, [str(x) for x in z["categories"]], lo, hi)
+            else:
+                generate_latent(ctx, model, recs, gc, lo, hi, str(z["features"]))
             return
         if kind == "pca":
             if str(z["features"]) not in ("posture", "posture_velocity"):

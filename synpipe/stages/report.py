@@ -176,9 +176,15 @@ def run(ctx: StageContext) -> None:
         if not ex["recorded"].size:
             continue
         f = f"figures/{dataset}_{model}_generated.png"
-        cap = (f"{dataset}/{model}: a motion generated in synergy space ({summary['kind']}; the "
-               f"dashed line) against the human demonstration of test recording {ex['id']}")
-        trajectory_figure(ex, ctx.out / f, cap, colors, dpi, labels=("demonstration", "generated"))
+        if summary["kind"] == "cvae_postures":
+            cap = (f"{dataset}/{model}: postures the CVAE generates for the grasp type and size of test "
+                   f"grasp {ex['id']} (dashed, one per sample on the x axis) against its final posture")
+            labels = ("final posture", "generated")
+        else:
+            cap = (f"{dataset}/{model}: a motion generated in synergy space ({summary['kind']}; the "
+                   f"dashed line) against the human demonstration of test recording {ex['id']}")
+            labels = ("demonstration", "generated")
+        trajectory_figure(ex, ctx.out / f, cap, colors, dpi, labels=labels)
         figures.setdefault(dataset, []).append((cap, f))
     rows = [q for _, p in ctx.inputs["quarantine"] for q in read_json(p)]
     quarantine = [q for q in rows if q.get("kind") != "ignored"]

@@ -25,9 +25,10 @@ demo: $(STAMP)
 	@$(if $(DEMO_WITHOUT),echo "note: $(SVH_JSON) is absent: the SVH datasets are left out")
 	$(BIN)/synpipe run --config configs/demo.yaml $(DEMO_WITHOUT)
 
-## test: the whole test suite
+## test: the whole test suite, on two workers (a test file stays on one worker: the end-to-end
+## demo run of tests/test_pipeline_e2e.py is built once)
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 ## tables: regenerate tests/expected/ from the small demo corpus (review the diff)
 tables: $(STAMP)

@@ -15,10 +15,10 @@ datasets:
       # VAEs' `generate` makes motions between key configurations (V-C, Table II)
       pca_pos:    {kind: pca, features: posture, n_synergies: 5, sweep: {}}
       pca_posvel: {kind: pca, features: posture_velocity, n_synergies: 10, standardize: true, sweep: {}}
-      ae_pos:     {kind: ae, features: posture, n_synergies: 5, sweep: {epochs: 60}}
-      ae_posvel:  {kind: ae, features: posture_velocity, n_synergies: 10, sweep: {epochs: 60}}
-      vae_pos:    {kind: vae, features: posture, n_synergies: 5, generate: {tasks: [pour, wipe]}}
-      vae_posvel: {kind: vae, features: posture_velocity, n_synergies: 10, generate: {tasks: [pour, wipe]}}
+      ae_pos:     {kind: ae, features: posture, n_synergies: 5, sweep: {epochs: 30}}
+      ae_posvel:  {kind: ae, features: posture_velocity, n_synergies: 10, sweep: {epochs: 30}}
+      vae_pos:    {kind: vae, features: posture, n_synergies: 5, generate: {tasks: [pour, wipe], geodesic_points: 30}}
+      vae_posvel: {kind: vae, features: posture_velocity, n_synergies: 10, generate: {tasks: [pour, wipe], geodesic_points: 30}}
   grasps:                         # CyberGlove grasps, raw counts + two-point calibrations
     raw: data/raw/demo/grasps
     models:
@@ -28,7 +28,7 @@ datasets:
       # CVAE on grasp type and size (the thumb-index fingertip distance of the hand model)
       pca_pos3:   {kind: pca, features: posture, n_synergies: 3}
       vae_pos:    {kind: vae, features: posture, n_synergies: 3}
-      gplvm_pos:  {kind: gplvm, features: posture, n_synergies: 3, epochs: 100}
+      gplvm_pos:  {kind: gplvm, features: posture, n_synergies: 3, epochs: 60}
       cvae_pos:   {kind: cvae, features: posture, n_synergies: 3, generate: {}}   # postures by type, size
       # seed 002: a via-point movement primitive per grasp type on the trajectories of 6 PCA
       # synergies (20 kernels); `generate` adapts them (start, goal, via-points, tau)

@@ -219,7 +219,8 @@ def _generate_command(doc: str) -> None:
                 "--start", help="--primitive: start posture, v1,v2,... (k synergy values, or the joint "
                                 "angles in rad with --joints); default the demonstrations' mean")] = None,
             goal: Annotated[str | None, typer.Option(
-                "--goal", help="--primitive: goal posture, like --start")] = None,
+                "--goal", help="--primitive: goal posture, like --start, or 'closed' for the most "
+                               "closed posture seen for this type")] = None,
             via: Annotated[list[str] | None, typer.Option(
                 "--via", help="--primitive: via-point PHASE:v1,v2,... (PHASE in [0, 1]: 0 start, 1 goal; "
                               "values like --start); repeatable")] = None,
@@ -232,9 +233,19 @@ def _generate_command(doc: str) -> None:
                               "store); default generated/TYPE.angles.csv in the workspace (-C), outside "
                               "reports/, which is replaced when the report is republished")] = None) -> None:
         if primitive is None:
+            given = [o for o, v in (("--model", model), ("--start", start), ("--goal", goal), ("--via", via),
+                                    ("--joints", joints or None), ("--out", out),
+                                    ("--tau", None if tau == 1.0 else tau)) if v]
+            if given:
+                with user_errors():
+                    raise ConfigError(f"{given[0]}: expected --primitive TYPE with it, got none")
             _run("generate", config=config, workspace=workspace, raw=raw, name=name, force=force,
                  dry_run=dry_run, on_error=on_error, jobs=jobs, no_wait=no_wait)
             return
+        if force or dry_run:
+            with user_errors():
+                raise ConfigError(f"{'--force' if force else '--dry-run'}: expected no stage options with "
+                                  "--primitive (it runs no stage), got one")
         from synpipe.stages._primitives import (
             find_primitive_export,
             load_primitive_export,
@@ -245,7 +256,8 @@ def _generate_command(doc: str) -> None:
         with user_errors():
             vias = [_via_point(v) for v in via or []]
             s0 = None if start is None else _numbers(start, "--start")
-            s1 = None if goal is None else _numbers(goal, "--goal")
+            s1: list[float] | str | None = (goal if goal in (None, "closed")
+                                              else _numbers(str(goal), "--goal"))
             if model is None:  # the one export in the report folder of the config's name
                 report_dir = workspace / "reports" / _load(config, raw, name, workspace, None, None).name
                 model = find_primitive_export(report_dir / "models")

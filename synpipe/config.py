@@ -39,6 +39,13 @@ class GenerateConfig(_Strict):
                                     "segmented test recording each); default the first two tasks")
     geodesic_points: int = Field(50, ge=3, description="ae / vae: collocation points per geodesic")
 
+    @field_validator("tasks")
+    @classmethod
+    def _distinct(cls, v: list[str] | None) -> list[str] | None:
+        if v is not None and len(set(v)) != len(v):
+            raise ValueError(f"expected distinct tasks, got {v}")
+        return v
+
 
 class SweepConfig(_Strict):
     """Reconstruction error against the latent dimension on the validation split (seed 000, Fig. 2)."""
@@ -93,6 +100,8 @@ class ModelConfig(_Strict):
 
     @model_validator(mode="after")
     def _latent(self) -> ModelConfig:
+        if self.sweep is not None and self.kind not in ("pca", "ae", "vae"):
+            raise ValueError(f"sweep: expected a model of kind pca, ae or vae, got {self.kind}")
         if self.kind in ("ae", "vae", "cvae", "gplvm") and self.n_synergies == "auto":
             raise ValueError(f"n_synergies: expected the latent dimension (a number) for a {self.kind}, "
                              "got auto")

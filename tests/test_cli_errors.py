@@ -103,6 +103,12 @@ def test_too_short_recording_fails_then_skip_quarantines(ws: Path) -> None:
     q = np.tile(np.linspace(0.1, 0.2, 14), (10, 1))
     write_mmm(f, Recording("short", MMM_ARM_JOINTS, t, q, meta={"subject": "b01"}),
               task="pour", obj="cup", repetition=1)
+    annot = f.with_name(f"{f.stem}_annot.txt")  # its segment annotation no longer fits: one clear line
+    r = run_demo(ws)
+    assert r.exit_code == 1
+    (line,) = error_lines(r)
+    assert f"{annot}:line 2: expected frames within the 10 frames of {f.name}, got 1.." in line
+    annot.unlink()  # without it, the recording itself is too short
     r = run_demo(ws)
     assert r.exit_code == 1
     (line,) = error_lines(r)

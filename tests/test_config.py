@@ -133,3 +133,12 @@ def test_sweep_dims_are_positive_and_sorted() -> None:
     m["sweep"] = {"dims": [0, 2]}
     with pytest.raises(ConfigError, match="expected latent dimensions >= 1"):
         load_config(data={"datasets": {"a": {"raw": "x", "models": {"m": m}}}})
+
+
+def test_generate_tasks_are_distinct_and_sweeps_only_on_pca_ae_vae() -> None:
+    m = {"kind": "vae", "n_synergies": 5, "generate": {"tasks": ["pour", "pour"]}}
+    with pytest.raises(ConfigError, match=r"expected distinct tasks, got \['pour', 'pour'\]"):
+        load_config(data={"datasets": {"a": {"raw": "x", "models": {"m": m}}}})
+    m = {"kind": "cvae", "n_synergies": 3, "sweep": {}}
+    with pytest.raises(ConfigError, match="sweep: expected a model of kind pca, ae or vae, got cvae"):
+        load_config(data={"datasets": {"a": {"raw": "x", "models": {"m": m}}}})

@@ -185,7 +185,9 @@ def test_generated_recordings(ws: Path, export: dict) -> None:
         assert np.all(np.diff(r.time) > 0)
     kinds = {r.meta["generated"] for r in recs.values()}
     assert kinds == {"vmp_mean", "vmp_tau", "vmp_sample", "vmp_goal_object_size", "vmp_open_first",
-                     "vmp_thumb_first", "vmp_fingers_first", "vmp_regrasp", "vmp_start_goal"}
+                     "vmp_thumb_first", "vmp_fingers_first", "vmp_regrasp", "vmp_start_goal",
+                     "vmp_goal_most_closed"}
+    thumb = np.array(["thumb" in n.lower() for n in CYBERGLOVE_SENSORS])
     for t in TYPES:
         p = export["primitives"][t]
         kinds_t = [r.meta["generated"] for r in recs.values() if r.meta["primitive"] == t]
@@ -199,6 +201,17 @@ def test_generated_recordings(ws: Path, export: dict) -> None:
         q = recs[f"{t}_open_first"].values[:, flex].mean(axis=1)
         i65 = int(round(0.65 * (len(q) - 1)))
         assert q[i65] < q[0] and q[i65] < q[-1]
+        # thumb first / fingers first: halfway, the one named has gone further from start to goal
+        for kind, first in (("thumb_first", thumb), ("fingers_first", ~thumb)):
+            g = recs[f"{t}_{kind}"].values
+            d = g[-1] - g[0]
+            moving = np.abs(d) > 0.05
+            frac = (g[len(g) // 2] - g[0]) / np.where(moving, d, 1.0)
+            assert np.median(frac[first & moving]) > np.median(frac[~first & moving]) + 0.1, (t, kind)
+        # the most closed posture seen for the type, as the goal
+        closed = recs[f"{t}_goal_most_closed"].values[-1]
+        np.testing.assert_allclose(closed, np.clip(decode(export, np.asarray(p["goal_most_closed"])),
+                                                   lo, hi), atol=1e-9)
     ex = np.load(out / "example.npz")
     assert ex["recorded"].shape == ex["reconstructed"].shape and ex["recorded"].shape[1] == 22
     assert ex["adapt_y"].shape[0] == len(ex["adapt_labels"]) >= 5
@@ -257,6 +270,9 @@ def test_cli_writes_a_trajectory(ws: Path, export: dict) -> None:
     (["--tau", "-1"], "--tau: expected a number > 0"),
     (["--out", "trajectory.txt"], "--out: expected a .csv or .h5 file"),
     (["--model", "no_such_model.json"], "--model: expected an exported primitive JSON file"),
+    (["--start", "0,0,0,0,0,0", "--via", "0:1,0,0,0,0,0"],
+     "--via: expected no via-point at phase 0 beside --start"),
+    (["--force", "fit"], "--force: expected no stage options with --primitive"),
 ])
 def test_cli_primitive_errors(ws: Path, args: list[str], match: str) -> None:
     r = cli_primitive(ws, *args)
@@ -285,3 +301,27 @@ def test_primitive_trajectory_in_joint_space(export: dict, tmp_path: Path) -> No
     write_trajectory(tmp_path / "x.h5", odd)
     assert read_recordings(tmp_path / "x.h5")[0].n_frames == 3
     assert not list(tmp_path.glob(".*.tmp"))  # written through a temporary file, renamed into place
+
+
+def test_primitive_options_need_primitive_and_a_complete_export(ws: Path, export: dict,
+                                                                tmp_path: Path) -> None:
+    r = invoke(ws, "generate", "--tau", "2")  # no --primitive: the option would be ignored
+    assert r.exit_code == 1 and "error: --tau: expected --primitive TYPE with it, got none" in r.stderr
+    broken = {k: v for k, v in export.items() if k != "primitives"}
+    (tmp_path / "broken.json").write_text(json.dumps(broken))
+    r = cli_primitive(ws, "--model", str(tmp_path / "broken.json"))
+    assert r.exit_code == 1 and "Traceback" not in r.output
+    assert "error: --model: expected the keys" in r.stderr and "got no primitives" in r.stderr
+
+
+def test_cli_goal_closed_is_the_most_closed_posture_seen(ws: Path, export: dict) -> None:
+    out = ws / "closed.angles.csv"
+    r = cli_primitive(ws, "--goal", "closed", "--out", str(out))
+    assert r.exit_code == 0, r.output
+    (rec,) = read_any(out)
+    goal = decode(export, np.asarray(export["primitives"]["tripod"]["goal_most_closed"]))
+    lo = np.array([-np.inf if v is None else v for v in export["limits"]["lo"]])
+    hi = np.array([np.inf if v is None else v for v in export["limits"]["hi"]])
+    np.testing.assert_allclose(rec.values[-1], np.clip(goal, lo, hi), atol=1e-9)
+    r = cli_primitive(ws, "--goal", "open")
+    assert r.exit_code == 1 and "error: --goal: expected comma-separated numbers" in r.stderr

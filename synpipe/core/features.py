@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -58,3 +59,30 @@ def count_unmeasured(recs: Sequence[Recording], features: str) -> int:
     """Frames :func:`stack_frames` leaves out because a value was not measured."""
     return sum(int((~np.isfinite(frames_from_recording(r, features)).all(axis=1)).sum())
                for r in recs)
+
+
+def grasp_posture(time: np.ndarray, values: np.ndarray,
+                  segments: Sequence[Mapping[str, Any]] | None = None) -> np.ndarray | None:
+    """The grasp posture of a grasp recording, shape (n_joints,): the last fully measured frame of
+    its first segment labelled as a grasp (a label containing ``grasp``, e.g. an ltaquet log's
+    ``.grasp``, whose later frames open the hand again), else its last fully measured frame (a
+    recording that ends in the grasp, as the demo corpus's do).  None without a measured frame.
+    """
+    v = np.asarray(values, dtype=np.float64)
+    ok = np.all(np.isfinite(v), axis=1)
+    t = np.asarray(time, dtype=np.float64)
+    for s in segments or ():
+        if "grasp" in str(s.get("label", "")).lower() and "start_s" in s and "end_s" in s:
+            inside = ok & (t >= float(s["start_s"]) - 1e-9) & (t <= float(s["end_s"]) + 1e-9)
+            if inside.any():
+                return v[np.flatnonzero(inside)[-1]]
+    return v[np.flatnonzero(ok)[-1]] if ok.any() else None
+
+
+def most_closed(postures: np.ndarray) -> int:
+    """Index of the most closed of ``postures`` (n, n_joints): the one with the largest mean joint
+    angle (flexion is positive on a glove, and its flexion sensors outnumber the abduction ones)."""
+    P = np.asarray(postures, dtype=np.float64)
+    if P.ndim != 2 or P.shape[0] < 1:
+        raise StageError(f"expected postures of shape (n, n_joints) with n >= 1, got {P.shape}")
+    return int(np.argmax(P.mean(axis=1)))

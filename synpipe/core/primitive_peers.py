@@ -62,6 +62,11 @@ _INSTALL = "pip install 'synpipe[bench]'"
 def _import(module: str) -> Any:
     """``movement_primitives.<module>``, or a StageError naming what is missing."""
     try:
+        # plain imports too, so that the installed versions (or their absence) are part of the
+        # code hash of the stages that compare with the peers (synpipe.engine.codehash)
+        import movement_primitives  # noqa: F401
+        import pytransform3d  # noqa: F401
+
         return importlib.import_module(f"movement_primitives.{module}")
     except ImportError as exc:
         missing = (exc.name or "movement_primitives").split(".")[0]

@@ -314,7 +314,8 @@ def _bimanual_one(seed: int, size: DemoSize, index: int,
                     values=q[keep], units=Units.RAD,
                     meta={"subject": subject, "task": task, "object": obj, "repetition": rep,
                           "rate_hz": RATE_HZ})
-    attrs = {"id": rid, "file": f"bimanual/{rid}.xml", "subject": subject, "task": task,
+    attrs = {"id": rid, "file": f"bimanual/{rid}.xml", "annotation_file": f"bimanual/{rid}_annot.txt",
+             "subject": subject, "task": task,
              "object": obj, "repetition": rep, "duration_s": (n - 1) / RATE_HZ,
              "n_frames": int(keep.size), "dropped_frames": dropped.tolist(),
              "latent_scale": scale.tolist(), "time_warp": warp,
@@ -613,8 +614,7 @@ def _write_bimanual_chunk(out_dir: Path, size: DemoSize, seed: int,
         rec, attrs = _bimanual_one(seed, size, index, spec)
         write_mmm(out_dir / attrs["file"], rec, task=attrs["task"], obj=attrs["object"],
                   repetition=attrs["repetition"])
-        annot = (out_dir / attrs["file"]).with_name(f"{attrs['id']}_annot.txt")
-        atomic_write_text(annot, attrs["annotation"])
+        atomic_write_text(out_dir / attrs["annotation_file"], attrs["annotation"])
         done.append(_jsonable(attrs))
     return done
 
@@ -883,7 +883,8 @@ def write_demo_corpus(out_dir: Path | str, size: DemoSize, seed: int = 0, *,
                     for s, v in sorted(sensors.hand_lengths(seed).items()))
     atomic_write_text(out / "subjects.yaml", "# Hand length (wrist crease to middle fingertip) of every "
                       "grasp subject, m\n" + sizes)
-    written = sorted({a["file"] for a in bi_attrs} | {a["file"] for a in gr_attrs}
+    written = sorted({a["file"] for a in bi_attrs} | {a["annotation_file"] for a in bi_attrs}
+                     | {a["file"] for a in gr_attrs}
                      | {f"grasps/{s}_right.cal" for s in subjects} | {"subjects.yaml"}
                      | {f for attrs in views.values() for a in attrs for f in a["files"]}
                      | set(view_cals))

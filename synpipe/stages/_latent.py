@@ -1,4 +1,8 @@
-"""generate for the (V)AE synergy spaces: motions between key configurations (seed 000, V-C).
+"""generate for the latent synergy spaces (seeds 000, 001).
+
+:func:`generate_conditional` (a CVAE): postures for the grasp type and size of every test
+grasp.  :func:`generate_latent` (an AE, VAE or GP-LVM): motions between key configurations
+(seed 000, V-C), as follows.
 
 For each example action (``generate.tasks``, default the first two tasks of the test split
 whose recordings are segmented) the first segmented test recording of that task is the
@@ -29,6 +33,7 @@ import torch
 
 from synpipe.core.features import frames_from_recording
 from synpipe.core.generate import clip_to_limits, key_frames, timed_segments
+from synpipe.core.gplvm import SynergyGPLVM
 from synpipe.core.riemann import GeodesicResult, curve_energy, geodesic, log_volume, straight_line
 from synpipe.core.vae import SynergyAE, SynergyCVAE
 from synpipe.engine.context import StageContext
@@ -48,22 +53,23 @@ GEODESIC_ITERATIONS = 300
 _GRID = 60  # latent map resolution per axis (figure)
 
 
-def _examples(recs: list[Recording], tasks: list[str] | None) -> list[Recording]:
+def _examples(recs: list[Recording], tasks: list[str] | None, where: str) -> list[Recording]:
     segmented = [r for r in recs if r.meta.get("segments")]
     if not segmented:
-        raise StageError("expected segmented test recordings (meta 'segments', from an interval "
+        raise StageError(f"{where}: expected segmented test recordings (meta 'segments', from an interval "
                          "annotation beside the raw file) to generate motions between key "
                          "configurations, got none")
     have = sorted({str(r.meta.get("task", "")) for r in segmented})
     chosen = tasks if tasks is not None else have[:2]
     missing = [t for t in chosen if t not in have]
     if missing:
-        raise StageError(f"expected a segmented test recording of task {missing[0]!r} (generate.tasks), "
+        raise StageError(f"{where}: expected a segmented test recording of task {missing[0]!r} "
+                         "(generate.tasks), "
                          f"got tasks {', '.join(have)}")
     return [next(r for r in segmented if str(r.meta.get("task", "")) == t) for t in chosen]
 
 
-def _latent_map(model: SynergyAE, codes: list[np.ndarray]) -> dict[str, np.ndarray]:
+def _latent_map(model: SynergyAE | SynergyGPLVM, codes: list[np.ndarray]) -> dict[str, np.ndarray]:
     """log √det M over the first two latent axes (the others at the codes' mean), for the figure."""
     Z = np.vstack(codes)
     lo, hi = Z.min(axis=0), Z.max(axis=0)
@@ -80,8 +86,8 @@ def _latent_map(model: SynergyAE, codes: list[np.ndarray]) -> dict[str, np.ndarr
     return {"map_x": gx, "map_y": gy, "map_log_volume": lv.cpu().numpy().reshape(gy.size, gx.size)}
 
 
-def generate_latent(ctx: StageContext, model: SynergyAE, recs: list[Recording], gc: dict[str, Any],
-                    lo: np.ndarray, hi: np.ndarray, features: str) -> None:
+def generate_latent(ctx: StageContext, model: SynergyAE | SynergyGPLVM, recs: list[Recording],
+                    gc: dict[str, Any], lo: np.ndarray, hi: np.ndarray, features: str) -> None:
     ds, model_name = ctx.vars["dataset"], ctx.vars["model"]
     nj = len(recs[0].joint_names)
     n_points = int(gc["geodesic_points"])
@@ -94,7 +100,7 @@ def generate_latent(ctx: StageContext, model: SynergyAE, recs: list[Recording], 
         X = frames_from_recording(r, features)
         codes.append(model.transform(X[np.all(np.isfinite(X), axis=1)]))
     n_clipped = 0
-    for r in _examples(recs, gc.get("tasks")):
+    for r in _examples(recs, gc.get("tasks"), f"{ds}/{model_name}"):
         X = frames_from_recording(r, features)
         if not np.all(np.isfinite(X)):
             raise StageError(f"{r.id}: expected every frame measured (derive fills gaps), got NaN")

@@ -6,7 +6,8 @@ like PCA; its torch state travels inside ``model.npz`` (``torch_state``, the byt
 which :meth:`SynergyAE.load` reloads in one call.
 
 The conditional VAE (seed 001) is conditioned on the grasp type (the recording's ``task``)
-and the grasp size (``object_size_m`` from the recording's metadata).
+and the grasp size (:func:`grasp_size`: the thumb–index fingertip distance of the hand model,
+else ``object_size_m`` from the recording's metadata).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import numpy as np
 import torch
 
 from synpipe.core.anthropometry import HAND_LENGTH_M
-from synpipe.core.features import POSTURE, frames_from_recording
+from synpipe.core.features import POSTURE, frames_from_recording, grasp_posture
 from synpipe.core.gplvm import STATE_FORMAT as GPLVM_FORMAT
 from synpipe.core.gplvm import SynergyGPLVM
 from synpipe.core.metrics import metric_names
@@ -34,7 +35,13 @@ from synpipe.io.store import read_recordings
 from synpipe.recording import Recording, Units
 from synpipe.stages._common import read_json, write_json
 from synpipe.stages._metrics import metrics_frame
-from synpipe.stages._smoothness import decoded_grid, final_postures, regrasp_rows, smoothness_rows
+from synpipe.stages._smoothness import (
+    decoded_grid,
+    final_postures,
+    is_grasp_dataset,
+    regrasp_rows,
+    smoothness_rows,
+)
 
 CLASSES: dict[str, type[SynergyAE]] = {"ae": SynergyAE, "vae": SynergyVAE, "cvae": SynergyCVAE}
 LatentModel = SynergyAE | SynergyGPLVM
@@ -53,19 +60,23 @@ def hand_grasp_size(q: np.ndarray, joint_names: tuple[str, ...], units: Units,
                     meta: Mapping[str, Any]) -> float | None:
     """The thumb–index fingertip distance (m) of one posture by forward kinematics of the glove hand
     model (:mod:`synpipe.demo.hand_model`, scaled by ``hand_length_m`` when the metadata has it);
-    None when the joints are not the 22 CyberGlove joints in rad (no hand model)."""
-    if tuple(joint_names) != tuple(CYBERGLOVE_SENSORS) or units is not Units.RAD:
+    the 22 CyberGlove joints are picked by name (an ltaquet log has a 23rd).  None when they are
+    not all there in rad (no hand model)."""
+    names = list(joint_names)
+    if units is not Units.RAD or not set(CYBERGLOVE_SENSORS) <= set(names):
         return None
+    glove = np.asarray(q, dtype=np.float64)[[names.index(j) for j in CYBERGLOVE_SENSORS]]
     length = float(meta.get("hand_length_m", HAND_LENGTH_M))
-    tips = fingertips_from_glove_angles(np.asarray(q, dtype=np.float64)[None], hand_length_m=length)[0]
+    tips = fingertips_from_glove_angles(glove[None], hand_length_m=length)[0]
     return float(np.linalg.norm(tips[0] - tips[1]))
 
 
 def grasp_size(r: Recording) -> float:
-    """The grasp size of a recording, m (seed 001): :func:`hand_grasp_size` of its final posture
-    where the joints have a hand model, else ``object_size_m`` from the metadata."""
-    ok = np.flatnonzero(np.all(np.isfinite(r.values), axis=1))
-    size = hand_grasp_size(r.values[ok[-1]], r.joint_names, r.units, r.meta) if ok.size else None
+    """The grasp size of a recording, m (seed 001): :func:`hand_grasp_size` of its grasp posture
+    (:func:`~synpipe.core.features.grasp_posture`) where the joints have a hand model, else
+    ``object_size_m`` from the metadata."""
+    q = grasp_posture(r.time, r.values, r.meta.get("segments"))
+    size = None if q is None else hand_grasp_size(q, r.joint_names, r.units, r.meta)
     if size is not None:
         return size
     if "object_size_m" not in r.meta:
@@ -95,7 +106,7 @@ def latent_rows(model: LatentModel, kind: str, X_train: np.ndarray, c_train: np.
         conds = [np.concatenate([np.eye(k)[i], [c_train[c_train[:, i] == 1, k:].mean()]])
                  for i in range(k) if np.any(c_train[:, i] == 1)]
     rows = smoothness_rows(model.inverse_transform, Z, nj, conds)
-    if all("object_size_m" in r.meta for r in test):
+    if is_grasp_dataset(test):
         finals = [(q, None if kind != "cvae" else conditions([r], [1], categories)[0])
                   for _, r, q in final_postures(test)]
         rows += regrasp_rows(model.transform, model.inverse_transform, finals, nj, Z.shape[1])

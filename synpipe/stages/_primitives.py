@@ -83,6 +83,7 @@ from typing import Any
 
 import numpy as np
 
+from synpipe.core.features import most_closed
 from synpipe.core.generate import clip_to_limits
 from synpipe.core.metrics import metric_names
 from synpipe.core.pca import PosturalSynergies, n_for_variance, reconstruction_curve
@@ -231,6 +232,9 @@ def fit_vmp(ctx: StageContext, mc: dict[str, Any]) -> None:
             "demonstrations": [r.id for r in group],
             "demonstration_object_size_m": [None if not math.isfinite(s) else s for s in sizes],
             "goal_from_object_size": goal_from_size(sizes, np.stack([d[-1] for d in demos])),
+            # the most closed final posture of the type's demonstrations, as a goal (issue 7)
+            "goal_most_closed": demos[most_closed(np.stack([motions[r.id][1][-1] for r in group]))][-1]
+            .tolist(),
         }
         if len(group) < 2:
             ctx.note(f"{gtype}: a single training demonstration; its primitive cannot be sampled")
@@ -538,6 +542,8 @@ def generate_vmp(ctx: StageContext, z: Any, recs: list[Recording], gc: dict[str,
                      label=f"goal: {tag} object ({1000 * size:.0f} mm)")
         else:
             notes.append(f"{gtype}: fewer than two object sizes, no size-adapted goals")
+        emit(f"{gtype}_goal_most_closed", gtype, "vmp_goal_most_closed",
+             goal=np.asarray(info["goal_most_closed"]))
         flexed = vmp.at([0.5])[0]  # halfway through the mean closing: a partly flexed hand
         emit(f"{gtype}_open_first", gtype, "vmp_open_first", start=flexed, via=[(OPEN_FIRST_AT, s0)],
              label=f"flexed start, open first (via at {OPEN_FIRST_AT:.0%})")
@@ -630,6 +636,12 @@ def load_primitive_export(path: Path) -> dict[str, Any]:
         got = data.get("format") if isinstance(data, dict) else type(data).__name__
         raise StageError(f"--model: expected an exported primitive ({EXPORT_FORMAT}) in {path}, "
                          f"got format {got!r}")
+    needed = ("joint_names", "n_synergies", "mean", "scale", "components", "explained_variance",
+              "explained_variance_ratio", "primitives")
+    missing = [k for k in needed if k not in data]
+    if missing or not isinstance(data["primitives"], dict) or not data["primitives"]:
+        raise StageError(f"--model: expected the keys {', '.join(needed)} (with at least one primitive) in "
+                         f"{path}, got {'no ' + missing[0] if missing else 'no primitives'}")
     return data
 
 
@@ -661,7 +673,7 @@ def _values(v: Any, name: str, space: _Space, nj: int, joint_space: bool) -> np.
 
 
 def primitive_trajectory(export: Mapping[str, Any], grasp_type: str, *,
-                         start: Sequence[float] | None = None, goal: Sequence[float] | None = None,
+                         start: Sequence[float] | None = None, goal: Sequence[float] | str | None = None,
                          via: Sequence[tuple[float, Sequence[float]]] = (), tau: float = 1.0,
                          n_steps: int | None = None, joint_space: bool = False) -> Recording:
     """A grasp of one primitive of an export, adapted and decoded to the joints.
@@ -709,11 +721,21 @@ def primitive_trajectory(export: Mapping[str, Any], grasp_type: str, *,
     space = _Space(pca, int(export["n_synergies"]))
     vmp = VMP.from_json(prims[grasp_type])
     s0 = None if start is None else _values(start, "--start", space, len(joints), joint_space)
-    s1 = None if goal is None else _values(goal, "--goal", space, len(joints), joint_space)
+    s1: np.ndarray | None
+    if isinstance(goal, str):  # "closed": the most closed posture seen for this type
+        if goal != "closed":
+            raise StageError(f"--goal: expected v1,v2,... or 'closed', got {goal!r}")
+        s1 = np.asarray(prims[grasp_type]["goal_most_closed"], dtype=np.float64)
+    else:
+        s1 = None if goal is None else _values(goal, "--goal", space, len(joints), joint_space)
     vias: list[tuple[float, np.ndarray]] = []
     for p, v in via:
         if not (isinstance(p, (int, float)) and 0.0 <= p <= 1.0):
             raise StageError(f"--via: expected a phase in [0, 1] (0 start, 1 goal), got {p!r}")
+        if (p == 0.0 and start is not None) or (p == 1.0 and goal is not None):
+            which = "--start" if p == 0.0 else "--goal"
+            raise StageError(f"--via: expected no via-point at phase {p:g} beside {which} (it is the "
+                             f"{which[2:]}), got both")
         if any(p == q for q, _ in vias):
             raise StageError(f"--via: expected via-points at distinct phases, got two at {p:g}")
         vias.append((float(p), _values(v, f"--via {p:g}", space, len(joints), joint_space)))

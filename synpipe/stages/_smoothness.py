@@ -6,10 +6,13 @@ restricted to the posture joints, over the region the training codes cover:
 - ``latent_smoothness_S`` / ``latent_smoothness_V``: seed 001's S and V on a Cartesian grid of
   the training codes' bounding box, with the 2·d axis neighbours of every vertex (the full
   3^d − 1 neighbourhood is :func:`synpipe.core.riemann.grid_smoothness`'s ``"full"`` option,
-  offered for d <= 4); the grid has as many vertices per axis as keep it near
-  :data:`GRID_VERTICES` in all;
+  offered for d <= 4); the grid has as many vertices per axis (3 to 20) as keep it near
+  :data:`GRID_VERTICES` in all, and is left out above :data:`MAX_GRID_DIM` dimensions;
 - ``posture_variation_step_0.1``: seed 000's mean posture variation between latent neighbours
-  one step of 0.1 apart (10 000 random points of the box);
+  one step of 0.1 apart (10 000 random points of the box).  The step is in latent units, so
+  the number compares models of one kind (or one latent scaling): a PCA's coefficients are
+  joint-space lengths (an orthonormal basis: exactly 0.1 unstandardised), a VAE's latent is
+  N(0, I);
 - ``regrasp_*`` (datasets with several grasp types in the test split, seed 001): the final
   postures of the first test grasp of every type are encoded, every pair joined by a straight
   latent line of :data:`REGRASP_STEPS` steps (a CVAE's condition interpolated alongside) and
@@ -28,12 +31,14 @@ from collections.abc import Callable
 
 import numpy as np
 
+from synpipe.core.features import grasp_posture
 from synpipe.core.riemann import grid_smoothness, mean_posture_variation
 from synpipe.recording import Recording
 
 GRID_VERTICES = 100_000
 REGRASP_STEPS = 50
-MAX_DIM = 8  # above this a grid with >= 3 vertices per axis is too large to decode
+MAX_GRID_DIM = 13  # 3^13 = 1.6 M vertices, the coarsest grid (3 per axis) still decodable; above
+# that S and V are left out (the posture variation samples points and has no such limit)
 
 Encode = Callable[[np.ndarray, np.ndarray | None], np.ndarray]
 Decode = Callable[[np.ndarray, np.ndarray | None], np.ndarray]
@@ -48,30 +53,42 @@ def smoothness_rows(decode: Decode, Z_train: np.ndarray, nj: int,
                     conditions: list[np.ndarray | None] | None = None) -> list[Row]:
     """S, V and the posture variation of the training region; ``conditions``: CVAE only."""
     d = Z_train.shape[1]
-    if d > MAX_DIM:
-        return []
     S, V, P = [], [], []
     for c in conditions or [None]:
         def dec(Z: np.ndarray, c: np.ndarray | None = c) -> np.ndarray:
             C = None if c is None else np.tile(c, (Z.shape[0], 1))
             return decode(Z, C)[:, :nj]
-        g = grid_smoothness(dec, Z_train, n_per_axis=_per_axis(d), neighbourhood="axis")
-        S.append(g.S)
-        V.append(g.V)
+        if d <= MAX_GRID_DIM:
+            g = grid_smoothness(dec, Z_train, n_per_axis=_per_axis(d), neighbourhood="axis")
+            S.append(g.S)
+            V.append(g.V)
         P.append(mean_posture_variation(dec, Z_train, step=0.1))
-    return [("train", "latent_smoothness_S", float(np.mean(S)), d),
-            ("train", "latent_smoothness_V", float(np.mean(V)), d),
-            ("train", "posture_variation_step_0.1", float(np.mean(P)), d)]
+    rows = [("train", "posture_variation_step_0.1", float(np.mean(P)), d)]
+    if S:
+        rows += [("train", "latent_smoothness_S", float(np.mean(S)), d),
+                 ("train", "latent_smoothness_V", float(np.mean(V)), d)]
+    return rows
+
+
+def is_grasp_dataset(recs: list[Recording]) -> bool:
+    """Whether regrasps make sense: recordings of grasps (an object size, or a grasp segment) of
+    at least two types (the ``task``), not in-hand manipulations."""
+    grasps = [r for r in recs if "manipulation" not in r.meta and (
+        "object_size_m" in r.meta or any("grasp" in str(s.get("label", "")).lower()
+                                         for s in r.meta.get("segments") or ()))]
+    return len({str(r.meta.get("task", "")) for r in grasps}) >= 2
 
 
 def final_postures(recs: list[Recording]) -> list[tuple[str, Recording, np.ndarray]]:
-    """(type, recording, final posture) of the first test grasp of every type (sorted)."""
+    """(type, recording, grasp posture) of the first test grasp of every type (sorted; the grasp
+    posture of :func:`synpipe.core.features.grasp_posture`)."""
     out = []
-    for task in sorted({str(r.meta.get("task", "")) for r in recs}):
-        r = next(r for r in recs if str(r.meta.get("task", "")) == task)
-        ok = np.all(np.isfinite(r.values), axis=1)
-        if ok.any():
-            out.append((task, r, r.values[np.flatnonzero(ok)[-1]]))
+    grasps = [r for r in recs if "manipulation" not in r.meta]
+    for task in sorted({str(r.meta.get("task", "")) for r in grasps}):
+        r = next(r for r in grasps if str(r.meta.get("task", "")) == task)
+        q = grasp_posture(r.time, r.values, r.meta.get("segments"))
+        if q is not None:
+            out.append((task, r, q))
     return out
 
 

@@ -14,7 +14,13 @@ from synpipe.stages._common import read_json
 from synpipe.stages._functional import evaluate_mfpca
 from synpipe.stages._manipulation import evaluate_manipulation
 from synpipe.stages._metrics import metrics_frame
-from synpipe.stages._smoothness import decoded_grid, final_postures, regrasp_rows, smoothness_rows
+from synpipe.stages._smoothness import (
+    decoded_grid,
+    final_postures,
+    is_grasp_dataset,
+    regrasp_rows,
+    smoothness_rows,
+)
 
 
 def model_from_npz(z: np.lib.npyio.NpzFile) -> PosturalSynergies:
@@ -48,7 +54,7 @@ def latent_rows(model: PosturalSynergies, k: int, nj: int, assign: dict[str, str
 
     rows = smoothness_rows(decode, Z, nj)
     test = read_recordings(ctx.inputs["recordings"], sorted(i for i, v in assign.items() if v == "test"))
-    if all("object_size_m" in r.meta for r in test):
+    if is_grasp_dataset(test):
         rows += regrasp_rows(encode, decode, [(q, None) for _, _, q in final_postures(test)], nj, k)
     return rows, decoded_grid(decode, Z, nj)
 

@@ -8,7 +8,7 @@ Per fitted model with a ``generate`` section, for every test recording that has 
   and back, linear in the extended basis (seed 003);
 - ``mfpca``: the motion from the recording's first K scores, and new motions at +-2 SD of
   each score (seed 004, 2.5);
-- ``ae`` / ``vae``: reconstruction, straight latent lines and geodesics between the key
+- ``ae`` / ``vae`` / ``gplvm``: reconstruction, straight latent lines and geodesics between the key
   configurations of segmented demonstrations (seed 000, V-C; :mod:`synpipe.stages._latent`);
 - ``cvae``: postures for the grasp type and size of every test grasp (seed 001).
 
@@ -134,7 +134,7 @@ def run(ctx: StageContext) -> None:
     with np.load(ctx.inputs["model"]) as z:
         kind = str(z["kind"]) if "kind" in z.files else "pca"
         lo, hi = _limits(ctx, len(recs[0].joint_names)) if recs else (np.zeros(0), np.zeros(0))
-        if kind in ("ae", "vae", "cvae"):
+        if kind in ("ae", "vae", "cvae", "gplvm"):
             from synpipe.stages._latent import generate_conditional, generate_latent  # torch only here
             from synpipe.stages._neural import load_model
 
@@ -154,8 +154,11 @@ def run(ctx: StageContext) -> None:
             from synpipe.stages._primitives import generate_vmp
 
             return generate_vmp(ctx, z, recs, gc, lo, hi)
-        else:
+        elif kind == "mfpca":
             made = _arm(ctx, z, recs, lo, hi)
+        else:
+            raise StageError(f"{ds}/{model_name}: expected a model that generates (pca, manipulation, "
+                             f"mfpca, ae, vae, cvae, gplvm, vmp), got kind {kind}")
     if not made:
         raise StageError(f"{ds}/{model_name}: expected test recordings to generate from, got none")
     rows, example = [], None

@@ -48,6 +48,9 @@ def run(ctx: StageContext) -> None:
     Xval, _ = _split_frames(ctx, assign, "val", features)
     nj = first.n_joints
     dims = [d for d in sc["dims"] if d <= Xtr.shape[1]]
+    if len(dims) < len(sc["dims"]):
+        ctx.note(f"latent dimensions above the {Xtr.shape[1]} features left out: "
+                 + ", ".join(str(d) for d in sc["dims"] if d > Xtr.shape[1]))
     mse: list[float] = []
     if mc["kind"] == "pca":
         pca = PosturalSynergies(standardize=mc["standardize"]).fit(Xtr)

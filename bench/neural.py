@@ -5,7 +5,7 @@ of the full demo corpus, prepared as the pipeline prepares them (dropped frames 
 Savitzky-Golay velocities, window 21, order 3, as the derive stage; the training recordings of
 the stratified 2:1:1 split, seed 0, as the split stage):
 
-- **Training.**  :class:`SynergyVAE` (class defaults: hidden (64, 32), batch 128, float64,
+- **Training.**  :class:`SynergyVAE` (class defaults: hidden :data:`HIDDEN`, batch 128, float64,
   ``n_threads=1``) with 5 latent dimensions on posture (14) and 10 on posture + velocity (28),
   ``--epochs`` epochs.  Time per epoch = training time / epochs, frames/s = frames x epochs /
   training time; the training time runs from the ``fit`` call to the last epoch's progress
@@ -70,6 +70,7 @@ from synpipe.core.riemann import (  # noqa: E402
 )
 from synpipe.core.vae import SynergyVAE, kl_schedule  # noqa: E402
 
+HIDDEN: tuple[int, ...] = tuple(SynergyVAE().hidden)  # ours and the peer: the class default
 CORPUS = REPO / "data" / "raw" / "bench_full"  # shared with bench/foundation.py
 OUT = REPO / "reports" / "bench" / "neural.json"
 OUT_QUICK = REPO / "reports" / "bench" / "neural_quick.json"
@@ -142,7 +143,7 @@ def ours_fit(X: np.ndarray, n_latent: int, epochs: int, rbf_units: int) -> dict[
             "final_reconstruction": float(model.history_["reconstruction"][-1])}
 
 
-def peer_train(X: np.ndarray, n_latent: int, epochs: int, *, hidden: tuple[int, ...] = (64, 32),
+def peer_train(X: np.ndarray, n_latent: int, epochs: int, *, hidden: tuple[int, ...] = HIDDEN,
                batch_size: int = 128, lr: float = 1e-3, decoder_std: float = 0.1, l1: float = 1e-7,
                grad_clip: float | None = 1.0, seed: int = 0, threads: int = 1) -> dict[str, Any]:
     """A plain PyTorch VAE loop, float64: the same layers, loss, optimiser and batches as ours."""
@@ -576,7 +577,7 @@ def main() -> None:
         "corpus": corpus,
         "settings": {"epochs": args.epochs, "pairs": args.pairs, "repeats": args.repeats,
                      "rbf_units": rbf_units, "recordings_every": every,
-                     "vae": {"hidden": [64, 32], "batch_size": 128, "dtype": "float64", "lr": 1e-3,
+                     "vae": {"hidden": list(HIDDEN), "batch_size": 128, "dtype": "float64", "lr": 1e-3,
                              "decoder_std": 0.1, "l1": 1e-7, "grad_clip": 1.0},
                      "peer": "plain PyTorch loop: same layers, tanh, Adam 1e-3, batch 128, float64, same "
                              "threads; Gaussian NLL (fixed std 0.1) + KL schedule + L1 1e-7, clip 1; "

@@ -87,7 +87,7 @@ class ModelConfig(_Strict):
         "inverse_variance", description="mfpca: joint weights of the inner product")
     n_manipulation: int = Field(4, ge=1, description="manipulation: manipulation synergies (seed 003: "
                                 "four object DoF)")
-    hidden: list[int] = Field([64, 32], min_length=1, description="ae/vae/cvae: hidden layer widths "
+    hidden: list[int] = Field([128, 64], min_length=1, description="ae/vae/cvae: hidden layer widths "
                               "(with the latent layer, three layers in the encoder and the decoder)")
     epochs: int = Field(300, ge=1, description="ae/vae/cvae: training epochs (seed 000: 300)")
     seed: int = Field(0, ge=0, description="ae/vae/cvae: seed of the initialisation and batching")

@@ -103,7 +103,7 @@ def test_neural_models_need_a_latent_dimension() -> None:
     vae = {"kind": "vae", "n_synergies": 5}
     cfg = load_config(data={"datasets": {"a": {"raw": "x", "models": {"v": vae}}}})
     m = cfg.datasets["a"].models["v"]
-    assert (m.hidden, m.epochs) == ([64, 32], 300)  # seed 000, Table I: 300 epochs
+    assert (m.hidden, m.epochs) == ([128, 64], 300)  # bench/vae_widths.py; seed 000, Table I: 300 epochs
 
 
 def test_retargeting_generated_motions_runs_after_their_generate() -> None:

@@ -87,7 +87,7 @@ from synpipe.fsutil import atomic_write
 STATE_FORMAT = "synpipe.synergy_ae/1"
 """Value of ``"format"`` in :meth:`SynergyAE.to_state`; bumped when the layout changes."""
 
-_RBF_MAX_POINTS = 20000  # NNLS design-matrix rows; a seeded subsample above this
+_RBF_MAX_POINTS = 5000  # NNLS design-matrix rows (50 per centre); a seeded subsample above this
 _LOGSTD_RANGE = (-12.0, 4.0)  # encoder log-std clamp, keeps exp() finite early in training
 _DTYPES = {"float32": torch.float32, "float64": torch.float64}
 
@@ -195,7 +195,7 @@ def fit_rbf_precision(codes: np.ndarray, sq_resid: np.ndarray, n_units: int, flo
     scale : float
         Bandwidth multiplier ``a`` in ``λ_k = ½ (a r_k)⁻²``.
     seed : int
-        k-means ``random_state`` and the subsample of NNLS rows above 20000 samples.
+        k-means ``random_state`` and the subsample of NNLS rows above 5000 samples.
 
     Returns
     -------
@@ -288,10 +288,11 @@ class SynergyAE(TransformerMixin, BaseEstimator):
         14 angles + 14 velocities.
     hidden : tuple of int
         Widths of the hidden layers of the encoder; the decoder mirrors them.  With the
-        latent (encoder) or output (decoder) layer, ``(64, 32)`` gives seed 000's three
+        latent (encoder) or output (decoder) layer, ``(128, 64)`` gives seed 000's three
         layers each.  The seed's widths came from a hyper-parameter search it does not
-        report; 64 and 32 funnel 14 or 28 inputs to 5 or 10 synergies with a few thousand
-        weights, small against the thousands of frames of a recording set.
+        report; ours is ``bench/vae_widths.py`` (validation MSE of the bimanual demo
+        motions, 300 epochs): (128, 64) was best for posture (latent 5) and second to
+        (256, 128), within 11 %, for posture + velocity (latent 10), at 60 % of its time.
     epochs : int
         Training epochs (Table I: 300).
     lr : float
@@ -355,7 +356,7 @@ class SynergyAE(TransformerMixin, BaseEstimator):
     _variational = False
     _conditional = False
 
-    def __init__(self, n_latent: int = 5, hidden: tuple[int, ...] = (64, 32), epochs: int = 300,
+    def __init__(self, n_latent: int = 5, hidden: tuple[int, ...] = (128, 64), epochs: int = 300,
                  lr: float = 1e-3, batch_size: int = 128, l1: float = 1e-7,
                  grad_clip: float | None = 1.0, decoder_std: float = 0.1, rbf_units: int = 100,
                  rbf_scale: float = 1.0, rbf_floor: float = 1e-3, standardize: bool = True,

@@ -119,7 +119,8 @@ ProgressCallback = Callable[[dict[str, float]], None]
 
 
 @contextmanager
-def _torch_threads(n: int | None) -> Iterator[None]:
+def torch_threads(n: int | None) -> Iterator[None]:
+    """Run the block on ``n`` torch threads (None: unchanged), restoring the count after."""
     was = torch.get_num_threads()
     if n is not None:
         torch.set_num_threads(int(n))
@@ -392,7 +393,7 @@ class SynergyGPLVM(TransformerMixin, BaseEstimator):
         was_warn = torch.is_deterministic_algorithms_warn_only_enabled()
         torch.use_deterministic_algorithms(True, warn_only=True)
         try:
-            with _torch_threads(self.n_threads), torch.random.fork_rng(devices=[]):
+            with torch_threads(self.n_threads), torch.random.fork_rng(devices=[]):
                 torch.manual_seed(int(self.seed))
                 gp, lik = _build(n, d, L, m, dt, torch.as_tensor(z0, dtype=dt), torch.as_tensor(u0, dtype=dt))
                 history = self._train(gp, lik, torch.as_tensor(Xs, dtype=dt))
@@ -471,7 +472,7 @@ class SynergyGPLVM(TransformerMixin, BaseEstimator):
         Z = self.latent_mean_[nearest].copy()
         new = np.flatnonzero(dist > 0)
         if new.size and int(self.encode_steps) > 0:
-            with _torch_threads(self.n_threads):
+            with torch_threads(self.n_threads):
                 for s in range(0, new.size, _CHUNK):
                     rows = new[s:s + _CHUNK]
                     Z[rows] = self._encode(Xs[rows], Z[rows])
@@ -530,7 +531,7 @@ class SynergyGPLVM(TransformerMixin, BaseEstimator):
         """Predictive mean and standard deviation in data units, each (n_samples, n_features)."""
         Zm = self._check_z(Z, c)
         mus, sds = [], []
-        with _torch_threads(self.n_threads), torch.no_grad():
+        with torch_threads(self.n_threads), torch.no_grad():
             for s in range(0, max(Zm.shape[0], 1), _CHUNK):
                 mu, sd = self.decoder_torch(self._t(Zm[s:s + _CHUNK]))
                 mus.append(mu.double().numpy())

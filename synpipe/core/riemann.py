@@ -393,7 +393,7 @@ def _result(decoder: Decoder, curve: torch.Tensor, **kw: object) -> GeodesicResu
 def geodesic(decoder: Decoder, z0: torch.Tensor | np.ndarray, z1: torch.Tensor | np.ndarray,
              n_points: int = 50, *, max_iter: int = 1000, tol: float | None = None,
              damping: float = 0.5, fallback: Literal["best", "minimise"] = "best",
-             dtype: torch.dtype | None = None) -> GeodesicResult:
+             polish_steps: int = 500, dtype: torch.dtype | None = None) -> GeodesicResult:
     """Shortest path between two latent points by the fixed-point method (seed 000, V-C).
 
     This is the deterministic ("simple") fixed-point solver of the geodesic
@@ -447,6 +447,8 @@ def geodesic(decoder: Decoder, z0: torch.Tensor | np.ndarray, z1: torch.Tensor |
         Initial relaxation α in (0, 1].
     fallback : {"best", "minimise"}
         What to return when the iteration does not converge.
+    polish_steps : int
+        ``fallback="minimise"``: the optimiser steps of :func:`minimise_energy`.
     dtype : torch.dtype or None
         Computation dtype; None: that of ``z0`` if it is a tensor, else the default.
 
@@ -523,7 +525,7 @@ def geodesic(decoder: Decoder, z0: torch.Tensor | np.ndarray, z1: torch.Tensor |
                        acceleration=acc.cpu().numpy().astype(np.float64))
     c, _ = curve_of(best_acc)
     if fallback == "minimise":
-        polished = minimise_energy(decoder, a0, b0, n_points, init=c)
+        polished = minimise_energy(decoder, a0, b0, n_points, steps=polish_steps, init=c)
         polished.converged = False
         polished.n_iter += it
         polished.method = "fixed_point+minimise"

@@ -33,7 +33,7 @@ import torch
 
 from synpipe.core.features import frames_from_recording
 from synpipe.core.generate import clip_to_limits, key_frames, timed_segments
-from synpipe.core.gplvm import SynergyGPLVM
+from synpipe.core.gplvm import SynergyGPLVM, torch_threads
 from synpipe.core.riemann import GeodesicResult, curve_energy, geodesic, log_volume, straight_line
 from synpipe.core.vae import SynergyAE, SynergyCVAE
 from synpipe.engine.context import StageContext
@@ -45,11 +45,12 @@ from synpipe.stages._common import write_json
 METHODS = ("reconstruction", "euclidean", "riemannian")
 CVAE_SAMPLES = 10  # postures generated per requested (type, size)
 # The fixed-point solver: relative residual 1e-6 (a geodesic to well within the curve's
-# discretisation), at most 300 iterations; a pair that does not converge (a long path through a
-# strongly curved region) is polished by minimising the discretised energy from the best
-# iterate, and counted as not converged.
+# discretisation), at most 200 iterations (the converged ones here take 30 to 150); a pair
+# that does not converge (a long path through a strongly curved region) is polished by
+# minimising the discretised energy from the best iterate, and counted as not converged.
 GEODESIC_TOL = 1e-6
-GEODESIC_ITERATIONS = 300
+GEODESIC_ITERATIONS = 200
+GEODESIC_POLISH_STEPS = 150  # Adam steps of the energy minimisation that polishes a non-converged one
 _GRID = 60  # latent map resolution per axis (figure)
 
 
@@ -88,6 +89,14 @@ def _latent_map(model: SynergyAE | SynergyGPLVM, codes: list[np.ndarray]) -> dic
 
 def generate_latent(ctx: StageContext, model: SynergyAE | SynergyGPLVM, recs: list[Recording],
                     gc: dict[str, Any], lo: np.ndarray, hi: np.ndarray, features: str) -> None:
+    # one torch thread, as in training: the small batched Jacobians of the geodesic solver run
+    # several times slower on two threads of a loaded machine (seen: 6x on 2 shared cores)
+    with torch_threads(1):
+        _generate_latent(ctx, model, recs, gc, lo, hi, features)
+
+
+def _generate_latent(ctx: StageContext, model: SynergyAE | SynergyGPLVM, recs: list[Recording],
+                     gc: dict[str, Any], lo: np.ndarray, hi: np.ndarray, features: str) -> None:
     ds, model_name = ctx.vars["dataset"], ctx.vars["model"]
     nj = len(recs[0].joint_names)
     n_points = int(gc["geodesic_points"])
@@ -110,7 +119,8 @@ def generate_latent(ctx: StageContext, model: SynergyAE | SynergyGPLVM, recs: li
         Zk = Z[keys]
         f64 = torch.float64  # the models' dtype: numpy input would otherwise become float32
         geos = [geodesic(model.decoder_torch, Zk[i], Zk[i + 1], n_points, max_iter=GEODESIC_ITERATIONS,
-                         tol=GEODESIC_TOL, fallback="minimise", dtype=f64) for i in range(len(keys) - 1)]
+                         tol=GEODESIC_TOL, fallback="minimise", polish_steps=GEODESIC_POLISH_STEPS,
+                         dtype=f64) for i in range(len(keys) - 1)]
         for i, g in enumerate(geos):
             line = curve_energy(model.decoder_torch, straight_line(Zk[i], Zk[i + 1], n_points, dtype=f64))
             energies.append({"recording": r.id, "segment": i, "energy_line": float(line),

@@ -15,10 +15,10 @@ datasets:
       # VAEs' `generate` makes motions between key configurations (V-C, Table II)
       pca_pos:    {kind: pca, features: posture, n_synergies: 5, sweep: {}}
       pca_posvel: {kind: pca, features: posture_velocity, n_synergies: 10, standardize: true, sweep: {}}
-      ae_pos:     {kind: ae, features: posture, n_synergies: 5, sweep: {epochs: 30}}
-      ae_posvel:  {kind: ae, features: posture_velocity, n_synergies: 10, sweep: {epochs: 30}}
+      ae_pos:     {kind: ae, features: posture, n_synergies: 5, sweep: {epochs: 20}}
+      ae_posvel:  {kind: ae, features: posture_velocity, n_synergies: 10, sweep: {epochs: 20}}
       vae_pos:    {kind: vae, features: posture, n_synergies: 5, generate: {tasks: [pour, wipe], geodesic_points: 30}}
-      vae_posvel: {kind: vae, features: posture_velocity, n_synergies: 10, generate: {tasks: [pour, wipe], geodesic_points: 30}}
+      vae_posvel: {kind: vae, features: posture_velocity, n_synergies: 10, generate: {tasks: [pour, wipe], geodesic_points: 20}}
   grasps:                         # CyberGlove grasps, raw counts + two-point calibrations
     raw: data/raw/demo/grasps
     models:

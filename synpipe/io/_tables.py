@@ -76,13 +76,14 @@ def short(s: str, n: int = 60) -> str:
 
 
 def read_magic_header(lines: Sequence[str], err_at: ErrAt, *, magic: str, version: int,
-                      required: Collection[str], optional: Collection[str],
+                      required: Collection[str], optional: Collection[str] | None,
                       order: Sequence[str], parse: Callable[[str, str, Callable[[str],
                                                                                FormatError]], Any],
                       clip: int = 60) -> tuple[dict[str, Any], dict[str, int], int]:
     """The ``# <magic> <version>`` line and the ``# key: value`` lines after it.
 
-    Each key may appear once and must be in ``required`` or ``optional``;
+    Each key may appear once and must be in ``required`` or ``optional`` (any key when
+    ``optional`` is None);
     ``parse(key, value, err)`` converts a value.  Returns the header, the 1-based line
     of each key, and the index of the first line after it (the column header).
     """
@@ -102,7 +103,7 @@ def read_magic_header(lines: Sequence[str], err_at: ErrAt, *, magic: str, versio
             raise err_at(n + 1)(f"expected a header line '# key: value', got "
                                 f"{short(lines[n], clip)}")
         key, value = m.group(1), m.group(2)
-        if key not in required and key not in optional:
+        if optional is not None and key not in required and key not in optional:
             raise err_at(n + 1)(f"expected a header key among {', '.join(order)}, got {key!r}")
         if key in header:
             raise err_at(n + 1)(f"expected header key {key!r} once, got it again "

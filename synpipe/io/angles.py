@@ -56,7 +56,7 @@ import numpy as np
 from synpipe.core.derive import nominal_rate
 from synpipe.errors import FormatError
 from synpipe.fsutil import atomic_write_text
-from synpipe.io._tables import HEADER_RE, data_rows, read_lines, short
+from synpipe.io._tables import data_rows, read_lines, read_magic_header, short
 from synpipe.io.registry import ReaderSpec, register
 from synpipe.recording import Recording, Units, check_recording
 
@@ -215,30 +215,12 @@ def write_angles_csv(path: Path | str, rec: Recording) -> None:
 
 
 def _read_header(lines: list[str], err: ErrAt) -> tuple[dict[str, Any], int]:
-    """The magic line and the ``# key: value`` lines; the header and the next line's index."""
-    want = f"'{MAGIC} {VERSION}'"
-    if not lines or (len(lines) == 1 and not lines[0].strip()):
-        raise err(1)(f"expected {want}, got an empty file")
-    if not lines[0].startswith(MAGIC):
-        raise err(1)(f"expected {want}, got {short(lines[0])}")
-    got = lines[0][len(MAGIC):].strip()
-    if got != str(VERSION):
-        raise err(1)(f"expected format version {VERSION}, got {short(got)}")
-    header: dict[str, Any] = {}
-    key_line: dict[str, int] = {}
-    n = 1
-    while n < len(lines) and lines[n].startswith("#"):
-        m = HEADER_RE.fullmatch(lines[n])
-        if m is None:
-            raise err(n + 1)(f"expected a header line '# key: value', got {short(lines[n])}")
-        key, value = m.group(1), m.group(2)
-        if key in header:
-            raise err(n + 1)(f"expected header key {key!r} once, got it again "
-                             f"(first on line {key_line[key]})")
-        header[key] = (_parse_known(key, value, err(n + 1)) if key in _HEADER_ORDER
-                       else _parse_extra(value))
-        key_line[key] = n + 1
-        n += 1
+    """The magic line and the ``# key: value`` lines (any key: unknown ones are kept); the
+    header and the next line's index."""
+    header, _, n = read_magic_header(
+        lines, err, magic=MAGIC, version=VERSION, required=(), optional=None, order=_HEADER_ORDER,
+        parse=lambda key, value, e: _parse_known(key, value, e) if key in _HEADER_ORDER
+        else _parse_extra(value))
     if "units" not in header:
         raise err(n + 1)("expected a header line '# units: rad' (or m), got none before the "
                          "column header")

@@ -17,6 +17,7 @@ from typing import Annotated, Any
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from synpipe.config import OnError, PipelineConfig, default_config_for, load_config
@@ -25,8 +26,9 @@ from synpipe.errors import ConfigError, SynpipeError
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Raw hand and arm recordings to kinematic synergies, stage by stage, "
                        "each stage cached by the content hash of its inputs, params and code.")
-console = Console(highlight=False, soft_wrap=True)  # no mid-line wrapping in logs
-err_console = Console(stderr=True, highlight=False)
+# no mid-line wrapping in logs; no emoji codes (an instance id like "split:one:" is not ":one:")
+console = Console(highlight=False, soft_wrap=True, emoji=False)
+err_console = Console(stderr=True, highlight=False, emoji=False)
 
 DEFAULT_CONFIG = Path("configs/demo.yaml")
 
@@ -55,6 +57,11 @@ WithoutOpt = Annotated[list[str] | None, typer.Option(
     "--without", help="leave this dataset out (and the datasets retargeted from it); repeatable")]
 NoWaitOpt = Annotated[bool, typer.Option(
     "--no-wait", help="refuse instead of waiting when another run holds the workspace")]
+StrictOpt = Annotated[bool, typer.Option(
+    "--strict", help="exit with status 3 when a quality check fails (the report marks it either way)")]
+
+#: exit status of a run whose results include a failed quality check, with --strict
+EXIT_QUALITY = 3
 
 
 def _without(cfg: PipelineConfig, names: list[str]) -> PipelineConfig:
@@ -80,7 +87,13 @@ def _load(config: Path, raw: Path | None, name: str | None, workspace: Path,
     if raw is not None:
         if not name:
             raise ConfigError("--raw: expected --name NAME for the outputs, got none")
-        cfg = load_config(data=default_config_for(raw, name, workspace), overrides=overrides)
+        data, notes = default_config_for(raw, name, workspace)
+        for line in notes:
+            console.print(f"[yellow]note:[/] {escape(line)}")
+        if notes:
+            console.print(f"[dim]  (synpipe init --raw {escape(str(raw))} --name {name} writes this "
+                          f"config to configs/{name}.yaml to edit)[/]")
+        cfg = load_config(data=data, overrides=overrides)
     else:
         if name:
             overrides["name"] = name
@@ -110,7 +123,7 @@ def user_errors() -> Iterator[None]:
 def _run(target: str | None, *, config: Path, workspace: Path, raw: Path | None = None,
          name: str | None = None, force: list[str] | None = None, dry_run: bool = False,
          on_error: OnError | None = None, jobs: int | None = None, no_wait: bool = False,
-         without: list[str] | None = None) -> None:
+         without: list[str] | None = None, strict: bool = False) -> None:
     from synpipe.engine.runner import Pipeline, Workspace
 
     with user_errors():
@@ -124,8 +137,44 @@ def _run(target: str | None, *, config: Path, workspace: Path, raw: Path | None 
         _table("dry run", outcomes)
         return
     ran = sum(o.state == "ran" for o in outcomes)
-    console.print(f"[bold]{ran} stage(s) ran, {len(outcomes) - ran} skipped[/] in "
+    dropped = [o for o in outcomes if o.state == "dropped"]
+    console.print(f"[bold]{ran} stage(s) ran, {len(outcomes) - ran - len(dropped)} skipped"
+                  + (f", {len(dropped)} dropped" if dropped else "") + f"[/] in "
                   f"{time.perf_counter() - t0:.1f} s; lock file {ws.lock_path(cfg.name)}")
+    report = ws.root / "reports" / cfg.name
+    failed = _quality_summary(report / "quality.parquet",
+                              [o for o in dropped if not o.reason.startswith("not run:")],
+                              published=any(o.id == "report" for o in outcomes))
+    if strict and failed:
+        err_console.print(f"--strict: {failed} quality check(s) failed; see {report / 'index.html'}",
+                          markup=False)
+        raise typer.Exit(code=EXIT_QUALITY)
+
+
+def _quality_summary(path: Path, dropped: list[Any], *, published: bool) -> int:
+    """Print every result that is not ``ok`` (and every dropped instance); return the failures."""
+    rows: list[dict[str, Any]] = []
+    if published and path.is_file():
+        import pandas as pd
+
+        rows = pd.read_parquet(path).to_dict("records")
+    bad = [r for r in rows if r["status"] != "ok"]
+    if not published:  # the run stopped before the report: only what was dropped is known
+        bad = [{"dataset": o.vars.get("dataset", ""), "model": o.vars.get("model", ""), "status": "fail",
+                "check": "dropped", "message": f"{o.id}: {o.reason}"} for o in dropped]
+    if not bad:
+        if published:
+            console.print(f"quality: all {len(rows)} checks ok")
+        return 0
+    n_fail = sum(r["status"] == "fail" for r in bad)
+    console.print(f"[bold]quality:[/] {n_fail} fail, {len(bad) - n_fail} warn"
+                  + (f" of {len(rows)} checks" if rows else "") + " (thresholds: config `quality`)")
+    colour = {"fail": "red", "warn": "yellow"}
+    for r in sorted(bad, key=lambda r: (r["status"] != "fail", r["dataset"], r["model"], r["check"])):
+        where = "/".join(x for x in (r["dataset"], r["model"]) if x)
+        console.print(f"  [{colour[r['status']]}]{r['status']}[/] {escape(where)} {r['check']}: "
+                      f"{escape(str(r['message']))}")
+    return n_fail
 
 
 def _table(title: str, outcomes: list[Any]) -> None:
@@ -162,10 +211,35 @@ def demo(size: Annotated[DemoSizeOpt, typer.Option(help="small: seconds; full: t
 def run(config: ConfigOpt = DEFAULT_CONFIG, raw: RawOpt = None, name: NameOpt = None,
         dry_run: DryOpt = False, force: ForceOpt = None, on_error: OnErrorOpt = None,
         jobs: JobsOpt = None, no_wait: NoWaitOpt = False, without: WithoutOpt = None,
-        workspace: WorkspaceOpt = Path(".")) -> None:
-    """Run every stage (skipping those whose inputs, params and code are unchanged)."""
+        strict: StrictOpt = False, workspace: WorkspaceOpt = Path(".")) -> None:
+    """Run every stage (skipping those whose inputs, params and code are unchanged), then list every
+    result whose quality check is not ok."""
     _run(None, config=config, workspace=workspace, raw=raw, name=name, force=force,
-         dry_run=dry_run, on_error=on_error, jobs=jobs, no_wait=no_wait, without=without)
+         dry_run=dry_run, on_error=on_error, jobs=jobs, no_wait=no_wait, without=without, strict=strict)
+
+
+@app.command()
+def init(raw: Annotated[Path, typer.Option("--raw", help="the folder of recordings")],
+         name: Annotated[str, typer.Option("--name", help="the pipeline's name: configs/NAME.yaml, "
+                                           "reports/NAME/")],
+         force: Annotated[bool, typer.Option("--force", help="overwrite an existing configs/NAME.yaml")]
+         = False,
+         workspace: WorkspaceOpt = Path(".")) -> None:
+    """Write the config that `run --raw DIR --name NAME` would use to configs/NAME.yaml, to edit."""
+    from synpipe.config import write_config
+
+    with user_errors():
+        data, notes = default_config_for(raw, name, workspace)
+        load_config(data=data)  # what is written must load
+        path = workspace / "configs" / f"{name}.yaml"
+        if path.exists() and not force:
+            raise ConfigError(f"{path}: expected a new file, got an existing one; pass --force to "
+                              "overwrite it")
+        write_config(path, data, notes, raw)
+    for line in notes:
+        console.print(f"[yellow]note:[/] {escape(line)}")
+    console.print(f"wrote {path}: {len(data['datasets'])} dataset(s); run it with "
+                  f"synpipe run --config {path}")
 
 
 def _stage_command(stage: str, doc: str) -> None:

@@ -8,11 +8,21 @@ field gives one line of the :class:`ConfigError` message.
 from __future__ import annotations
 
 import enum
+import glob
+import math
 from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from synpipe.errors import ConfigError
 
@@ -173,8 +183,17 @@ class DatasetConfig(_Strict):
     retarget: RetargetConfig | None = Field(
         None, description="instead of a raw folder: retarget another dataset onto a robot")
     format: str = Field("auto", description="reader name, or 'auto' to sniff every file")
+    include: list[str] | None = Field(
+        None, min_length=1, description="only the files (paths relative to `raw`, glob patterns) that "
+        "match one of these belong to the dataset; all if unset.  `synpipe init` writes these when "
+        "one folder holds several formats or joint sets")
     joints: list[str] | None = Field(None, min_length=1,
                                      description="joints to keep, in order; all if unset")
+    channels: Literal["varying", "all"] = Field(
+        "varying", description="varying: channels that never change or are never measured over the "
+        "whole dataset are left out of fits and errors (listed in the report), so no error is "
+        "averaged over channels that carry nothing; all: keep every channel.  The joints listed in "
+        "`joints` are always kept (and flagged when constant)")
     calibration: Path | None = Field(
         None, description="calibration file for raw-count recordings that name none "
         "(two-point .cal, Shadow cyberglove.cal XML or YAML, gains/offsets .mat)")
@@ -239,6 +258,10 @@ class SplitConfig(_Strict):
                                                description="train:validation:test")
     seed: int = Field(0, ge=0)
     stratify: bool = Field(True, description="split each task / grasp type separately")
+    exclude_tasks: list[str] = Field(
+        default_factory=lambda: ["calib", "calib_*", "calibration*"],
+        description="recordings whose task matches one of these globs (case-insensitive) are calibration "
+        "sessions, not tasks: they are left out of every split (and listed in the report)")
 
     @field_validator("ratios")
     @classmethod
@@ -267,6 +290,79 @@ class ReportConfig(_Strict):
         return v
 
 
+class Limits(_Strict):
+    """The thresholds of one quality check: ``warn`` and / or ``fail`` (null: never)."""
+
+    warn: float | None = None
+    fail: float | None = None
+
+
+def _limits(warn: float | None, fail: float | None) -> Any:
+    return Field(default_factory=lambda: Limits(warn=warn, fail=fail))
+
+
+class QualityConfig(_Strict):
+    """Thresholds of the quality verdicts (:mod:`synpipe.core.quality`): a value beyond ``warn``
+    marks the number ``warn``, beyond ``fail`` marks it ``fail``.  Only the report stage reads
+    them, so changing one re-judges the results without recomputing them."""
+
+    # A retarget is a mapping, not only a solver: a fingertip that misses by more than a few mm
+    # puts the robot in another grasp.  At 90 % of frames converged the trajectories are
+    # usable; below half, the robot-space synergies describe the robot's limits, not the human.
+    retarget_converged: Limits = _limits(90.0, 50.0)
+    # 5 mm is about the width of a fingertip pad; 20 mm is a finger's width: another contact.
+    retarget_residual_p95: Limits = _limits(5.0, 20.0)
+    retarget_residual_mean: Limits = _limits(2.0, 10.0)
+    # arm orientation errors: 5 deg is within mocap noise of a segment; 15 deg changes the motion
+    retarget_arm_error_p95: Limits = _limits(5.0, 15.0)
+    # a mapped glove joint clipped by more than 5 deg (20 deg) by the robot's range
+    retarget_clip_p95: Limits = _limits(5.0, 20.0)
+    # a joint on a limit in most frames means the robot saturates: its synergies are the limits'
+    retarget_limit_frames: Limits = _limits(50.0, 90.0)
+    # Human joints at the recording rates used here (>= 30 Hz) do not turn by a radian in one
+    # frame (that would be > 30 rad/s sustained over a frame); branch flips and angle wraps jump
+    # by about pi or 2 pi, so pi / 2 separates them from any motion.
+    joint_step: Limits = _limits(1.0, math.pi / 2)
+    # a hand or body point does not move 0.2 m in one frame at >= 30 Hz (6 m/s); a lost track or
+    # a swapped marker does
+    position_step: Limits = _limits(0.2, 0.5)
+    aligned_step: Limits = _limits(1.0, math.pi / 2)
+    # a channel that never changes carries no synergy and dilutes every averaged error
+    constant_channels: Limits = _limits(0.0, None)
+    # interpolated frames are invented data: a few % is fine, a quarter is a different recording
+    filled_frames: Limits = _limits(5.0, 25.0)
+    # every file not used is listed; any is worth a look
+    files_not_used: Limits = _limits(0.0, None)
+    recordings_quarantined: Limits = _limits(0.0, None)
+    # fewer than 5 test recordings: one recording moves the test numbers by 20 %; fewer than 2
+    # is no test at all
+    test_recordings: Limits = _limits(5.0, 2.0)
+    # explained variance on the test split more than 10 (25) points below the training split:
+    # the synergies describe the training recordings, not the task
+    variance_gap: Limits = _limits(10.0, 25.0)
+    # test MSE 2x (5x) the training MSE: overfitted
+    test_error_ratio: Limits = _limits(2.0, 5.0)
+    non_finite: Limits = _limits(None, 0.0)
+    # generated frames clipped to the joint limits: the model asks for postures the joints
+    # cannot take; a tenth (half) of the frames
+    generated_clipped: Limits = _limits(10.0, 50.0)
+    # a geodesic that did not converge is the best iterate, not a geodesic
+    geodesics_not_converged: Limits = _limits(0.0, 50.0)
+
+    @field_validator("*")
+    @classmethod
+    def _ordered(cls, lim: Limits, info: ValidationInfo) -> Limits:
+        from synpipe.core.quality import CHECKS
+
+        spec = CHECKS[str(info.field_name)]
+        if lim.warn is not None and lim.fail is not None and (
+                (spec.bad == "above" and lim.warn > lim.fail) or (spec.bad == "below" and lim.warn < lim.fail)):
+            side = "at most" if spec.bad == "above" else "at least"
+            raise ValueError(f"expected warn {side} fail (values {spec.bad} the threshold are bad), got "
+                             f"warn {lim.warn:g}, fail {lim.fail:g}")
+        return lim
+
+
 class PipelineConfig(_Strict):
     name: str = Field("demo", description="outputs go to reports/<name>/")
     datasets: dict[str, DatasetConfig]
@@ -275,6 +371,7 @@ class PipelineConfig(_Strict):
     derive: DeriveConfig = DeriveConfig()
     split: SplitConfig = SplitConfig()
     report: ReportConfig = ReportConfig()
+    quality: QualityConfig = QualityConfig()
 
     @field_validator("datasets")
     @classmethod
@@ -382,24 +479,69 @@ def _dataset_name(folder: str) -> str:
     return name or "recordings"
 
 
-def default_config_for(raw: Path, name: str, workspace: Path) -> dict[str, Any]:
-    """The default pipeline for a folder: one dataset per sub-folder holding files."""
+def _is_bag(p: Path) -> bool:
+    return (p / "metadata.yaml").is_file()
+
+
+def dataset_folders(raw: Path) -> list[Path]:
+    """The folders of ``raw`` that are datasets: every sub-folder holding files, or ``raw`` itself.
+
+    A ROS 2 bag is a folder, but a recording: bag folders are recordings of the folder they are
+    in, never datasets of their own.  Recordings beside the sub-folders make ``raw`` one dataset;
+    notes and tables (a subject table, ground truth) do not.
+    """
+    from synpipe.io.registry import recording_suffixes
+
+    visible = [p for p in sorted(raw.iterdir()) if not p.name.startswith(".")]
+    subs = [p for p in visible if p.is_dir() and not _is_bag(p) and any(f.is_file() for f in p.rglob("*"))]
+    suffixes = recording_suffixes() - {".txt", ".json", ".yaml", ".yml"}
+    top = [p for p in visible if (p.is_file() and any(p.name.lower().endswith(s) for s in suffixes))
+           or (p.is_dir() and _is_bag(p))]
+    return subs if subs and not top else [raw]
+
+
+def default_config_for(raw: Path, name: str, workspace: Path) -> tuple[dict[str, Any], list[str]]:
+    """The default pipeline for a folder, and what was decided about it (one line each).
+
+    One dataset per sub-folder holding files (:func:`dataset_folders`); a folder whose
+    recordings differ in format, joint set or units becomes one dataset per (format, joint
+    set, units), each listing its files in ``include``, since one synergy model needs one
+    kind of recording.
+    """
+    from synpipe.engine.rawfiles import group_files, list_raw
+
     raw = raw.resolve()  # a command-line path: relative to the current folder
     if not raw.is_dir():
         raise ConfigError(f"--raw {raw}: expected a folder of recordings, got "
                           f"{'a file' if raw.exists() else 'nothing there'}")
-    subs = sorted(p for p in raw.iterdir() if p.is_dir() and not p.name.startswith(".")
-                  and any(f.is_file() for f in p.rglob("*")))
-    from synpipe.io.registry import recording_suffixes
-
-    # recordings beside the sub-folders make the folder one dataset; notes, tables (a subject
-    # table, ground truth) do not
-    suffixes = recording_suffixes() - {".txt", ".json", ".yaml", ".yml"}
-    top_files = [p for p in raw.iterdir() if p.is_file() and not p.name.startswith(".")
-                 and any(p.name.lower().endswith(s) for s in suffixes)]
-    folders = subs if subs and not top_files else [raw]
-    datasets = {_dataset_name(p.name): {"raw": str(p), **_lone_calibration(p)} for p in folders}
-    return {"name": name, "datasets": datasets}
+    datasets: dict[str, Any] = {}
+    notes: list[str] = []
+    for folder in dataset_folders(raw):
+        base = _dataset_name(folder.name)
+        listing = list_raw(folder)
+        groups, rest = group_files(listing)
+        entry = {"raw": str(folder), **_lone_calibration(folder)}
+        if len(groups) <= 1:
+            datasets[base] = entry
+            continue
+        counts: dict[str, int] = {}
+        for g in groups:
+            counts[g.format] = counts.get(g.format, 0) + 1
+        names = []
+        for i, g in enumerate(groups):
+            ds = f"{base}_{_dataset_name(g.format)}"
+            if counts[g.format] > 1:
+                ds += f"_{len(g.joints)}{g.units}"
+            while ds in datasets:
+                ds += "_"
+            # the files that are not recordings (and the folder's problems) are reported once, by the
+            # first dataset
+            files = g.files + (rest + [rel for rel, _, _ in listing.problems] if i == 0 else [])
+            datasets[ds] = {**entry, "include": [glob.escape(f) for f in sorted(files)]}
+            names.append(f"{ds} ({g.describe()})")
+        notes.append(f"{folder}: recordings of {len(groups)} formats or joint sets, one dataset each: "
+                     + "; ".join(names))
+    return {"name": name, "datasets": datasets}, notes
 
 
 def _lone_calibration(folder: Path) -> dict[str, str]:
@@ -413,3 +555,31 @@ def _lone_calibration(folder: Path) -> dict[str, str]:
     cals = [p for p in sorted(folder.rglob("*")) if p.is_file() and not p.name.startswith(".")
             and (aux := sniff_aux(p)) is not None and aux.kind == "calibration"]
     return {"calibration": str(cals[0])} if len(cals) == 1 else {}
+
+
+def write_config(path: Path, data: dict[str, Any], notes: list[str], raw: Path) -> None:
+    """Write ``data`` (a default config, :func:`default_config_for`) as an editable YAML file.
+
+    Every setting is written out with its default (the models of each dataset, derive, split,
+    quality), so the file shows what there is to edit; paths under the workspace are relative.
+    """
+    from synpipe.fsutil import atomic_write_text
+
+    cfg = PipelineConfig.model_validate(data)
+    full = cfg.model_dump(mode="json", exclude={"report"})
+    base = path.parent.parent.resolve()
+    for d in full["datasets"].values():
+        for key in ("raw", "calibration", "limits_model"):
+            if d.get(key):
+                p = Path(d[key])
+                d[key] = str(p.relative_to(base)) if p.is_relative_to(base) else str(p)
+        for key in [k for k, v in d.items() if v is None or v == {}]:
+            del d[key]  # unset options stay out of the way
+        for m in d["models"].values():
+            for key in [k for k, v in m.items() if v is None]:
+                del m[key]
+    header = [f"# synpipe pipeline written by `synpipe init --raw {raw} --name {cfg.name}`.",
+              "# Every setting is shown with its default; see synpipe/config.py for what each one means.",
+              *(f"# note: {line}" for line in notes), ""]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(path, "\n".join(header) + yaml.safe_dump(full, sort_keys=False, width=100))

@@ -68,6 +68,8 @@ class StageContext:
     console: Console = dataclasses.field(default_factory=Console)
     notes: list[str] = dataclasses.field(default_factory=list)
     extra_inputs: set[Path] = dataclasses.field(default_factory=set)
+    #: for ``raw:`` inputs: name -> the whole listing (files not read, with their reasons)
+    raw_listings: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def depends_on(self, path: Path) -> None:
         """Declare a file the stage read that is not one of its declared inputs.

@@ -17,14 +17,16 @@ from typing import Any
 
 import yaml
 from rich.console import Console
+from rich.markup import escape
 
 from synpipe.config import PipelineConfig
 from synpipe.engine import codehash
 from synpipe.engine.context import StageContext
 from synpipe.engine.hashing import HashMemo, hash_file, hash_json
+from synpipe.engine.rawfiles import RawListing, list_raw
 from synpipe.engine.spec import InputRef, Instance, StageSpec, downstream_of, expand, load_specs
 from synpipe.engine.store import Entry, Store
-from synpipe.errors import ConfigError, LockError, StageError
+from synpipe.errors import ConfigError, LockError, StageError, SynpipeError
 from synpipe.fsutil import atomic_write_text
 
 # libyaml when present: the lock file holds every raw file's hash
@@ -40,20 +42,15 @@ class Outcome:
     """What happened (or would happen) to one stage instance."""
 
     id: str
-    state: str  # "skipped" | "ran" | "would run" | "fresh" | "stale" | "missing" | "failed"
+    state: str  # "skipped" | "ran" | "would run" | "fresh" | "stale" | "missing" | "dropped"
     reason: str = ""
     seconds: float = 0.0
-
-
-def _is_hidden(p: Path, root: Path) -> bool:
-    return any(part.startswith(".") for part in p.relative_to(root).parts)
+    vars: dict[str, str] = dataclasses.field(default_factory=dict)
 
 
 def raw_files(root: Path) -> list[Path]:
-    if not root.is_dir():
-        raise ConfigError(f"raw folder {root}: expected a folder of recordings, got "
-                          f"{'a file' if root.exists() else 'nothing there'}")
-    return sorted(p for p in root.rglob("*") if p.is_file() and not _is_hidden(p, root))
+    """The files of a raw folder that ingest reads (see :func:`synpipe.engine.rawfiles.list_raw`)."""
+    return list_raw(root).files
 
 
 class Workspace:
@@ -109,6 +106,10 @@ class Pipeline:
         self.by_id = {i.id: i for i in self.instances}
         self.memo = HashMemo(self.ws.processed / "hashmemo.json")
         self.lock: dict[str, Any] = self._read_lock()
+        self._listings: dict[str, RawListing] = {}
+        #: instance id -> (the instance that failed, its error) for every instance not run under
+        #: on_error: skip: the one that failed and everything downstream of it
+        self.dropped: dict[str, tuple[str, str]] = {}
 
     # -- lock file --------------------------------------------------------------------
     def _read_lock(self) -> dict[str, Any]:
@@ -164,8 +165,14 @@ class Pipeline:
         out: dict[str, Any] = {}
         for ref in inst.inputs:
             if ref.raw_dataset is not None:
-                root = self._raw_root(ref.raw_dataset)
-                out[ref.name] = self.memo.hash_tree(root, raw_files(root))
+                listing = self.listing(ref.raw_dataset)
+                tree = self.memo.hash_tree(listing.root, listing.files)
+                # what is not read is part of the key too: a new broken link is reported by a re-run
+                if listing.ignore_file is not None:
+                    tree[listing.ignore_file.name] = self.memo.file_hash(listing.ignore_file)
+                tree.update({rel: "ignored" for rel in listing.ignored})
+                tree.update({rel: kind for rel, kind, _ in listing.problems})
+                out[ref.name] = dict(sorted(tree.items()))
                 continue
             if ref.file_key is not None:
                 out[ref.name] = {} if ref.file_path is None else {
@@ -173,6 +180,8 @@ class Pipeline:
                 continue
             hashes = {}
             for up in ref.upstream:
+                if ref.many and up in self.dropped:
+                    continue  # on_error: skip left it out; the report lists it
                 if up not in entries:
                     return None
                 entry = entries[up]
@@ -181,7 +190,26 @@ class Pipeline:
                                      f"{', '.join(sorted(entry.files))}")
                 hashes[up] = entry.files[ref.file]["hash"]
             out[ref.name] = hashes
+        dropped = self._dropped_upstream(inst)
+        if dropped:
+            out["dropped"] = dropped
         return out
+
+    def _dropped_upstream(self, inst: Instance) -> dict[str, list[str]]:
+        """The dropped instances whose outputs ``inst`` would have taken (its ``*`` inputs), each
+        with ``[the instance that failed, its error]``."""
+        ups = {u for ref in inst.inputs if ref.many for u in ref.upstream}
+        return {u: list(self.dropped[u]) for u in sorted(ups) if u in self.dropped}
+
+    def listing(self, dataset: str) -> RawListing:
+        """The raw folder of ``dataset``, listed once per run."""
+        if dataset not in self._listings:
+            from synpipe.io.registry import recording_suffixes
+
+            d = self.cfg.datasets[dataset]
+            self._listings[dataset] = list_raw(self._raw_root(dataset), include=d.include,
+                                               suffixes=sorted(recording_suffixes()))
+        return self._listings[dataset]
 
     def _raw_root(self, dataset: str) -> Path:
         root = self.cfg.datasets[dataset].raw
@@ -237,24 +265,43 @@ class Pipeline:
         n_clean = self.ws.store.clean_tmp()
         if n_clean:
             self.console.print(f"[dim]removed {n_clean} leftover(s) of an interrupted run[/]")
+        skip = self.cfg.on_error.value == "skip"
         for inst in plan:
-            inputs = self._input_hashes(inst, entries)
-            if inputs is None:  # pragma: no cover - upstream failed before
-                raise StageError(f"{inst.id}: upstream results missing")
-            key, closure = self._key(inst, inputs)
-            entry, stale_extra = (None, "") if inst.id in forced else self._get(key)
-            t0 = time.perf_counter()
-            if entry is not None:
-                self.console.print(f"[green]skipped[/] {inst.id} [dim](unchanged, {key[:10]})[/]")
-                outcomes.append(Outcome(inst.id, "skipped"))
-            else:
-                why = "forced" if inst.id in forced else (
-                    stale_extra or self._why(inst, inputs, closure))
-                self.console.print(f"[cyan]running[/] {inst.id} [dim]({why})[/]")
-                entry = self._execute(inst, key, entries)
-                secs = time.perf_counter() - t0
-                self.console.print(f"  [dim]{inst.id} done in {secs:.1f} s[/]")
-                outcomes.append(Outcome(inst.id, "ran", why, secs))
+            lost = sorted(u for u in inst.upstream if u in self.dropped)
+            if lost and not all(r.many for r in inst.inputs if r.upstream):
+                root, msg = self.dropped[lost[0]]
+                self.dropped[inst.id] = (root, msg)
+                outcomes.append(Outcome(inst.id, "dropped", f"not run: {root} failed",
+                                        vars=dict(inst.vars)))
+                continue
+            try:
+                inputs = self._input_hashes(inst, entries)
+                if inputs is None:  # pragma: no cover - upstream failed before
+                    raise StageError(f"{inst.id}: upstream results missing")
+                key, closure = self._key(inst, inputs)
+                entry, stale_extra = (None, "") if inst.id in forced else self._get(key)
+                t0 = time.perf_counter()
+                if entry is not None:
+                    self.console.print(f"[green]skipped[/] {inst.id} [dim](unchanged, {key[:10]})[/]")
+                    outcomes.append(Outcome(inst.id, "skipped", vars=dict(inst.vars)))
+                else:
+                    why = "forced" if inst.id in forced else (
+                        stale_extra or self._why(inst, inputs, closure))
+                    self.console.print(f"[cyan]running[/] {inst.id} [dim]({why})[/]")
+                    entry = self._execute(inst, key, entries)
+                    secs = time.perf_counter() - t0
+                    self.console.print(f"  [dim]{inst.id} done in {secs:.1f} s[/]")
+                    outcomes.append(Outcome(inst.id, "ran", why, secs, vars=dict(inst.vars)))
+            except SynpipeError as exc:
+                # on_error: skip -> the instance and everything that needs it are left out, with
+                # the reason; the report covers the rest.  The report itself cannot be skipped.
+                if not skip or inst.stage.name == "report" or isinstance(exc, (ConfigError, LockError)):
+                    raise
+                msg = " ".join(str(exc).split("\n"))
+                self.dropped[inst.id] = (inst.id, msg)
+                self.console.print(f"[red]dropped[/] {inst.id}: {escape(msg)}")
+                outcomes.append(Outcome(inst.id, "dropped", msg, vars=dict(inst.vars)))
+                continue
             entries[inst.id] = entry
             record = {
                 "key": key,
@@ -289,11 +336,17 @@ class Pipeline:
     def _execute(self, inst: Instance, key: str, entries: dict[str, Entry]) -> Entry:
         tmp = self.ws.store.new_tmp(key)
         try:
+            listings = {r.name: self.listing(r.raw_dataset) for r in inst.inputs if r.raw_dataset is not None}
+            inputs = self._input_paths(inst, entries)
+            dropped = self._dropped_upstream(inst)
+            if dropped:
+                inputs["dropped"] = [{"instance": u, "failed": root, "message": msg,
+                                      **self.by_id[root].vars}
+                                     for u, (root, msg) in dropped.items()]
             ctx = StageContext(
-                instance=inst.id, vars=inst.vars, inputs=self._input_paths(inst, entries),
-                raw_files={r.name: (self._raw_root(r.raw_dataset),
-                                    raw_files(self._raw_root(r.raw_dataset)))
-                           for r in inst.inputs if r.raw_dataset is not None},
+                instance=inst.id, vars=inst.vars, inputs=inputs,
+                raw_files={n: (li.root, li.files) for n, li in listings.items()},
+                raw_listings=listings,
                 params=inst.params, cosmetic=self.cfg.report.model_dump(mode="json"),
                 out=tmp, jobs=self.cfg.jobs, console=self.console,
             )
@@ -318,7 +371,8 @@ class Pipeline:
             elif ref.raw_dataset is not None:
                 out[ref.name] = self._raw_root(ref.raw_dataset)
             elif ref.many:
-                out[ref.name] = [(u, entries[u].file(ref.file)) for u in ref.upstream]
+                out[ref.name] = [(u, entries[u].file(ref.file)) for u in ref.upstream
+                                 if u not in self.dropped]
             else:
                 out[ref.name] = entries[ref.upstream[0]].file(ref.file)
         return out

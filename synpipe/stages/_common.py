@@ -5,11 +5,13 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from synpipe.engine.context import Failure
+from synpipe.errors import StageError
 
 
 def read_json(path: Path) -> Any:
@@ -48,9 +50,21 @@ def section(params: dict[str, Any], prefix: str) -> dict[str, Any]:
 
 
 
-def read_limits(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """``limits.json`` of ingest / retarget as (lower, upper) arrays; null is unbounded."""
+def read_limits(path: Path, joint_names: Sequence[str] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``limits.json`` of ingest / retarget as (lower, upper) arrays; null is unbounded.
+
+    With ``joint_names`` the limits of those joints, in that order (derive may have left out
+    channels that never change, so the recordings can hold fewer joints than ingest saw).
+    """
     lim = read_json(path)
     lo = np.array([-np.inf if v is None else v for v in lim["lo"]], dtype=np.float64)
     hi = np.array([np.inf if v is None else v for v in lim["hi"]], dtype=np.float64)
-    return lo, hi
+    if joint_names is None:
+        return lo, hi
+    index = {n: i for i, n in enumerate(lim["joint_names"])}
+    missing = [n for n in joint_names if n not in index]
+    if missing:
+        raise StageError(f"{path}: expected limits for joint {missing[0]}, got limits for "
+                         f"{', '.join(list(index)[:6])}{' ...' if len(index) > 6 else ''}")
+    idx = [index[n] for n in joint_names]
+    return lo[idx], hi[idx]

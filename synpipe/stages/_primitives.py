@@ -219,7 +219,7 @@ def fit_vmp(ctx: StageContext, mc: dict[str, Any]) -> None:
     space = _Space(pca, k)
     joints = list(recs[0].joint_names)
     units = recs[0].units.value
-    lo, hi = read_limits(ctx.inputs["limits"])
+    lo, hi = read_limits(ctx.inputs["limits"], joints)
     primitives: dict[str, dict[str, Any]] = {}
     for gtype, group in _by_type(recs).items():
         demos = [space.encode(motions[r.id][1]) for r in group]

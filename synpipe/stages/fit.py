@@ -73,7 +73,7 @@ def run(ctx: StageContext) -> None:
                      "features: using all of them")
     joints = list(recs[0].joint_names)
     nj = len(joints)
-    lo, hi = read_limits(ctx.inputs["limits"])
+    lo, hi = read_limits(ctx.inputs["limits"], joints)
     # min / max configuration (seed 003, 3.2), on the posture part of each synergy
     post = model.posture_basis(k, nj)
     ranges = synergy_ranges(model.mean_[:nj], post, lo, hi)

@@ -40,11 +40,8 @@ from synpipe.stages.evaluate import model_from_npz
 Generated = tuple[Recording, np.ndarray | None, int]  # (recording, demonstration or None, clipped)
 
 
-def _limits(ctx: StageContext, n: int) -> tuple[np.ndarray, np.ndarray]:
-    lo, hi = read_limits(ctx.inputs["limits"])
-    if lo.shape != (n,):
-        raise StageError(f"expected limits for {n} joints, got {lo.shape[0]}")
-    return lo, hi
+def _limits(ctx: StageContext, joints: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    return read_limits(ctx.inputs["limits"], joints)
 
 
 def _rec(src: Recording, rid: str, values: np.ndarray, duration: float, kind: str) -> Recording:
@@ -133,7 +130,7 @@ def run(ctx: StageContext) -> None:
     recs = read_recordings(ctx.inputs["recordings"], test_ids)
     with np.load(ctx.inputs["model"]) as z:
         kind = str(z["kind"]) if "kind" in z.files else "pca"
-        lo, hi = _limits(ctx, len(recs[0].joint_names)) if recs else (np.zeros(0), np.zeros(0))
+        lo, hi = _limits(ctx, recs[0].joint_names) if recs else (np.zeros(0), np.zeros(0))
         if kind in ("ae", "vae", "cvae", "gplvm"):
             from synpipe.stages._latent import generate_conditional, generate_latent  # torch only here
             from synpipe.stages._neural import load_model

@@ -129,8 +129,38 @@ def _load_calibration(path: Path) -> dict[str, Any]:
     return dict(read_calibration(path))
 
 
+#: what ingest tells the user to do with a file it cannot read
+_ADVICE = "list it in the folder's .synpipeignore to leave it out on purpose, or run with --on-error skip"
+
+
+def unused_files(listing: Any, labels: list[str], results: list[Any], used: set[str]
+                 ) -> tuple[list[dict[str, str]], list[dict[str, str]]]:
+    """The files of a raw folder ingest did not read: ``(not data, problems)``.
+
+    *Not data* are left out on purpose (``.synpipeignore``) or are documentation; *problems*
+    are files no reader recognises (with the likely reason), symbolic links to nothing and
+    stray folders.  Each row is ``{"item", "kind", "message"}``.
+    """
+    root = listing.root
+    ignored = [{"item": rel, "kind": "ignored", "message": "left out by .synpipeignore"}
+               for rel in listing.ignored]
+    problems = []
+    for lab, r in zip(labels, results, strict=True):
+        if not r:
+            continue
+        if r[1] == "documentation":
+            ignored.append({"item": lab, "kind": "ignored", "message": "documentation, not data"})
+        elif r[1] == "unknown" and lab not in used:
+            from synpipe.io.registry import why_unrecognised
+
+            problems.append({"item": lab, "kind": "unrecognised", "message": why_unrecognised(root / lab)})
+    problems += [{"item": rel, "kind": kind, "message": msg} for rel, kind, msg in listing.problems]
+    return ignored, sorted(problems, key=lambda q: q["item"])
+
+
 def run(ctx: StageContext) -> None:
-    root, files = ctx.raw_files["raw"]
+    listing = ctx.raw_listings["raw"]
+    root, files = listing.root, listing.files
     fmt = ctx.param("format")
     on_error = ctx.param("on_error")
     reader = partial(read_file, root=root, fmt=None if fmt == "auto" else fmt,
@@ -140,6 +170,14 @@ def run(ctx: StageContext) -> None:
     raise_or_quarantine(failures, on_error)
     recs = [rec for r in results if r for rec in r[0]]
     cal_files = calibration_paths(recs, root)  # those the recordings name themselves
+    used = {str(p.relative_to(root.resolve())) for p in cal_files
+            if p.is_relative_to(root.resolve())}
+    not_data, problems = unused_files(listing, labels, results, used)
+    lost = [q for q in problems if q["kind"] != "stray_folder"]
+    if lost and on_error == "fail":
+        extra = f" (and {len(lost) - 1} more)" if len(lost) > 1 else ""
+        raise FormatError(f"{root / lost[0]['item']}: expected a recording or a file synpipe uses "
+                          f"(calibration, annotation, model), got {lost[0]['message']}{extra}; {_ADVICE}")
     cal_path = ctx.inputs["calibration"]
     if cal_path is not None:
         calibration = _load_calibration(cal_path)
@@ -154,18 +192,15 @@ def run(ctx: StageContext) -> None:
         recs = attached
     for p in cal_files:  # a calibration outside the raw folder is an input all the same
         ctx.depends_on(p)
-    used = {str(p.relative_to(root.resolve())) for p in cal_files
-            if p.is_relative_to(root.resolve())}
     kinds = Counter("calibration" if lab in used and kind == "unknown" else kind
                     for lab, r in zip(labels, results, strict=True) if r for kind in (r[1],))
-    ignored = [lab for lab, r in zip(labels, results, strict=True)
-               if r and r[1] == "unknown" and lab not in used]
-    if ignored:
-        ctx.note(f"{len(ignored)} file(s) no reader recognises were ignored "
-                 f"({', '.join(ignored[:3])}{' ...' if len(ignored) > 3 else ''})")
     if not recs:
-        raise StageError(f"{root}: expected recordings in a supported format, got none "
-                         f"among {len(files)} file(s)")
+        raise StageError(f"{root}: expected recordings in a supported format, got none among "
+                         f"{len(files)} file(s)"
+                         + (f" ({len(failures)} unreadable, first: {failures[0].message})"
+                            if failures else "")
+                         + (f" ({len(lost)} not recognised, first: {lost[0]['item']}: {lost[0]['message']})"
+                            if lost else ""))
     # one dataset = one joint set and one kind of values, or synergies make no sense
     ref = recs[0]
     kept = []
@@ -182,8 +217,9 @@ def run(ctx: StageContext) -> None:
         if rec.joint_names != ref.joint_names or rec.units != ref.units:
             msg = (f"{rec.meta['source_file']}: expected the joints and units of "
                    f"{ref.meta['source_file']} ({ref.n_joints} joints, {ref.units.value}), got "
-                   f"{rec.n_joints} joints, {rec.units.value}; set datasets.*.joints or split the "
-                   "folder into datasets")
+                   f"{rec.n_joints} joints, {rec.units.value}; set datasets.*.joints, or split the "
+                   "folder into datasets (synpipe init --raw DIR --name NAME writes a config that "
+                   "does, one dataset per format and joint set)")
             if on_error == "fail":
                 raise StageError(msg)
             failures.append(Failure(rec.meta["source_file"], msg))
@@ -191,9 +227,7 @@ def run(ctx: StageContext) -> None:
         kept.append(rec)
     write_recordings(ctx.out / "recordings.h5", kept)
     write_quarantine(ctx.out / "quarantine.json",
-                     [{"stage": ctx.instance, "item": lab, "kind": "ignored",
-                       "message": "no reader recognises this file"} for lab in ignored],
-                     ctx.instance, failures)
+                     [{"stage": ctx.instance, **q} for q in not_data + problems], ctx.instance, failures)
     limits_model = ctx.inputs["limits_model"]
     lo, hi = joint_limits(ref.joint_names, model=limits_model)
     write_json(ctx.out / "limits.json", {
@@ -203,10 +237,13 @@ def run(ctx: StageContext) -> None:
         "units": "rad",
     })
     aux = ", ".join(f"{n} {k}" for k, n in sorted(kinds.items())
-                    if k not in ("recording", "unknown"))
+                    if k not in ("recording", "unknown", "documentation"))
     ctx.note(f"{len(kept)} recording(s) from {kinds['recording']} file(s)"
              + (f"; other files: {aux}" if aux else "")
              + (f"; {len(cal_files)} calibration file(s) named by the recordings" if cal_files
                 else "")
              + (f"; dataset calibration {cal_path.name}" if cal_path is not None else "")
+             + (f"; {len(not_data)} file(s) not data (ignored)" if not_data else "")
+             + (f"; {len(problems)} file(s) or folder(s) not used: {problems[0]['item']} "
+                f"({problems[0]['message']}){' ...' if len(problems) > 1 else ''}" if problems else "")
              + (f", {len(failures)} quarantined" if failures else ""))

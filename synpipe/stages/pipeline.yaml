@@ -68,8 +68,9 @@ stages:
     inputs:
       recordings: "calibrate:{dataset}/recordings.h5 | retarget:{dataset}/recordings.h5"
       quarantine: "calibrate:{dataset}/quarantine.json | retarget:{dataset}/quarantine.json"
-    params: ["derive.window", "derive.polyorder", "derive.max_gap_frames", "on_error"]
-    outputs: [recordings.h5, quarantine.json]
+    params: ["derive.window", "derive.polyorder", "derive.max_gap_frames", "datasets.{dataset}.joints",
+             "datasets.{dataset}.channels", "on_error"]
+    outputs: [recordings.h5, quarantine.json, summary.json]
 
   - name: align
     module: synpipe.stages.align
@@ -87,7 +88,7 @@ stages:
     foreach: [dataset]
     inputs:
       recordings: "derive:{dataset}/recordings.h5"
-    params: ["split.ratios", "split.seed", "split.stratify"]
+    params: ["split.ratios", "split.seed", "split.stratify", "split.exclude_tasks"]
     outputs: [split.json]
 
   - name: fit
@@ -160,6 +161,8 @@ stages:
       models: "fit:*/model.json"
       model_arrays: "fit:*/model.npz"
       quarantine: "derive:*/quarantine.json"
+      derived: "derive:*/summary.json"
+      splits: "split:*/split.json"
       retarget: "retarget:*/retarget.json"
       frames: "retarget:*/frame.npz"
       align: "align:*/align.json"
@@ -167,6 +170,7 @@ stages:
       generated: "generate:*/generate.json"
       generated_examples: "generate:*/example.npz"
       sweeps: "sweep:*/sweep.json"
-    params: ["name"]
-    outputs: [index.html, metrics.parquet, retarget.parquet, align.parquet, generate.parquet,
-              sweep.parquet, figures/, models/]
+    # quality: the thresholds of the verdicts (judging is cheap: only the report re-runs)
+    params: ["name", "quality"]
+    outputs: [index.html, metrics.parquet, quality.parquet, retarget.parquet, align.parquet,
+              generate.parquet, sweep.parquet, figures/, models/]

@@ -1,8 +1,9 @@
-"""split: train / validation / test by recording."""
+"""split: train / validation / test by recording; calibration sessions are left out."""
 
 from __future__ import annotations
 
 from collections import Counter
+from fnmatch import fnmatch
 
 from synpipe.core.split import SPLITS, split_recordings
 from synpipe.engine.context import StageContext
@@ -12,13 +13,26 @@ from synpipe.recording import group_of
 from synpipe.stages._common import write_json
 
 
+def excluded_task(task: str, patterns: list[str]) -> str | None:
+    """The pattern of ``patterns`` that ``task`` matches (case-insensitive glob), or None."""
+    return next((p for p in patterns if fnmatch(task.lower(), p.lower())), None)
+
+
 def run(ctx: StageContext) -> None:
     meta = read_meta(ctx.inputs["recordings"])
-    ids = list(meta)
+    patterns = list(ctx.param("split.exclude_tasks") or [])
+    excluded = {}
+    for rid, m in meta.items():
+        hit = excluded_task(group_of(m), patterns) if group_of(m) else None
+        if hit is not None:
+            excluded[rid] = (f"task {group_of(m)!r} matches split.exclude_tasks {hit!r} (a calibration "
+                             "session, not a task): left out of the fits and errors")
+    ids = [i for i in meta if i not in excluded]
     if len(ids) < 2:
-        raise StageError(f"{ctx.instance}: expected at least 2 recordings to split into train and "
-                         f"test, got {len(ids)}")
-    groups = [group_of(m) for m in meta.values()] if ctx.param("split.stratify") else None
+        raise StageError(f"{ctx.vars['dataset']}: expected at least 2 recordings to split into train and "
+                         f"test, got {len(ids)}" + (f" ({len(excluded)} left out by split.exclude_tasks)"
+                                                     if excluded else ""))
+    groups = [group_of(meta[i]) for i in ids] if ctx.param("split.stratify") else None
     assign = split_recordings(ids, groups, ctx.param("split.ratios"), ctx.param("split.seed"))
     counts = Counter(assign.values())
     for s in ("train", "test"):
@@ -26,5 +40,7 @@ def run(ctx: StageContext) -> None:
             raise StageError(f"{ctx.vars['dataset']}: expected at least one {s} recording, got none "
                              f"from {len(ids)} recording(s); add recordings or change split.ratios")
     write_json(ctx.out / "split.json", {"assignment": assign,
-                                        "counts": {s: counts[s] for s in SPLITS}})
-    ctx.note(" / ".join(f"{counts[s]} {s}" for s in SPLITS))
+                                        "counts": {s: counts[s] for s in SPLITS},
+                                        "excluded": excluded})
+    ctx.note(" / ".join(f"{counts[s]} {s}" for s in SPLITS)
+             + (f"; {len(excluded)} calibration recording(s) left out" if excluded else ""))

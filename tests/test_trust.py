@@ -1,0 +1,276 @@
+"""Issue 12: no input lost in silence, skip means skip, every number with its verdict.
+
+Each test runs a small pipeline through the CLI (PCA models only) on a copy of part of the small
+demo corpus, or on synthetic MMM motions written here.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from synpipe.cli import app
+from synpipe.config import dataset_folders, default_config_for, load_config
+from synpipe.io.mmm import MMM_ARM_JOINTS, write_mmm
+from synpipe.recording import Recording
+
+PCA = {"pca_pos": {"kind": "pca", "features": "posture", "n_synergies": 3}}
+
+
+def invoke(ws: Path, *args: str):
+    return CliRunner().invoke(app, [*args, "-C", str(ws)])
+
+
+def error_lines(result) -> list[str]:
+    return [ln for ln in result.stderr.splitlines() if ln.startswith("error:")]
+
+
+def write_config(ws: Path, datasets: dict[str, dict], **top) -> Path:
+    path = ws / "cfg.yaml"
+    path.write_text(yaml.safe_dump({"name": "t", "datasets": datasets, **top}, sort_keys=False))
+    return path
+
+
+def motions(folder: Path, n: int, *, extra: dict[str, float] | None = None, seed: int = 0,
+            tasks: tuple[str, ...] = ("pour", "wipe")) -> list[Path]:
+    """``n`` smooth synthetic MMM arm motions (100 Hz, 60 frames) in ``folder``, made of three
+    synergies shared by all of them (so PCA generalises); ``extra`` adds joints held at a
+    constant angle."""
+    folder.mkdir(parents=True, exist_ok=True)
+    basis = np.random.default_rng(42).normal(0, 0.3, (3, len(MMM_ARM_JOINTS)))
+    rng = np.random.default_rng(seed)
+    t = np.arange(60) / 100.0
+    names = tuple(MMM_ARM_JOINTS) + tuple(extra or {})
+    out = []
+    for i in range(n):
+        phase, freq = rng.uniform(0, 2 * np.pi, 3), rng.uniform(0.8, 1.6, 3)
+        q = 0.6 + np.sin(2 * np.pi * freq * t[:, None] + phase) @ basis
+        q += rng.normal(0, 0.002, q.shape)
+        if extra:
+            q = np.hstack([q, np.tile(list(extra.values()), (t.shape[0], 1))])
+        task = tasks[i % len(tasks)]
+        p = folder / f"s{i:02d}_{task}.xml"
+        write_mmm(p, Recording(f"s{i:02d}", names, t, q, meta={"subject": f"s{i:02d}"}), task=task,
+                  obj="cup", repetition=1 + i // len(tasks))
+        out.append(p)
+    return out
+
+
+@pytest.fixture
+def arm_ws(tmp_path: Path) -> Path:
+    motions(tmp_path / "raw" / "arm", 12)
+    return tmp_path
+
+
+def arm_config(ws: Path, **top) -> Path:
+    return write_config(ws, {"arm": {"raw": "raw/arm", "models": PCA}}, **top)
+
+
+def quality(ws: Path, name: str = "t") -> pd.DataFrame:
+    return pd.read_parquet(ws / "reports" / name / "quality.parquet")
+
+
+# -- no silent loss ---------------------------------------------------------------------------
+
+def test_unrecognised_file_is_an_error_naming_it_and_a_listed_file_under_skip(arm_ws: Path) -> None:
+    junk = arm_ws / "raw/arm/s99_pour.xml"
+    junk.write_bytes(bytes(range(256)) * 8)  # garbage under a recording's name
+    r = invoke(arm_ws, "run", "--config", str(arm_config(arm_ws)))
+    assert r.exit_code == 1, r.output
+    (line,) = error_lines(r)
+    assert "s99_pour.xml" in line and "expected a recording" in line and "Traceback" not in r.output
+    r = invoke(arm_ws, "run", "--config", str(arm_config(arm_ws)), "--on-error", "skip")
+    assert r.exit_code == 0, r.output
+    assert "s99_pour.xml" in r.output  # the terminal list names it
+    q = quality(arm_ws)
+    row = q[(q.dataset == "arm") & (q.check == "files_not_used")].iloc[0]
+    assert row.status == "warn" and row.value == 1 and "s99_pour.xml" in row.message
+    html = (arm_ws / "reports/t/index.html").read_text()
+    assert "s99_pour.xml" in html
+
+
+def test_synpipeignore_leaves_files_out_on_purpose_and_lists_them(arm_ws: Path) -> None:
+    (arm_ws / "raw/arm/notes.bin").write_bytes(b"\x00\x01\x02 not data")
+    (arm_ws / "raw/arm/scratch").mkdir()
+    (arm_ws / "raw/arm/scratch/old.xml").write_text("<broken")
+    (arm_ws / "raw/arm/.synpipeignore").write_text("# not recordings\n*.bin\nscratch/\n")
+    r = invoke(arm_ws, "run", "--config", str(arm_config(arm_ws)))
+    assert r.exit_code == 0, r.output
+    q = quality(arm_ws)
+    assert q[(q.check == "files_not_used")].value.iloc[0] == 0
+    html = (arm_ws / "reports/t/index.html").read_text()
+    assert "notes.bin" in html and "scratch/old.xml" in html and ".synpipeignore" in html
+
+
+def test_broken_link_and_stray_folder_are_reported(arm_ws: Path) -> None:
+    (arm_ws / "raw/arm/s50_pour.xml").symlink_to(arm_ws / "elsewhere" / "gone.xml")
+    r = invoke(arm_ws, "run", "--config", str(arm_config(arm_ws)))
+    assert r.exit_code == 1
+    (line,) = error_lines(r)
+    assert "s50_pour.xml" in line and "does not exist" in line
+    (arm_ws / "raw/arm/s50_pour.xml").unlink()
+    (arm_ws / "raw/arm/take.xml").mkdir()  # a folder named like a recording
+    (arm_ws / "raw/arm/empty").mkdir()
+    r = invoke(arm_ws, "run", "--config", str(arm_config(arm_ws)))
+    assert r.exit_code == 0, r.output  # nothing lost: reported, not an error
+    row = quality(arm_ws).query("check == 'files_not_used'").iloc[0]
+    assert row.value == 2 and row.status == "warn" and "take.xml" in row.message
+
+
+def test_changing_synpipeignore_reruns_ingest(arm_ws: Path) -> None:
+    cfg = str(arm_config(arm_ws))
+    assert invoke(arm_ws, "run", "--config", cfg).exit_code == 0
+    (arm_ws / "raw/arm/.synpipeignore").write_text("s00_*\n")
+    r = invoke(arm_ws, "run", "--config", cfg)
+    assert r.exit_code == 0 and "running ingest:arm" in r.output and ".synpipeignore" in r.output
+
+
+# -- skip means skip --------------------------------------------------------------------------
+
+def test_skip_drops_a_dataset_that_cannot_be_processed_and_reports_the_rest(arm_ws: Path) -> None:
+    motions(arm_ws / "raw/one", 1, seed=1)  # one recording: no train / test split
+    (arm_ws / "raw/none").mkdir()
+    (arm_ws / "raw/none/a.xml").write_text("<MMM><Motion>")  # no readable recording at all
+    ds = {"arm": {"raw": "raw/arm", "models": PCA}, "one": {"raw": "raw/one", "models": PCA},
+          "none": {"raw": "raw/none", "models": PCA}}
+    cfg = str(write_config(arm_ws, ds))
+    r = invoke(arm_ws, "run", "--config", cfg)
+    assert r.exit_code == 1 and len(error_lines(r)) == 1
+    r = invoke(arm_ws, "run", "--config", cfg, "--on-error", "skip")
+    assert r.exit_code == 0, r.output
+    assert "dropped split:one" in r.output and "dropped ingest:none" in r.output
+    m = pd.read_parquet(arm_ws / "reports/t/metrics.parquet")
+    assert set(m.dataset) == {"arm"}
+    q = quality(arm_ws)
+    dropped = q[q.check == "dataset_dropped"]
+    assert set(dropped.dataset) == {"one", "none"} and (dropped.status == "fail").all()
+    assert "expected at least 2 recordings" in dropped[dropped.dataset == "one"].message.iloc[0]
+    html = (arm_ws / "reports/t/index.html").read_text()
+    assert "split:one" in html and "ingest:none" in html
+    # --strict: a failed check is exit status 3; the report is there all the same
+    r = invoke(arm_ws, "run", "--config", cfg, "--on-error", "skip", "--strict")
+    assert r.exit_code == 3 and "--strict" in r.stderr
+
+
+def test_strict_passes_when_nothing_fails(arm_ws: Path) -> None:
+    r = invoke(arm_ws, "run", "--config", str(arm_config(arm_ws)), "--strict")
+    assert r.exit_code == 0, r.output
+    assert not (quality(arm_ws).status == "fail").any()
+
+
+# -- --raw ------------------------------------------------------------------------------------
+
+def test_ros2_bag_folders_are_recordings_of_their_folder(small_demo_corpus: Path) -> None:
+    bags = small_demo_corpus / "glove_ros2"
+    assert all((p / "metadata.yaml").is_file() for p in bags.iterdir())
+    assert dataset_folders(bags) == [bags]
+    assert dataset_folders(small_demo_corpus)[0].name == "bimanual"
+    data, notes = default_config_for(bags, "bags", bags)
+    assert list(data["datasets"]) == ["glove_ros2"] and not notes
+
+
+def test_raw_groups_a_mixed_folder_by_format_and_joint_set(tmp_path: Path, small_demo_corpus: Path) -> None:
+    mixed = tmp_path / "mixed"
+    motions(mixed, 6)
+    motions(mixed / "wide", 6, extra={"BTx_joint": 0.1}, seed=3)  # another joint set
+    for f in [*sorted((small_demo_corpus / "grasps").glob("g01_*.csv"))[:8],
+              small_demo_corpus / "grasps" / "g01_right.cal"]:
+        shutil.copy(f, mixed / f.name)
+    data, notes = default_config_for(mixed, "mixed", tmp_path)
+    ds = data["datasets"]
+    assert sorted(ds) == ["mixed_glove_csv", "mixed_mmm_14rad", "mixed_mmm_15rad"], ds
+    assert len(notes) == 1 and "3 formats or joint sets" in notes[0]
+    assert all(len(d["include"]) >= 6 for d in ds.values())
+    # init writes the same pipeline as an editable file, which loads
+    r = invoke(tmp_path, "init", "--raw", str(mixed), "--name", "mixed")
+    assert r.exit_code == 0, r.output
+    cfg = load_config(tmp_path / "configs" / "mixed.yaml")
+    assert sorted(cfg.datasets) == sorted(ds)
+    assert cfg.datasets["mixed_glove_csv"].include == ds["mixed_glove_csv"]["include"]
+    r = invoke(tmp_path, "init", "--raw", str(mixed), "--name", "mixed")
+    assert r.exit_code == 1 and "--force" in r.stderr
+    # and the grouped datasets run
+    r = invoke(tmp_path, "ingest", "--raw", str(mixed), "--name", "mixed")
+    assert r.exit_code == 0, r.output
+
+
+def test_raw_errors_leave_out_constant_channels_and_say_so(tmp_path: Path) -> None:
+    motions(tmp_path / "raw", 12, extra={"BTx_joint": 0.1, "BTy_joint": -0.2, "BTz_joint": 0.0})
+    r = invoke(tmp_path, "run", "--raw", str(tmp_path / "raw"), "--name", "c")
+    assert r.exit_code == 0, r.output
+    q = quality(tmp_path, "c")
+    row = q[(q.check == "constant_channels") & (q.status == "ok") & q.message.str.contains("left out")]
+    assert len(row) == 1 and "3 of 17 channels" in row.message.iloc[0]
+    model = json.loads((tmp_path / "reports/c/models/raw.pca_pos.json").read_text())
+    assert len(model["joint_names"]) == 14 and "BTx_joint" not in model["joint_names"]
+    # listed in `joints`, the channels are kept, and flagged
+    cfg = write_config(tmp_path, {"raw": {"raw": "raw", "joints": [*MMM_ARM_JOINTS, "BTx_joint"],
+                                          "models": PCA}})
+    r = invoke(tmp_path, "run", "--config", str(cfg))
+    assert r.exit_code == 0, r.output
+    row = quality(tmp_path).query("check == 'constant_channels' and status == 'warn'")
+    assert len(row) == 1 and "BTx_joint" in row.message.iloc[0]
+
+
+def test_calibration_sessions_are_left_out_of_the_split(arm_ws: Path) -> None:
+    motions(arm_ws / "raw/arm", 2, tasks=("calib",), seed=5)  # overwrites s00, s01 as calibrations
+    r = invoke(arm_ws, "run", "--config", str(arm_config(arm_ws)))
+    assert r.exit_code == 0, r.output
+    lock = yaml.safe_load((arm_ws / "data/processed/locks/t.lock.yaml").read_text())
+    key = lock["stages"]["split:arm"]["key"]
+    split = json.loads((arm_ws / f"data/processed/objects/{key[:2]}/{key}/split.json").read_text())
+    assert sorted(split["excluded"]) == ["s00_calib", "s01_calib"]
+    assert not set(split["assignment"]) & {"s00_calib", "s01_calib"} and len(split["assignment"]) == 12
+    q = quality(arm_ws)
+    assert q.message.str.contains("s00_calib: task 'calib'").any()
+
+
+# -- verdicts ---------------------------------------------------------------------------------
+
+def test_every_model_row_has_a_status_and_quality_has_the_issue_columns(arm_ws: Path) -> None:
+    assert invoke(arm_ws, "run", "--config", str(arm_config(arm_ws))).exit_code == 0
+    q = quality(arm_ws)
+    assert list(q.columns) == ["dataset", "model", "stage", "check", "value", "threshold", "status",
+                               "message"]
+    assert set(q.status) <= {"ok", "warn", "fail"}
+    assert {"joint_step", "variance_gap", "test_recordings", "non_finite"} <= set(q.check)
+    m = pd.read_parquet(arm_ws / "reports/t/metrics.parquet")
+    assert np.isfinite(m.value.to_numpy(dtype=float)).all()  # never NaN or inf
+
+
+def test_thresholds_from_the_config_rejudge_without_recomputing(arm_ws: Path) -> None:
+    cfg = arm_config(arm_ws, quality={"test_recordings": {"warn": 50, "fail": 40}})
+    r = invoke(arm_ws, "run", "--config", str(cfg))
+    assert r.exit_code == 0
+    assert (quality(arm_ws).query("check == 'test_recordings'").status == "fail").all()
+    cfg = arm_config(arm_ws, quality={"test_recordings": {"warn": 1, "fail": 0}})
+    r = invoke(arm_ws, "run", "--config", str(cfg))
+    assert r.exit_code == 0 and "running report" in r.output and "running fit" not in r.output
+    assert (quality(arm_ws).query("check == 'test_recordings'").status == "ok").all()
+
+
+def test_thresholds_in_the_wrong_order_are_a_config_error(arm_ws: Path) -> None:
+    cfg = arm_config(arm_ws, quality={"variance_gap": {"warn": 30, "fail": 10}})
+    r = invoke(arm_ws, "run", "--config", str(cfg))
+    assert r.exit_code == 1
+    (line,) = error_lines(r)
+    assert "quality.variance_gap" in line and "expected warn at most fail" in line
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root can read a folder without permission")
+def test_unreadable_file_is_not_silently_skipped(arm_ws: Path) -> None:
+    f = arm_ws / "raw/arm/s03_wipe.xml"
+    f.chmod(0)
+    try:
+        r = invoke(arm_ws, "run", "--config", str(arm_config(arm_ws)))
+        assert r.exit_code == 1 and "s03_wipe.xml" in r.stderr
+    finally:
+        f.chmod(0o644)

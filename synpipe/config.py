@@ -490,10 +490,11 @@ def dataset_folders(raw: Path) -> list[Path]:
     in, never datasets of their own.  Recordings beside the sub-folders make ``raw`` one dataset;
     notes and tables (a subject table, ground truth) do not.
     """
+    from synpipe.engine.rawfiles import list_raw
     from synpipe.io.registry import recording_suffixes
 
     visible = [p for p in sorted(raw.iterdir()) if not p.name.startswith(".")]
-    subs = [p for p in visible if p.is_dir() and not _is_bag(p) and any(f.is_file() for f in p.rglob("*"))]
+    subs = [p for p in visible if p.is_dir() and not _is_bag(p) and list_raw(p).files]
     suffixes = recording_suffixes() - {".txt", ".json", ".yaml", ".yml"}
     top = [p for p in visible if (p.is_file() and any(p.name.lower().endswith(s) for s in suffixes))
            or (p.is_dir() and _is_bag(p))]
@@ -520,9 +521,13 @@ def default_config_for(raw: Path, name: str, workspace: Path) -> tuple[dict[str,
         base = _dataset_name(folder.name)
         listing = list_raw(folder)
         groups, rest = group_files(listing)
-        entry = {"raw": str(folder), **_lone_calibration(folder)}
+        entry = {"raw": str(folder), **_lone_aux(listing.files)}
+
+        def own(fmt: str) -> dict[str, Any]:  # an MMM model gives limits to MMM motions only
+            return {k: v for k, v in entry.items() if k != "limits_model" or fmt == "mmm"}
+
         if len(groups) <= 1:
-            datasets[base] = entry
+            datasets[base] = own(groups[0].format if groups else "")
             continue
         counts: dict[str, int] = {}
         for g in groups:
@@ -537,24 +542,33 @@ def default_config_for(raw: Path, name: str, workspace: Path) -> tuple[dict[str,
             # the files that are not recordings (and the folder's problems) are reported once, by the
             # first dataset
             files = g.files + (rest + [rel for rel, _, _ in listing.problems] if i == 0 else [])
-            datasets[ds] = {**entry, "include": [glob.escape(f) for f in sorted(files)]}
+            datasets[ds] = {**own(g.format), "include": [glob.escape(f) for f in sorted(files)]}
             names.append(f"{ds} ({g.describe()})")
         notes.append(f"{folder}: recordings of {len(groups)} formats or joint sets, one dataset each: "
                      + "; ".join(names))
     return {"name": name, "datasets": datasets}, notes
 
 
-def _lone_calibration(folder: Path) -> dict[str, str]:
-    """``{"calibration": path}`` when ``folder`` holds exactly one calibration file.
+def _lone_aux(files: list[Path]) -> dict[str, str]:
+    """``calibration`` and ``limits_model`` for a dataset whose folder holds exactly one of each.
 
-    Raw-count recordings that name no calibration (ROS bags, Ninapro files) are then
-    calibrated with it; recordings that name their own keep theirs.
+    Raw-count recordings that name no calibration (ROS bags, Ninapro files) are then calibrated
+    with the folder's calibration file (recordings that name their own keep theirs); an MMM
+    reference model beside MMM motions gives their joint limits.
     """
     from synpipe.io.registry import sniff_aux
 
-    cals = [p for p in sorted(folder.rglob("*")) if p.is_file() and not p.name.startswith(".")
-            and (aux := sniff_aux(p)) is not None and aux.kind == "calibration"]
-    return {"calibration": str(cals[0])} if len(cals) == 1 else {}
+    kinds: dict[str, list[Path]] = {}
+    for p in files:
+        aux = sniff_aux(p)
+        if aux is not None:
+            kinds.setdefault(aux.format if aux.kind == "model" else aux.kind, []).append(p)
+    out = {}
+    if len(kinds.get("calibration", [])) == 1:
+        out["calibration"] = str(kinds["calibration"][0])
+    if len(kinds.get("mmm_model", [])) == 1:
+        out["limits_model"] = str(kinds["mmm_model"][0])
+    return out
 
 
 def write_config(path: Path, data: dict[str, Any], notes: list[str], raw: Path) -> None:

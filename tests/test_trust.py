@@ -207,7 +207,7 @@ def test_raw_errors_leave_out_constant_channels_and_say_so(tmp_path: Path) -> No
     r = invoke(tmp_path, "run", "--raw", str(tmp_path / "raw"), "--name", "c")
     assert r.exit_code == 0, r.output
     q = quality(tmp_path, "c")
-    row = q[(q.check == "constant_channels") & (q.status == "ok") & q.message.str.contains("left out")]
+    row = q[(q.check == "constant_channels") & (q.status == "ok")]
     assert len(row) == 1 and "3 of 17 channels" in row.message.iloc[0]
     model = json.loads((tmp_path / "reports/c/models/raw.pca_pos.json").read_text())
     assert len(model["joint_names"]) == 14 and "BTx_joint" not in model["joint_names"]

@@ -216,13 +216,12 @@ class Judge:
                          f"{step['channel']} in {step['recording']} at frame {step['frame']}")
         const = s.get("constant_channels", [])
         dropped = s.get("dropped_channels", [])
-        n_ch = int(s.get("n_channels", 0))
+        n_all = int(s.get("n_channels", 0)) + len(dropped)
+        detail = [f"kept because datasets.{dataset}.joints lists them: {_names(const)}"] if const else []
         if dropped:
-            self.note(dataset, "", "constant_channels", 0, Status.OK,
-                      f"{len(dropped)} of {n_ch + len(dropped)} channels never change or are never "
-                      f"measured and were left out of fits and errors: {_names(dropped)}")
-        self.add(dataset, "", "constant_channels", len(const),
-                 f"kept because datasets.{dataset}.joints lists them: {_names(const)}" if const else "")
+            detail.append(f"{len(dropped)} of {n_all} channels never change or are never measured and "
+                          f"were left out of fits and errors: {_names(dropped)}")
+        self.add(dataset, "", "constant_channels", len(const), "; ".join(detail))
         frames = max(int(s.get("n_frames", 0)), 1)
         self.add(dataset, "", "filled_frames", 100.0 * int(s.get("n_filled_frames", 0)) / frames,
                  f"{s.get('n_filled_frames', 0)} of {frames} frames")

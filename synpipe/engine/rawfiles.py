@@ -51,6 +51,33 @@ def _hidden(rel: Path) -> bool:
     return any(part.startswith(".") for part in rel.parts)
 
 
+def _walk(root: Path) -> list[Path]:
+    """Every path under ``root``, following links to folders (a linked bag folder is read like a
+    real one) but never into a folder twice (a link to a parent would loop)."""
+    out: list[Path] = []
+    seen: set[tuple[int, int]] = set()
+
+    def visit(folder: Path) -> None:
+        try:
+            st = folder.stat()
+        except OSError:
+            return
+        if (st.st_dev, st.st_ino) in seen:
+            return
+        seen.add((st.st_dev, st.st_ino))
+        try:
+            entries = sorted(folder.iterdir())
+        except OSError:
+            return
+        for p in entries:
+            out.append(p)
+            if p.is_dir():
+                visit(p)
+
+    visit(root)
+    return sorted(out)
+
+
 def _ignore_spec(root: Path) -> tuple[pathspec.GitIgnoreSpec | None, Path | None]:
     path = root / IGNORE_FILE
     if not path.is_file():
@@ -95,7 +122,7 @@ def list_raw(root: Path, *, include: Sequence[str] | None = None,
     files: list[Path] = []
     ignored: list[str] = []
     problems: list[tuple[str, str, str]] = []
-    for p in sorted(root.rglob("*")):
+    for p in _walk(root):
         rel = p.relative_to(root)
         if _hidden(rel):
             continue
@@ -107,7 +134,7 @@ def list_raw(root: Path, *, include: Sequence[str] | None = None,
             if not is_dir:
                 ignored.append(rel_s)
             continue
-        if p.is_symlink() and not p.exists():
+        if p.is_symlink() and not p.exists():  # (before is_dir: a link to nothing is neither)
             problems.append((rel_s, "broken_link",
                              f"a symbolic link to {p.readlink()}, which does not exist"))
         elif is_dir:
@@ -145,9 +172,9 @@ class FileGroup:
 def group_files(listing: RawListing) -> tuple[list[FileGroup], list[str]]:
     """The recording files of a raw folder grouped by (format, joint set, units), largest group first.
 
-    Every recording file is read once to learn its channels.  Returns the groups and the files
-    that are not part of any: auxiliary files (calibrations, annotations, bag storage) and the
-    files no reader recognises or that fail to read (ingest reports those).
+    Every recording file is read once to learn its channels.  Returns the groups and the files no
+    reader recognises (ingest reports them).  Auxiliary files (calibrations, annotations, models,
+    bag storage) are part of no group: readers and stages open them by their paths.
     """
     from synpipe.errors import SynpipeError
     from synpipe.io.registry import read_any, sniff_aux, sniff_format
@@ -159,7 +186,6 @@ def group_files(listing: RawListing) -> tuple[list[FileGroup], list[str]]:
         rel = p.relative_to(listing.root).as_posix()
         aux = sniff_aux(p)
         if aux is not None and (aux.kind != "bag_part" or (p.parent / "metadata.yaml").is_file()):
-            rest.append(rel)
             continue
         fmt = sniff_format(p)
         if fmt is None:

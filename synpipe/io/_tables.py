@@ -70,6 +70,22 @@ def read_lines(path: Path) -> list[str]:
     return lines
 
 
+def near_magic(head: bytes, magic: str) -> bool:
+    """True when the first line of ``head`` is a letter or two off ``magic`` (a damaged magic
+    line), but is not ``magic`` itself."""
+    import difflib
+
+    try:
+        text = head.removeprefix(BOM.encode()).decode("utf-8")
+    except UnicodeDecodeError:
+        return False
+    first = re.split(r"\r\n|\r|\n", text, maxsplit=1)[0]
+    if first.startswith(magic):
+        return False
+    ratio = difflib.SequenceMatcher(None, first[: len(magic)].lower(), magic.lower()).ratio()
+    return ratio >= 0.85
+
+
 def short(s: str, n: int = 60) -> str:
     """``s`` quoted for a message, cut after ``n`` characters."""
     return repr(s if len(s) <= n else s[:n] + "...")

@@ -56,16 +56,17 @@ import numpy as np
 from synpipe.core.derive import nominal_rate
 from synpipe.errors import FormatError
 from synpipe.fsutil import atomic_write_text
-from synpipe.io._tables import data_rows, read_lines, read_magic_header, short
+from synpipe.io._tables import data_rows, near_magic, read_lines, read_magic_header, short
 from synpipe.io.registry import ReaderSpec, register
-from synpipe.recording import Recording, Units, check_recording
+from synpipe.recording import RAD_LIMIT as _RAD_LIMIT
+from synpipe.recording import Recording, Units, check_plausible, check_recording
 
 MAGIC = "# synpipe-angles"
 VERSION = 1
 SUFFIX = ".angles.csv"
 UNITS: tuple[Units, ...] = (Units.RAD, Units.M)
-RAD_LIMIT = 2.0 * math.pi + 0.5
-"""Largest |angle| in rad accepted (beyond: degrees), as :func:`synpipe.recording.check_radians`."""
+RAD_LIMIT = _RAD_LIMIT
+"""Largest |angle| in rad accepted (beyond: degrees), :data:`synpipe.recording.RAD_LIMIT`."""
 
 _NUMBER_KEYS = ("object_size_m", "rate_hz")
 _HEADER_ORDER = ("units", "task", "subject", "object", "object_size_m", "rate_hz",
@@ -185,11 +186,7 @@ def write_angles_csv(path: Path | str, rec: Recording) -> None:
                 or any(c in name for c in ",\n\r")):
             raise FormatError(f"{where}: expected joint names without commas, line breaks or "
                               f"surrounding spaces (and not 'time_s'), got {name!r} for joint {j}")
-    v = np.asarray(rec.values, dtype=np.float64)
-    if rec.units is Units.RAD and (np.abs(v) > RAD_LIMIT).any():
-        i, j = (int(x) for x in np.argwhere(np.abs(v) > RAD_LIMIT)[0])
-        raise FormatError(f"{where}:frame {i}: expected joint angles in rad (|angle| <= "
-                          f"{RAD_LIMIT:.2f}), got {v[i, j]:g} for {rec.joint_names[j]} (degrees?)")
+    v = np.asarray(rec.values, dtype=np.float64)  # plausible in its units: check_recording
     meta: Mapping[str, Any] = rec.meta
     if "units" in meta and str(meta["units"]) != rec.units.value:
         raise FormatError(f"{where}: expected meta key 'units' to agree with the recording's "
@@ -278,9 +275,6 @@ def _locate_body_error(path: Path, body: list[str], first_line: int, joints: lis
             if x is None:
                 return FormatError(f"{path}:line {n}: expected a finite number for {name}, "
                                    f"got {short(field)}")
-            if units is Units.RAD and abs(x) > RAD_LIMIT:
-                return FormatError(f"{path}:line {n}: expected a joint angle in rad (|angle| <= "
-                                   f"{RAD_LIMIT:.2f}) for {name}, got {field.strip()} (degrees?)")
     return FormatError(f"{path}: expected a well-formed data block, got one numpy cannot parse")
 
 
@@ -310,8 +304,8 @@ def read_angles_csv(path: Path | str) -> list[Recording]:
         no or bad ``units``, a bad ``rate_hz`` / ``object_size_m``, no column header, a
         first column other than ``time_s``, no joint column, an empty or repeated column
         name, no data row, an empty line, a row with another number of values, a value
-        that is not a finite number, an angle beyond ``2 pi + 0.5`` rad, time stamps not
-        strictly increasing.
+        that is not a finite number, an angle beyond ``2 pi + 0.5`` rad, a position beyond
+        100 m, time stamps not strictly increasing.
     """
     path = Path(path)
     lines = read_lines(path)
@@ -329,11 +323,12 @@ def read_angles_csv(path: Path | str) -> list[Recording]:
     except ValueError:
         raise _locate_body_error(path, body, first_data_line, joints, units) from None
     if (table.shape[1] != 1 + len(joints) or not np.isfinite(table).all()
-            or (np.diff(table[:, 0]) <= 0).any()
-            or (units is Units.RAD and (np.abs(table[:, 1:]) > RAD_LIMIT).any())):
+            or (np.diff(table[:, 0]) <= 0).any()):
         raise _locate_body_error(path, body, first_data_line, joints, units)
     time = np.ascontiguousarray(table[:, 0])
     values = np.ascontiguousarray(table[:, 1:])
+    check_plausible(values, joints, units, where=str(path),
+                    place=lambda i: f"line {first_data_line + i}")
     if "rate_hz" not in header:
         header["rate_hz"] = nominal_rate(time, where=str(path)) if len(time) > 1 else 0.0
     meta = {**header, "source_file": str(path), "source_format": "angles_csv"}
@@ -349,7 +344,12 @@ def sniff_angles_csv(head: bytes, path: Path) -> bool:
     return head.startswith(MAGIC.encode("ascii"))
 
 
+def resembles_angles_csv(head: bytes, path: Path) -> bool:
+    """A first line one or two letters off ``# synpipe-angles``."""
+    return near_magic(head, MAGIC)
+
+
 register(ReaderSpec(format="angles_csv", suffixes=(SUFFIX, ".csv"), sniff=sniff_angles_csv,
-                    read=read_angles_csv,
+                    read=read_angles_csv, resembles=resembles_angles_csv,
                     description="synpipe angles CSV: joint angles (rad) or positions (m) over time, "
                                 "e.g. a generated motion"))

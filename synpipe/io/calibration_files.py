@@ -57,7 +57,7 @@ from synpipe.core.calibration import (
 from synpipe.errors import CalibrationError, FormatError
 from synpipe.io._tables import read_lines, short
 from synpipe.io.glove import CYBERGLOVE_SENSORS, read_two_point_cal
-from synpipe.io.registry import SNIFF_BYTES, AuxSpec, register_aux
+from synpipe.io.registry import SNIFF_BYTES, AuxSpec, register_aux, xml_root
 
 MAT_MAGIC = b"MATLAB 5.0 MAT-file"
 SHADOW_PREFIX = "G_"
@@ -86,6 +86,10 @@ unused slot 23."""
 
 
 def _text_head(head: bytes) -> str | None:
+    """The sniffed head as text: UTF-8 (BOM dropped; a character cut by the sniff window is
+    dropped too), None for anything else (NUL bytes, as in UTF-16, are not text)."""
+    if b"\x00" in head:
+        return None
     if head.startswith(b"\xef\xbb\xbf"):
         head = head[3:]
     try:
@@ -268,7 +272,8 @@ def read_shadow_cal_xml(path: Path | str) -> dict[str, Any]:
 
 
 def sniff_shadow_cal_xml(head: bytes, path: Path) -> bool:
-    return b"<Cyberglove_calibration" in head
+    """An XML document whose root element is ``<Cyberglove_calibration>``, after any prolog."""
+    return xml_root(head, path) == "Cyberglove_calibration"
 
 
 def describe_shadow_cal_xml(path: Path) -> str:
@@ -402,15 +407,22 @@ def mat_variables(path: Path) -> dict[str, tuple[int, ...]] | None:
 
 
 def load_mat(path: Path) -> dict[str, Any]:
-    """``scipy.io.loadmat`` with every failure turned into one FormatError line."""
+    """``scipy.io.loadmat`` with every failure turned into one FormatError line.
+
+    The line names where the file is damaged (:func:`synpipe.io._matfile.mat_damage`: the
+    variable and byte of a truncation) when that can be found, else scipy's message.
+    """
     from scipy.io import loadmat
+
+    from synpipe.io._matfile import mat_damage
 
     try:
         return dict(loadmat(str(path)))
     except Exception as exc:  # noqa: BLE001 - scipy raises many types for a broken file
+        damage = mat_damage(path)
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise FormatError(f"{path}: expected a readable MATLAB v5 MAT-file, got "
-                          f"{short(msg, 80)}") from None
+                          f"{damage or short(msg, 80)}") from None
 
 
 def _mat_vector(path: Path, mat: dict[str, Any], key: str) -> np.ndarray:

@@ -116,8 +116,9 @@ from synpipe.io.calibration_files import (
     read_calibration,
 )
 from synpipe.io.glove import CYBERGLOVE_SENSORS
-from synpipe.io.registry import AuxSpec, ReaderSpec, register, register_aux
-from synpipe.recording import Recording, Units, check_recording
+from synpipe.io.registry import AuxSpec, ReaderSpec, register, register_aux, xml_root
+from synpipe.recording import RAD_LIMIT as _RAD_LIMIT
+from synpipe.recording import Recording, Units, check_plausible, check_recording
 
 INDEX_ABDUCTION = "IndexAb"
 """synpipe's name of the ltaquet ``I-AA`` column (estimated absolute index abduction)."""
@@ -140,7 +141,7 @@ LTAQUET_JOINTS: tuple[str, ...] = (*CYBERGLOVE_SENSORS, INDEX_ABDUCTION)
 
 NINAPRO_RATE_HZ = 100.0
 LTAQUET_RAW_RATE_HZ = 100.0
-RAD_LIMIT = 2.0 * math.pi + 0.5
+RAD_LIMIT = _RAD_LIMIT
 
 _N_LTAQUET = 7 + len(LTAQUET_NAMES)
 _DATE_RE = re.compile(r"^\s*\d{4}\s+\d{1,2}\s+\d{1,2}\s+\d{1,2}\s+\d{1,2}\s+\d+(?:\.\d*)?\s")
@@ -381,12 +382,8 @@ def read_ltaquet_txt(path: Path | str) -> list[Recording]:
         i = int(np.argmax(bad_sw))
         raise FormatError(f"{path}:line {i + 1}: expected switch 0 or 1, got {switch[i]}")
     angles = table[:, 7:]
-    over = np.abs(angles) > RAD_LIMIT
-    if over.any():
-        i, j = (int(x) for x in np.argwhere(over)[0])
-        raise FormatError(f"{path}:line {i + 1}: expected angles in rad (|angle| <= "
-                          f"{RAD_LIMIT:.2f}), got {angles[i, j]:g} for {LTAQUET_NAMES[j]} "
-                          "(degrees?)")
+    check_plausible(angles, LTAQUET_NAMES, Units.RAD, where=str(path),
+                    place=lambda i: f"line {i + 1}")
     order = [CYBERGLOVE_SLOTS.index(name) for name in LTAQUET_JOINTS]
     values = np.ascontiguousarray(angles[:, order])
 
@@ -496,7 +493,7 @@ def read_ninapro_mat(path: Path | str, rate_hz: float | None = None,
         ``<path>: expected ..., got ...`` for an unreadable file, a missing ``glove``,
         a glove not of shape (n_frames, 22), a label field of another length, a
         non-scalar ``subject``/``exercise``/``frequency``; ``<path>:frame <i>: ...`` for
-        a non-finite value.
+        a non-finite value or a count outside 0..65535.
     CalibrationError
         If the calibration's sensor count does not fit.
     """
@@ -562,7 +559,7 @@ def read_ltaquet_raw_mat(path: Path | str, rate_hz: float | None = None,
     ------
     FormatError
         For a missing ``rawData``, one not of shape (n_frames, 22..24), non-integer or
-        non-finite counts, ``angles`` of another shape.
+        non-finite counts or counts outside 0..65535, ``angles`` of another shape.
     CalibrationError
         If the calibration's sensor count does not fit.
     """
@@ -624,6 +621,42 @@ def _header_fields(header: str) -> tuple[str, list[str]]:
     return d, [f.strip() for f in header.split(d)]
 
 
+def resembles_ltaquet_txt(head: bytes, path: Path) -> bool:
+    """A first line of about 30 whitespace-separated fields, mostly numbers: a sample line
+    with a damaged field (its date, say)."""
+    text = _text_head(head)
+    if text is None:
+        return False
+    lines = [ln for ln in _split_lines(text)[:3] if ln.strip()]
+    if not lines:
+        return False
+    fields = lines[0].split()
+    if not _N_LTAQUET - 5 <= len(fields) <= _N_LTAQUET + 5:
+        return False
+    numbers = sum(1 for f in fields if re.fullmatch(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?", f))
+    return numbers >= 0.8 * len(fields)
+
+
+def resembles_raw_glove_table(head: bytes, path: Path) -> bool:
+    """A header row mostly of glove sensor names (no label column) that the sniff refused: a
+    misspelt or damaged sensor name."""
+    from synpipe.io.posture import posture_column
+
+    text = _text_head(head)
+    if text is None:
+        return False
+    header = _split_lines(text)[0]
+    if not header.strip() or header.lstrip().startswith("#"):
+        return False
+    _, fields = _header_fields(header)
+    if any((k := posture_column(f)) is not None and k[0] == "label" for f in fields):
+        return False
+    if fields and fields[0].lower() in _TIME_COLUMNS:
+        fields = fields[1:]
+    known = sum(1 for f in fields if sensor_name(f) is not None)
+    return len(fields) >= 2 and known >= len(fields) / 2
+
+
 def sniff_raw_glove_table(head: bytes, path: Path) -> bool:
     """A header row of sensor names (optional time column first), not ``#``-prefixed."""
     text = _text_head(head)
@@ -662,8 +695,8 @@ def read_raw_glove_table(path: Path | str, rate_hz: float | None = None,
     FormatError
         ``<path>:line <n>: expected ..., got ...`` for an empty file, a header field
         that is not a sensor name, a repeated sensor, no data row, a blank line, a row
-        with another number of values, a non-numeric or non-finite value, time stamps
-        not strictly increasing, no time column and no ``rate_hz``.
+        with another number of values, a non-numeric or non-finite value, a count outside
+        0..65535, time stamps not strictly increasing, no time column and no ``rate_hz``.
     CalibrationError
         If the calibration's sensor count does not fit.
     """
@@ -723,6 +756,8 @@ def read_raw_glove_table(path: Path | str, rate_hz: float | None = None,
                                       f"{col}, got {short(p.strip())}")
     if table is None:  # every field parses on its own, but not as a table
         raise FormatError(f"{path}: expected a table of numbers, got one numpy cannot parse")
+    check_plausible(table[:, 1:] if time_scale is not None else table, sensor_fields,
+                    Units.COUNTS, where=str(path), place=lambda i: f"line {i + 2}")
     if time_scale is not None:
         time = table[:, 0] * time_scale
         values = np.ascontiguousarray(table[:, 1:])
@@ -799,7 +834,8 @@ def describe_shadow_cybergrasp(path: Path) -> str:
 
 
 def sniff_xmlskel(head: bytes, path: Path) -> bool:
-    return path.suffix.lower() == ".xmlskel" and b"<skeleton" in head
+    """A ``.xmlskel`` file whose XML root element is ``<skeleton>``, after any prolog."""
+    return path.suffix.lower() == ".xmlskel" and xml_root(head, path) == "skeleton"
 
 
 def describe_xmlskel(path: Path) -> str:
@@ -823,7 +859,7 @@ def describe_xmlskel(path: Path) -> str:
 _RAW_OPTIONS = ("rate_hz", "calibration")
 
 register(ReaderSpec(format="ltaquet_txt", suffixes=(".txt",), sniff=sniff_ltaquet_txt,
-                    read=read_ltaquet_txt,
+                    read=read_ltaquet_txt, resembles=resembles_ltaquet_txt,
                     description="ltaquet/GraspDB14 CyberGlove angle log (rad), with interval "
                                 "annotations"))
 register(ReaderSpec(format="ninapro_mat", suffixes=(".mat",), sniff=sniff_ninapro_mat,
@@ -834,6 +870,7 @@ register(ReaderSpec(format="ltaquet_raw_mat", suffixes=(".mat",), sniff=sniff_lt
                     description="ltaquet raw CyberGlove record .mat (rawData, 12-bit counts)"))
 register(ReaderSpec(format="raw_glove_table", suffixes=(".csv", ".tsv", ".txt"),
                     sniff=sniff_raw_glove_table, read=read_raw_glove_table, options=_RAW_OPTIONS,
+                    resembles=resembles_raw_glove_table,
                     description="raw glove CSV/TSV with a header row of sensor names"))
 
 register_aux(AuxSpec(format="ltaquet_annotation", kind="annotation",

@@ -46,7 +46,14 @@ from synpipe.core.calibration import check_two_point
 from synpipe.core.derive import nominal_rate
 from synpipe.errors import CalibrationError, FormatError
 from synpipe.fsutil import atomic_write_text
-from synpipe.io._tables import check_columns, data_rows, read_lines, read_magic_header, short
+from synpipe.io._tables import (
+    check_columns,
+    data_rows,
+    near_magic,
+    read_lines,
+    read_magic_header,
+    short,
+)
 from synpipe.io.registry import ReaderSpec, register
 from synpipe.recording import Recording, Units, check_recording
 
@@ -416,5 +423,12 @@ def sniff_glove_csv(head: bytes, path: Path) -> bool:
     return head.startswith(MAGIC.encode("ascii"))
 
 
-register(ReaderSpec(format="glove_csv", suffixes=(".csv",), sniff=sniff_glove_csv,
-                    read=read_glove_csv))
+def resembles_glove_csv(head: bytes, path: Path) -> bool:
+    """A first line one or two letters off ``# synpipe-glove``."""
+    return near_magic(head, MAGIC)
+
+
+register(ReaderSpec(format="glove_csv", suffixes=(".glove.csv", ".csv"), sniff=sniff_glove_csv,
+                    read=read_glove_csv, resembles=resembles_glove_csv,
+                    description="synpipe glove CSV: raw 8-bit CyberGlove counts over time, with "
+                                "the two-point calibration it names"))

@@ -74,9 +74,16 @@ from synpipe.core.kinematics import (
 )
 from synpipe.errors import CalibrationError, ConfigError, FormatError
 from synpipe.fsutil import atomic_write_text
-from synpipe.io._tables import check_columns, data_rows, read_lines, read_magic_header, short
+from synpipe.io._tables import (
+    check_columns,
+    data_rows,
+    near_magic,
+    read_lines,
+    read_magic_header,
+    short,
+)
 from synpipe.io.registry import ReaderSpec, register
-from synpipe.recording import Recording, Units, check_recording
+from synpipe.recording import Recording, Units, check_plausible, check_recording
 
 __all__ = [
     "ELBOW_CHANNELS",
@@ -190,6 +197,8 @@ def _bool_option(path: Path, name: str, value: Any) -> bool:
 # Kinect v2 body CSV
 
 _BODY_SNIFF = re.compile(rb"\A(?:\xef\xbb\xbf)?\d+,")
+_STAMP = re.compile(r"\s*\d+\s*,")
+_NUMBER_FIELD = re.compile(r"\s*[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?\s*|\s*(?:nan|NaN)\s*")
 
 
 def sniff_kinect_body(head: bytes, path: Path) -> bool:
@@ -252,7 +261,7 @@ def _locate_body_error(path: Path, lines: list[str], start: int = 0) -> FormatEr
 
 
 def read_kinect_body(path: Path | str, *, derive_elbow: bool = False,
-                     inferred: str = "keep") -> list[Recording]:
+                     inferred: str = "keep", origin: str = "spine_base") -> list[Recording]:
     """Read a Kinect v2 body CSV (the LabanotationSuite capture format).
 
     Parameters
@@ -268,6 +277,12 @@ def read_kinect_body(path: Path | str, *, derive_elbow: bool = False,
     inferred : {"keep", "nan"}
         What to do with the positions of inferred joints (state 1): keep the SDK's estimate
         (default; the state array marks them) or replace them by NaN like untracked joints.
+    origin : {"spine_base", "camera"}
+        The frame of the positions.  ``spine_base`` (default): relative to the SpineBase joint
+        of the same frame (NaN where it is not tracked), so that where the person stands does
+        not dominate a synergy analysis of the body's posture (in the camera frame the global
+        position takes most of the variance); the SpineBase trajectory in the camera frame is
+        kept in ``meta["spine_base_m"]``.  ``camera``: the sensor's frame, as recorded.
 
     Returns
     -------
@@ -287,8 +302,8 @@ def read_kinect_body(path: Path | str, *, derive_elbow: bool = False,
     FormatError
         ``<path>:line <n>: expected ..., got ...`` for the first line with a wrong value count,
         a non-integer time stamp, a value that is not a number, a tracking state other than
-        0/1/2, a non-finite position of a tracked or inferred joint, or a time stamp that does
-        not increase.
+        0/1/2, a non-finite position of a tracked or inferred joint, a position beyond 100 m
+        (millimetres?), or a time stamp that does not increase.
     ConfigError
         For a bad option value.
     """
@@ -297,6 +312,9 @@ def read_kinect_body(path: Path | str, *, derive_elbow: bool = False,
     if inferred not in ("keep", "nan"):
         raise ConfigError(f"{path}: expected 'keep' or 'nan' for reader option 'inferred', "
                           f"got {inferred!r}")
+    if origin not in ("spine_base", "camera"):
+        raise ConfigError(f"{path}: expected 'spine_base' or 'camera' for reader option 'origin', "
+                          f"got {origin!r}")
     lines = read_lines(path)
     if not lines or all(not ln.strip() for ln in lines):
         raise FormatError(f"{path}:line 1: expected a Kinect v2 body frame, got an empty file")
@@ -306,6 +324,9 @@ def read_kinect_body(path: Path | str, *, derive_elbow: bool = False,
                               "got an empty line")
     body = [ln.rstrip()[:-1] if ln.rstrip().endswith(",") else ln for ln in lines]
     if any("_" in ln for ln in body):  # numpy reads 1_0 as 10; CSV numbers have no "_"
+        raise _locate_body_error(path, lines)
+    # numpy reads a stamp "1e308" or "12.5" as a number; the stamps are integers of digits
+    if any(_STAMP.match(ln) is None for ln in body):
         raise _locate_body_error(path, lines)
     try:
         table = np.loadtxt(io.StringIO("\n".join(body)), delimiter=",", dtype=np.float64,
@@ -328,6 +349,9 @@ def read_kinect_body(path: Path | str, *, derive_elbow: bool = False,
         raise _locate_body_error(path, lines, start=first)
     st = state.astype(np.int8)
     pos[st == NOT_TRACKED] = np.nan
+    names = tuple(f"{j}.{c}" for j in KINECT_V2_JOINTS for c in "xyz")
+    check_plausible(pos.reshape(len(lines), 3 * _N_JOINTS), names, Units.M, where=str(path),
+                    place=lambda i: f"line {i + 1}", allow_nan=True)
     if inferred == "nan":
         pos[st == INFERRED] = np.nan
     time = (stamps - stamps[0]) / TICKS_PER_SECOND
@@ -344,9 +368,14 @@ def read_kinect_body(path: Path | str, *, derive_elbow: bool = False,
     }
     rid = _recording_id(path, (".csv",))
     if not derive_elbow:
-        names = tuple(f"{j}.{c}" for j in KINECT_V2_JOINTS for c in "xyz")
+        values = pos
+        meta["origin"] = origin
+        if origin == "spine_base":
+            base = pos[:, KINECT_V2_JOINTS.index("SpineBase")]
+            values = pos - base[:, None, :]
+            meta["spine_base_m"] = base
         return [Recording(id=rid, joint_names=names, time=time,
-                          values=pos.reshape(len(lines), 3 * _N_JOINTS), units=Units.M,
+                          values=values.reshape(len(lines), 3 * _N_JOINTS), units=Units.M,
                           meta=meta)]
     idx = {name: k for k, name in enumerate(KINECT_V2_JOINTS)}
     angles = np.column_stack([
@@ -586,6 +615,8 @@ def read_kinect_hand_csv(path: Path | str, *, layout: Any = None,
     if bad.any():
         raise locate(int(np.argmax(bad)))
 
+    check_plausible(table[:, 1:], _HAND_COLUMNS[1:], Units.M, where=str(path),
+                    place=lambda i: f"line {first_line + i}")
     time = np.ascontiguousarray(table[:, 0])
     pts = table[:, 1:].reshape(len(body), 10, 3)
     tips, panel = pts[:, :5], pts[:, 5:]
@@ -697,13 +728,33 @@ def write_kinect_hand_csv(path: Path | str, time: np.ndarray, fingertips: np.nda
     atomic_write_text(path, "\n".join(header + rows) + "\n")
 
 
+def resembles_kinect_body(head: bytes, path: Path) -> bool:
+    """A first line of 25 to 110 comma-separated fields, nine in ten of them numbers: a body
+    frame with a damaged field (or cut short)."""
+    try:
+        text = head.removeprefix(b"\xef\xbb\xbf").decode("utf-8")
+    except UnicodeDecodeError:
+        return False
+    first = re.split(r"\r\n|\r|\n", text, maxsplit=1)[0].rstrip().rstrip(",")
+    fields = first.split(",")
+    if not 25 <= len(fields) <= 110:
+        return False
+    numbers = sum(1 for f in fields if _NUMBER_FIELD.fullmatch(f))
+    return numbers >= 0.9 * len(fields)
+
+
+def resembles_kinect_hand(head: bytes, path: Path) -> bool:
+    """A first line one or two letters off ``# synpipe-kinect-hand``."""
+    return near_magic(head, HAND_MAGIC)
+
+
 register(ReaderSpec(
     format="kinect_body", suffixes=(".csv",), sniff=sniff_kinect_body, read=read_kinect_body,
-    options=("derive_elbow", "inferred"),
+    options=("derive_elbow", "inferred", "origin"), resembles=resembles_kinect_body,
     description="Kinect v2 body CSV (25 joints x, y, z in m + tracking state; 100-ns ticks)",
 ))
 register(ReaderSpec(
     format="kinect_hand", suffixes=(".hand.csv", ".csv"), sniff=sniff_kinect_hand,
-    read=read_kinect_hand_csv, options=("layout", "max_residual_m"),
+    read=read_kinect_hand_csv, options=("layout", "max_residual_m"), resembles=resembles_kinect_hand,
     description="synpipe Kinect hand CSV (5 fingertips + 5 back-of-hand panel markers, m)",
 ))

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import re
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
-from synpipe.io.registry import AuxSpec, register_aux
+from synpipe.io.registry import AuxSpec, register_aux, xml_root
 
 
 def joint_limits(names: Sequence[str], model: Path | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -32,12 +31,9 @@ def joint_limits(names: Sequence[str], model: Path | None = None) -> tuple[np.nd
     return lo, hi
 
 
-_MODEL_ROOT = re.compile(rb"^\s*(<\?xml[^>]*\?>\s*)?(<!--.*?-->\s*)*<Robot\b", re.DOTALL)
-
-
 def _sniff_mmm_model(head: bytes, path: Path) -> bool:
-    """An XML document whose root element is ``<Robot>`` (Simox / MMM model)."""
-    return _MODEL_ROOT.match(head.removeprefix(b"\xef\xbb\xbf")) is not None
+    """An XML document whose root element is ``<Robot>`` (Simox / MMM model), after any prolog."""
+    return xml_root(head, path) == "Robot"
 
 
 def _describe_mmm_model(path: Path) -> str:

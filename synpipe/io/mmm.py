@@ -40,8 +40,8 @@ import numpy as np
 from synpipe.core.derive import nominal_rate
 from synpipe.errors import FormatError
 from synpipe.fsutil import atomic_write
-from synpipe.io.registry import ReaderSpec, register
-from synpipe.recording import Recording, Units, check_radians, check_recording
+from synpipe.io.registry import ReaderSpec, register, xml_root
+from synpipe.recording import Recording, Units, check_plausible, check_radians, check_recording
 
 __all__ = [
     "MMM_ARM_JOINTS",
@@ -114,26 +114,31 @@ def is_mmm_joint(name: str) -> bool:
 # --------------------------------------------------------------------------------------------
 # Sniffing
 
-_SNIFF = re.compile(
-    rb"\A(?:\xef\xbb\xbf)?\s*(?:<\?xml[^>]*\?>)?(?:\s+|<!--.*?-->|<!DOCTYPE[^>]*>)*<MMM[\s>/]",
-    re.DOTALL,
-)
-
-
 def sniff_mmm(head: bytes, path: Path) -> bool:
-    """True when the first bytes of a file open an ``<MMM>`` document.
+    """True when a file is an XML document whose root element is ``<MMM>``.
 
     Only the content counts, not the suffix: an MMM reference model (root ``<Robot>``) is not
-    an MMM motion although both end in ``.xml``.
+    an MMM motion although both end in ``.xml``.  Any prolog (declaration, comments, DOCTYPE)
+    may come first, however long (:func:`synpipe.io.registry.xml_root`).
 
     Parameters
     ----------
     head : bytes
-        The first bytes of the file (:data:`synpipe.io.SNIFF_BYTES`).
+        The first bytes of the file (:data:`synpipe.io.registry.SNIFF_BYTES`).
     path : Path
-        The file (unused).
+        The file, read on when a long prolog fills ``head``.
     """
-    return _SNIFF.match(head) is not None
+    return xml_root(head, path) == "MMM"
+
+
+def resembles_mmm(head: bytes, path: Path) -> bool:
+    """An XML root element one letter off ``<MMM>`` (or ``<MMM...>``): a damaged motion."""
+    root = xml_root(head, path)
+    if root is None:
+        return False
+    low = root.lower()
+    return low.startswith("mmm") or (len(low) == 3 and sum(a != b for a, b in zip(low, "mmm",
+                                                                                 strict=True)) <= 1)
 
 
 # --------------------------------------------------------------------------------------------
@@ -359,8 +364,10 @@ def read_mmm(path: Path) -> list[Recording]:
         On one line naming the file and the line or 0-based frame: malformed or truncated
         XML, a root other than ``<MMM>``, no ``<JointOrder>``, a joint name that is not an
         MMM joint, a frame without ``Timestep`` or ``JointPosition`` or with the wrong
-        number of values, non-numeric, NaN or infinite values, non-increasing time stamps,
-        or angles that are obviously in degrees.
+        number of values, non-numeric, NaN or infinite values, a first time stamp below 0
+        (MMM times count from the start), non-increasing time stamps, angles that are
+        obviously in degrees, root positions beyond 100 m
+        (:func:`synpipe.recording.check_plausible`).
     """
     path = Path(path)
     try:
@@ -650,12 +657,16 @@ def _build(path: Path, m: _Motion) -> _Built | None:
     }
     rec = Recording(id=path.stem, joint_names=names, time=time, values=values, units=Units.RAD,
                     meta=meta)
-    check_recording(rec, where=where)
-    check_radians(values, names, where=where)
+    check_recording(rec, where=where, relative_time=True)
     for tag, key in (("RootPosition", "root_position_mm"), ("RootRotation", "root_rotation_rad")):
         arr = m.numbers(tag)
         if arr is not None:
             _finite(arr, tag, where)
+            axes = [f"{tag}.{c}" for c in "xyz"]
+            if tag == "RootPosition":
+                check_plausible(arr, axes, Units.M, where=where, file_unit="mm")
+            else:
+                check_plausible(arr, axes, Units.RAD, where=where)
             meta[key] = arr  # (n_frames, 3); the store keeps it as an HDF5 dataset
     m.arrays = {}
     meta["rate_hz"] = round(nominal_rate(time, where=where), 6) if time.size > 1 else None
@@ -798,8 +809,8 @@ def write_mmm(path: Path, rec: Recording, *, task: str | None = None, obj: str |
     stamps never print alike.
     """
     path = Path(path)
+    values = np.asarray(rec.angles, dtype=np.float64)  # rad, not counts: said before the values
     check_recording(rec)
-    values = np.asarray(rec.angles, dtype=np.float64)
     n, n_joints = values.shape
     bad = [j for j in rec.joint_names if not is_mmm_joint(j)]
     if bad:
@@ -860,4 +871,4 @@ def write_mmm(path: Path, rec: Recording, *, task: str | None = None, obj: str |
 
 register(ReaderSpec(format="mmm", suffixes=(".xml",), sniff=sniff_mmm, read=read_mmm,
                     description="MMM motion XML (legacy JointOrder/MotionFrames or 2.0 "
-                                "Sensor layout), joint angles in rad"))
+                                "Sensor layout), joint angles in rad", resembles=resembles_mmm))

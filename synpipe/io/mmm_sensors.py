@@ -66,13 +66,17 @@ from synpipe.io.mmm import (
     _xml_text,
     is_mmm_joint,
 )
-from synpipe.recording import Recording, Units, check_radians, check_recording
+from synpipe.recording import (
+    Recording,
+    Units,
+    check_radians,
+    check_recording,
+    first_implausible,
+)
 
 __all__ = ["ObjectMotion", "read_mmm_sensor_layout", "write_mmm_sensor_layout"]
 
 _BATCH = 4096
-# as check_radians: anything beyond ~2 pi is taken for degrees
-_RAD_LIMIT = 2.0 * np.pi + 0.5
 _WANT = {"Kinematic": ("JointPosition",), "ModelPose": ("RootPosition", "RootRotation")}
 _HEADER_TAGS = ("Task", "Object", "Subject", "Repetition", "Comment", "Height", "Mass", "Text",
                 "File")
@@ -294,14 +298,13 @@ class _Sensor:
                                    f"{arr[i, k]} as value {k + 1}")
             self.values[tag] = arr
         self.arrays = {}
-        if self.kind == "Kinematic":
-            q = self.values["JointPosition"]
-            over = np.abs(q) > _RAD_LIMIT
-            if over.any():
-                i, j = (int(x) for x in np.argwhere(over)[0])
-                raise self.fail(i, f"expected joint angles in rad (|angle| <= {_RAD_LIMIT:.2f}) "
-                                   f"in {self.what}, got {q[i, j]:g} for {self.joints[j]} "
-                                   "(degrees?)")
+        checks = ((("JointPosition", self.joints, Units.RAD, None),) if self.kind == "Kinematic"
+                  else (("RootPosition", [f"RootPosition.{c}" for c in "xyz"], Units.M, "mm"),
+                        ("RootRotation", [f"RootRotation.{c}" for c in "xyz"], Units.RAD, None)))
+        for tag, names, units, file_unit in checks:
+            bad = first_implausible(self.values[tag], names, units, file_unit=file_unit)
+            if bad is not None:
+                raise self.fail(bad[0], f"expected {bad[1]} in {self.what}, got {bad[2]}")
         return True
 
     def _times(self) -> np.ndarray:
@@ -319,7 +322,11 @@ class _Sensor:
                 if not ok:
                     raise self.fail(i, f"expected a finite number as timestep of <Measurement> "
                                        f"in {self.what}, got {s!r}")
-        assert t is not None
+        if t is None:  # unreachable: a stamp float() refuses was named above
+            raise self.fail(0, f"expected numbers as timesteps in {self.what}, got text")
+        if t[0] < 0:
+            raise self.fail(0, f"expected a timestep >= 0 s (times are relative to the start) "
+                               f"in {self.what}, got {t[0]:g} s")
         dt = np.diff(t)
         if (dt <= 0).any():
             i = int(np.argmax(dt <= 0)) + 1
@@ -743,8 +750,8 @@ def write_mmm_sensor_layout(path: Path | str, recordings: Recording | Sequence[R
     parts: list[Iterable[str]] = [["<?xml version='1.0'?>\n<MMM version='2.0'>\n"]]
     seen: set[str] = set()
     for rec in recs:
+        q = np.asarray(rec.angles, dtype=np.float64)  # rad, not counts: said before the values
         check_recording(rec)
-        q = np.asarray(rec.angles, dtype=np.float64)
         n = q.shape[0]
         bad = [j for j in rec.joint_names if not is_mmm_joint(j)]
         if bad:

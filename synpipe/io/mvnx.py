@@ -61,8 +61,8 @@ from synpipe.core.kinematics import (
 )
 from synpipe.errors import ConfigError, FormatError
 from synpipe.fsutil import atomic_write
-from synpipe.io.registry import ReaderSpec, register
-from synpipe.recording import Recording, Units
+from synpipe.io.registry import ReaderSpec, register, xml_root
+from synpipe.recording import Recording, Units, check_plausible, check_recording, first_implausible
 
 __all__ = [
     "CALIBRATION_TYPES",
@@ -113,30 +113,36 @@ _FRAME_DATA = ("orientation", "position", "jointAngle")
 # --------------------------------------------------------------------------------------------
 # Sniffing
 
-_SNIFF = re.compile(
-    rb"\A(?:\xef\xbb\xbf)?\s*(?:<\?xml[^>]*\?>)?(?:\s+|<!--.*?-->|<!DOCTYPE[^>]*>)*"
-    rb"<(?:[A-Za-z_][\w.-]*:)?mvnx[\s>/]",
-    re.DOTALL,
-)
+def _root_local(head: bytes, path: Path) -> str | None:
+    root = xml_root(head, path)
+    return None if root is None else root.rpartition(":")[2]
 
 
 def sniff_mvnx(head: bytes, path: Path) -> bool:
-    """True when the first bytes of a file open an ``<mvnx>`` document.
+    """True when a file is an XML document whose root element is ``<mvnx>``.
 
-    The root element decides, whatever the namespace or version (the reader says what is
-    wrong with those); a comment too long for ``head`` falls back on finding ``<mvnx`` and the
-    MVNX namespace in it.
+    The root element decides, whatever its prefix, namespace or version (the reader says what
+    is wrong with those), after any prolog however long
+    (:func:`synpipe.io.registry.xml_root`).
 
     Parameters
     ----------
     head : bytes
         The first bytes of the file (:data:`synpipe.io.registry.SNIFF_BYTES`).
     path : Path
-        The file (unused).
+        The file, read on when a long prolog fills ``head``.
     """
-    if _SNIFF.match(head) is not None:
-        return True
-    return b"<mvnx" in head and MVNX_NAMESPACE.encode() in head
+    return _root_local(head, path) == "mvnx"
+
+
+def resembles_mvnx(head: bytes, path: Path) -> bool:
+    """An XML root element one letter off ``<mvnx>`` (or ``<mvnx...>``): a damaged capture."""
+    local = _root_local(head, path)
+    if local is None:
+        return False
+    low = local.lower()
+    return low.startswith("mvnx") or (len(low) == 4 and sum(
+        a != b for a, b in zip(low, "mvnx", strict=True)) <= 1)
 
 
 # --------------------------------------------------------------------------------------------
@@ -783,7 +789,10 @@ def read_mvnx(path: Path | str, *, derive_elbow: bool = False) -> list[Recording
         version, inconsistent counts or definitions, or a bad calibration frame;
         ``<path>:frame <i>: ...`` (i counts the normal frames from 0) for a missing element,
         a wrong value count, a value that is not a finite number, a quaternion with
-        ``| |q| - 1 | > 1e-3`` (naming the segment), or a time that does not increase.
+        ``| |q| - 1 | > 1e-3`` (naming the segment), a first time below 0 or a time that does
+        not increase, a joint angle beyond 389 degrees (2 pi + 0.5 rad: degrees converted to
+        degrees twice?) or a segment position beyond 100 m
+        (:func:`synpipe.recording.check_plausible`).
     ConfigError
         For a bad ``derive_elbow`` value.
     """
@@ -798,6 +807,7 @@ def read_mvnx(path: Path | str, *, derive_elbow: bool = False) -> list[Recording
     subject = ps.subject
     rate = ps.rate
     n_seg = len(ps.segments)
+    _check_plausible(path, ps)
     time = ps.time_ms / 1000.0
     values = np.deg2rad(ps.angles)
     names = tuple(f"{j}.{c}" for j in ps.joints for c in "xyz")
@@ -849,7 +859,28 @@ def read_mvnx(path: Path | str, *, derive_elbow: bool = False) -> list[Recording
         meta["elbow_angle"] = "seed 004 eq. 9 from the UpperArm, ForeArm and Hand origins"
     rec = Recording(id=path.stem, joint_names=names, time=time, values=values, units=Units.RAD,
                     meta=meta)
-    return [rec]
+    return [check_recording(rec, where=str(path), relative_time=True)]
+
+
+def _check_plausible(path: Path, ps: _Parsed) -> None:
+    """Time from 0, joint angles plausible in degrees (the file's unit), positions in m.
+
+    Vectorised over the whole file (the numbers are already arrays): no cost per value.
+    """
+    where = str(path)
+    if ps.time_ms[0] < 0:
+        raise FormatError(f"{where}:frame 0: expected a time >= 0 ms (MVNX times count from the "
+                          f"start), got {ps.time_ms[0]:g} ms")
+    names = [f"{j}.{c}" for j in ps.joints for c in "xyz"]
+    check_plausible(ps.angles, names, Units.RAD, where=where, file_unit="deg")
+    seg = [f"segment {s} {c}" for s in ps.segments for c in "xyz"]
+    n = ps.pos.shape[0]
+    check_plausible(ps.pos.reshape(n, -1), seg, Units.M, where=where)
+    for kind, x in zip(ps.cal_types, ps.cal_pos, strict=True):
+        bad = first_implausible(x.reshape(1, -1), seg, Units.M)
+        if bad is not None:
+            raise FormatError(f"{where}: expected {bad[1]} in the {kind} calibration frame, got "
+                              f"{bad[2]}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -1057,4 +1088,5 @@ register(ReaderSpec(
     options=("derive_elbow",),
     description="Xsens MVN MVNX XML v3/v4 (joint angles deg -> rad; segment quaternions, "
                 "positions and calibration poses in meta)",
+    resembles=resembles_mvnx,
 ))

@@ -48,7 +48,7 @@ from rosbags.typesys.store import Typestore
 from synpipe.core.derive import nominal_rate
 from synpipe.errors import ConfigError, FormatError
 from synpipe.io.registry import AuxSpec, ReaderSpec, register, register_aux
-from synpipe.recording import Recording, Units, check_recording
+from synpipe.recording import Recording, Units, check_plausible, check_recording
 
 __all__ = [
     "JOINT_STATE",
@@ -403,8 +403,9 @@ def read_rosbag2(path: Path, *, topic: str | None = None, msgtype: str = JOINT_S
         On one line naming the file and the topic or message index: no such topic, a topic of
         another type, no topic of ``msgtype`` (listing the topics found), no messages,
         changing joint name sets, duplicate names, a position count other than the name count,
-        NaN or infinite positions, non-increasing stamps, unparsable message definitions, and
-        truncated or corrupt bags.
+        NaN or infinite positions, positions not plausible in their units (rad beyond
+        2 pi + 0.5: degrees?; counts outside 0..65535), non-increasing stamps, unparsable
+        message definitions, and truncated or corrupt bags.
     ConfigError
         For a ``units`` option other than ``rad`` or ``counts``.
     """
@@ -566,6 +567,8 @@ def _topic_recording(bag: _Bag, store: Typestore, topic: str, conns: list[Connec
                           f"{_seconds(int(st[k]))} s after {_seconds(int(st[k - 1]))} s")
     time = (st - st[0]) / 1e9
     values = np.vstack(positions)
+    check_plausible(values, names0, units, where=str(path),
+                    place=lambda k: f"message {k} on {topic}")
     vel_arr = np.vstack(velocities) if velocities else None
     dt = np.diff(time)
     meta: dict[str, Any] = {
@@ -791,8 +794,19 @@ def _write2(tmp: Path, rec: Recording, topic: str, stamps: np.ndarray, values: n
 
 _OPTIONS = ("topic", "msgtype", "units")
 
+def resembles_rosbag1(head: bytes, path: Path) -> bool:
+    """A ROS bag header of another version or with damage (``#ROSBAG V1.2``, ``#ROSBAG V2.1``)."""
+    return head.startswith(b"#ROSBAG") and not sniff_rosbag1(head, path)
+
+
+def resembles_rosbag2(head: bytes, path: Path) -> bool:
+    """A YAML file that names ``rosbag2_bagfile_information`` but not at its top."""
+    return b"rosbag2_bagfile_information" in head and _METADATA.match(head) is None
+
+
 register(ReaderSpec(
     format="rosbag1", suffixes=(".bag",), sniff=sniff_rosbag1, read=read_rosbag1,
+    resembles=resembles_rosbag1,
     options=_OPTIONS,
     description="ROS 1 bag, sensor_msgs/JointState topics (rad, or raw counts on 'raw' topics)",
 ))
@@ -801,6 +815,7 @@ register(ReaderSpec(
     options=_OPTIONS,
     description="ROS 2 bag (folder: metadata.yaml + sqlite3 or mcap), sensor_msgs/JointState "
                 "topics",
+    resembles=resembles_rosbag2,
 ))
 register_aux(AuxSpec(format="rosbag2_storage", kind="bag_part", sniff=sniff_bag_part,
                      describe=_describe_part))

@@ -62,7 +62,7 @@ def read_file(path: Path, *, root: Path, fmt: str | None, joints: list[str] | No
             meta["annotation_file"] = annot.name
         if "segments" in meta:
             meta["segments"] = segment_times(meta["segments"], rec.time)
-        part = rec.meta.get("motion_name") or rec.meta.get("topic") or i
+        part = rec.meta.get("posture_id") or rec.meta.get("motion_name") or rec.meta.get("topic") or i
         rid = stem if len(recs) == 1 else f"{stem}__{_safe(str(part))}"
         out.append(select_joints(rec.replace(id=rid, meta=meta), joints))
     return out, "recording"

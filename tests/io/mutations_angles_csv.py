@@ -73,7 +73,7 @@ def mutations_angles_csv(tmp_path: Path) -> list[tuple[Path, str, str]]:
         put(f"extra_value_{i}.angles.csv", with_row(i, ",".join([*row, "0.1"])), at + rf"expected {n_cols}")
         for tag, token in (("nan", "nan"), ("inf", "inf"), ("word", "abc"), ("empty", ""), ("deg", "90")):
             put(f"{tag}_{i}.angles.csv", with_row(i, ",".join([row[0], token, *row[2:]])),
-                at + r"expected a (finite number|joint angle in rad)")
+                at + r"expected (a finite number|joint angles in rad)")
         put(f"time_word_{i}.angles.csv", with_row(i, ",".join(["t0", *row[1:]])),
             at + r"expected a finite time in s")
     put("time_backwards.angles.csv", with_row(4, ",".join([body[1].split(",")[0], *body[4].split(",")[1:]])),

@@ -246,7 +246,9 @@ def _bag_cases(tmp: Path) -> list[Case]:
     add(p, r"expected a readable bag, got ReaderError: Bag is not indexed")
     p = tmp / "ros1_v12.bag"
     p.write_bytes(b"#ROSBAG V1.2\n" + data[13:])
-    add(p, r"no reader recognises")  # not sniffed as a bag at all: a clean registry error
+    # not sniffed as a bag at all: a clean registry error saying what it resembles
+    add(p, r"expected a recording in a format synpipe reads \(.*\), got what looks like a "
+           r"damaged rosbag1 file, first line '#ROSBAG V1\.2'$")
 
     # --- byte-level damage to ROS 2 bags (read through metadata.yaml)
     for storage, suffix in (("sqlite3", ".db3"), ("mcap", ".mcap")):
@@ -392,7 +394,8 @@ def _mmm_text_mutations(text: str, time_of: Callable[[str, int], tuple[int, int]
         swapped = text[:a] + rp + text[b:c] + jp + text[d:]
     out.append(("swap_fields", swapped, r"expected (14|3) values in <(JointPosition|RootPosition)>"))
     out.append(("not_mmm", text.replace("<MMM", "<MMMX", 1).replace("</MMM>", "</MMMX>"),
-                r"no reader recognises"))
+                r"expected a recording in a format synpipe reads \(.*\), got what looks like a "
+                r"damaged mmm file, root element <MMMX>$"))
     return out
 
 

@@ -182,7 +182,7 @@ def mutations_cyberglove(tmp_path: Path) -> list[tuple[Path, str, str]]:
          r"line 8: expected increasing time")
     text("lt_switch_2.txt", log(field(9, 6, "2")), r"line 10: expected switch 0 or 1, got 2")
     text("lt_switch_float.txt", log(field(9, 6, "0.5")), r"line 10: expected an integer as switch")
-    text("lt_degrees.txt", log(field(11, 10, "57.29578")), r"line 12: expected angles in rad.*deg")
+    text("lt_degrees.txt", log(field(11, 10, "57.29578")), r"line 12: expected joint angles in rad.*deg")
     text("lt_blank_line.txt", log([*lines[:15], "", *lines[15:]]),
          r"line 16: expected a sample, got an empty line")
     text("lt_crlf_drop.txt", log([*lines[:20], lines[20].rsplit(" ", 3)[0], *lines[21:]], "\r\n"),
@@ -190,7 +190,8 @@ def mutations_cyberglove(tmp_path: Path) -> list[tuple[Path, str, str]]:
     text("lt_cr_nan.txt", log(field(30, 20, "NaN"), "\r"), r"line 31: expected a finite number")
     text("lt_tabs_word.txt", log(field(0, 7, "x")).replace(" ", "\t"),
          r"line 1: expected a finite number as angle T-TMCJ")
-    text("lt_empty.txt", "", r"expected a recording in one of the formats")
+    text("lt_empty.txt", "", r"expected a recording in a format synpipe reads .*, got an "
+                            r"empty file$")
 
     # interval annotations beside a valid log
     def annotated(name: str, annot: str, regex: str) -> None:
@@ -294,7 +295,8 @@ def mutations_cyberglove(tmp_path: Path) -> list[tuple[Path, str, str]]:
     text("tab_blank.csv", log([*good[:8], "", *good[8:]]), r"line 9: expected a data row, got an "
          r"empty line")
     text("tab_unknown_sensor.csv", log([good[0].replace("PalmArch", "Elbow"), *good[1:]]),
-         r"expected a recording in one of the formats")
+         r"expected a recording in a format synpipe reads .*, got what looks like a damaged "
+         r"raw_glove_table file, first line 'time_s,ThumbRotate,")
     no_time = [",".join(ln.split(",")[1:]) for ln in good]
     text("tab_no_time.csv", log(no_time), r"line 1: expected a time column .* or the reader "
          r"option rate_hz")

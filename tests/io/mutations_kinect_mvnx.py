@@ -285,7 +285,9 @@ def _kinect_body_cases(src: Path, tag: str) -> list[Case]:
          r"line 7: expected a Kinect v2 body frame, got an empty line"),
         ("truncated", text[: len(text) - len(lines[-1]) // 2 - 1],
          rf"line {last + 1}: expected 101 "),
-        ("header_line_only", text[: len(lines[0]) // 3], r"no reader recognises"),
+        ("header_line_only", text[: len(lines[0]) // 3],
+         r"expected a recording in a format synpipe reads \(.*\), got what looks like a damaged "
+         r"kinect_body file, first line '\d+,.*\.\.\.'$"),
     ]
     raw = text.encode()
     cut = raw.index(b"\n", 2000) + 5
@@ -506,7 +508,7 @@ def _mvnx_cases(src: Path, tag: str) -> list[Case]:
          r"line \d+: expected elements in the MVNX namespace .* got <extra> in urn:other"),
         ("no_joints", re.sub(r"<joints>.*</joints>", "", text, count=1, flags=re.DOTALL),
          r"line \d+: expected <joints> before <frames>"),
-        ("empty", "", r"no reader recognises"),
+        ("empty", "", r"expected a recording in a format synpipe reads \(.*\), got an empty file$"),
     ]
     return [(f"{tag}_{name}.mvnx", content, regex) for name, content, regex in cases]
 

@@ -324,7 +324,7 @@ def test_wrong_field_count(written: tuple[Path, Recording], delta: int) -> None:
     ("-inf", "expected a finite number for ThumbMPJ, got '-inf'"),
     ("1_0", "expected a finite number for ThumbMPJ, got '1_0'"),
     ("", "expected a finite number for ThumbMPJ, got ''"),
-    ("57.3", r"expected a joint angle in rad \(\|angle\| <= 6.78\) for ThumbMPJ, got 57.3 \(degrees\?\)"),
+    ("57.3", r"expected joint angles in rad \(\|angle\| <= 6.78\), got 57.3 for ThumbMPJ \(degrees\?\)"),
 ])
 def test_bad_value(written: tuple[Path, Recording], token: str, msg: str) -> None:
     path, _ = written

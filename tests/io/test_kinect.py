@@ -67,7 +67,7 @@ def plain_parse(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def test_real_body_files(name: str) -> None:
     path = KINECT / name
     assert sniff_format(path) == "kinect_body"
-    (rec,) = read_any(path)
+    (rec,) = read_any(path, options={"origin": "camera"})
     frames, tracked = REAL_FACTS[name]
     assert rec.n_frames == frames
     assert rec.meta["tracked_fraction"] == pytest.approx(tracked, abs=5e-4)
@@ -121,7 +121,7 @@ def test_real_body_in_the_store(tmp_path: Path) -> None:
 def test_body_round_trip_marks_untracked_and_inferred(tmp_path: Path) -> None:
     path = tmp_path / "body.csv"
     a = synthetic_kinect_body(path)
-    (rec,) = read_kinect_body(path)
+    (rec,) = read_kinect_body(path, origin="camera")
     j = {n: k for k, n in enumerate(KINECT_V2_JOINTS)}
     state = rec.meta["tracking_state"]
     assert state.dtype == np.int8
@@ -135,6 +135,21 @@ def test_body_round_trip_marks_untracked_and_inferred(tmp_path: Path) -> None:
     assert rec.meta["tracked_fraction"] == pytest.approx(np.mean(a["state"] == 2))
     (drop,) = read_kinect_body(path, inferred="nan")
     assert np.isnan(drop.values.reshape(-1, 25, 3)[5, j["Head"]]).all()
+
+
+def test_body_positions_are_relative_to_the_spine_base_by_default(tmp_path: Path) -> None:
+    """Issue 12: in the camera frame where the person stands dominates a PCA of the body."""
+    path = tmp_path / "body.csv"
+    a = synthetic_kinect_body(path)
+    (rec,) = read_kinect_body(path)
+    (cam,) = read_kinect_body(path, origin="camera")
+    j = KINECT_V2_JOINTS.index("SpineBase")
+    v, c = rec.values.reshape(-1, 25, 3), cam.values.reshape(-1, 25, 3)
+    np.testing.assert_allclose(v, c - c[:, j:j + 1], atol=1e-12)
+    assert rec.meta["origin"] == "spine_base" and np.allclose(rec.meta["spine_base_m"], c[:, j])
+    assert np.all(v[:, j][a["state"][:, j] > 0] == 0.0)
+    with pytest.raises(ConfigError, match="'spine_base' or 'camera' for reader option 'origin'"):
+        read_kinect_body(path, origin="world")
 
 
 def test_body_derive_elbow_known_answer(tmp_path: Path) -> None:
@@ -168,7 +183,7 @@ def test_body_sniff() -> None:
     assert not sniff_kinect_body(b"# synpipe-glove 1\n", Path("x.csv"))
     assert not sniff_kinect_body(b"12,1,2,3\n", Path("x.csv"))
     assert SNIFF_BYTES > len(line)  # a whole first line fits the sniffed head
-    assert READERS["kinect_body"].options == ("derive_elbow", "inferred")
+    assert READERS["kinect_body"].options == ("derive_elbow", "inferred", "origin")
     assert READERS["kinect_body"].description
 
 
@@ -181,7 +196,7 @@ def test_body_option_errors(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match=r"expected 'keep' or 'nan' for reader option "
                                           r"'inferred', got 'drop'"):
         read_any(path, options={"inferred": "drop"})
-    with pytest.raises(ConfigError, match=r"takes the options derive_elbow, inferred, got 'x'"):
+    with pytest.raises(ConfigError, match=r"takes the options derive_elbow, inferred, origin, got 'x'"):
         read_any(path, options={"x": 1})
 
 

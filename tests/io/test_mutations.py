@@ -24,6 +24,7 @@ GENERATORS = [
     ("mutations_kinect_mvnx", "mutations_kinect_mvnx"),
     ("mutations_bag_mmm", "mutations_bag_mmm"),
     ("mutations_angles_csv", "mutations_angles_csv"),
+    ("mutations_readers", "mutations_readers"),
 ]
 MIN_CASES = 200  # the issue asks for at least 200 across the formats
 
@@ -80,3 +81,37 @@ def test_corpus_size_and_the_cli_path(tmp_path: Path) -> None:
         assert r.exit_code == 1, (path, r.output)
         assert r.stderr.count("\n") == 1 and r.stderr.startswith("error: "), r.stderr
         assert "Traceback" not in r.output
+
+
+# --------------------------------------------------------------------------------------------
+# positive cases: what must still be read, and read the same
+
+
+def _with_leading_comment(text: str, size: int = 10_000) -> str:
+    """``text`` with a ``size``-byte comment after its XML declaration (before the root)."""
+    comment = "<!--" + ("x" * 79 + "\n") * (size // 80) + "-->\n"
+    if text.startswith("<?xml"):
+        end = text.index("?>") + 2
+        return text[:end] + "\n" + comment + text[end:]
+    return comment + text
+
+
+@pytest.mark.parametrize("rel", ["mmm/language2pose_00001_mmm.xml",
+                                 "mvnx/blender-mvnx-io_test_mocap.mvnx"])
+def test_real_xml_with_a_10kb_leading_comment_reads_the_same(rel: str, tmp_path: Path) -> None:
+    import numpy as np
+    from conftest import SHARED_REAL
+
+    src = SHARED_REAL / rel
+    if not src.is_file():
+        pytest.skip(f"real recordings not present at {SHARED_REAL} (../shared is only beside CI "
+                    "and developer checkouts)")
+    long = tmp_path / f"commented_{src.name}"
+    long.write_text(_with_leading_comment(src.read_text()))
+    (a,) = read_any(long)
+    (b,) = read_any(src)
+    assert a.joint_names == b.joint_names and a.units == b.units
+    np.testing.assert_array_equal(a.values, b.values)
+    np.testing.assert_array_equal(a.time, b.time)
+    assert {k: v for k, v in a.meta.items() if k != "source_file" and not hasattr(v, "shape")} \
+        == {k: v for k, v in b.meta.items() if k != "source_file" and not hasattr(v, "shape")}

@@ -275,6 +275,8 @@ def test_sniff_from_content_not_suffix(tmp_path: Path) -> None:
     assert sniff_mvnx(b"\xef\xbb\xbf" + text.encode(), Path("x"))
     assert sniff_mvnx(b"<?xml version='1.0'?>\n<mvnx:mvnx xmlns:mvnx='u'>", Path("x"))
     long_comment = "<?xml version='1.0'?><!--" + "x" * 5000 + f"--><mvnx xmlns='{MVNX_NAMESPACE}'"
+    # a head cut inside a long comment and no file to read on: undecided, so not claimed
+    # (with the file, the root is found: tests/io/test_sniff.py)
     assert not sniff_mvnx(long_comment.encode()[:SNIFF_BYTES], Path("x.mvnx"))
     assert not sniff_mvnx(b"<?xml version='1.0'?>\n<MMM><Motion/></MMM>", Path("a.mvnx"))
     assert not sniff_mvnx(b"<mvnxInfo/>", Path("a.mvnx"))

@@ -355,8 +355,9 @@ class QualityConfig(_Strict):
         from synpipe.core.quality import CHECKS
 
         spec = CHECKS[str(info.field_name)]
-        if lim.warn is not None and lim.fail is not None and (
-                (spec.bad == "above" and lim.warn > lim.fail) or (spec.bad == "below" and lim.warn < lim.fail)):
+        both = lim.warn is not None and lim.fail is not None
+        if both and ((spec.bad == "above" and lim.warn > lim.fail)  # type: ignore[operator]
+                     or (spec.bad == "below" and lim.warn < lim.fail)):  # type: ignore[operator]
             side = "at most" if spec.bad == "above" else "at least"
             raise ValueError(f"expected warn {side} fail (values {spec.bad} the threshold are bad), got "
                              f"warn {lim.warn:g}, fail {lim.fail:g}")
@@ -433,6 +434,52 @@ def _format_errors(source: str, exc: ValidationError) -> str:
     return "\n".join(lines)
 
 
+class DuplicateKeyError(yaml.constructor.ConstructorError):
+    """A mapping in a YAML file names one key twice."""
+
+
+class UniqueKeyLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, refusing a key given twice in one mapping.
+
+    PyYAML keeps the last value in silence, so a setting written twice in a config (an
+    edit above an old line) would be ignored where it was meant.  Merge keys (``<<:
+    *anchor``) may still be overridden: that is what they are for.
+    """
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        if isinstance(node, yaml.MappingNode):
+            first: dict[Any, int] = {}
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    seen = first.get(key)
+                except TypeError:  # an unhashable key: the base class says so
+                    break
+                line = key_node.start_mark.line + 1
+                if seen is not None:
+                    raise DuplicateKeyError(
+                        None, None, f"expected each key once, got {key} again (first at line {seen})",
+                        key_node.start_mark)
+                first[key] = line
+        return super().construct_mapping(node, deep=deep)
+
+
+def _utf8_text(raw: bytes, source: str) -> str:
+    """``raw`` decoded as UTF-8, or a ConfigError naming the first bad byte and its line."""
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        bad = raw[exc.start]
+        line = raw.count(b"\n", 0, exc.start) + 1
+        hint = ""
+        if raw[:2] in (b"\xff\xfe", b"\xfe\xff"):
+            hint = " (a UTF-16 byte-order mark: save the file as UTF-8)"
+        raise ConfigError(f"{source}: expected UTF-8 text, got byte 0x{bad:02x} at line {line}"
+                          f"{hint}") from None
+
+
 def load_config(path: Path | None = None, *, data: dict[str, Any] | None = None,
                 overrides: dict[str, Any] | None = None) -> PipelineConfig:
     """Load and validate a pipeline config.
@@ -454,11 +501,15 @@ def load_config(path: Path | None = None, *, data: dict[str, Any] | None = None,
         if path is None:
             raise ConfigError("expected a config file, got none")
         try:
-            text = Path(path).read_text()
+            raw = Path(path).read_bytes()
         except OSError as exc:
             raise ConfigError(f"{source}: expected a readable YAML file, got {exc.strerror}") from None
+        text = _utf8_text(raw, source)
         try:
-            data = yaml.safe_load(text)
+            data = yaml.load(text, Loader=UniqueKeyLoader)  # noqa: S506 (a SafeLoader)
+        except DuplicateKeyError as exc:
+            line = exc.problem_mark.line + 1 if exc.problem_mark is not None else 0
+            raise ConfigError(f"{source}:line {line}: {exc.problem}") from None
         except yaml.YAMLError as exc:
             mark = getattr(exc, "problem_mark", None)
             where = f":line {mark.line + 1}" if mark is not None else ""
@@ -477,6 +528,10 @@ def _dataset_name(folder: str) -> str:
     """A valid dataset name from a folder name (``2024.01.15`` -> ``2024_01_15``)."""
     name = "".join(c if c.isalnum() or c in "-_" else "_" for c in folder).strip("_")
     return name or "recordings"
+
+
+#: formats whose recordings are single postures (one frame each): no posture + velocity models
+STATIC_FORMATS = ("posture_table",)
 
 
 def _is_bag(p: Path) -> bool:
@@ -523,8 +578,12 @@ def default_config_for(raw: Path, name: str, workspace: Path) -> tuple[dict[str,
         groups, rest = group_files(listing)
         entry = {"raw": str(folder), **_lone_aux(listing.files)}
 
-        def own(fmt: str) -> dict[str, Any]:  # an MMM model gives limits to MMM motions only
-            return {k: v for k, v in entry.items() if k != "limits_model" or fmt == "mmm"}
+        def own(fmt: str, entry: dict[str, Any] = entry) -> dict[str, Any]:
+            # an MMM model gives limits to MMM motions only; static postures have no velocities
+            out = {k: v for k, v in entry.items() if k != "limits_model" or fmt == "mmm"}
+            if fmt in STATIC_FORMATS:
+                out["models"] = {"pca_pos": {"kind": "pca", "features": "posture"}}
+            return out
 
         if len(groups) <= 1:
             datasets[base] = own(groups[0].format if groups else "")

@@ -274,3 +274,24 @@ def test_unreadable_file_is_not_silently_skipped(arm_ws: Path) -> None:
         assert r.exit_code == 1 and "s03_wipe.xml" in r.stderr
     finally:
         f.chmod(0o644)
+
+
+def test_a_posture_table_runs_as_single_frame_recordings(tmp_path: Path) -> None:
+    """Santello-style static postures: one row per posture, no time column; each a recording."""
+    from synpipe.io.glove import CYBERGLOVE_SENSORS
+
+    rng = np.random.default_rng(0)
+    basis = rng.normal(0, 0.3, (3, 22))
+    rows = ["grasp," + ",".join(CYBERGLOVE_SENSORS)]
+    for i in range(40):
+        q = 0.5 + rng.normal(0, 1, 3) @ basis + rng.normal(0, 0.01, 22)
+        rows.append(("power", "precision")[i % 2] + "," + ",".join(f"{v:.5f}" for v in q))
+    (tmp_path / "raw").mkdir()
+    (tmp_path / "raw" / "postures.csv").write_text("\r\n".join(rows) + "\r\n")
+    r = invoke(tmp_path, "run", "--raw", str(tmp_path / "raw"), "--name", "p")
+    assert r.exit_code == 0, r.output
+    assert "20 train / 10 val / 10 test" in r.output
+    model = json.loads((tmp_path / "reports/p/models/raw.pca_pos.json").read_text())
+    assert model["n_train_recordings"] == 20 and model["n_train_frames"] == 20
+    assert sum(model["explained_variance_ratio"][:3]) > 0.99  # the three synergies it was made of
+    assert not (tmp_path / "reports/p/models/raw.pca_posvel.json").exists()

@@ -31,6 +31,9 @@ def frames_from_recording(rec: Recording, features: str) -> np.ndarray:
     if features == POSTURE:
         return rec.measured
     if rec.velocities is None:
+        if rec.n_frames == 1:
+            raise StageError(f"{rec.id}: expected a motion for posture_velocity features, got a static "
+                             "posture (one frame, no velocity); use features: posture")
         raise StageError(f"{rec.id}: expected velocities (derive stage), got none")
     return np.hstack([rec.measured, rec.velocities])
 

@@ -118,6 +118,20 @@ def user_errors() -> Iterator[None]:
         err_console.print("interrupted; finished stages are cached and the next run goes on",
                           markup=False)
         raise typer.Exit(code=130) from None
+    except Exception as exc:
+        # a full disk, a quota, an unwritable or read-only workspace is the user's to fix:
+        # ``error: <path>: no space left on device``; any other exception is a bug
+        import os
+
+        from synpipe.fsutil import storage_error
+
+        err = storage_error(exc)
+        if err is None or err.errno is None:
+            raise
+        where = f"{err.filename}: " if err.filename is not None else ""
+        err_console.print(f"error: {where}{os.strerror(err.errno).lower()}", markup=False,
+                          soft_wrap=True)
+        raise typer.Exit(code=1) from None
 
 
 def _run(target: str | None, *, config: Path, workspace: Path, raw: Path | None = None,

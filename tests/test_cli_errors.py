@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
+import errno
+import os
 import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
+import typer
 import yaml
 from conftest import two_dataset_config
 from typer.testing import CliRunner
 
-from synpipe.cli import app
+from synpipe.cli import app, user_errors
 from synpipe.io.mmm import MMM_ARM_JOINTS, write_mmm
 from synpipe.recording import Recording
 
@@ -197,3 +200,81 @@ def test_without_leaves_out_a_dataset_and_its_retargets(ws: Path) -> None:
     assert r.exit_code == 1
     (line,) = error_lines(r)
     assert line.startswith("error: --without: expected datasets among") and "['kinnect']" in line
+
+
+def test_config_not_utf8_is_one_line(ws: Path, tmp_path: Path) -> None:
+    p = tmp_path / "latin1.yaml"
+    p.write_bytes((REPO / "configs/demo.yaml").read_bytes().replace(b"name: demo", b"name: d\xe9mo"))
+    r = invoke(ws, "run", "--config", str(p))
+    assert r.exit_code == 1
+    assert isinstance(r.exception, SystemExit), r.exception  # not a traceback
+    (line,) = error_lines(r)
+    assert line.startswith(f"error: {p}: expected UTF-8 text, got byte 0xe9 at line ")
+
+
+def test_config_duplicate_key_is_one_line(ws: Path, tmp_path: Path) -> None:
+    p = tmp_path / "dup.yaml"
+    p.write_text((REPO / "configs/demo.yaml").read_text() + "jobs: 1\n")
+    r = invoke(ws, "status", "--config", str(p))
+    assert r.exit_code == 1
+    (line,) = error_lines(r)
+    assert "dup.yaml:line " in line and "expected each key once, got jobs again (first at line" in line
+
+
+@pytest.mark.parametrize("source", ["config", "raw"])
+def test_jobs_zero_refused_from_the_command_line(ws: Path, source: str) -> None:
+    args = (["--config", str(two_dataset_config(ws))] if source == "config"
+            else ["--raw", str(ws / "data/raw/demo"), "--name", "x"])
+    r = invoke(ws, "run", *args, "--jobs", "0")
+    assert r.exit_code == 2  # a usage error, like every bad option value
+    text = " ".join(r.output.replace("│", " ").split())
+    assert "Invalid value for '--jobs'" in text and "greater than or equal to 1" in text, text
+
+
+@pytest.mark.parametrize(("exc", "line"), [
+    (OSError(errno.ENOSPC, "Can't synchronously write data (file write failed: ...)", "/ws/x.h5"),
+     "error: /ws/x.h5: no space left on device"),
+    (PermissionError(errno.EACCES, "Permission denied", "/ws/data"), "error: /ws/data: permission denied"),
+    (OSError(errno.EROFS, "Read-only file system", "/ws/data"), "error: /ws/data: read-only file system"),
+    (OSError(errno.EDQUOT, "Disk quota exceeded", "/ws/data/processed/hashmemo.json"),
+     "error: /ws/data/processed/hashmemo.json: disk quota exceeded"),
+])
+def test_storage_errors_are_one_line(capsys: pytest.CaptureFixture[str], exc: OSError, line: str) -> None:
+    with pytest.raises(typer.Exit) as ex:
+        with user_errors():
+            raise exc
+    assert ex.value.exit_code == 1
+    assert capsys.readouterr().err.strip() == line
+
+
+def test_storage_error_under_a_library_error_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(typer.Exit):
+        with user_errors():
+            try:
+                raise OSError(errno.ENOSPC, "No space left on device", "/ws/f.parquet")
+            except OSError as cause:
+                raise RuntimeError("writing failed") from cause
+    assert capsys.readouterr().err.strip() == "error: /ws/f.parquet: no space left on device"
+
+
+def test_other_os_errors_keep_their_traceback() -> None:
+    with pytest.raises(FileNotFoundError):  # a bug in synpipe, not the user's storage
+        with user_errors():
+            raise FileNotFoundError(errno.ENOENT, "No such file or directory", "/x")
+
+
+@pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() == 0,
+                    reason="root writes into any folder: an unwritable workspace needs a normal user "
+                           "(tests/engine/test_disk_full.py checks a read-only one as root)")
+def test_unwritable_workspace_is_one_line(ws: Path, tmp_path: Path) -> None:
+    cfg = two_dataset_config(tmp_path)
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        r = CliRunner().invoke(app, ["run", "--config", str(cfg), "-C", str(ro)])
+    finally:
+        ro.chmod(0o755)
+    assert r.exit_code == 1, r.output
+    (line,) = error_lines(r)
+    assert line == f"error: {ro / 'data'}: permission denied"

@@ -142,3 +142,50 @@ def test_generate_tasks_are_distinct_and_sweeps_only_on_pca_ae_vae() -> None:
     m = {"kind": "cvae", "n_synergies": 3, "sweep": {}}
     with pytest.raises(ConfigError, match="sweep: expected a model of kind pca, ae or vae, got cvae"):
         load_config(data={"datasets": {"a": {"raw": "x", "models": {"m": m}}}})
+
+
+# -- the YAML file itself: encoding, duplicate keys, jobs --------------------------------------
+
+def test_non_utf8_file_names_the_byte_and_line(tmp_path: Path) -> None:
+    p = tmp_path / "latin1.yaml"
+    p.write_bytes(b"name: demo\njobs: 2\nreport: {title: caf\xe9}\n")
+    with pytest.raises(ConfigError) as exc:
+        load_config(p)
+    assert str(exc.value) == f"{p}: expected UTF-8 text, got byte 0xe9 at line 3"
+    p.write_bytes("name: demo\n".encode("utf-16"))
+    with pytest.raises(ConfigError, match=r"expected UTF-8 text, got byte 0xff at line 1 "
+                                          r"\(a UTF-16 byte-order mark"):
+        load_config(p)
+
+
+def test_utf8_with_byte_order_mark_is_read(tmp_path: Path) -> None:
+    p = tmp_path / "bom.yaml"
+    p.write_bytes("\ufeffreport: {title: caf\u00e9}\ndatasets: {d: {raw: x}}\n".encode())
+    assert load_config(p).report.title == "caf\u00e9"
+
+
+def test_duplicate_keys_are_refused_naming_both_lines(tmp_path: Path) -> None:
+    p = tmp_path / "dup.yaml"
+    p.write_text("name: a\njobs: 1\ndatasets:\n  d: {raw: x}\njobs: 4\n")
+    with pytest.raises(ConfigError) as exc:
+        load_config(p)
+    assert str(exc.value) == f"{p}:line 5: expected each key once, got jobs again (first at line 2)"
+    p.write_text("datasets:\n  d:\n    raw: x\n    models: {}\n    raw: y\n")
+    with pytest.raises(ConfigError, match=r"dup.yaml:line 5: expected each key once, got raw again "
+                                          r"\(first at line 3\)"):
+        load_config(p)
+
+
+def test_merge_keys_may_be_overridden(tmp_path: Path) -> None:
+    p = tmp_path / "merge.yaml"
+    p.write_text("datasets:\n  a: &common {raw: x, joints: [j1]}\n  b: {<<: *common, raw: y}\n")
+    cfg = load_config(p)
+    assert str(cfg.datasets["b"].raw) == "y" and cfg.datasets["b"].joints == ["j1"]
+
+
+@pytest.mark.parametrize("jobs", [0, -1])
+def test_jobs_below_one_refused_in_the_file(tmp_path: Path, jobs: int) -> None:
+    p = tmp_path / "jobs.yaml"
+    p.write_text(f"jobs: {jobs}\ndatasets: {{d: {{raw: x}}}}\n")
+    with pytest.raises(ConfigError, match=f"jobs: Input should be greater than or equal to 1, got {jobs}"):
+        load_config(p)

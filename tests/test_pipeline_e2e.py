@@ -6,9 +6,11 @@ Also the CI table check: the report's headline tables against ``tests/expected/`
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 import yaml
@@ -46,10 +48,13 @@ def test_demo_outputs_exist_and_parse(demo_ws: Path) -> None:
     html = (rep / "index.html").read_text()
     assert "<table>" in html and "Headline numbers" in html
     assert "<NA>" not in html and ">nan<" not in html  # an undefined number shows as a dash
-    for src in html.split("src='")[1:]:
-        png = rep / src.split("'")[0]
+    imgs = re.findall(r"<img ([^>]*)>", html)
+    for img in imgs:
+        png = rep / re.search(r'src="([^"]+)"', img).group(1)
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert 'loading="lazy"' in img and re.search(r'width="\d+" height="\d+"', img)
     figures = sorted(p.name for p in (rep / "figures").glob("*.png"))
+    assert len(imgs) == len(figures)  # every figure is on the page, once
     datasets = {k: d for k, d in yaml.safe_load(Path(CONFIG).read_text())["datasets"].items()
                 if k not in left_out()}
     retargeted = sorted(k for k, d in datasets.items() if "retarget" in d)
@@ -73,6 +78,11 @@ def test_demo_outputs_exist_and_parse(demo_ws: Path) -> None:
     assert len(figures) == (4 * len(datasets) + len(retargeted) + len(aligned) + len(special)
                             + len(generating) + len(latent_gen) + 4 * len(vmps) + len(swept)
                             + len(trained) + len(gloves))
+    # the page: what did not hold first, then the headline table, one section per dataset
+    assert html.index('id="summary"') < html.index('id="headline"') < html.index('id="datasets"')
+    for d in datasets:
+        assert f'<section id="ds-{d}"' in html and f'href="#ds-{d}"' in html
+    assert 'id="not-used"' in html and 'id="glossary"' in html
     gen = pd.read_parquet(rep / "generate.parquet")
     assert [f"{d}/{m}" for d, m in zip(gen.dataset, gen.model, strict=True)] == generating
     assert set(gen.kind) == {"pca", "manipulation", "mfpca", "latent_paths", "vmp", "cvae_postures"}
@@ -96,13 +106,13 @@ def test_demo_outputs_exist_and_parse(demo_ws: Path) -> None:
     assert {"dataset", "model", "variant", "split", "metric", "value",
             "n_synergies"} <= set(m.columns)
     assert set(m.dataset) == set(datasets)
-    # NaN only for "synergies needed for 85 / 90 %": on a split where no number reaches it, or
-    # for a neural model (one latent size)
-    missing = m[m.value.isna()]
-    assert missing.metric.str.match(r"n_synergies_for_\d+pct").all()
+    # never NaN or inf: an undefined number ("synergies needed for 90 %" on a split where no count
+    # reaches it, or of a neural model, which has one latent size) has no row
+    assert np.isfinite(m.value.to_numpy(dtype=float)).all()
     neural = {k for d in datasets.values() for k, c in d["models"].items()
               if c.get("kind") in ("ae", "vae", "cvae", "gplvm")}
-    assert ((missing.split != "train") | missing.model.isin(neural)).all()
+    n90 = m[m.metric == "n_synergies_for_90pct"]
+    assert not set(n90[n90.split == "train"].model) & neural
     kinds = set()
     for f in (rep / "models").glob("*.json"):
         model = json.loads(f.read_text())
@@ -231,13 +241,32 @@ def test_latent_spaces_report_table2_sweep_and_smoothness(demo_ws: Path) -> None
     key = lock["stages"]["generate:bimanual/vae_pos"]["key"]
     gen = json.loads((demo_ws / "data/processed/objects" / key[:2] / key / "generate.json").read_text())
     assert gen["geodesics"] and gen["geodesics_not_longer"] == len(gen["geodesics"])
-    sweep = pd.read_parquet(rep / "sweep.parquet")
-    assert sweep[sweep.dataset == "bimanual"].dim.tolist() == list(range(1, 15))
-    # PCA with every component reconstructs exactly
-    assert sweep.loc[sweep.dim == 14, "pca_pos"].iloc[0] < 1e-20
+    sweep = pd.read_parquet(rep / "sweep.parquet")  # long: dataset, model, dim, metric, value
+    pca = sweep[(sweep.dataset == "bimanual") & (sweep.model == "pca_pos")]
+    mse, pct = (pca[pca.metric == m].set_index("dim").value for m in ("mse_rad2", "error_pct_max_angle"))
+    assert mse.index.tolist() == pct.index.tolist() == list(range(1, 15))
+    # PCA with every component reconstructs exactly; seed 000's Fig. 2 is in % of the max angle
+    assert mse[14] < 1e-20 and pct[14] < 1e-8 and 1 < pct[1] < 100 and pct.is_monotonic_decreasing
     smooth = metrics[metrics.metric == "latent_smoothness_S"]
     assert {"pca_pos3", "vae_pos", "cvae_pos", "gplvm_pos"} <= set(smooth[smooth.dataset == "grasps"].model)
     assert (smooth.value > 0).all()
     figures = {p.name for p in (rep / "figures").glob("*.png")}
     assert {"bimanual_latent_dimension.png", "bimanual_vae_pos_latent_map.png",
             "bimanual_vae_pos_motions.png", "grasps_decoded_grid.png", "bimanual_training.png"} <= figures
+
+
+def test_demo_report_flags_what_does_not_hold(demo_ws: Path) -> None:
+    """Issue 12: the failed retargets and the arm MFPCA that does not generalise are marked fail on
+    the page and in quality.parquet (until the robot issue fixes their causes)."""
+    rep = demo_ws / "reports" / "demo"
+    q = pd.read_parquet(rep / "quality.parquet")
+    fails = q[q.status == "fail"]
+    if "kinect_svh" not in left_out():
+        assert {"retarget_converged", "retarget_residual_p95", "retarget_limit_frames"} <= set(
+            fails[fails.dataset == "kinect_svh"].check)
+    assert {"variance_gap"} <= set(fails[(fails.dataset == "mvnx_kuka") & (fails.model == "mfpca")].check)
+    assert "joint_step" in set(fails[fails.dataset == "mvnx_kuka"].check)  # the ~3 rad branch flips
+    # the demo's own recordings (glove, MMM) hold: no failed check on them
+    assert not len(fails[fails.dataset.isin(["grasps", "bimanual"]) & (fails.check != "variance_gap")])
+    html = (rep / "index.html").read_text()
+    assert "mvnx_kuka" in html.split("Headline numbers")[0]  # listed before the headline table

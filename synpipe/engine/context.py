@@ -3,9 +3,14 @@
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import dataclasses
 import multiprocessing
 import os
+import signal
+import sys
+import threading
+import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -26,6 +31,47 @@ class Failure:
 
     item: str
     message: str
+
+
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+_PARENT_POLL_S = 0.5
+
+
+def _set_pdeathsig(sig: int) -> bool:
+    """Ask the kernel to send ``sig`` to this process when its parent dies (Linux only)."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return int(libc.prctl(_PR_SET_PDEATHSIG, sig, 0, 0, 0)) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def _watch_parent(parent: int) -> None:
+    while True:
+        time.sleep(_PARENT_POLL_S)
+        if os.getppid() != parent:  # re-parented: the run is gone
+            os._exit(1)
+
+
+def die_with_parent(parent: int) -> None:
+    """Make this worker process end when process ``parent`` does, kill -9 included.
+
+    The initializer of every worker process synpipe starts: a worker that outlives its
+    run keeps the run's stdout and stderr pipes open (a wrapper reading them waits
+    forever) and burns CPU for nobody.  Linux: ``prctl(PR_SET_PDEATHSIG, SIGKILL)``;
+    elsewhere (or if prctl fails) a daemon thread that notices the re-parenting within
+    half a second.  Independent of the pool that starts the worker, so a Dask worker can
+    run it too (a worker plugin's ``setup``).
+    """
+    # the signal comes when the thread that forked us ends: the pool is made and used by
+    # the thread calling map(), which outlives it
+    if not _set_pdeathsig(signal.SIGKILL):
+        threading.Thread(target=_watch_parent, args=(parent,), daemon=True,
+                         name="synpipe-parent-watch").start()
+    if os.getppid() != parent:  # the parent died before the death signal was set
+        os._exit(1)
 
 
 def _call(fn: Callable[[Any], Any], item: Any) -> tuple[bool, Any]:
@@ -121,7 +167,8 @@ class StageContext:
             # start the workers before the progress bar's refresh thread: forking a
             # process that runs threads can copy a held lock into the child
             ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
-            pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx)
+            pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx,
+                                       initializer=die_with_parent, initargs=(os.getpid(),))
             pool.submit(int).result()
         try:
             with Progress(TextColumn(f"  {self.instance} {desc}"), BarColumn(),

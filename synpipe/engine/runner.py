@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import dataclasses
-import fcntl
 import importlib
 import json
 import os
+import re
 import shutil
 import time
 import warnings
@@ -23,11 +23,12 @@ from synpipe.config import PipelineConfig
 from synpipe.engine import codehash
 from synpipe.engine.context import StageContext
 from synpipe.engine.hashing import HashMemo, hash_file, hash_json
+from synpipe.engine.lock import WorkspaceLock
 from synpipe.engine.rawfiles import RawListing, list_raw
 from synpipe.engine.spec import InputRef, Instance, StageSpec, downstream_of, expand, load_specs
 from synpipe.engine.store import Entry, Store
 from synpipe.errors import ConfigError, LockError, StageError, SynpipeError
-from synpipe.fsutil import atomic_write_text
+from synpipe.fsutil import STORAGE_ERRNOS, at_path, atomic_write_text, is_atomic_leftover
 
 # libyaml when present: the lock file holds every raw file's hash
 _Dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
@@ -67,30 +68,36 @@ class Workspace:
 
     @contextmanager
     def exclusive(self, *, wait: bool = True) -> Iterator[None]:
-        """Hold the workspace lock; a second synpipe waits (saying so) or refuses."""
-        self.processed.mkdir(parents=True, exist_ok=True)
-        path = self.processed / ".run.lock"
-        fh = open(path, "a+")
-        try:
-            try:
-                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                fh.seek(0)
-                holder = fh.read().strip() or "another process"
-                if not wait:
-                    raise LockError(f"{self.processed}: expected a free workspace, got one in use "
-                                    f"by synpipe ({holder}); retry later or drop --no-wait") from None
-                self.console.print(f"[yellow]waiting[/] for the synpipe run holding this "
-                                   f"workspace ({holder}) to finish ...")
-                fcntl.flock(fh, fcntl.LOCK_EX)
-            fh.seek(0)
-            fh.truncate()
-            fh.write(f"pid {os.getpid()}, since {time.strftime('%H:%M:%S')}")
-            fh.flush()
+        """Hold the workspace lock; a second synpipe waits (saying so) or refuses.
+
+        The lock dies with this process and is never inherited by its workers
+        (:mod:`synpipe.engine.lock`); one left behind by a killed run is taken over.
+        """
+        with WorkspaceLock(self.processed / ".run.lock", self.console.print).hold(wait=wait):
             yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
-            fh.close()
+
+    def clean_leftovers(self) -> int:
+        """Remove what interrupted runs left behind; call only while holding the lock.
+
+        The store's temporary folders, half-published report folders
+        (``reports/.<name>.tmp.<pid>``, ``reports/.<name>.old.<pid>``) and the temporary
+        files of atomic writes (lock files, the hash memo).  Nothing else writes there, and
+        the lock says no other run is writing now.
+        """
+        n = self.store.clean_tmp()
+        reports = self.root / REPORTS
+        if reports.is_dir():
+            for p in reports.iterdir():
+                if p.is_dir() and p.name.startswith(".") and re.search(r"\.(tmp|old)\.\d+$", p.name):
+                    shutil.rmtree(p, ignore_errors=True)
+                    n += 1
+        for folder in (self.processed, self.processed / "locks"):
+            if folder.is_dir():
+                for p in folder.iterdir():
+                    if is_atomic_leftover(p):
+                        p.unlink(missing_ok=True)
+                        n += 1
+        return n
 
 
 class Pipeline:
@@ -262,7 +269,7 @@ class Pipeline:
         outcomes: list[Outcome] = []
         if dry_run:
             return self._inspect(plan, forced, dry=True)
-        n_clean = self.ws.store.clean_tmp()
+        n_clean = self.ws.clean_leftovers()
         if n_clean:
             self.console.print(f"[dim]removed {n_clean} leftover(s) of an interrupted run[/]")
         skip = self.cfg.on_error.value == "skip"
@@ -359,6 +366,12 @@ class Pipeline:
             extra = {str(p): self.memo.file_hash(p) for p in sorted(ctx.extra_inputs)
                      if p.is_file()}
             return self.ws.store.commit(key, tmp, extra)
+        except OSError as exc:
+            # a full disk or an unwritable cache inside a stage: the user's to fix, named by
+            # the cache folder when the writer did not say which file (write, fsync, h5py)
+            if exc.errno in STORAGE_ERRNOS:
+                raise at_path(exc, self.ws.processed) from None
+            raise
         finally:
             if tmp.exists():
                 shutil.rmtree(tmp, ignore_errors=True)
@@ -394,12 +407,28 @@ class Pipeline:
         dest = self.ws.root / REPORTS / self.cfg.name
         if self._published(dest, entry):
             return
-        dest.parent.mkdir(parents=True, exist_ok=True)
         tmp = dest.with_name(f".{dest.name}.tmp.{os.getpid()}")
-        shutil.rmtree(tmp, ignore_errors=True)
-        shutil.copytree(entry.path, tmp, ignore=shutil.ignore_patterns("_manifest.json"))
-        (tmp / ".synpipe-report").write_text(json.dumps(
-            {"key": entry.key, "outputs": entry.output_hashes}, indent=1) + "\n")
+        target = dest.parent
+        try:
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            shutil.rmtree(tmp, ignore_errors=True)
+            # not copytree: it gathers a full disk's errors into one shutil.Error without errno
+            tmp.mkdir()
+            target = tmp
+            for src in sorted(entry.path.rglob("*")):
+                target = tmp / src.relative_to(entry.path)
+                if src.is_dir():
+                    target.mkdir()
+                elif src.name != "_manifest.json":
+                    shutil.copy2(src, target)
+            target = tmp / ".synpipe-report"
+            target.write_text(json.dumps(
+                {"key": entry.key, "outputs": entry.output_hashes}, indent=1) + "\n")
+        except OSError as exc:
+            shutil.rmtree(tmp, ignore_errors=True)  # free the space; the next run copies again
+            if exc.errno in STORAGE_ERRNOS:
+                raise at_path(exc, target) from None
+            raise
         old = dest.with_name(f".{dest.name}.old.{os.getpid()}")
         if dest.exists():
             os.replace(dest, old)

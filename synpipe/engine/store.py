@@ -20,6 +20,7 @@ import warnings
 from pathlib import Path
 
 from synpipe.engine.hashing import hash_file
+from synpipe.fsutil import at_path
 
 MANIFEST = "_manifest.json"
 
@@ -118,11 +119,14 @@ class Store:
                     os.fsync(fh.fileno())
                 files[str(f.relative_to(tmp))] = {"size": f.stat().st_size, "hash": hash_file(f)}
         manifest = tmp / MANIFEST
-        with open(manifest, "w") as fh:
-            json.dump({"key": key, "files": files, "extra_inputs": extra_inputs or {}}, fh,
-                      indent=1, sort_keys=True)
-            fh.flush()
-            os.fsync(fh.fileno())
+        try:
+            with open(manifest, "w") as fh:
+                json.dump({"key": key, "files": files, "extra_inputs": extra_inputs or {}}, fh,
+                          indent=1, sort_keys=True)
+                fh.flush()
+                os.fsync(fh.fileno())
+        except OSError as exc:  # a full disk: name the file (write and fsync errors do not)
+            raise at_path(exc, manifest) from None
         final = self.entry_path(key)
         final.parent.mkdir(parents=True, exist_ok=True)
         if final.exists():  # an identical result committed meanwhile

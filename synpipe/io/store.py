@@ -10,12 +10,20 @@ Layout: ``/recordings/<id>/{time, values, velocities?}`` with attributes
 its large numeric arrays (root trajectories) as datasets under ``meta_arrays/``; ``/`` carries
 ``synpipe_store = 1``.  Files are written without HDF5 time stamps, so equal content
 gives equal bytes and therefore equal cache keys downstream.
+
+Every HDF5 file synpipe writes is built in memory (:func:`create_h5`) and written to disk
+in one piece: HDF5 does not survive a failed write (on a full disk its metadata cache fails
+to flush, h5py reports errors from destructors, ``H5Fclose`` raises a RuntimeError and the
+process dies of SIGSEGV on its way out), while a plain write of the finished bytes fails
+with a clean ``OSError``.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -23,16 +31,44 @@ import h5py
 import numpy as np
 
 from synpipe.errors import FormatError
+from synpipe.fsutil import atomic_write
 from synpipe.recording import Recording, Units
 
 STORE_VERSION = 1
 ARRAY_META_MIN = 32  # numeric metadata with at least this many values is stored as an array
 
 
+@contextlib.contextmanager
+def create_h5(path: Path | str, **kwargs: Any) -> Iterator[h5py.File]:
+    """A new HDF5 file at ``path``, written when the block ends without an exception.
+
+    Use it instead of ``h5py.File(path, "w")`` for every file synpipe writes.  HDF5 writes
+    into an in-memory buffer (h5py's file-object driver on a ``BytesIO``) and the finished
+    file goes to disk in one :func:`synpipe.fsutil.atomic_write`: a full disk or an
+    unwritable folder is then a clean ``OSError`` naming ``path`` (HDF5 itself crashes when
+    one of its writes fails), and nothing is left at ``path`` unless the file is complete.
+    Equal content gives equal bytes, as before (they differ from a file HDF5 writes to
+    disk itself: its drivers lay out the end of the file differently).
+
+    Memory: the file once (and the buffer's growth slack, measured 1.3x the file size), on
+    top of the arrays being written; HDF5's core driver would need twice that (its image
+    is copied out).  That is fine for the per-dataset files written today and for the
+    per-recording files planned for distributed runs; a file bigger than memory would need
+    a disk-backed writer with its space reserved up front instead.
+    """
+    buf = io.BytesIO()
+    f = h5py.File(buf, "w", **kwargs)
+    try:
+        yield f
+    finally:
+        f.close()
+    atomic_write(path, [buf.getbuffer()])
+
+
 def write_recordings(path: Path, recordings: Iterable[Recording]) -> int:
     """Write recordings to a new HDF5 file; returns how many were written."""
     n = 0
-    with h5py.File(path, "w", track_order=True) as f:
+    with create_h5(path, track_order=True) as f:
         f.attrs["synpipe_store"] = STORE_VERSION
         grp = f.create_group("recordings", track_order=True)
         for rec in recordings:

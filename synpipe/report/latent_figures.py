@@ -8,37 +8,79 @@ from typing import Any
 
 import numpy as np
 
-from synpipe.report.figures import _save, plt
+from synpipe.report.figures import (
+    _save,
+    integer_ticks,
+    plt,
+    styles,
+    subplots,
+    top_channels,
+    value_label,
+    wrap,
+)
+
+#: The training losses' axis labels (the ``history`` keys of a neural model).
+LOSS_LABELS = {"alpha": "α, the KLD weight (0-1)", "kld": "KL divergence (nats per frame)",
+               "l1": "l1 · Σ|w| (nats per frame)", "reconstruction": "−log-likelihood (nats per frame)",
+               "total": "α·KLD + NLL + L1 (nats per frame)", "kl_inducing": "KL, inducing points (nats)",
+               "kl_latent": "KL, latent points (nats)"}
+#: The fraction of the first epochs left out of a loss axis's range (the first epochs' loss is
+#: orders of magnitude above the rest and would flatten every curve).
+LOSS_BURN_IN = 0.05
 
 
 def sweep_figure(sweeps: Sequence[Mapping[str, Any]], path: Path, colors: Sequence[str], dpi: int) -> None:
-    """Validation MSE against the latent dimension, one line per model (seed 000, Fig. 2)."""
-    fig, ax = plt.subplots(figsize=(5.5, 3.6))
-    for i, s in enumerate(sorted(sweeps, key=lambda s: s["model"])):
-        ax.plot(s["dims"], s["mse"], "o-", ms=3, color=colors[i % len(colors)],
+    """Seed 000, Fig. 2: the validation error in % of the maximum joint angle (100·RMSE / max|q|)
+    against the latent dimension, one line per model, on a linear axis as the paper plots it."""
+    fig, ax = subplots(figsize=(6.0, 3.8))
+    ordered = sorted(sweeps, key=lambda s: s["model"])
+    for (col, ls), s in zip(styles(colors, len(ordered)), ordered, strict=True):
+        ax.plot(s["dims"], s["error_pct"], marker="o", ls=ls, ms=3, color=col,
                 label=f"{s['model']} ({s['kind']}, {s['features']})")
-    ax.set_yscale("log")
-    ax.set_xlabel("latent dimension (synergies)")
-    ax.set_ylabel(f"validation MSE ({sweeps[0]['units']})")
+    units = str(sweeps[0].get("data_units", str(sweeps[0]["units"]).removesuffix("^2")))
+    ax.set_xlabel("latent dimension (number of synergies)")
+    ax.set_ylabel("validation error (% of max |q|)" if units == "rad"
+                  else "validation error (% of max |value|)")
+    ax.set_ylim(bottom=0)
+    integer_ticks(ax)
     ax.legend(fontsize=7)
-    ax.set_title(f"{sweeps[0]['dataset']}: reconstruction error against the latent dimension", fontsize=9)
+    ax.set_title(f"{sweeps[0]['dataset']}: error against the latent dimension (seed 000, Fig. 2)", fontsize=9)
     _save(fig, path, dpi)
 
 
 def loss_curves_figure(histories: Mapping[str, Mapping[str, Sequence[float]]], path: Path,
                        colors: Sequence[str], dpi: int) -> None:
-    """Training losses per epoch of every neural model of a dataset (first training step)."""
+    """Training losses per epoch of every neural model of a dataset (first training step); each
+    axis spans the values after the first :data:`LOSS_BURN_IN` of the epochs."""
     keys = sorted({k for h in histories.values() for k in h})
-    fig, axes = plt.subplots(1, len(keys), figsize=(3.6 * len(keys), 3.0), squeeze=False)
-    for ax, key in zip(axes[0], keys, strict=True):
-        for i, (model, h) in enumerate(sorted(histories.items())):
+    cols = min(3, len(keys))
+    rows = -(-len(keys) // cols)
+    fig, axes = subplots(rows, cols, figsize=(4.0 * cols, 2.8 * rows), squeeze=False)
+    models = sorted(histories.items())
+    pairs = styles(colors, len(models))
+    for n, ax in enumerate(axes.flat):
+        if n >= len(keys):
+            ax.axis("off")
+            continue
+        key = keys[n]
+        lo, hi = np.inf, -np.inf
+        for (col, ls), (model, h) in zip(pairs, models, strict=True):
             if key in h and len(h[key]):
-                ax.plot(np.arange(1, len(h[key]) + 1), h[key], lw=1.0, color=colors[i % len(colors)],
-                        label=model)
+                y = np.asarray(h[key], dtype=np.float64)
+                ax.plot(np.arange(1, len(y) + 1), y, lw=1.0, color=col, ls=ls, label=model)
+                tail = y[int(len(y) * LOSS_BURN_IN):]
+                tail = tail[np.isfinite(tail)]
+                if tail.size:
+                    lo, hi = min(lo, float(tail.min())), max(hi, float(tail.max()))
+        if np.isfinite(lo) and hi > lo:
+            pad = 0.05 * (hi - lo)
+            ax.set_ylim(lo - pad, hi + pad)
         ax.set_xlabel("epoch")
+        ax.set_ylabel(LOSS_LABELS.get(key, key), fontsize=8)
+        integer_ticks(ax)
         ax.set_title(key, fontsize=9)
         ax.tick_params(labelsize=7)
-    axes[0, 0].legend(fontsize=7)
+    axes.flat[0].legend(fontsize=7)
     _save(fig, path, dpi)
 
 
@@ -46,7 +88,7 @@ def latent_map_figure(ex: Mapping[str, np.ndarray], path: Path, title: str, colo
                       dpi: int) -> None:
     """log √det M over the first two latent axes with the test trajectories and the example's
     Euclidean and Riemannian paths between its key configurations (seed 000, Figs. 5-6)."""
-    fig, ax = plt.subplots(figsize=(6.0, 4.8))
+    fig, ax = subplots(figsize=(6.0, 4.8))
     x, y, lv = ex["map_x"], ex["map_y"], ex["map_log_volume"]
     if y.size > 1:
         im = ax.pcolormesh(x, y, lv, shading="auto", cmap="viridis")
@@ -61,27 +103,37 @@ def latent_map_figure(ex: Mapping[str, np.ndarray], path: Path, title: str, colo
     K = ex["latent_keys"]
     ax.plot(K[:, 0], K[:, 1] if K.shape[1] > 1 else np.zeros(len(K)), "o", color="r", ms=4,
             label="key configurations")
-    ax.set_xlabel("z1")
-    ax.set_ylabel("z2 (the other axes at the test codes' mean)")
+    ax.set_xlabel("z1 (latent units)")
+    ax.set_ylabel("z2 (latent units; other axes at the test codes' mean)", fontsize=9)
     ax.legend(fontsize=7, loc="upper right")
     ax.set_title(title, fontsize=9)
     _save(fig, path, dpi)
 
 
 def sigma_band_figure(ex: Mapping[str, np.ndarray], path: Path, title: str, colors: Sequence[str],
-                      dpi: int, n_joints: int = 10) -> None:
+                      dpi: int, n_joints: int = 8) -> list[str]:
     """Demonstration, reconstruction ± 2σ of the decoder, Euclidean and Riemannian paths between the
-    key configurations, for the first joints (seed 000, Fig. 3 b-c)."""
+    key configurations, for the ``n_joints`` joints that vary most in the demonstration (seed 000,
+    Fig. 3 b-c).
+
+    Returns
+    -------
+    list of str
+        The joints drawn, in joint order.
+    """
     t = ex["time"]
-    names = [str(n) for n in ex["joint_names"]][:n_joints]
-    cols = 2
+    all_names = [str(n) for n in ex["joint_names"]]
+    shown = top_channels(np.asarray(ex["recorded"]), n_joints)
+    names = [all_names[j] for j in shown]
+    cols = 4 if len(names) > 6 else 2
     rows = int(np.ceil(len(names) / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(3.4 * cols, 1.55 * rows), sharex=True, squeeze=False)
+    fig, axes = subplots(rows, cols, figsize=(3.2 * cols, 1.7 * rows + 1.0), sharex=True, squeeze=False)
     keys = ex["key_frames"]
-    for j, ax in enumerate(axes.flat):
-        if j >= len(names):
+    for k, ax in enumerate(axes.flat):
+        if k >= len(names):
             ax.axis("off")
             continue
+        j = shown[k]
         r, s = ex["reconstructed"][:, j], ex["reconstructed_std"][:, j]
         ax.fill_between(t, r - 2 * s, r + 2 * s, color=colors[0], alpha=0.2, lw=0)
         ax.plot(t, ex["recorded"][:, j], color="k", lw=1.0, label="demonstration")
@@ -89,13 +141,14 @@ def sigma_band_figure(ex: Mapping[str, np.ndarray], path: Path, title: str, colo
         ax.plot(t, ex["euclidean"][:, j], color=colors[1 % len(colors)], lw=1.0, ls="--", label="Euclidean")
         ax.plot(t, ex["riemannian"][:, j], color=colors[3 % len(colors)], lw=1.0, ls=":", label="Riemannian")
         ax.plot(t[keys], ex["recorded"][keys, j], "o", color="r", ms=2.5, label="key configurations")
-        ax.set_title(names[j], fontsize=8)
+        ax.set_title(names[k], fontsize=8)
         ax.tick_params(labelsize=7)
     axes.flat[0].legend(fontsize=6)
-    fig.suptitle(title, fontsize=9)
+    fig.suptitle(wrap(title, 3.2 * cols, 9), fontsize=9)
     fig.supxlabel("time (s)", fontsize=8)
-    fig.supylabel("angle (rad)", fontsize=8)
+    fig.supylabel(value_label(str(ex["units"]) if "units" in ex else "rad"), fontsize=8)
     _save(fig, path, dpi)
+    return names
 
 
 def _hand_side(ax: Any, q: np.ndarray) -> None:

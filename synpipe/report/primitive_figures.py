@@ -15,7 +15,6 @@ Inputs are what the ``vmp`` stages write (:mod:`synpipe.stages._primitives`):
 from __future__ import annotations
 
 import math
-import textwrap
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -23,22 +22,30 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from synpipe.report.figures import _save  # noqa: E402
+from synpipe.report.figures import _save, integer_ticks, styles, subplots, wrap  # noqa: E402
 
-__all__ = ["adaptation_figure", "kernel_sweep_figure", "primitive_band_figure", "primitive_error_figure",
-           "primitive_tables"]
+__all__ = ["adaptation_figure", "coordinate_unit", "kernel_sweep_figure", "primitive_band_figure",
+           "primitive_error_figure", "primitive_tables"]
 
 #: Seed 002's numbers on its own data (IV-A), for the error table.
 SEED_002 = {"pca_pct": 3.9, "vmp_start_goal_pct": 7.0, "vmp_via3_pct": 3.9, "combined_via3_pct": 5.9}
 CONDITION_LABELS = {"start_goal": "start and goal", "via3": "start, goal and 3 via-points"}
 
 
+def coordinate_unit(model: Mapping[str, Any]) -> str:
+    """The unit of a synergy coordinate of ``model`` (a vmp or pca model description): the data
+    unit where the synergies were fitted on unscaled joints, else standard deviations."""
+    scale = np.asarray(model.get("scale", [1.0]), dtype=np.float64)
+    units = model.get("units", "rad")
+    units = units if isinstance(units, str) else str(units.get("mean", ["rad"])[0])
+    return units if np.allclose(scale, 1.0) else "SD"
+
+
 def primitive_band_figure(example: Mapping[str, Any], path: Path, colors: Sequence[str], dpi: int,
-                          title: str = "", n_show: int = 3) -> None:
+                          title: str = "", n_show: int = 3, unit: str = "rad") -> None:
     """Per grasp type (rows) and synergy (columns): the training demonstrations, the primitive's
     mean and its ±2σ band (weights' Gaussian, at the mean start and goal).
 
@@ -52,7 +59,7 @@ def primitive_band_figure(example: Mapping[str, Any], path: Path, colors: Sequen
     p = np.asarray(example["band_progress"])
     demos, mean, sd = (np.asarray(example[k]) for k in ("band_demos", "band_mean", "band_sd"))
     k = min(n_show, mean.shape[2])
-    fig, axes = plt.subplots(len(types), k, figsize=(3.2 * k, 2.2 * len(types)), sharex=True, squeeze=False)
+    fig, axes = subplots(len(types), k, figsize=(3.2 * k, 2.2 * len(types) + 0.8), sharex=True, squeeze=False)
     for i, t in enumerate(types):
         for j in range(k):
             ax = axes[i, j]
@@ -71,12 +78,13 @@ def primitive_band_figure(example: Mapping[str, Any], path: Path, colors: Sequen
     axes[0, 0].plot([], [], color="0.55", lw=0.7, label="demonstrations (train)")
     axes[0, 0].legend(fontsize=6)
     fig.supxlabel("progress (0 start, 1 goal)", fontsize=8)
-    fig.suptitle(textwrap.fill(title or "synergy primitives per grasp type", 110), fontsize=9)
+    fig.supylabel(f"synergy coordinate ({unit}), per grasp type", fontsize=8)
+    fig.suptitle(wrap(title or "synergy primitives per grasp type", 3.2 * k, 9), fontsize=9)
     _save(fig, path, dpi)
 
 
 def adaptation_figure(example: Mapping[str, Any], path: Path, colors: Sequence[str], dpi: int,
-                      title: str = "", n_show: int = 2) -> None:
+                      title: str = "", n_show: int = 2, unit: str = "rad") -> None:
     """One grasp type's primitive adapted by start, goal, via-points and τ, in the first synergies:
     the variants without via-points (τ, goal, sampled weights) in the top row, those with
     via-points in the bottom row, the mean primitive (first variant) in both.
@@ -95,27 +103,27 @@ def adaptation_figure(example: Mapping[str, Any], path: Path, colors: Sequence[s
     has_via = [bool(np.isfinite(vt[i]).any()) for i in range(len(labels))]
     groups = [[0] + [i for i in range(1, len(labels)) if not has_via[i]],
               [0] + [i for i in range(1, len(labels)) if has_via[i]]]
-    palette = list(colors) if len(colors) >= 5 else [plt.get_cmap("tab10")(i) for i in range(10)]
-    fig, axes = plt.subplots(2, max(k, 1), figsize=(5.0 * max(k, 1), 6.4), sharex=True, squeeze=False)
+    fig, axes = subplots(2, max(k, 1), figsize=(5.0 * max(k, 1), 6.6), sharex=True, squeeze=False)
     for row, members in enumerate(groups):
+        pairs = styles(colors, len(members))
         for j in range(k):
             ax = axes[row, j]
             for n, i in enumerate(members):
-                col = "k" if i == 0 else palette[(n - 1) % len(palette)]
+                col = "k" if i == 0 else pairs[n - 1][0]
                 ax.plot(t[i], y[i, :, j], color=col, lw=1.6 if i == 0 else 1.0, ls="-" if i == 0 else "--",
                         label=labels[i])
                 ok = np.isfinite(vt[i])
                 if ok.any():
                     ax.plot(vt[i, ok], vy[i, ok, j], "o", color=col, ms=6, mfc="none")
                 ax.plot(t[i, [0, -1]], y[i, [0, -1], j], "s", color=col, ms=3)
-            ax.set_ylabel(f"synergy {j + 1}", fontsize=8)
+            ax.set_ylabel(f"synergy {j + 1} ({unit})", fontsize=8)
             ax.tick_params(labelsize=7)
         axes[row, -1].legend(fontsize=6, loc="best")
     for ax in axes[-1]:
         ax.set_xlabel("time (s)", fontsize=8)
     head = title or f"{example['adapt_type']}: adaptation of the primitive"
-    fig.suptitle(textwrap.fill(f"{head}: start, goal and speed (top), via-points (bottom); squares: "
-                               "start and goal, circles: via-points", 120), fontsize=9)
+    fig.suptitle(wrap(f"{head}: start, goal and speed (top), via-points (bottom); squares: "
+                      "start and goal, circles: via-points", 5.0 * max(k, 1), 9), fontsize=9)
     _save(fig, path, dpi)
 
 
@@ -132,7 +140,7 @@ def kernel_sweep_figure(example: Mapping[str, Any], path: Path, colors: Sequence
         The configured number of kernels, marked by a vertical line.
     """
     ks = np.asarray(example["sweep_kernels"])
-    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    fig, ax = subplots(figsize=(6.4, 3.8))
     i = 0
     for split, ls in (("train", "-"), ("test", "--")):
         for cond, lab in CONDITION_LABELS.items():
@@ -146,8 +154,9 @@ def kernel_sweep_figure(example: Mapping[str, Any], path: Path, colors: Sequence
     ax.set_xlabel("number of kernels K")
     ax.set_ylabel("error of the primitive (% of max |q|)")
     ax.set_ylim(bottom=0)
+    integer_ticks(ax)
     ax.legend(fontsize=7)
-    ax.set_title(textwrap.fill(title or "representation error against the number of kernels", 90), fontsize=9)
+    ax.set_title(wrap(title or "representation error against the number of kernels", 6.4, 9), fontsize=9)
     _save(fig, path, dpi)
 
 
@@ -171,7 +180,7 @@ def primitive_error_figure(metrics: pd.DataFrame, dataset: str, model: str, path
     df = _select(metrics, dataset, model, split)
     types = [*_types(df), ""]
     x = np.arange(len(types))
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), sharey=True)
+    fig, axes = subplots(1, 2, figsize=(11, 3.8), sharey=True)
     for ax, (cond, lab) in zip(axes, CONDITION_LABELS.items(), strict=True):
         for i, (metric, name) in enumerate((("pca_error_pct", "PCA synergies"),
                                             (f"vmp_error_pct.{cond}", "primitive (VMP)"),
@@ -179,6 +188,7 @@ def primitive_error_figure(metrics: pd.DataFrame, dataset: str, model: str, path
             v = [_value(df, f"{metric}.{t}" if t else metric) for t in types]
             ax.bar(x + (i - 1) * 0.27, v, width=0.27, color=colors[i % len(colors)], label=name)
         ax.set_xticks(x, [t or "all" for t in types], rotation=30, ha="right", fontsize=8)
+        ax.set_xlabel("grasp type")
         ax.set_title(lab, fontsize=9)
     axes[0].set_ylabel("error (% of max |q|)")
     axes[0].legend(fontsize=7)

@@ -148,14 +148,44 @@ def motion_metric_rows(table: pd.DataFrame, units: dict[tuple[str, str], str]) -
     return pd.DataFrame(rows)
 
 
+SWEEP_COLUMNS = ["dataset", "model", "kind", "features", "split", "dim", "metric", "value"]
+
+
 def sweep_table(sweeps: list[dict[str, Any]]) -> pd.DataFrame:
-    """Validation MSE per latent dimension (rows) and model (columns), per dataset (seed 000, Fig. 2)."""
-    rows = [{"dataset": s["dataset"], "dim": d, f"{s['model']}": m}
-            for s in sweeps for d, m in zip(s["dims"], s["mse"], strict=True)]
-    if not rows:
+    """The latent-dimension sweeps in long form (seed 000, Fig. 2): one row per (dataset, model,
+    latent dimension, metric), the metrics named as in ``metrics.parquet``: the validation MSE
+    (``mse_rad2``, data units²) and the error in % of the maximum joint angle
+    (``error_pct_max_angle``; ``error_pct_max_abs`` for positions)."""
+    rows = []
+    for s in sorted(sweeps, key=lambda d: (d["dataset"], d["model"])):
+        names = metric_names(str(s.get("data_units", str(s["units"]).removesuffix("^2"))))
+        series = [(names["mse"], s["mse"])]
+        if "error_pct" in s:
+            series.append((names["error_pct"], s["error_pct"]))
+        for metric, values in series:
+            for d, v in zip(s["dims"], values, strict=True):
+                rows.append({"dataset": s["dataset"], "model": s["model"], "kind": s["kind"],
+                             "features": s["features"], "split": s.get("split", "val"), "dim": int(d),
+                             "metric": metric, "value": float(v)})
+    out = pd.DataFrame(rows, columns=SWEEP_COLUMNS)
+    return out.astype({"dim": "int64", "value": "float64"}) if len(out) else out
+
+
+def sweep_display_table(sweep: pd.DataFrame) -> pd.DataFrame:
+    """:func:`sweep_table` for reading: one row per (dataset, latent dimension), per model the
+    error in % of the maximum joint angle and the MSE (columns ``<model>: error %``,
+    ``<model>: MSE``)."""
+    if not len(sweep):
         return pd.DataFrame(columns=["dataset", "dim"])
-    df = pd.DataFrame(rows).groupby(["dataset", "dim"], as_index=False).first()
-    return df.sort_values(["dataset", "dim"]).reset_index(drop=True)
+    def column(metric: str) -> str:
+        if metric.startswith("error_pct"):
+            return ": error %"
+        return f": MSE ({metric.removeprefix('mse_').replace('2', '²')})"  # mse_rad2: rad²
+
+    short = sweep.assign(column=sweep.model + sweep.metric.map(column))
+    wide = short.pivot_table(index=["dataset", "dim"], columns="column", values="value", aggfunc="first")
+    order = sorted(wide.columns, key=lambda c: (c.split(": ")[0], not c.endswith("error %")))
+    return wide[order].reset_index().rename_axis(columns=None)
 
 
 SMOOTHNESS_METRICS = ("latent_smoothness_S", "latent_smoothness_V", "posture_variation_step_0.1",

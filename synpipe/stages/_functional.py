@@ -18,6 +18,7 @@ from synpipe.core.mfpca import MFPCA, trapezoid_weights
 from synpipe.core.pca import n_for_variance
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
+from synpipe.io.store import create_h5
 from synpipe.stages._common import read_json, write_json
 from synpipe.stages._metrics import metrics_frame
 
@@ -58,7 +59,7 @@ def fit_mfpca(ctx: StageContext, mc: dict[str, Any]) -> None:
                           "score_k = sum_j weights[j] * integral (x_j - mean_j) eigenfunctions[k][j] dt "
                           "(trapezoid rule on t)",
         **doc})
-    with h5py.File(ctx.out / "coefficients.h5", "w", track_order=True) as f:
+    with create_h5(ctx.out / "coefficients.h5", track_order=True) as f:
         f.attrs["n_synergies"] = k
         grp = f.create_group("recordings", track_order=True)
         scores = model.transform(X, k)

@@ -17,7 +17,6 @@ from __future__ import annotations
 import json
 from typing import Any
 
-import h5py
 import numpy as np
 
 from synpipe.core.manipulation import ManipulationSynergies, error_curves, fit_manipulation_synergies
@@ -25,7 +24,7 @@ from synpipe.core.metrics import metric_names
 from synpipe.core.pca import PosturalSynergies, n_for_variance
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
-from synpipe.io.store import read_recordings
+from synpipe.io.store import create_h5, read_recordings
 from synpipe.recording import Recording
 from synpipe.stages._common import read_json, write_json
 from synpipe.stages._metrics import metrics_frame
@@ -101,7 +100,7 @@ def fit_manipulation(ctx: StageContext, mc: dict[str, Any]) -> None:
         "reconstruction": "c = mean + E alpha (grasps, eq. 4); c_ij = mean + E alpha_i0 + W beta "
                           "(eq. 9), beta = W^+ (c_ij - c_hat_i0) (eq. 10); E_ext = [E W] (eq. 8)",
         **doc})
-    with h5py.File(ctx.out / "coefficients.h5", "w", track_order=True) as f:
+    with create_h5(ctx.out / "coefficients.h5", track_order=True) as f:
         # the grasp coefficients alpha (eq. 5) and manipulation coefficients beta (eq. 10)
         f.attrs["n_synergies"] = k
         f.create_dataset("alpha", data=model.alpha(C), track_times=False)

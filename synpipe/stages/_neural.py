@@ -17,7 +17,6 @@ import json
 from collections.abc import Mapping
 from typing import Any
 
-import h5py
 import numpy as np
 import torch
 
@@ -31,7 +30,7 @@ from synpipe.demo.hand_model import fingertips_from_glove_angles
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
 from synpipe.io.glove import CYBERGLOVE_SENSORS
-from synpipe.io.store import read_recordings
+from synpipe.io.store import create_h5, read_recordings
 from synpipe.recording import Recording, Units
 from synpipe.stages._common import read_json, write_json
 from synpipe.stages._metrics import metrics_frame
@@ -158,7 +157,7 @@ def fit_neural(ctx: StageContext, mc: dict[str, Any]) -> None:
         # a single latent size: no per-component ratios; kept for the common export keys
         "mean": model.mean_.tolist(), "explained_variance_ratio": [],
     })
-    with h5py.File(ctx.out / "coefficients.h5", "w") as h:
+    with create_h5(ctx.out / "coefficients.h5") as h:
         h.attrs["n_synergies"] = k
         h.create_dataset("latent_train", data=model.transform(X[ok], c), track_times=False)
     ctx.note(f"{mc['kind']} with {k} latent dimensions trained on {int(ok.sum())} frames "

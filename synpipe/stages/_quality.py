@@ -44,8 +44,8 @@ def assess(thresholds: Mapping[str, Mapping[str, float | None]], *, metrics: pd.
     for root, ds_rows in sorted(by_root.items()):
         d = ds_rows[0]
         after = sorted({str(x["instance"]) for x in ds_rows} - {root})
-        j.note(str(d.get("dataset", "")), str(d.get("model", "")), "dataset_dropped", 1, Status.FAIL,
-               f"{root} failed: {d['message']}" + (f" (not run after it: {', '.join(after)})" if after else ""))
+        msg = f"{root} failed: {d['message']}" + (f" (not run after it: {', '.join(after)})" if after else "")
+        j.note(str(d.get("dataset", "")), str(d.get("model", "")), "dataset_dropped", 1, Status.FAIL, msg)
     out = j.frame()
     return out if len(out) else pd.DataFrame(columns=QUALITY_COLUMNS)
 

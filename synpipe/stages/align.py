@@ -12,13 +12,12 @@ from __future__ import annotations
 import functools
 from collections import defaultdict
 
-import h5py
 import numpy as np
 
 from synpipe.core.align import AlignedGroup, align_group
 from synpipe.engine.context import StageContext, raise_or_quarantine
 from synpipe.errors import StageError
-from synpipe.io.store import read_recordings
+from synpipe.io.store import create_h5, read_recordings
 from synpipe.recording import Recording
 from synpipe.stages._common import write_json
 
@@ -45,7 +44,7 @@ def run(ctx: StageContext) -> None:
     raise_or_quarantine(failures, ctx.param("on_error"))
     done = [r for r in results if r is not None]
     joints = list(recs[0].joint_names)
-    with h5py.File(ctx.out / "aligned.h5", "w", track_order=True) as f:
+    with create_h5(ctx.out / "aligned.h5", track_order=True) as f:
         f.attrs["joint_names"] = joints
         f.attrs["length"] = ac["length"]
         f.attrs["by"] = ac["by"]

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import h5py
 import numpy as np
 
 from synpipe.core.features import (
@@ -17,7 +16,7 @@ from synpipe.core.features import (
 )
 from synpipe.core.pca import PosturalSynergies, n_for_variance, synergy_extremes, synergy_ranges
 from synpipe.engine.context import StageContext
-from synpipe.io.store import read_recordings
+from synpipe.io.store import create_h5, read_recordings
 from synpipe.recording import Recording
 from synpipe.stages._common import read_json, read_limits, section, write_json
 from synpipe.stages._functional import fit_mfpca
@@ -31,7 +30,7 @@ def write_coefficients(path: Path, model: PosturalSynergies, k: int, features: s
     ``/recordings/<id>/alpha`` (n_frames, k) and ``time`` (n_frames,), with the
     recording's split as an attribute; frames with unmeasured values are NaN.
     """
-    with h5py.File(path, "w", track_order=True) as f:
+    with create_h5(path, track_order=True) as f:
         f.attrs["n_synergies"] = k
         grp = f.create_group("recordings", track_order=True)
         for rec in recs:

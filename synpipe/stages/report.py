@@ -34,6 +34,7 @@ from synpipe.report.latent_figures import (
 )
 from synpipe.report.primitive_figures import (
     adaptation_figure,
+    coordinate_unit,
     kernel_sweep_figure,
     primitive_band_figure,
     primitive_error_figure,
@@ -47,12 +48,24 @@ from synpipe.report.tables import (
     motion_table,
     retarget_table,
     smoothness_table,
+    sweep_display_table,
     sweep_table,
 )
 from synpipe.stages._common import read_json
+from synpipe.stages._quality import assess, status_by_model
 
 METRIC_COLUMNS = ["dataset", "model", "variant", "units", "split", "metric", "value",
                   "n_synergies", "headline"]
+DOWNLOADS = ["metrics.parquet", "quality.parquet", "retarget.parquet", "align.parquet", "generate.parquet",
+             "sweep.parquet"]
+
+
+def shown_note(shown: list[str], names: list[str], what: str = "channels",
+               why: str = "that move most or differ most from it") -> str:
+    """The caption's note of which channels a figure draws, where it does not draw them all."""
+    if len(shown) >= len(names):
+        return ""
+    return f"; drawn: the {len(shown)} of {len(names)} {what} {why}: " + ", ".join(shown)
 
 
 def read_aligned(path: Path) -> dict[str, Any]:
@@ -74,7 +87,10 @@ def run(ctx: StageContext) -> None:
         index=False)}
     if len(motions):
         metrics = pd.concat([metrics, motion_metric_rows(motions, units)], ignore_index=True)
-    metrics.to_parquet(ctx.out / "metrics.parquet", index=False)
+    # no NaN or inf in the published table: an undefined number (no count of synergies reaches 90 %)
+    # is a missing row; one that came out non-finite fails its quality check (non_finite)
+    metrics[np.isfinite(metrics.value.to_numpy(dtype=np.float64))].reset_index(drop=True).to_parquet(
+        ctx.out / "metrics.parquet", index=False)
     figdir = ctx.out / "figures"
     figdir.mkdir()
     (ctx.out / "models").mkdir()
@@ -100,13 +116,18 @@ def run(ctx: StageContext) -> None:
         figs.append(("Explained variance per synergy and cumulative (training split)", f))
         f = f"figures/{dataset}_error.png"
         error_figure(metrics, dataset, ctx.out / f, colors, dpi)
-        figs.append(("Reconstruction error against the number of synergies (test split)", f))
+        figs.append(("Reconstruction error against the number of synergies (test split): in % of the "
+                     "maximum joint angle (left) and as MSE on a log axis (right) down to 1e-6 of its "
+                     "largest value (below it: numerical zeros once every synergy is kept, left off the "
+                     "axis)", f))
         for _, m in sorted(models.items()):
             if m["dataset"] == dataset and m["kind"] == "mfpca":
                 f = f"figures/{dataset}_{m['model']}_components.png"
-                mfpca_figure(m, ctx.out / f, colors, dpi)
+                shown = mfpca_figure(m, ctx.out / f, colors, dpi)
                 figs.append((f"{m['model']}: mean functions and the first functional principal "
-                             "components, and the motion at +-2 SD of each score (seed 004, Fig. 6)", f))
+                             "components, and the motion at ±2 SD of each score (seed 004, Fig. 6)"
+                             + shown_note(shown, list(m["joint_names"]), "joints",
+                                          "with the most variance in these components"), f))
             if m["dataset"] == dataset and m["kind"] == "vmp":
                 prim_tables += _primitive_figures(ctx, m, metrics, examples, figs, colors, dpi)
             if m["dataset"] == dataset and m["kind"] == "manipulation":
@@ -122,8 +143,8 @@ def run(ctx: StageContext) -> None:
             f = f"figures/{dataset}_trajectories.png"
             cap = (f"Test recording {ex['id']}: recorded and reconstructed from "
                    f"{int(ex['n_synergies'])} synergies ({models[key]['model']})")
-            trajectory_figure(ex, ctx.out / f, cap, colors, dpi)
-            figs.append((cap, f))
+            shown = trajectory_figure(ex, ctx.out / f, cap, colors, dpi)
+            figs.append((cap + shown_note(shown, [str(n) for n in ex["joint_names"]]), f))
             f = f"figures/{dataset}_synergies.png"
             synergy_bars_figure(models[key], ctx.out / f, colors, dpi)
             figs.append(("The first synergies as joint-angle changes", f))
@@ -153,11 +174,13 @@ def run(ctx: StageContext) -> None:
         data = read_aligned(p)
         group = sorted(summary["groups"])[0]
         f = f"figures/{dataset}_alignment.png"
-        alignment_figure(data, group, ctx.out / f, colors, dpi)
+        ds_units = next((u for (d, _), u in units.items() if d == dataset), "rad")
+        shown = alignment_figure(data, group, ctx.out / f, colors, dpi, units=ds_units)
         figures.setdefault(dataset, []).append(
             (f"{dataset}, {summary['by']} {group}: time-normalised and DTW-aligned motions "
              f"(reference {summary['groups'][group]['reference']}, band {summary['band']:g}), "
-             "warping paths and costs", f))
+             "warping paths and costs" + shown_note(shown, data["joint_names"], "joints",
+                                                     "that vary most across the group"), f))
     generated = generate_table(gen_summaries)
     generated.to_parquet(ctx.out / "generate.parquet", index=False)
     for (_, p), summary in zip(ctx.inputs["generated_examples"], gen_summaries, strict=True):
@@ -169,7 +192,8 @@ def run(ctx: StageContext) -> None:
             continue
         if summary["kind"] == "vmp":
             f = f"figures/{dataset}_{model}_adaptation.png"
-            adaptation_figure(ex, ctx.out / f, colors, dpi, title=f"{dataset}/{model}: adapting a primitive")
+            adaptation_figure(ex, ctx.out / f, colors, dpi, title=f"{dataset}/{model}: adapting a primitive",
+                              unit=coordinate_unit(models.get(f"{dataset}/{model}", {})))
             figures.setdefault(dataset, []).append(
                 (f"{dataset}/{model}: one primitive adapted by τ, goal, sampled weights (top) and via-points "
                  "(bottom: open first, thumb or fingers first, regrasp; seed 002, III-B)", f))
@@ -184,14 +208,29 @@ def run(ctx: StageContext) -> None:
             cap = (f"{dataset}/{model}: a motion generated in synergy space ({summary['kind']}; the "
                    f"dashed line) against the human demonstration of test recording {ex['id']}")
             labels = ("demonstration", "generated")
-        trajectory_figure(ex, ctx.out / f, cap, colors, dpi, labels=labels)
+        xlabel = "sample (index)" if summary["kind"] == "cvae_postures" else "time (s)"
+        shown = trajectory_figure(ex, ctx.out / f, cap, colors, dpi, labels=labels, xlabel=xlabel)
+        cap += shown_note(shown, [str(n) for n in ex["joint_names"]])
         figures.setdefault(dataset, []).append((cap, f))
-    rows = [q for _, p in ctx.inputs["quarantine"] for q in read_json(p)]
+    # every quarantine row with the dataset it belongs to (derive:<dataset>)
+    rows = [{**q, "dataset": inst.partition(":")[2]}
+            for inst, p in ctx.inputs["quarantine"] for q in read_json(p)]
     quarantine = [q for q in rows if q.get("kind") != "ignored"]
     ignored = [q for q in rows if q.get("kind") == "ignored"]
+    excluded = {inst.partition(":")[2]: read_json(p).get("excluded", {}) for inst, p in ctx.inputs["splits"]}
+    quality = assess(
+        ctx.param("quality"), metrics=metrics, retarget=summaries,
+        derive=[read_json(p) for _, p in ctx.inputs["derived"]],
+        quarantine={inst.partition(":")[2]: read_json(p) for inst, p in ctx.inputs["quarantine"]},
+        generated=gen_summaries,
+        aligned=[(s["dataset"], read_aligned(p)) for (_, p), s in zip(ctx.inputs["aligned"], align_summaries,
+                                                                      strict=True)],
+        dropped=ctx.inputs.get("dropped", []), excluded=excluded)
+    quality.to_parquet(ctx.out / "quality.parquet", index=False)
     head = headline_table(metrics)
+    head.insert(2, "status", status_by_model(quality, list(zip(head.dataset, head.model, strict=True))))
     sweep = sweep_table(sweeps)
-    sweep.to_parquet(ctx.out / "sweep.parquet", index=False)
+    sweep.to_parquet(ctx.out / "sweep.parquet", index=False)  # long: dataset, model, dim, metric, value
     smooth = smoothness_table(metrics)
     extra = [
         ("Motions between key configurations (seed 000, Table II)",
@@ -199,8 +238,11 @@ def run(ctx: StageContext) -> None:
          "(Euclidean) and of geodesics (Riemannian) between the key configurations of a segmented test "
          "demonstration, both re-timed by the same minimum-jerk law, against the demonstration (ground "
          "truth) and against the reconstruction. Also in", motions, "metrics.parquet"),
-        ("Latent dimension (seed 000, Fig. 2)", "Reconstruction MSE on the validation split, one model "
-         "per latent dimension.", sweep, "sweep.parquet"),
+        ("Latent dimension (seed 000, Fig. 2)", "Reconstruction error on the validation split of one "
+         "model per latent dimension: in % of the maximum joint angle (100·RMSE / max|q|, as seed 000 "
+         "plots it) and as MSE (posture joints, data units²). Long format (dataset, model, dim, metric, "
+         "value) in",
+         sweep_display_table(sweep), "sweep.parquet"),
         ("Latent smoothness and regrasps (seeds 000, 001)",
          "S and V: mean and variance over a grid of the training codes' bounding box of s_i, the mean "
          "joint-space distance between D(z_i) and its 2·d axis neighbours; posture variation: mean "
@@ -212,8 +254,9 @@ def run(ctx: StageContext) -> None:
     (ctx.out / "index.html").write_text(render_index(
         title=title, name=ctx.param("name"), headline=head, figures=figures, retarget=retarget,
         aligned=aligned, generated=generated, tables=extra,
-        models=[f"models/{m['dataset']}.{m['model']}.json" for m in models.values()],
-        quarantine=quarantine, ignored=ignored))
+        models=sorted(f"models/{m['dataset']}.{m['model']}.json" for m in models.values()),
+        quarantine=quarantine, ignored=ignored, quality=quality, thresholds=ctx.param("quality"),
+        dropped=ctx.inputs.get("dropped", []), excluded=excluded, downloads=DOWNLOADS, root=ctx.out))
     ctx.note(f"{len(metrics)} metric rows, {sum(len(v) for v in figures.values())} figures")
 
 
@@ -225,7 +268,9 @@ def _latent_figures(ctx: StageContext, dataset: str, models: dict[str, Any], arr
     if mine:
         f = f"figures/{dataset}_latent_dimension.png"
         sweep_figure(mine, ctx.out / f, colors, dpi)
-        figs.append(("Validation MSE against the latent dimension (seed 000, Fig. 2)", f))
+        figs.append(("Validation error in % of the maximum joint angle (100·RMSE / max|q|) against the "
+                     "latent dimension, one model per dimension (seed 000, Fig. 2; the MSE is in "
+                     "sweep.parquet)", f))
     neural = {k: m for k, m in models.items()
               if m["dataset"] == dataset and m["kind"] in ("ae", "vae", "cvae")}
     histories = {}
@@ -235,7 +280,9 @@ def _latent_figures(ctx: StageContext, dataset: str, models: dict[str, Any], arr
     if histories:
         f = f"figures/{dataset}_training.png"
         loss_curves_figure(histories, ctx.out / f, colors, dpi)
-        figs.append(("Training losses per epoch (first step; α·KLD − RQ, α = 0 for the first half)", f))
+        figs.append(("Training losses per epoch (first step; total = α·KLD + NLL + L1, α = 0 for the first "
+                     "half); each axis spans the epochs after the first 5 %, whose losses are orders of "
+                     "magnitude larger", f))
     grids = {}
     for inst, m in sorted(models.items()):
         if m["dataset"] != dataset or inst not in examples or \
@@ -266,8 +313,10 @@ def _motion_figures(ctx: StageContext, summary: dict[str, Any], ex: dict[str, np
     cap = (f"{dataset}/{model}: test recording {ex['id']} ({ex['task']}), its reconstruction with ±2σ of "
            "the decoder, and the Euclidean and Riemannian motions between its key configurations "
            "(seed 000, Fig. 3)")
-    sigma_band_figure(ex, ctx.out / f, cap, colors, dpi)
-    figs.append((cap, f))
+    shown = sigma_band_figure(ex, ctx.out / f, f"{dataset}/{model}: test recording {ex['id']} ({ex['task']})",
+                              colors, dpi)
+    figs.append((cap + shown_note(shown, [str(n) for n in ex["joint_names"]], "joints",
+                                  "that move most in the demonstration"), f))
 
 
 def _primitive_figures(ctx: StageContext, m: dict[str, Any], metrics: pd.DataFrame, examples: dict[str, Path],
@@ -278,7 +327,8 @@ def _primitive_figures(ctx: StageContext, m: dict[str, Any], metrics: pd.DataFra
     with np.load(examples[f"{dataset}/{model}"]) as z:
         ev = {k: z[k] for k in z.files}
     f = f"figures/{dataset}_{model}_primitives.png"
-    primitive_band_figure(ev, ctx.out / f, colors, dpi, title=f"{dataset}/{model}: synergy primitives")
+    primitive_band_figure(ev, ctx.out / f, colors, dpi, title=f"{dataset}/{model}: synergy primitives",
+                          unit=coordinate_unit(m))
     figs.append((f"{model}: per grasp type the training demonstrations in the first synergies, the "
                  "primitive's mean and its ±2σ band (seed 002, III-B)", f))
     f = f"figures/{dataset}_{model}_kernels.png"

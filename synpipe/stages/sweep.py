@@ -1,8 +1,10 @@
 """sweep: reconstruction error against the latent dimension (seed 000, Fig. 2).
 
 For a model with a ``sweep`` section, a model of the same kind and settings is fitted on the
-training split for every latent dimension in ``sweep.dims`` and its reconstruction MSE
-(posture joints, data units², e.g. rad²) measured on the validation split.  A PCA is fitted
+training split for every latent dimension in ``sweep.dims`` and its reconstruction error on
+the validation split measured over the posture joints: the MSE (data units², e.g. rad²) and,
+as seed 000 plots it, the error in % of the maximum joint angle (100·RMSE / max|q|,
+:func:`synpipe.core.metrics.error_percent_of_max_angle`).  A PCA is fitted
 once (its first k components are the k-dimensional PCA); an autoencoder or VAE is trained
 once per dimension (``sweep.epochs`` epochs each, default the model's).
 """
@@ -14,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from synpipe.core.features import stack_frames
+from synpipe.core.metrics import error_percent_of_max_angle, mse
 from synpipe.core.pca import PosturalSynergies
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
@@ -51,11 +54,10 @@ def run(ctx: StageContext) -> None:
     if len(dims) < len(sc["dims"]):
         ctx.note(f"latent dimensions above the {Xtr.shape[1]} features left out: "
                  + ", ".join(str(d) for d in sc["dims"] if d > Xtr.shape[1]))
-    mse: list[float] = []
+    recon: list[np.ndarray] = []
     if mc["kind"] == "pca":
         pca = PosturalSynergies(standardize=mc["standardize"]).fit(Xtr)
-        for d in dims:
-            mse.append(float(np.mean((pca.reconstruct(Xval, d)[:, :nj] - Xval[:, :nj]) ** 2)))
+        recon = [pca.reconstruct(Xval, d) for d in dims]
     else:
         from synpipe.stages._neural import CLASSES  # torch only where needed
 
@@ -63,12 +65,15 @@ def run(ctx: StageContext) -> None:
         for d in dims:
             model = CLASSES[mc["kind"]](n_latent=d, hidden=tuple(mc["hidden"]), epochs=epochs,
                                         seed=mc["seed"]).fit(Xtr)
-            mse.append(float(np.mean((model.reconstruct(Xval)[:, :nj] - Xval[:, :nj]) ** 2)))
+            recon.append(model.reconstruct(Xval))
+    errors = [mse(Xval[:, :nj], r[:, :nj]) for r in recon]
+    error_pct = [error_percent_of_max_angle(Xval[:, :nj], r[:, :nj]) for r in recon]
     write_json(ctx.out / "sweep.json", {
         "dataset": ds, "model": model_name, "kind": mc["kind"], "features": features, "split": "val",
-        "dims": dims, "mse": mse, "n_train_frames": int(Xtr.shape[0]), "n_val_frames": int(Xval.shape[0]),
+        "dims": dims, "mse": errors, "error_pct": error_pct, "n_train_frames": int(Xtr.shape[0]),
+        "n_val_frames": int(Xval.shape[0]),
         "epochs": None if mc["kind"] == "pca" else (sc["epochs"] or mc["epochs"]),
-        "units": f"{first.units.value}^2"})
-    ctx.note(f"validation MSE at {len(dims)} latent dimension(s): "
-             + ", ".join(f"{d}: {m:.3g}" for d, m in list(zip(dims, mse, strict=True))[:4])
+        "units": f"{first.units.value}^2", "data_units": first.units.value})
+    ctx.note(f"validation error (% of max |q|) at {len(dims)} latent dimension(s): "
+             + ", ".join(f"{d}: {e:.3g}" for d, e in list(zip(dims, error_pct, strict=True))[:4])
              + (" ..." if len(dims) > 4 else ""))

@@ -210,3 +210,29 @@ def test_stage_error_propagates(toy: Path) -> None:
         "def run(ctx):\n    raise StageError('b: expected something, got nothing')\n")
     with pytest.raises(StageError, match="expected something"):
         make(toy).run()
+
+
+def test_leftovers_of_a_killed_run_are_cleared(toy: Path) -> None:
+    """What kill -9 can leave at any moment: store tmp folders, half-published report
+    folders, the temporary files of atomic writes (lock file, hash memo)."""
+    p = make(toy)
+    p.run()
+    ws = p.ws
+    planted = [ws.store.tmp / "0123abcd.4242.deadbeef" / "recordings.h5",
+               ws.store.tmp / "discard.0123abcd.cafe0001" / "x",
+               ws.root / "reports" / ".toy.tmp.4242" / "index.html",
+               ws.root / "reports" / ".other.old.4243" / "index.html",
+               ws.processed / ".hashmemo.json.k2j3h4.tmp",
+               ws.processed / "locks" / ".toy.lock.yaml.a1b2c3.tmp"]
+    for f in planted:
+        f.parent.mkdir(parents=True, exist_ok=True)
+        f.write_text("half")
+    keep = [ws.root / "reports" / "toy.notes.txt", ws.root / "reports" / ".tmp.notes",
+            ws.processed / "locks" / "toy.lock.yaml"]
+    keep[0].write_text("mine")
+    keep[1].write_text("mine")
+    assert states(make(toy).run()) == {"a:d": "skipped", "b:d": "skipped"}
+    gone = [f.parent if f.parent.name.startswith((".toy", ".other", "0123", "discard")) else f
+            for f in planted]
+    assert [f for f in gone if f.exists()] == []
+    assert all(f.exists() for f in keep)

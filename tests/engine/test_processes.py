@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -12,6 +13,7 @@ from pathlib import Path
 import pytest
 import yaml
 from conftest import two_dataset_config
+from small_runs import children, eight_recordings, leftovers, outputs, running, start_k
 
 from synpipe.demo.corpus import DemoSize, write_demo_corpus
 
@@ -90,3 +92,87 @@ def test_kill_9_leaves_cache_consistent(ws: Path) -> None:
     out, _ = final.communicate(timeout=180)
     assert final.returncode == 0 and "running" not in out
     assert not any((ws / "data/processed/tmp").iterdir())
+
+
+# -- kill -9 while the pool's workers are alive ------------------------------------------------
+
+needs_proc = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")
+
+
+@pytest.fixture(scope="module")
+def ref(tmp_path_factory: pytest.TempPathFactory, small_demo_corpus: Path) -> Path:
+    """An undisturbed run of the 8-recording pipeline."""
+    root = tmp_path_factory.mktemp("ref")
+    eight_recordings(root, small_demo_corpus)
+    clean = start_k(root)
+    out, _ = clean.communicate(timeout=300)
+    assert clean.returncode == 0, out
+    return root
+
+
+@needs_proc
+@pytest.mark.slow
+@pytest.mark.parametrize("victims", ["main", "group"])
+def test_kill_9_with_workers_alive_then_next_run_is_identical(
+        tmp_path: Path, small_demo_corpus: Path, ref: Path, victims: str) -> None:
+    ws = tmp_path / "ws"
+    eight_recordings(ws, small_demo_corpus)
+    proc = start_k(ws)
+    workers: list[int] = []
+    try:
+        t0 = time.monotonic()
+        while len(workers) < 2 and proc.poll() is None and time.monotonic() - t0 < 120:
+            workers = children(proc.pid)  # the pool's two workers
+            time.sleep(0.005)
+        assert len(workers) == 2, "the run ended before its pool had workers"
+        if victims == "main":
+            os.kill(proc.pid, signal.SIGKILL)
+        else:
+            os.killpg(proc.pid, signal.SIGKILL)
+        # a worker that outlives the run holds its stdout: reading it to the end would hang
+        proc.communicate(timeout=30)
+        wait_for(lambda: not any(running(w) for w in workers), timeout=10)
+        again = start_k(ws)
+        out, _ = again.communicate(timeout=300)  # starts at once: nothing holds the lock
+        assert again.returncode == 0, out
+        assert "waiting" not in out, out
+        assert f"took over the workspace lock of pid {proc.pid}, which is no longer running" in out
+    finally:
+        with contextlib.suppress(ProcessLookupError):  # survivors keep the run's process group
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert outputs(ws) == outputs(ref)
+    assert leftovers(ws) == []
+
+
+# where a run is killed: just after the line starting so appears, plus seconds (inside the
+# stage: ingest's and derive's pools, fit, evaluate, the report's figures, publishing it)
+KILL_POINTS = [("running ingest", 0.2), ("running derive", 0.15), ("running fit", 1.0),
+               ("running evaluate", 2.0), ("running report", 3.0), ("  report done", 0.0)]
+
+
+@needs_proc
+@pytest.mark.slow
+def test_kill_9_at_any_moment(tmp_path: Path, small_demo_corpus: Path, ref: Path) -> None:
+    """Killed again and again, inside every stage; every next run takes over and goes on,
+    and the last one's outputs are those of an undisturbed run."""
+    ws = tmp_path / "ws"
+    eight_recordings(ws, small_demo_corpus)
+    for prefix, delay in KILL_POINTS:
+        proc = start_k(ws, "--force", "ingest")
+        assert proc.stdout is not None
+        try:
+            seen = ""
+            while not seen.startswith(prefix):
+                seen = proc.stdout.readline()
+                assert seen, f"the run ended before {prefix!r}"
+            time.sleep(delay)
+            os.kill(proc.pid, signal.SIGKILL)
+            proc.communicate(timeout=30)  # no worker outlives it holding the pipe
+        finally:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGKILL)
+    final = start_k(ws)
+    out, _ = final.communicate(timeout=300)
+    assert final.returncode == 0, out
+    assert outputs(ws) == outputs(ref)
+    assert leftovers(ws) == []

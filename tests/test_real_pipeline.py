@@ -25,30 +25,39 @@ def ingest(ws: Path, folder: Path, name: str, *extra: str):
 
 
 def entry(ws: Path, name: str, stage: str) -> Path:
+    return entries(ws, name, stage)[0][1]
+
+
+def entries(ws: Path, name: str, stage: str) -> list[tuple[str, Path]]:
+    """(instance id, cache entry) of every instance of ``stage`` in the lock file, in order."""
     lock = yaml.safe_load((ws / f"data/processed/locks/{name}.lock.yaml").read_text())
-    key = next(v["key"] for k, v in lock["stages"].items() if k.startswith(stage + ":"))
-    return ws / "data/processed/objects" / key[:2] / key
+    return [(k, ws / "data/processed/objects" / v["key"][:2] / v["key"])
+            for k, v in lock["stages"].items() if k.startswith(stage + ":")]
 
 
-@pytest.mark.parametrize(("folder", "n_recordings", "quarantined"), [
-    ("mmm", 1, []),
-    ("kinect/labanotationsuite", 4, []),
-    ("mvnx", 1, []),
-    # the two ROS 2 test bags hold no JointState topic: quarantined with that reason
-    ("rosbag", 1, ["expected a sensor_msgs/msg/JointState topic"] * 2),
-    # Brian_indiv.mat is raw counts beside calibrated logs: one dataset holds one kind
-    ("cyberglove/ltaquet", 6, ["expected the joints and units of"]),
+@pytest.mark.parametrize(("folder", "datasets", "dropped"), [
+    ("mmm", {"mmm": 1}, {}),
+    ("kinect/labanotationsuite", {"labanotationsuite": 4}, {}),
+    ("mvnx", {"mvnx": 1}, {}),
+    # one dataset per format: the two ROS 2 test bags hold no JointState topic, so theirs is
+    # dropped with that reason (--on-error skip) and the ROS 1 bag's goes on
+    ("rosbag", {"rosbag_rosbag1": 1}, {"rosbag_rosbag2": "expected a sensor_msgs/msg/JointState topic"}),
+    # Brian_indiv.mat is raw counts beside calibrated logs: a dataset of its own
+    ("cyberglove/ltaquet", {"ltaquet_ltaquet_txt": 6, "ltaquet_ltaquet_raw_mat": 1}, {}),
 ])
-def test_ingest_every_real_recording(tmp_path: Path, folder: str, n_recordings: int,
-                                     quarantined: list[str]) -> None:
+def test_ingest_every_real_recording(tmp_path: Path, folder: str, datasets: dict[str, int],
+                                     dropped: dict[str, str]) -> None:
     r = ingest(tmp_path, SHARED_REAL / folder, "real")
     assert r.exit_code == 0, r.output
-    e = entry(tmp_path, "real", "ingest")
-    assert len(read_recordings(e / "recordings.h5")) == n_recordings
-    rows = [q for q in json.loads((e / "quarantine.json").read_text()) if q.get("kind") != "ignored"]
-    assert len(rows) == len(quarantined)
-    for row, expected in zip(sorted(rows, key=lambda q: q["item"]), quarantined, strict=True):
-        assert expected in row["message"]
+    found = dict(entries(tmp_path, "real", "ingest"))
+    assert set(found) == {f"ingest:{d}" for d in datasets}
+    for d, n in datasets.items():
+        e = found[f"ingest:{d}"]
+        assert len(read_recordings(e / "recordings.h5")) == n
+        rows = [q for q in json.loads((e / "quarantine.json").read_text()) if q.get("kind") != "ignored"]
+        assert rows == [], rows  # every file is read or is documentation
+    for d, msg in dropped.items():
+        assert f"dropped ingest:{d}" in r.output and msg in r.output
     assert "Traceback" not in r.output
 
 

@@ -3,7 +3,10 @@
 The headline tables of the report are computed from ``metrics.parquet`` by
 :mod:`synpipe.report.tables` (the retargeting table is the report's ``retarget.parquet``);
 a run on the small demo corpus is compared with the committed copy within the tolerances in
-``tests/expected/tolerances.yaml``.
+``tests/expected/tolerances.yaml``: to rounding for the deterministic models, and for the rows
+of the neural models (trained: their numbers move with a CPU's BLAS kernels) within a relative
+tolerance per (dataset/model, column) derived from their spread over training seeds
+(:func:`neural_tolerances_from_spread`, ``tests/expected/README.md``).
 
 Usage: ``python tests/expected_tables.py --write`` (what ``make tables`` runs).
 """
@@ -15,6 +18,7 @@ import os
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -67,9 +71,60 @@ def tables_from_report(report: Path) -> dict[str, pd.DataFrame]:
     return tables
 
 
+#: Model kinds whose numbers come from training (compared within their measured seed spread).
+NEURAL_KINDS = ("ae", "vae", "cvae", "gplvm")
+#: Their columns that depend on training; the counts (n_*) do not and stay exact.
+NEURAL_COLUMNS = ("explained_variance_pct", "test_explained_variance_pct", "test_mse",
+                  "test_error_pct")
+#: A neural tolerance is this many times the largest relative deviation from the seed mean.
+NEURAL_FACTOR = 3.0
+
+
+def neural_tolerances_from_spread(spread: pd.DataFrame,
+                                  factor: float = NEURAL_FACTOR) -> dict[str, dict[str, float]]:
+    """``"dataset/model"`` -> column -> relative tolerance, from the measured seed spread.
+
+    Parameters
+    ----------
+    spread : DataFrame
+        ``tests/expected/neural_spread.csv`` (``bench/neural_spread.py``): one row per
+        (dataset, model, seed, variant) with the :data:`NEURAL_COLUMNS`.
+
+    Returns
+    -------
+    tolerances : dict
+        ``factor`` x the largest relative deviation from the mean over the seeds (variant
+        ``default``), rounded up to two significant digits.  Two runs that each lie as far
+        from the mean as the farthest seed differ by at most twice that deviation; the third
+        share allows for the few seeds underestimating the spread.
+    """
+    seeds = spread[spread.variant == "default"]
+    out: dict[str, dict[str, float]] = {}
+    for (ds, m), g in seeds.groupby(["dataset", "model"], sort=True):
+        out[f"{ds}/{m}"] = {}
+        for c in NEURAL_COLUMNS:
+            x = g[c].to_numpy(dtype=float)
+            dev = float(np.max(np.abs(x - x.mean())) / abs(x.mean()))
+            out[f"{ds}/{m}"][c] = _round_up(factor * dev)
+    return out
+
+
+def _round_up(x: float) -> float:
+    """``x`` rounded up to two significant digits."""
+    if x <= 0:
+        return 0.0
+    e = int(np.floor(np.log10(x))) - 1
+    return float(np.round(np.ceil(x / 10.0 ** e - 1e-9) * 10.0 ** e, 12))
+
+
 def compare(name: str, actual: pd.DataFrame, expected: pd.DataFrame,
-            tol: dict[str, dict[str, float]]) -> list[str]:
-    """Mismatches between two tables, one readable line each (empty when they agree)."""
+            tol: dict[str, Any]) -> list[str]:
+    """Mismatches between two tables, one readable line each (empty when they agree).
+
+    ``tol`` is the table's section of ``tolerances.yaml``: per column ``{rtol, atol}``
+    (``default`` for numeric columns not listed) and, under ``neural``, relative tolerances
+    per ``"dataset/model"`` and column that replace those for that row's listed columns.
+    """
     problems = []
     if left_out():  # compare what this machine can run
         expected = expected[~expected.iloc[:, 0].isin(left_out())].reset_index(drop=True)
@@ -78,6 +133,8 @@ def compare(name: str, actual: pd.DataFrame, expected: pd.DataFrame,
     if len(actual) != len(expected):
         return [f"{name}: expected {len(expected)} rows, got {len(actual)}"]
     default = tol.get("default", {"rtol": 1e-6, "atol": 1e-9})
+    neural: dict[str, dict[str, float]] = tol.get("neural") or {}
+    rows = [f"{d}/{m}" for d, m in zip(expected.iloc[:, 0], expected.iloc[:, 1], strict=True)]
     for col in expected.columns:
         a, e = actual[col].to_numpy(), expected[col].to_numpy()
         if pd.api.types.is_numeric_dtype(expected[col]):
@@ -85,13 +142,20 @@ def compare(name: str, actual: pd.DataFrame, expected: pd.DataFrame,
             a = pd.to_numeric(actual[col], errors="coerce").astype("Float64").to_numpy(
                 float, na_value=np.nan)
             t = tol.get(col, default)
-            bad = ~np.isclose(a.astype(float), e.astype(float), rtol=t["rtol"], atol=t["atol"],
+            rtol = np.array([neural.get(r, {}).get(col, t["rtol"]) for r in rows], dtype=float)
+            atol = np.array([0.0 if col in neural.get(r, {}) else t["atol"] for r in rows])
+            bad = ~np.isclose(a.astype(float), e.astype(float), rtol=rtol, atol=atol,
                              equal_nan=True)  # NaN: a column that does not apply to the row
         else:
             bad = a.astype(str) != e.astype(str)
         for i in np.flatnonzero(bad):
-            problems.append(f"{name} row {i} ({actual.iloc[i, 0]}, {actual.iloc[i, 1]}) {col}: "
-                            f"expected {e[i]}, got {a[i]}")
+            line = (f"{name} row {i} ({actual.iloc[i, 0]}, {actual.iloc[i, 1]}) {col}: "
+                    f"expected {e[i]}, got {a[i]}")
+            if col in neural.get(rows[i], {}):
+                off = abs(float(a[i]) / float(e[i]) - 1.0) if e[i] else float("inf")
+                line += (f" (off by {100 * off:.3g} %; a neural row, tolerance "
+                         f"{100 * neural[rows[i]][col]:.3g} % from the seed spread)")
+            problems.append(line)
     return problems
 
 

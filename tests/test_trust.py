@@ -78,92 +78,151 @@ def quality(ws: Path, name: str = "t") -> pd.DataFrame:
     return pd.read_parquet(ws / "reports" / name / "quality.parquet")
 
 
-# -- no silent loss ---------------------------------------------------------------------------
+# -- one run of many broken datasets under --on-error skip ---------------------------------------
 
-def test_unrecognised_file_is_an_error_naming_it_and_a_listed_file_under_skip(arm_ws: Path) -> None:
-    junk = arm_ws / "raw/arm/s99_pour.xml"
-    junk.write_bytes(bytes(range(256)) * 8)  # garbage under a recording's name
-    r = invoke(arm_ws, "run", "--config", str(arm_config(arm_ws)))
-    assert r.exit_code == 1, r.output
-    (line,) = error_lines(r)
-    assert "s99_pour.xml" in line and "expected a recording" in line and "Traceback" not in r.output
-    r = invoke(arm_ws, "run", "--config", str(arm_config(arm_ws)), "--on-error", "skip")
-    assert r.exit_code == 0, r.output
-    assert "s99_pour.xml" in r.output  # the terminal list names it
-    q = quality(arm_ws)
-    row = q[(q.dataset == "arm") & (q.check == "files_not_used")].iloc[0]
-    assert row.status == "warn" and row.value == 1 and "s99_pour.xml" in row.message
-    html = (arm_ws / "reports/t/index.html").read_text()
-    assert "s99_pour.xml" in html
-
-
-def test_synpipeignore_leaves_files_out_on_purpose_and_lists_them(arm_ws: Path) -> None:
-    (arm_ws / "raw/arm/notes.bin").write_bytes(b"\x00\x01\x02 not data")
-    (arm_ws / "raw/arm/scratch").mkdir()
-    (arm_ws / "raw/arm/scratch/old.xml").write_text("<broken")
-    (arm_ws / "raw/arm/.synpipeignore").write_text("# not recordings\n*.bin\nscratch/\n")
-    r = invoke(arm_ws, "run", "--config", str(arm_config(arm_ws)))
-    assert r.exit_code == 0, r.output
-    q = quality(arm_ws)
-    assert q[(q.check == "files_not_used")].value.iloc[0] == 0
-    html = (arm_ws / "reports/t/index.html").read_text()
-    assert "notes.bin" in html and "scratch/old.xml" in html and ".synpipeignore" in html
-
-
-def test_broken_link_and_stray_folder_are_reported(arm_ws: Path) -> None:
-    (arm_ws / "raw/arm/s50_pour.xml").symlink_to(arm_ws / "elsewhere" / "gone.xml")
-    r = invoke(arm_ws, "run", "--config", str(arm_config(arm_ws)))
-    assert r.exit_code == 1
-    (line,) = error_lines(r)
-    assert "s50_pour.xml" in line and "does not exist" in line
-    (arm_ws / "raw/arm/s50_pour.xml").unlink()
-    (arm_ws / "raw/arm/take.xml").mkdir()  # a folder named like a recording
-    (arm_ws / "raw/arm/empty").mkdir()
-    r = invoke(arm_ws, "run", "--config", str(arm_config(arm_ws)))
-    assert r.exit_code == 0, r.output  # nothing lost: reported, not an error
-    row = quality(arm_ws).query("check == 'files_not_used'").iloc[0]
-    assert row.value == 2 and row.status == "warn" and "take.xml" in row.message
+@pytest.fixture(scope="module")
+def skipped(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object, object]:
+    """A workspace whose datasets each hold one way of going wrong, run once in fail mode (it stops
+    at the first) and once under ``--on-error skip`` (it goes on); returns (ws, fail, skip)."""
+    ws = tmp_path_factory.mktemp("skipped")
+    raw = ws / "raw"
+    motions(raw / "junk", 12)  # garbage under a recording's name, a link to nothing, stray folders
+    (raw / "junk/s99_pour.xml").write_bytes(bytes(range(256)) * 8)
+    (raw / "junk/s50_pour.xml").symlink_to(ws / "elsewhere" / "gone.xml")
+    (raw / "junk/take.xml").mkdir()
+    (raw / "junk/empty").mkdir()
+    motions(raw / "ignore", 12, seed=2)  # files left out on purpose
+    (raw / "ignore/notes.bin").write_bytes(b"\x00\x01\x02 not data")
+    (raw / "ignore/scratch").mkdir()
+    (raw / "ignore/scratch/old.xml").write_text("<broken")
+    (raw / "ignore/.synpipeignore").write_text("# not recordings\n*.bin\nscratch/\n")
+    motions(raw / "one", 1, seed=1)  # one recording: no train / test split
+    (raw / "none").mkdir()
+    (raw / "none/a.xml").write_text("<MMM><Motion>")  # no readable recording at all
+    motions(raw / "calib", 12, seed=4)
+    motions(raw / "calib", 2, tasks=("calib",), seed=5)  # two calibration sessions besides
+    motions(raw / "const", 12, extra={"BTx_joint": 0.1, "BTy_joint": -0.2, "BTz_joint": 0.0}, seed=6)
+    ds = {name: {"raw": f"raw/{name}", "models": PCA} for name in ("junk", "ignore", "one", "none", "calib",
+                                                                   "const")}
+    ds["listed"] = {"raw": "raw/const", "joints": [*MMM_ARM_JOINTS, "BTx_joint"], "models": PCA}
+    cfg = str(write_config(ws, ds))
+    fail = invoke(ws, "run", "--config", cfg)
+    skip = invoke(ws, "run", "--config", cfg, "--on-error", "skip")
+    return ws, fail, skip
 
 
-def test_changing_synpipeignore_reruns_ingest(arm_ws: Path) -> None:
-    cfg = str(arm_config(arm_ws))
-    assert invoke(arm_ws, "run", "--config", cfg).exit_code == 0
-    (arm_ws / "raw/arm/.synpipeignore").write_text("s00_*\n")
-    r = invoke(arm_ws, "run", "--config", cfg)
-    assert r.exit_code == 0 and "running ingest:arm" in r.output and ".synpipeignore" in r.output
+def test_fail_mode_stops_at_the_first_unusable_input_with_one_line(skipped) -> None:
+    ws, fail, _ = skipped
+    assert fail.exit_code == 1 and "Traceback" not in fail.output
+    (line,) = error_lines(fail)
+    assert "junk/s50_pour.xml" in line and "does not exist" in line and "(and 1 more)" in line
+    assert "--on-error skip" in line
 
 
-# -- skip means skip --------------------------------------------------------------------------
+def test_unrecognised_and_broken_files_are_listed_under_skip(skipped) -> None:
+    ws, _, skip = skipped
+    assert skip.exit_code == 0, skip.output
+    assert "s99_pour.xml" in skip.output  # the terminal list names them
+    q = quality(ws)
+    row = q[(q.dataset == "junk") & (q.check == "files_not_used")].iloc[0]
+    assert row.status == "warn" and row.value == 4
+    assert "s99_pour.xml: binary data" in row.message and "s50_pour.xml" in row.message
+    html = (ws / "reports/t/index.html").read_text()
+    for name in ("s99_pour.xml", "s50_pour.xml", "take.xml", "empty"):
+        assert name in html
 
-def test_skip_drops_a_dataset_that_cannot_be_processed_and_reports_the_rest(arm_ws: Path) -> None:
-    motions(arm_ws / "raw/one", 1, seed=1)  # one recording: no train / test split
-    (arm_ws / "raw/none").mkdir()
-    (arm_ws / "raw/none/a.xml").write_text("<MMM><Motion>")  # no readable recording at all
-    ds = {"arm": {"raw": "raw/arm", "models": PCA}, "one": {"raw": "raw/one", "models": PCA},
-          "none": {"raw": "raw/none", "models": PCA}}
-    cfg = str(write_config(arm_ws, ds))
-    r = invoke(arm_ws, "run", "--config", cfg)
-    assert r.exit_code == 1 and len(error_lines(r)) == 1
-    r = invoke(arm_ws, "run", "--config", cfg, "--on-error", "skip")
-    assert r.exit_code == 0, r.output
-    assert "dropped split:one" in r.output and "dropped ingest:none" in r.output
-    m = pd.read_parquet(arm_ws / "reports/t/metrics.parquet")
-    assert set(m.dataset) == {"arm"}
-    q = quality(arm_ws)
+
+def test_synpipeignore_leaves_files_out_on_purpose_and_lists_them(skipped) -> None:
+    ws, _, _ = skipped
+    q = quality(ws)
+    assert q[(q.dataset == "ignore") & (q.check == "files_not_used")].value.iloc[0] == 0
+    html = (ws / "reports/t/index.html").read_text()
+    assert "notes.bin" in html and "scratch/old.xml" in html and "left out by .synpipeignore" in html
+
+
+def test_skip_drops_a_dataset_that_cannot_be_processed_and_reports_the_rest(skipped) -> None:
+    ws, _, skip = skipped
+    assert "dropped split:one" in skip.output and "dropped ingest:none" in skip.output
+    m = pd.read_parquet(ws / "reports/t/metrics.parquet")
+    assert set(m.dataset) == {"junk", "ignore", "calib", "const", "listed"}
+    assert np.isfinite(m.value.to_numpy(dtype=float)).all()  # never NaN or inf
+    q = quality(ws)
     dropped = q[q.check == "dataset_dropped"]
-    assert set(dropped.dataset) == {"one", "none"} and (dropped.status == "fail").all()
+    assert sorted(dropped.dataset) == ["none", "one"] and (dropped.status == "fail").all()
     assert "expected at least 2 recordings" in dropped[dropped.dataset == "one"].message.iloc[0]
-    html = (arm_ws / "reports/t/index.html").read_text()
+    html = (ws / "reports/t/index.html").read_text()
     assert "split:one" in html and "ingest:none" in html
     # --strict: a failed check is exit status 3; the report is there all the same
-    r = invoke(arm_ws, "run", "--config", cfg, "--on-error", "skip", "--strict")
+    r = invoke(ws, "run", "--config", str(ws / "cfg.yaml"), "--on-error", "skip", "--strict")
     assert r.exit_code == 3 and "--strict" in r.stderr
+    assert "running fit:" not in r.output  # what ran is cached; only what failed is tried again
 
 
-def test_strict_passes_when_nothing_fails(arm_ws: Path) -> None:
+def test_calibration_sessions_are_left_out_of_the_split(skipped) -> None:
+    ws, _, _ = skipped
+    lock = yaml.safe_load((ws / "data/processed/locks/t.lock.yaml").read_text())
+    key = lock["stages"]["split:calib"]["key"]
+    split = json.loads((ws / f"data/processed/objects/{key[:2]}/{key}/split.json").read_text())
+    assert sorted(split["excluded"]) == ["s00_calib", "s01_calib"]
+    assert not set(split["assignment"]) & {"s00_calib", "s01_calib"} and len(split["assignment"]) == 12
+    assert quality(ws).message.str.contains("s00_calib: task 'calib'").any()
+
+
+def test_constant_channels_are_left_out_unless_listed_and_say_so(skipped) -> None:
+    ws, _, _ = skipped
+    q = quality(ws)
+    row = q[(q.dataset == "const") & (q.check == "constant_channels")].iloc[0]
+    assert row.status == "ok" and "3 of 17 channels" in row.message
+    model = json.loads((ws / "reports/t/models/const.pca_pos.json").read_text())
+    assert len(model["joint_names"]) == 14 and "BTx_joint" not in model["joint_names"]
+    # listed in `joints`, a constant channel is kept, and flagged
+    row = q[(q.dataset == "listed") & (q.check == "constant_channels")].iloc[0]
+    assert row.status == "warn" and "BTx_joint" in row.message
+    assert "BTx_joint" in json.loads((ws / "reports/t/models/listed.pca_pos.json").read_text())["joint_names"]
+
+
+def test_every_model_row_has_a_status_and_quality_has_the_issue_columns(skipped) -> None:
+    ws, _, _ = skipped
+    q = quality(ws)
+    assert list(q.columns) == ["dataset", "model", "stage", "check", "value", "threshold", "status",
+                               "message"]
+    assert set(q.status) <= {"ok", "warn", "fail"}
+    assert {"joint_step", "variance_gap", "test_recordings", "non_finite"} <= set(q.check)
+
+
+# -- a clean dataset ---------------------------------------------------------------------------
+
+def test_strict_passes_when_nothing_fails_and_thresholds_rejudge_without_recomputing(arm_ws: Path) -> None:
     r = invoke(arm_ws, "run", "--config", str(arm_config(arm_ws)), "--strict")
     assert r.exit_code == 0, r.output
     assert not (quality(arm_ws).status == "fail").any()
+    cfg = arm_config(arm_ws, quality={"test_recordings": {"warn": 50, "fail": 40}})
+    r = invoke(arm_ws, "run", "--config", str(cfg), "--strict")
+    assert r.exit_code == 3 and "running report" in r.output and "running fit" not in r.output
+    assert (quality(arm_ws).query("check == 'test_recordings'").status == "fail").all()
+    # and a change of .synpipeignore re-runs ingest
+    (arm_ws / "raw/arm/.synpipeignore").write_text("s00_*\n")
+    r = invoke(arm_ws, "ingest", "--config", str(cfg))
+    assert r.exit_code == 0 and "running ingest:arm" in r.output and ".synpipeignore" in r.output
+
+
+def test_thresholds_in_the_wrong_order_are_a_config_error(arm_ws: Path) -> None:
+    cfg = arm_config(arm_ws, quality={"variance_gap": {"warn": 30, "fail": 10}})
+    r = invoke(arm_ws, "run", "--config", str(cfg))
+    assert r.exit_code == 1
+    (line,) = error_lines(r)
+    assert "quality.variance_gap" in line and "expected warn at most fail" in line
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root can read a file without permission")
+def test_unreadable_file_is_not_silently_skipped(arm_ws: Path) -> None:
+    f = arm_ws / "raw/arm/s03_wipe.xml"
+    f.chmod(0)
+    try:
+        r = invoke(arm_ws, "ingest", "--config", str(arm_config(arm_ws)))
+        assert r.exit_code == 1 and "s03_wipe.xml" in r.stderr
+    finally:
+        f.chmod(0o644)
 
 
 # -- --raw ------------------------------------------------------------------------------------
@@ -200,80 +259,6 @@ def test_raw_groups_a_mixed_folder_by_format_and_joint_set(tmp_path: Path, small
     # and the grouped datasets run
     r = invoke(tmp_path, "ingest", "--raw", str(mixed), "--name", "mixed")
     assert r.exit_code == 0, r.output
-
-
-def test_raw_errors_leave_out_constant_channels_and_say_so(tmp_path: Path) -> None:
-    motions(tmp_path / "raw", 12, extra={"BTx_joint": 0.1, "BTy_joint": -0.2, "BTz_joint": 0.0})
-    r = invoke(tmp_path, "run", "--raw", str(tmp_path / "raw"), "--name", "c")
-    assert r.exit_code == 0, r.output
-    q = quality(tmp_path, "c")
-    row = q[(q.check == "constant_channels") & (q.status == "ok")]
-    assert len(row) == 1 and "3 of 17 channels" in row.message.iloc[0]
-    model = json.loads((tmp_path / "reports/c/models/raw.pca_pos.json").read_text())
-    assert len(model["joint_names"]) == 14 and "BTx_joint" not in model["joint_names"]
-    # listed in `joints`, the channels are kept, and flagged
-    cfg = write_config(tmp_path, {"raw": {"raw": "raw", "joints": [*MMM_ARM_JOINTS, "BTx_joint"],
-                                          "models": PCA}})
-    r = invoke(tmp_path, "run", "--config", str(cfg))
-    assert r.exit_code == 0, r.output
-    row = quality(tmp_path).query("check == 'constant_channels' and status == 'warn'")
-    assert len(row) == 1 and "BTx_joint" in row.message.iloc[0]
-
-
-def test_calibration_sessions_are_left_out_of_the_split(arm_ws: Path) -> None:
-    motions(arm_ws / "raw/arm", 2, tasks=("calib",), seed=5)  # overwrites s00, s01 as calibrations
-    r = invoke(arm_ws, "run", "--config", str(arm_config(arm_ws)))
-    assert r.exit_code == 0, r.output
-    lock = yaml.safe_load((arm_ws / "data/processed/locks/t.lock.yaml").read_text())
-    key = lock["stages"]["split:arm"]["key"]
-    split = json.loads((arm_ws / f"data/processed/objects/{key[:2]}/{key}/split.json").read_text())
-    assert sorted(split["excluded"]) == ["s00_calib", "s01_calib"]
-    assert not set(split["assignment"]) & {"s00_calib", "s01_calib"} and len(split["assignment"]) == 12
-    q = quality(arm_ws)
-    assert q.message.str.contains("s00_calib: task 'calib'").any()
-
-
-# -- verdicts ---------------------------------------------------------------------------------
-
-def test_every_model_row_has_a_status_and_quality_has_the_issue_columns(arm_ws: Path) -> None:
-    assert invoke(arm_ws, "run", "--config", str(arm_config(arm_ws))).exit_code == 0
-    q = quality(arm_ws)
-    assert list(q.columns) == ["dataset", "model", "stage", "check", "value", "threshold", "status",
-                               "message"]
-    assert set(q.status) <= {"ok", "warn", "fail"}
-    assert {"joint_step", "variance_gap", "test_recordings", "non_finite"} <= set(q.check)
-    m = pd.read_parquet(arm_ws / "reports/t/metrics.parquet")
-    assert np.isfinite(m.value.to_numpy(dtype=float)).all()  # never NaN or inf
-
-
-def test_thresholds_from_the_config_rejudge_without_recomputing(arm_ws: Path) -> None:
-    cfg = arm_config(arm_ws, quality={"test_recordings": {"warn": 50, "fail": 40}})
-    r = invoke(arm_ws, "run", "--config", str(cfg))
-    assert r.exit_code == 0
-    assert (quality(arm_ws).query("check == 'test_recordings'").status == "fail").all()
-    cfg = arm_config(arm_ws, quality={"test_recordings": {"warn": 1, "fail": 0}})
-    r = invoke(arm_ws, "run", "--config", str(cfg))
-    assert r.exit_code == 0 and "running report" in r.output and "running fit" not in r.output
-    assert (quality(arm_ws).query("check == 'test_recordings'").status == "ok").all()
-
-
-def test_thresholds_in_the_wrong_order_are_a_config_error(arm_ws: Path) -> None:
-    cfg = arm_config(arm_ws, quality={"variance_gap": {"warn": 30, "fail": 10}})
-    r = invoke(arm_ws, "run", "--config", str(cfg))
-    assert r.exit_code == 1
-    (line,) = error_lines(r)
-    assert "quality.variance_gap" in line and "expected warn at most fail" in line
-
-
-@pytest.mark.skipif(os.geteuid() == 0, reason="root can read a folder without permission")
-def test_unreadable_file_is_not_silently_skipped(arm_ws: Path) -> None:
-    f = arm_ws / "raw/arm/s03_wipe.xml"
-    f.chmod(0)
-    try:
-        r = invoke(arm_ws, "run", "--config", str(arm_config(arm_ws)))
-        assert r.exit_code == 1 and "s03_wipe.xml" in r.stderr
-    finally:
-        f.chmod(0o644)
 
 
 def test_a_posture_table_runs_as_single_frame_recordings(tmp_path: Path) -> None:

@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 
+from synpipe.core.derive import clock_from_time, frame_index_from_time
 from synpipe.recording import Recording
 
 
@@ -14,10 +15,15 @@ def gaps_from_time(time: np.ndarray, rate_hz: float | None = None,
     """Dropped-frame gaps: (frame index after the gap, frames missing), in frame order.
 
     A gap is an interval longer than ``1 + tol`` nominal frame intervals; the nominal
-    interval is ``1 / rate_hz`` or the median interval.
+    interval is ``1 / rate_hz`` or the median interval.  On a coarse clock
+    (:func:`synpipe.core.derive.clock_from_time`) the gaps are those derive fills: an
+    interval of one tick more is the clock's jitter, not a dropped frame.
     """
     if time.shape[0] < 2:
         return []
+    if rate_hz and clock_from_time(time) is not None:
+        steps = np.diff(frame_index_from_time(time, rate_hz))
+        return [(int(i) + 1, int(steps[i]) - 1) for i in np.flatnonzero(steps > 1)]
     dt = np.diff(time)
     step = 1.0 / rate_hz if rate_hz else float(np.median(dt))
     missing = np.rint(dt / step).astype(np.int64) - 1

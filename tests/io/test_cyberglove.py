@@ -18,6 +18,7 @@ from mutations_cyberglove import (
     write_raw_table,
 )
 
+from synpipe.core.derive import nominal_rate
 from synpipe.errors import CalibrationError, ConfigError, FormatError
 from synpipe.io.calibration_files import CYBERGLOVE_SLOTS
 from synpipe.io.cyberglove import (
@@ -71,6 +72,7 @@ EXPECTED = {
     "shadow_sr_cyberglove_config/GloveToHandMappings_generic": "aux:shadow_glove_mapping",
     "shadow_sr_cyberglove_config/shadowhandtocybergrasp.cal": "aux:shadow_cybergrasp_mapping",
 }
+# documentation beside the data: an auxiliary kind of its own (not data), no recording
 DOCUMENTATION = {"asr_cyberglove_lib/License.txt", "asr_cyberglove_lib/README.md",
                  "shadow_sr_cyberglove_config/README.md", "shadow_sr_cyberglove_config/package.xml"}
 
@@ -94,8 +96,10 @@ def test_every_real_cyberglove_file_is_claimed() -> None:
             assert sniff_format(path) == want, rel
             recs = read_any(path)
             assert len(recs) == 1 and recs[0].meta["source_format"] == want
-    for rel in DOCUMENTATION:  # documentation, neither recording nor auxiliary file
-        assert sniff_aux(CG / rel) is None and sniff_format(CG / rel) is None, rel
+    for rel in DOCUMENTATION:  # documentation: listed as not data, never read as a recording
+        aux = sniff_aux(CG / rel)
+        assert aux is not None and aux.kind == "documentation", rel
+        assert sniff_format(CG / rel) is None, rel
 
 
 @needs_real
@@ -105,11 +109,12 @@ def test_real_ltaquet_logs(name: str) -> None:
     (rec,) = read_any(LT / name)
     assert rec.units is Units.RAD and rec.joint_names == LTAQUET_JOINTS
     assert rec.n_frames == rows
-    # PROVENANCE's rate is 1 / the median of ms-rounded steps (62.5 Hz); the glove's rate
-    # is the mean single-frame step (about 64 Hz), with double steps where frames dropped
+    # PROVENANCE's rate is 1 / the median of ms-rounded steps (62.5 Hz); the reader reports
+    # the nominal rate of synpipe.core.derive (which knows the 1/64 s clock under these
+    # stamps: about 60 Hz, issue 12), whatever that estimate is
     dt = np.diff(rec.time)
-    single = dt[dt < 1.5 * np.median(dt)]
-    assert rec.meta["rate_hz"] == pytest.approx(1 / single.mean(), rel=2e-3)
+    assert rec.meta["rate_hz"] == pytest.approx(nominal_rate(rec.time), rel=1e-6)
+    assert 55.0 < rec.meta["rate_hz"] < 66.0
     assert 1 / np.median(dt) == pytest.approx(rate, rel=1e-3)
     assert rec.time[0] == 0.0 and rec.time[-1] == pytest.approx(duration, abs=0.06)
     assert np.all(np.diff(rec.time) > 0)
@@ -267,7 +272,7 @@ def test_annotation_without_dash_suffix(tmp_path: Path) -> None:
     (lambda ls: [" ".join(["2014", "02", "30", *ls[0].split()[3:]]), *ls[1:]],
      r"line 1: expected a valid date and time, got 2014 02 30"),
     (lambda ls: [*ls[:2], " ".join([*ls[2].split()[:7], "180.0", *ls[2].split()[8:]]), *ls[3:]],
-     r"line 3: expected angles in rad \(\|angle\| <= 6\.78\), got 180 for T-TMCJ \(degrees\?\)"),
+     r"line 3: expected joint angles in rad \(\|angle\| <= 6\.78\), got 180 for T-TMCJ \(degrees\?\)"),
     (lambda ls: [*ls[:2], "", *ls[2:]], r"line 3: expected a sample, got an empty line"),
     (lambda ls: [" ".join([*ls[0].split()[:6], "3", *ls[0].split()[7:]]), *ls[1:]],
      r"line 1: expected switch 0 or 1, got 3"),
@@ -380,7 +385,9 @@ def test_ninapro_errors(tmp_path: Path, change: dict, match: str) -> None:
 def test_mat_that_is_not_ninapro_is_left_alone(tmp_path: Path) -> None:
     path = write_ninapro(tmp_path / "other.mat", {"position": np.ones((3, 3))})
     assert sniff_format(path) is None
-    with pytest.raises(FormatError, match=r"other\.mat: expected a recording in one of the formats"):
+    with pytest.raises(FormatError, match=r"other\.mat: expected a recording in a format synpipe "
+                                          r"reads \(.*\), got a MATLAB file whose variables "
+                                          r"\(.*\) no reader knows"):
         read_any(path)
 
 

@@ -206,6 +206,15 @@ def test_strict_passes_when_nothing_fails_and_thresholds_rejudge_without_recompu
     assert r.exit_code == 0 and "running ingest:arm" in r.output and ".synpipeignore" in r.output
 
 
+def test_a_dataset_of_neural_models_only_reports(arm_ws: Path) -> None:
+    cfg = write_config(arm_ws, {"arm": {"raw": "raw/arm", "models": {
+        "ae": {"kind": "ae", "features": "posture", "n_synergies": 2, "epochs": 2, "hidden": [8]}}}})
+    r = invoke(arm_ws, "run", "--config", str(cfg))
+    assert r.exit_code == 0, r.output
+    q = quality(arm_ws)
+    assert {"variance_gap", "non_finite"} <= set(q[q.model == "ae"].check)
+
+
 def test_thresholds_in_the_wrong_order_are_a_config_error(arm_ws: Path) -> None:
     cfg = arm_config(arm_ws, quality={"variance_gap": {"warn": 30, "fail": 10}})
     r = invoke(arm_ws, "run", "--config", str(cfg))

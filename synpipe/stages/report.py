@@ -111,9 +111,11 @@ def run(ctx: StageContext) -> None:
     for dataset in sorted(metrics.dataset.unique()):
         figs = figures.setdefault(dataset, [])
         _latent_figures(ctx, dataset, models, arrays, examples, sweeps, figs, colors, dpi)
-        f = f"figures/{dataset}_variance.png"
-        variance_figure(metrics, dataset, ctx.out / f, colors, dpi)
-        figs.append(("Explained variance per synergy and cumulative (training split)", f))
+        if ((metrics.dataset == dataset) & (metrics.metric == "explained_variance_ratio")
+                & (metrics.split == "train")).any():  # a neural model alone has no variance per component
+            f = f"figures/{dataset}_variance.png"
+            variance_figure(metrics, dataset, ctx.out / f, colors, dpi)
+            figs.append(("Explained variance per synergy and cumulative (training split)", f))
         f = f"figures/{dataset}_error.png"
         error_figure(metrics, dataset, ctx.out / f, colors, dpi)
         figs.append(("Reconstruction error against the number of synergies (test split): in % of the "

@@ -6,31 +6,25 @@ import contextlib
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
 import yaml
-from conftest import two_dataset_config
 from small_runs import children, eight_recordings, leftovers, outputs, running, start_k
-
-from synpipe.demo.corpus import DemoSize, write_demo_corpus
 
 REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture
-def ws(tmp_path: Path) -> Path:
-    write_demo_corpus(tmp_path / "data" / "raw" / "demo", DemoSize.SMALL, seed=0)
+def ws(tmp_path: Path, small_demo_corpus: Path) -> Path:
+    """A workspace with the 8-recording PCA pipeline (tests/engine/small_runs.py)."""
+    eight_recordings(tmp_path, small_demo_corpus)
     return tmp_path
 
 
 def start(ws: Path, *extra: str) -> subprocess.Popen[str]:
-    return subprocess.Popen([sys.executable, "-m", "synpipe", "run", "--config",
-                             str(two_dataset_config(ws)),
-                             "-C", str(ws), *extra], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    return start_k(ws, *extra)
 
 
 def wait_for(cond, timeout: float = 60.0) -> None:
@@ -47,7 +41,7 @@ def holder(ws: Path) -> str:
 
 
 def committed(ws: Path) -> int:
-    p = ws / "data/processed/locks/demo.lock.yaml"
+    p = ws / "data/processed/locks/k.lock.yaml"
     try:
         return len(yaml.safe_load(p.read_text())["stages"])
     except (OSError, TypeError, KeyError, yaml.YAMLError):
@@ -79,15 +73,15 @@ def test_second_run_can_refuse(ws: Path) -> None:
 
 def test_kill_9_leaves_cache_consistent(ws: Path) -> None:
     proc = start(ws)
-    wait_for(lambda: committed(ws) >= 5, timeout=120)
+    wait_for(lambda: committed(ws) >= 4, timeout=120)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     done_before = committed(ws)
     again = start(ws)
     out, _ = again.communicate(timeout=180)
     assert again.returncode == 0, out
-    assert out.count("skipped") >= min(done_before, 5)
-    assert (ws / "reports/demo/index.html").is_file()
+    assert out.count("skipped") >= min(done_before, 4)
+    assert (ws / "reports/k/index.html").is_file()
     final = start(ws)
     out, _ = final.communicate(timeout=180)
     assert final.returncode == 0 and "running" not in out

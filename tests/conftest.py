@@ -51,3 +51,13 @@ def demo_ws(tmp_path: Path, small_demo_corpus: Path) -> Path:
 
     shutil.copytree(small_demo_corpus, tmp_path / "data" / "raw" / "demo")
     return tmp_path
+
+
+#: test files that take long on their own: collected first, so that with `pytest -n 2 --dist loadfile`
+#: one worker starts on them at once while the other takes the rest (the demo run of the end-to-end
+#: file alone is most of a `make test`)
+LONG_FIRST = ("test_pipeline_e2e.py",)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    items.sort(key=lambda item: item.path.name not in LONG_FIRST)  # stable: the order otherwise kept

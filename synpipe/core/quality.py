@@ -81,7 +81,8 @@ CHECKS: dict[str, CheckSpec] = {s.name: s for s in (
     CheckSpec("filled_frames", "derive", "above", "% of frames",
               "frames inserted by interpolation where frames were dropped", "interpolated frames"),
     CheckSpec("files_not_used", "ingest", "above", "files",
-              "files in the raw folder that were not read (unrecognised, broken links, stray folders)",
+              "files in the raw folder that were not read (unrecognised, broken links, stray folders, "
+              "annotations of no recording)",
               "files not used"),
     CheckSpec("recordings_quarantined", "pipeline", "above", "recordings",
               "recordings a stage could not process and left out", "recordings left out"),
@@ -228,7 +229,8 @@ class Judge:
 
     def inputs(self, dataset: str, quarantine: Sequence[Mapping[str, Any]]) -> None:
         """Files and recordings left out of one dataset, from its quarantine list."""
-        files = [q for q in quarantine if q.get("kind") in ("unrecognised", "broken_link", "stray_folder")]
+        files = [q for q in quarantine
+                 if q.get("kind") in ("unrecognised", "broken_link", "stray_folder", "stray_annotation")]
         recs = [q for q in quarantine if q.get("kind") in (None, "", "quarantined")]
         self.add(dataset, "", "files_not_used", len(files),
                  "; ".join(f"{q['item']}: {q['message']}" for q in files[:3])

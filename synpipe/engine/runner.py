@@ -35,6 +35,8 @@ _Dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 _Loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 PROCESSED = Path("data") / "processed"
+#: the lock file is rewritten at most this often during a run (and at its end)
+LOCK_WRITE_EVERY_S = 10.0
 REPORTS = Path("reports")
 
 
@@ -114,6 +116,8 @@ class Pipeline:
         self.memo = HashMemo(self.ws.processed / "hashmemo.json")
         self.lock: dict[str, Any] = self._read_lock()
         self._listings: dict[str, RawListing] = {}
+        self._lock_dirty = False
+        self._lock_written = time.monotonic()
         #: instance id -> (the instance that failed, its error) for every instance not run under
         #: on_error: skip: the one that failed and everything downstream of it
         self.dropped: dict[str, tuple[str, str]] = {}
@@ -272,6 +276,23 @@ class Pipeline:
         n_clean = self.ws.clean_leftovers()
         if n_clean:
             self.console.print(f"[dim]removed {n_clean} leftover(s) of an interrupted run[/]")
+        try:
+            self._run_plan(plan, forced, entries, outcomes)
+        finally:  # the lock file explains the cache: written whatever happened (not after each stage:
+            self._flush_lock(force=True)  # it holds every raw file's hash, a large file to rewrite)
+        if "report" in entries:
+            self._publish(entries["report"])
+        return outcomes
+
+    def _flush_lock(self, *, force: bool = False) -> None:
+        """Write the lock file if it changed, at most every :data:`LOCK_WRITE_EVERY_S` unless ``force``."""
+        if self._lock_dirty and (force or time.monotonic() - self._lock_written >= LOCK_WRITE_EVERY_S):
+            self._write_lock()
+            self._lock_dirty = False
+            self._lock_written = time.monotonic()
+
+    def _run_plan(self, plan: list[Instance], forced: set[str], entries: dict[str, Entry],
+                  outcomes: list[Outcome]) -> None:
         skip = self.cfg.on_error.value == "skip"
         for inst in plan:
             lost = sorted(u for u in inst.upstream if u in self.dropped)
@@ -319,11 +340,9 @@ class Pipeline:
             }
             if self.lock.get(inst.id) != record:
                 self.lock[inst.id] = record
-                self._write_lock()
+                self._lock_dirty = True
+                self._flush_lock()
             self.memo.save()
-        if "report" in entries:
-            self._publish(entries["report"])
-        return outcomes
 
     def _get(self, key: str, *, discard: bool = True) -> tuple[Entry | None, str]:
         """The valid entry for ``key`` (or None) and, if it is stale, why."""

@@ -62,7 +62,8 @@ SYMBOLS = {"ok": "✓", "warn": "⚠", "fail": "✗"}
 
 #: What each kind of unused input is called on the page (``kind`` of a quarantine row).
 KINDS = {"unrecognised": "file no reader recognises", "broken_link": "broken link",
-         "stray_folder": "stray folder", "quarantined": "recording a stage could not process",
+         "stray_folder": "stray folder", "stray_annotation": "annotation of no recording",
+         "quarantined": "recording a stage could not process",
          "": "recording a stage could not process", "excluded": "recording left out of the fit",
          "ignored": "left out on purpose"}
 

@@ -45,10 +45,16 @@ def headline_table(metrics: pd.DataFrame) -> pd.DataFrame:
             "n_train": int(_pick(df, "train", "n_recordings", None)),
             "n_test": int(_pick(df, "test", "n_recordings", None)),
         })
-    out = pd.DataFrame(rows)
+    out = pd.DataFrame(rows, columns=HEADLINE_COLUMNS)
     for col in ("n_synergies_85pct", "n_synergies_90pct"):
         out[col] = out[col].astype("Int64")
     return out
+
+
+#: The columns of :func:`headline_table`, in order.
+HEADLINE_COLUMNS = ["dataset", "model", "variant", "n_synergies", "explained_variance_pct",
+                    "test_explained_variance_pct", "units", "test_mse", "test_error_pct", "n_synergies_85pct",
+                    "n_synergies_90pct", "n_train", "n_test"]
 
 
 def error_curve_table(metrics: pd.DataFrame) -> pd.DataFrame:

@@ -12,7 +12,7 @@ import numpy as np
 
 from synpipe.core.derive import fill_dropped_frames, nominal_rate, velocities_from_angles
 from synpipe.core.quality import constant_channels, max_step
-from synpipe.engine.context import StageContext, raise_or_quarantine
+from synpipe.engine.context import Failure, StageContext, raise_or_quarantine
 from synpipe.errors import StageError
 from synpipe.io.store import read_recordings, write_recordings
 from synpipe.recording import Recording
@@ -77,10 +77,14 @@ def run(ctx: StageContext) -> None:
         raise StageError(f"{ctx.vars['dataset']}: expected recordings to derive, got none "
                          f"({len(failures)} quarantined)")
     static = [r for r in out if r.meta.get("static")]
-    if static and len(static) != len(out):
-        raise StageError(f"{static[0].meta.get('source_file', static[0].id)}: expected recordings of motions "
-                         f"like the other {len(out) - len(static)} of the dataset, got a static posture "
-                         "(one frame); put posture tables in a dataset of their own")
+    if static and len(static) != len(out):  # postures among motions: the postures are the odd ones
+        for r in static:
+            failures.append(Failure(str(r.meta.get("source_file", r.id)), (
+                f"{r.meta.get('source_file', r.id)}: expected a recording of a motion like the other "
+                f"{len(out) - len(static)} of the dataset, got a static posture (one frame); put posture "
+                "tables in a dataset of their own")))
+        raise_or_quarantine(failures, ctx.param("on_error"))
+        out = [r for r in out if not r.meta.get("static")]
     names = out[0].joint_names
     constant = constant_channels([r.values for r in out])
     explicit = ctx.param("joints") is not None  # the user named these channels: keep them, flag them

@@ -133,13 +133,14 @@ def _load_calibration(path: Path) -> dict[str, Any]:
 _ADVICE = "list it in the folder's .synpipeignore to leave it out on purpose, or run with --on-error skip"
 
 
-def unused_files(listing: Any, labels: list[str], results: list[Any], used: set[str]
-                 ) -> tuple[list[dict[str, str]], list[dict[str, str]]]:
+def unused_files(listing: Any, labels: list[str], results: list[Any], used: set[str],
+                 annotations: set[str] | None = None) -> tuple[list[dict[str, str]], list[dict[str, str]]]:
     """The files of a raw folder ingest did not read: ``(not data, problems)``.
 
     *Not data* are left out on purpose (``.synpipeignore``) or are documentation; *problems*
-    are files no reader recognises (with the likely reason), symbolic links to nothing and
-    stray folders.  Each row is ``{"item", "kind", "message"}``.
+    are files no reader recognises (with the likely reason), symbolic links to nothing, stray
+    folders and annotation files that annotate no recording (``annotations`` are those that
+    were attached).  Each row is ``{"item", "kind", "message"}``.
     """
     root = listing.root
     ignored = [{"item": rel, "kind": "ignored", "message": "left out by .synpipeignore"}
@@ -150,6 +151,11 @@ def unused_files(listing: Any, labels: list[str], results: list[Any], used: set[
             continue
         if r[1] == "documentation":
             ignored.append({"item": lab, "kind": "ignored", "message": "documentation, not data"})
+        elif r[1] == "annotation" and lab not in (annotations or set()):
+            problems.append({"item": lab, "kind": "stray_annotation",
+                             "message": "an annotation file beside no recording it could belong to (a "
+                                        "recording <name>.<ext> for <name>_annot.txt), or beside one that "
+                                        "could not be read"})
         elif r[1] == "unknown" and lab not in used:
             from synpipe.io.registry import why_unrecognised
 
@@ -172,8 +178,10 @@ def run(ctx: StageContext) -> None:
     cal_files = calibration_paths(recs, root)  # those the recordings name themselves
     used = {str(p.relative_to(root.resolve())) for p in cal_files
             if p.is_relative_to(root.resolve())}
-    not_data, problems = unused_files(listing, labels, results, used)
-    lost = [q for q in problems if q["kind"] != "stray_folder"]
+    annotations = {str(Path(r.meta["source_file"]).parent.relative_to(root.name) / r.meta["annotation_file"])
+                   for r in recs if r.meta.get("annotation_file")}
+    not_data, problems = unused_files(listing, labels, results, used, annotations)
+    lost = [q for q in problems if q["kind"] not in ("stray_folder", "stray_annotation")]
     if lost and on_error == "fail":
         extra = f" (and {len(lost) - 1} more)" if len(lost) > 1 else ""
         raise FormatError(f"{root / lost[0]['item']}: expected a recording or a file synpipe uses "
@@ -201,8 +209,11 @@ def run(ctx: StageContext) -> None:
                             if failures else "")
                          + (f" ({len(lost)} not recognised, first: {lost[0]['item']}: {lost[0]['message']})"
                             if lost else ""))
-    # one dataset = one joint set and one kind of values, or synergies make no sense
-    ref = recs[0]
+    # one dataset = one joint set and one kind of values, or synergies make no sense: the most
+    # common one is the dataset's (the first of equals), the others are quarantined
+    kinds_of = Counter((r.joint_names, r.units) for r in recs)
+    top = max(kinds_of.values())
+    ref = next(r for r in recs if kinds_of[(r.joint_names, r.units)] == top)
     kept = []
     seen: dict[str, str] = {}
     for rec in recs:

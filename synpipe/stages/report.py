@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from synpipe.engine.context import StageContext
+from synpipe.errors import StageError
 from synpipe.io.glove import CYBERGLOVE_SENSORS
 from synpipe.report.figures import (
     alignment_figure,
@@ -52,6 +53,7 @@ from synpipe.report.tables import (
     sweep_table,
 )
 from synpipe.stages._common import read_json
+from synpipe.stages._metrics import metrics_frame
 from synpipe.stages._quality import assess, status_by_model
 
 METRIC_COLUMNS = ["dataset", "model", "variant", "units", "split", "metric", "value",
@@ -79,8 +81,12 @@ def read_aligned(path: Path) -> dict[str, Any]:
 
 def run(ctx: StageContext) -> None:
     colors, dpi, title = ctx.cosmetic["colors"], ctx.cosmetic["dpi"], ctx.cosmetic["title"]
-    metrics = pd.concat([pd.read_parquet(p) for _, p in ctx.inputs["metrics"]],
-                        ignore_index=True)[METRIC_COLUMNS]
+    parts = [pd.read_parquet(p) for _, p in ctx.inputs["metrics"]]
+    if not parts and not ctx.inputs.get("dropped"):
+        raise StageError("report: expected results of at least one model, got none")
+    # every model dropped (on_error: skip): the report still says what was dropped, and why
+    metrics = (pd.concat(parts, ignore_index=True)[METRIC_COLUMNS] if parts else
+               metrics_frame([], dataset="", model="", variant="", units="rad", k_head=0)[METRIC_COLUMNS])
     gen_summaries = [read_json(p) for _, p in ctx.inputs["generated"]]
     motions = motion_table(gen_summaries)
     units = {(m, n): u for m, n, u in metrics[["dataset", "model", "units"]].drop_duplicates().itertuples(

@@ -115,3 +115,61 @@ def test_real_xml_with_a_10kb_leading_comment_reads_the_same(rel: str, tmp_path:
     np.testing.assert_array_equal(a.time, b.time)
     assert {k: v for k, v in a.meta.items() if k != "source_file" and not hasattr(v, "shape")} \
         == {k: v for k, v in b.meta.items() if k != "source_file" and not hasattr(v, "shape")}
+
+
+# --------------------------------------------------------------------------------------------
+# the whole corpus through a run
+
+
+def test_every_case_is_listed_by_a_run_under_skip(tmp_path: Path) -> None:
+    """Issue 12: under --on-error skip a run over a folder holding every broken recording (beside
+    good ones) exits 0, and its report lists every case with its reason; in fail mode the run
+    stops with one error line."""
+    import json
+    import shutil
+
+    import numpy as np
+    import pandas as pd
+    import yaml
+    from test_trust import motions
+    from typer.testing import CliRunner
+
+    from synpipe.cli import app
+
+    raw = tmp_path / "raw" / "mixed"
+    motions(raw / "good", 12)  # the good recordings the dataset is made of (its most common kind)
+    made = tmp_path / "made"
+    cases = []
+    for module, func in GENERATORS:
+        sub = made / module
+        sub.mkdir(parents=True)
+        cases += [(module, p) for p, _regex, kind in getattr(importlib.import_module(module), func)(sub)
+                  if kind == "recording"]
+    for module, _ in GENERATORS:  # with the files beside the cases (annotations, calibrations)
+        shutil.copytree(made / module, raw / module, symlinks=True)
+    cfg = tmp_path / "cfg.yaml"
+    cfg.write_text(yaml.safe_dump({"name": "m", "datasets": {"mixed": {
+        "raw": "raw/mixed", "models": {"pca": {"kind": "pca", "features": "posture", "n_synergies": 3}}}}}))
+    r = CliRunner().invoke(app, ["run", "--config", str(cfg), "-C", str(tmp_path)])
+    assert r.exit_code == 1 and "Traceback" not in r.output
+    assert len([ln for ln in r.stderr.splitlines() if ln.startswith("error:")]) == 1, r.stderr
+    r = CliRunner().invoke(app, ["run", "--config", str(cfg), "-C", str(tmp_path), "--on-error", "skip"])
+    assert r.exit_code == 0, r.output
+    assert "Traceback" not in r.output
+    rep = tmp_path / "reports" / "m"
+    lock = yaml.safe_load((tmp_path / "data/processed/locks/m.lock.yaml").read_text())
+    key = lock["stages"]["derive:mixed"]["key"]
+    rows = json.loads((tmp_path / "data/processed/objects" / key[:2] / key / "quarantine.json").read_text())
+    listed = {q["item"] for q in rows}
+    html = (rep / "index.html").read_text()
+    missing = []
+    for module, p in cases:
+        rel = str((raw / module / p.relative_to(made / module)).relative_to(raw))
+        hit = [q for q in listed if q == rel or q.startswith(rel + "/") or q.endswith("/" + rel)
+               or q.endswith(rel)]
+        if not hit or p.name not in html:
+            missing.append(rel)
+    assert not missing, f"{len(missing)} of {len(cases)} cases not listed: {missing[:10]}"
+    assert all(q["message"] for q in rows)  # each with its reason
+    m = pd.read_parquet(rep / "metrics.parquet")
+    assert np.isfinite(m.value.to_numpy(dtype=float)).all()

@@ -637,37 +637,40 @@ def resembles_ltaquet_txt(head: bytes, path: Path) -> bool:
     return numbers >= 0.8 * len(fields)
 
 
+def _table_header(head: bytes) -> list[str] | None:
+    """The fields of a plain table's header row (not ``#``-prefixed), or None."""
+    text = _text_head(head)
+    if text is None:
+        return None
+    header = _split_lines(text)[0]
+    if not header.strip() or header.lstrip().startswith("#"):
+        return None
+    return _header_fields(header)[1]
+
+
+def _without_time(fields: list[str]) -> list[str]:
+    return fields[1:] if fields and fields[0].lower() in _TIME_COLUMNS else fields
+
+
 def resembles_raw_glove_table(head: bytes, path: Path) -> bool:
     """A header row mostly of glove sensor names (no label column) that the sniff refused: a
     misspelt or damaged sensor name."""
     from synpipe.io.posture import posture_column
 
-    text = _text_head(head)
-    if text is None:
+    fields = _table_header(head)
+    if fields is None or any((k := posture_column(f)) is not None and k[0] == "label" for f in fields):
         return False
-    header = _split_lines(text)[0]
-    if not header.strip() or header.lstrip().startswith("#"):
-        return False
-    _, fields = _header_fields(header)
-    if any((k := posture_column(f)) is not None and k[0] == "label" for f in fields):
-        return False
-    if fields and fields[0].lower() in _TIME_COLUMNS:
-        fields = fields[1:]
+    fields = _without_time(fields)
     known = sum(1 for f in fields if sensor_name(f) is not None)
     return len(fields) >= 2 and known >= len(fields) / 2
 
 
 def sniff_raw_glove_table(head: bytes, path: Path) -> bool:
     """A header row of sensor names (optional time column first), not ``#``-prefixed."""
-    text = _text_head(head)
-    if text is None:
+    fields = _table_header(head)
+    if fields is None:
         return False
-    header = _split_lines(text)[0]
-    if not header.strip() or header.lstrip().startswith("#"):
-        return False
-    _, fields = _header_fields(header)
-    if fields and fields[0].lower() in _TIME_COLUMNS:
-        fields = fields[1:]
+    fields = _without_time(fields)
     return bool(fields) and all(sensor_name(f) is not None for f in fields)
 
 

@@ -40,7 +40,7 @@ import numpy as np
 from synpipe.core.derive import nominal_rate
 from synpipe.errors import FormatError
 from synpipe.fsutil import atomic_write
-from synpipe.io.registry import ReaderSpec, register, xml_root
+from synpipe.io.registry import ReaderSpec, near_name, register, xml_root
 from synpipe.recording import Recording, Units, check_plausible, check_radians, check_recording
 
 __all__ = [
@@ -133,12 +133,7 @@ def sniff_mmm(head: bytes, path: Path) -> bool:
 
 def resembles_mmm(head: bytes, path: Path) -> bool:
     """An XML root element one letter off ``<MMM>`` (or ``<MMM...>``): a damaged motion."""
-    root = xml_root(head, path)
-    if root is None:
-        return False
-    low = root.lower()
-    return low.startswith("mmm") or (len(low) == 3 and sum(a != b for a, b in zip(low, "mmm",
-                                                                                 strict=True)) <= 1)
+    return near_name(xml_root(head, path), "mmm")
 
 
 # --------------------------------------------------------------------------------------------

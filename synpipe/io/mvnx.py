@@ -61,7 +61,7 @@ from synpipe.core.kinematics import (
 )
 from synpipe.errors import ConfigError, FormatError
 from synpipe.fsutil import atomic_write
-from synpipe.io.registry import ReaderSpec, register, xml_root
+from synpipe.io.registry import ReaderSpec, near_name, register, xml_root
 from synpipe.recording import Recording, Units, check_plausible, check_recording, first_implausible
 
 __all__ = [
@@ -137,12 +137,7 @@ def sniff_mvnx(head: bytes, path: Path) -> bool:
 
 def resembles_mvnx(head: bytes, path: Path) -> bool:
     """An XML root element one letter off ``<mvnx>`` (or ``<mvnx...>``): a damaged capture."""
-    local = _root_local(head, path)
-    if local is None:
-        return False
-    low = local.lower()
-    return low.startswith("mvnx") or (len(low) == 4 and sum(
-        a != b for a, b in zip(low, "mvnx", strict=True)) <= 1)
+    return near_name(_root_local(head, path), "mvnx")
 
 
 # --------------------------------------------------------------------------------------------

@@ -227,6 +227,16 @@ def _keep(buf: bytes) -> bytes:
     return buf
 
 
+def near_name(found: str | None, name: str) -> bool:
+    """True when the XML root element ``found`` is ``name`` damaged: it starts with ``name``
+    (any case), or has its length and differs in one letter (for the readers' ``resembles``)."""
+    if found is None:
+        return False
+    low = found.lower()
+    return low.startswith(name) or (len(low) == len(name) and sum(
+        a != b for a, b in zip(low, name, strict=True)) <= 1)
+
+
 def xml_root(head: bytes, path: Path | None = None) -> str | None:
     """The (qualified) name of the root element of an XML document, or None.
 

@@ -34,9 +34,9 @@ test: $(STAMP)
 tables: $(STAMP)
 	$(BIN)/python tests/expected_tables.py --write
 
-## bench: reports/bench/{foundation,robots,whole_motions,neural,vae_widths}.json: the full corpus,
-## CLIK, DTW alignment, MFPCA, VAE training / smoothness / geodesics against the peer baselines,
-## and the VAE layer-width search
+## bench: reports/bench/{foundation,robots,whole_motions,neural,vae_widths,executor}.json: the full
+## corpus, CLIK, DTW alignment, MFPCA, VAE training / smoothness / geodesics against the peer
+## baselines, the VAE layer-width search, and the Dask executor against the serial one
 bench: $(STAMP)
 	$(BIN)/python -m pip install -q -e '.[dev,bench]'
 	$(BIN)/python bench/foundation.py
@@ -44,6 +44,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/whole_motions.py
 	$(BIN)/python bench/neural.py
 	$(BIN)/python bench/vae_widths.py
+	$(BIN)/python bench/executor.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check synpipe tests bench

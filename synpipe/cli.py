@@ -57,6 +57,14 @@ WithoutOpt = Annotated[list[str] | None, typer.Option(
     "--without", help="leave this dataset out (and the datasets retargeted from it); repeatable")]
 NoWaitOpt = Annotated[bool, typer.Option(
     "--no-wait", help="refuse instead of waiting when another run holds the workspace")]
+ExecutorOpt = Annotated[str | None, typer.Option(
+    "--executor", metavar="dask|serial",
+    help="dask (default): stages at once on an embedded cluster (or --scheduler's); serial: one "
+         "at a time in this process (debugging); env SYNPIPE_EXECUTOR")]
+SchedulerOpt = Annotated[str | None, typer.Option(
+    "--scheduler", metavar="ADDRESS",
+    help="run on the dask scheduler at tcp://HOST:PORT (or tls://) instead of an embedded cluster; "
+         "the workspace must be on a path every worker sees; env SYNPIPE_SCHEDULER")]
 StrictOpt = Annotated[bool, typer.Option(
     "--strict", help="exit with status 3 when a quality check fails (the report marks it either way)")]
 
@@ -137,15 +145,19 @@ def user_errors() -> Iterator[None]:
 def _run(target: str | None, *, config: Path, workspace: Path, raw: Path | None = None,
          name: str | None = None, force: list[str] | None = None, dry_run: bool = False,
          on_error: OnError | None = None, jobs: int | None = None, no_wait: bool = False,
-         without: list[str] | None = None, strict: bool = False) -> None:
+         without: list[str] | None = None, strict: bool = False, executor: str | None = None,
+         scheduler: str | None = None) -> None:
+    from synpipe.engine.executor import resolve_executor
     from synpipe.engine.runner import Pipeline, Workspace
 
     with user_errors():
         cfg = _load(config, raw, name, workspace, on_error, jobs, without)
         ws = Workspace(workspace, console=console)
+        if executor is not None:
+            resolve_executor(executor)  # refused before anything is read
         t0 = time.perf_counter()
         with ws.exclusive(wait=not no_wait):
-            pipe = Pipeline(cfg, ws)
+            pipe = Pipeline(cfg, ws, executor=executor, scheduler=scheduler)
             outcomes = pipe.run(target=target, force=force or [], dry_run=dry_run)
     if dry_run:
         _table("dry run", outcomes)
@@ -225,11 +237,13 @@ def demo(size: Annotated[DemoSizeOpt, typer.Option(help="small: seconds; full: t
 def run(config: ConfigOpt = DEFAULT_CONFIG, raw: RawOpt = None, name: NameOpt = None,
         dry_run: DryOpt = False, force: ForceOpt = None, on_error: OnErrorOpt = None,
         jobs: JobsOpt = None, no_wait: NoWaitOpt = False, without: WithoutOpt = None,
-        strict: StrictOpt = False, workspace: WorkspaceOpt = Path(".")) -> None:
+        strict: StrictOpt = False, executor: ExecutorOpt = None, scheduler: SchedulerOpt = None,
+        workspace: WorkspaceOpt = Path(".")) -> None:
     """Run every stage (skipping those whose inputs, params and code are unchanged), then list every
     result whose quality check is not ok."""
     _run(None, config=config, workspace=workspace, raw=raw, name=name, force=force,
-         dry_run=dry_run, on_error=on_error, jobs=jobs, no_wait=no_wait, without=without, strict=strict)
+         dry_run=dry_run, on_error=on_error, jobs=jobs, no_wait=no_wait, without=without, strict=strict,
+         executor=executor, scheduler=scheduler)
 
 
 @app.command()
@@ -259,10 +273,11 @@ def init(raw: Annotated[Path, typer.Option("--raw", help="the folder of recordin
 def _stage_command(stage: str, doc: str) -> None:
     def cmd(config: ConfigOpt = DEFAULT_CONFIG, raw: RawOpt = None, name: NameOpt = None,
             dry_run: DryOpt = False, force: ForceOpt = None, on_error: OnErrorOpt = None,
-            jobs: JobsOpt = None, no_wait: NoWaitOpt = False,
-            workspace: WorkspaceOpt = Path(".")) -> None:
+            jobs: JobsOpt = None, no_wait: NoWaitOpt = False, executor: ExecutorOpt = None,
+            scheduler: SchedulerOpt = None, workspace: WorkspaceOpt = Path(".")) -> None:
         _run(stage, config=config, workspace=workspace, raw=raw, name=name, force=force,
-             dry_run=dry_run, on_error=on_error, jobs=jobs, no_wait=no_wait)
+             dry_run=dry_run, on_error=on_error, jobs=jobs, no_wait=no_wait, executor=executor,
+             scheduler=scheduler)
 
     cmd.__doc__ = f"{doc} (runs the stages before it as needed)."
     app.command(name=stage)(cmd)
@@ -295,8 +310,8 @@ def _generate_command(doc: str) -> None:
     """The generate stage command, with the primitive mode (``--primitive TYPE``)."""
     def cmd(config: ConfigOpt = DEFAULT_CONFIG, raw: RawOpt = None, name: NameOpt = None,
             dry_run: DryOpt = False, force: ForceOpt = None, on_error: OnErrorOpt = None,
-            jobs: JobsOpt = None, no_wait: NoWaitOpt = False,
-            workspace: WorkspaceOpt = Path("."),
+            jobs: JobsOpt = None, no_wait: NoWaitOpt = False, executor: ExecutorOpt = None,
+            scheduler: SchedulerOpt = None, workspace: WorkspaceOpt = Path("."),
             primitive: Annotated[str | None, typer.Option(
                 "--primitive", help="instead of running the stage: write one grasp of this grasp type's "
                                     "exported synergy primitive (kind: vmp)")] = None,
@@ -328,7 +343,8 @@ def _generate_command(doc: str) -> None:
                 with user_errors():
                     raise ConfigError(f"{given[0]}: expected --primitive TYPE with it, got none")
             _run("generate", config=config, workspace=workspace, raw=raw, name=name, force=force,
-                 dry_run=dry_run, on_error=on_error, jobs=jobs, no_wait=no_wait)
+                 dry_run=dry_run, on_error=on_error, jobs=jobs, no_wait=no_wait, executor=executor,
+                 scheduler=scheduler)
             return
         if force or dry_run:
             with user_errors():
@@ -377,14 +393,70 @@ _register_stage_commands()
 
 @app.command()
 def status(config: ConfigOpt = DEFAULT_CONFIG, raw: RawOpt = None, name: NameOpt = None,
-           without: WithoutOpt = None, workspace: WorkspaceOpt = Path(".")) -> None:
+           without: WithoutOpt = None,
+           timeline: Annotated[bool, typer.Option(
+               "--timeline", help="where and when each stage instance of the last run ran, and what "
+                                  "overlapped")] = False,
+           workspace: WorkspaceOpt = Path(".")) -> None:
     """Every stage: fresh, stale (and why) or missing."""
     from synpipe.engine.runner import Pipeline, Workspace
 
     with user_errors():
         cfg = _load(config, raw, name, workspace, None, None, without)
         ws = Workspace(workspace, console=console)
+        if timeline:
+            _timeline(cfg.name, *Pipeline(cfg, ws).timeline())
+            return
         _table(f"pipeline {cfg.name}", Pipeline(cfg, ws).status())
+
+
+def _timeline(name: str, run: str | None, rows: list[dict[str, Any]], width: int = 32) -> None:
+    """One line per instance: start offset, seconds, a bar on the run's time axis, where."""
+    from datetime import datetime
+
+    if run is None:
+        console.print(f"pipeline {name}: no stage has run in this workspace yet")
+        return
+    t = [(datetime.fromisoformat(r["started"]), datetime.fromisoformat(r["ended"])) for r in rows]
+    t0 = min(a for a, _ in t)
+    span = max((b - t0).total_seconds() for _, b in t) or 1.0
+    busy = sum(float(r["seconds"]) for r in rows)
+    console.print(f"pipeline {name}: the run of {run}; {len(rows)} instance(s) ran (the others came "
+                  "from the cache)", markup=False)
+    w = max(len(r["id"]) for r in rows)
+    console.print(f"{'instance':<{w}}  {'start':>7}  {'s':>7}  {'cpu s':>6}  {'':<{width}}  where",
+                  markup=False)
+    for r, (a, b) in zip(rows, t, strict=True):
+        lo = int((a - t0).total_seconds() / span * width)
+        hi = min(width, max(lo + 1, int(round((b - t0).total_seconds() / span * width))))
+        bar = (" " * lo + "#" * (hi - lo)).ljust(width)
+        console.print(f"{r['id']:<{w}}  {(a - t0).total_seconds():7.1f}  {float(r['seconds']):7.1f}  "
+                      f"{float(r.get('cpu_s', 0.0)):6.1f}  {bar}  {r['where']}", markup=False,
+                      soft_wrap=True)
+    console.print(f"wall {span:.1f} s, sum of instance times {busy:.1f} s: {busy / span:.2f} instances "
+                  "at once on average", markup=False)
+
+
+@app.command()
+def gc(dry_run: Annotated[bool, typer.Option("--dry-run", help="count what would go, remove nothing")]
+       = False,
+       no_wait: NoWaitOpt = False, workspace: WorkspaceOpt = Path(".")) -> None:
+    """Remove the cache entries no pipeline's lock file refers to (and the per-recording results
+    and shared files only they used); say how many bytes that freed."""
+    from synpipe.engine.gc import collect
+    from synpipe.engine.runner import Workspace
+
+    with user_errors():
+        ws = Workspace(workspace, console=console)
+        with ws.exclusive(wait=not no_wait):
+            if not dry_run:
+                ws.clean_leftovers()
+            got = collect(ws.processed, dry_run=dry_run)
+    verb = "would remove" if dry_run else "removed"
+    console.print(f"{verb} {got.entries} cache entr{'y' if got.entries == 1 else 'ies'}, {got.items} "
+                  f"per-recording result(s), {got.blobs} shared file(s)"
+                  + ("" if dry_run else f": freed {got.freed / 1e6:.1f} MB, {got.bytes_after / 1e6:.1f} MB "
+                     f"left in {ws.processed}"), markup=False)
 
 
 @app.command()

@@ -364,10 +364,49 @@ class QualityConfig(_Strict):
         return lim
 
 
+class TlsConfig(_Strict):
+    """Certificates for a ``tls://`` scheduler (Dask's security settings, client side)."""
+
+    ca_file: Path = Field(description="the certificate authority that signed the cluster's certificates")
+    cert: Path = Field(description="this client's certificate")
+    key: Path = Field(description="this client's private key")
+
+
+class ExecutionConfig(_Strict):
+    """Where the stages run; part of no cache key (how a result is computed does not change it)."""
+
+    executor: Literal["dask", "serial"] | None = Field(
+        None, description="dask (default): an embedded cluster, or --scheduler; serial: one "
+                          "instance at a time in this process (debugging, benchmarks)")
+    scheduler: str | None = Field(
+        None, description="address of a running dask scheduler (tcp://HOST:PORT or tls://...); "
+                          "the workspace must be on a path every worker sees")
+    tls: TlsConfig | None = None
+
+    @field_validator("scheduler")
+    @classmethod
+    def _scheduler(cls, v: str | None) -> str | None:
+        if v is not None and not v.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
+            raise ValueError(f"expected an address such as tcp://HOST:8786, got {v!r}")
+        return v
+
+
+def available_cpus() -> int:
+    """The CPUs this process may run on (the affinity mask: a container's or taskset's share)."""
+    import os
+
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
 class PipelineConfig(_Strict):
     name: str = Field("demo", description="outputs go to reports/<name>/")
     datasets: dict[str, DatasetConfig]
-    jobs: int = Field(2, ge=1, description="worker processes for per-recording stages")
+    jobs: int = Field(default_factory=available_cpus, ge=1,
+                      description="worker processes (default: the CPUs this machine lets us use)")
+    execution: ExecutionConfig = ExecutionConfig()
     on_error: OnError = OnError.FAIL
     derive: DeriveConfig = DeriveConfig()
     split: SplitConfig = SplitConfig()
@@ -420,7 +459,11 @@ class PipelineConfig(_Strict):
             })
             for k, d in self.datasets.items()
         }
-        return self.model_copy(update={"datasets": ds})
+        ex = self.execution
+        if ex.tls is not None:
+            ex = ex.model_copy(update={"tls": ex.tls.model_copy(update={
+                k: (base / getattr(ex.tls, k)).resolve() for k in ("ca_file", "cert", "key")})})
+        return self.model_copy(update={"datasets": ds, "execution": ex})
 
 
 def _format_errors(source: str, exc: ValidationError) -> str:

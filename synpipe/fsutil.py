@@ -86,3 +86,19 @@ def atomic_write_text(path: Path | str, text: str) -> None:
 def is_atomic_leftover(p: Path) -> bool:
     """True for the temporary file of an :func:`atomic_write` that was killed mid-way."""
     return p.name.startswith(".") and p.name.endswith(".tmp") and p.is_file()
+
+
+def link_or_copy(src: Path | str, dst: Path | str) -> bool:
+    """Make ``dst`` the same bytes as ``src``: a hard link where the file system allows one (no
+    bytes duplicated; both names are read-only by convention, as the cache's are), else a copy.
+    Returns True when linked."""
+    import shutil
+
+    try:
+        os.link(src, dst)
+        return True
+    except OSError as exc:
+        if exc.errno not in (errno.EXDEV, errno.EPERM, errno.EMLINK, errno.ENOTSUP, errno.EACCES):
+            raise
+    shutil.copyfile(src, dst)
+    return False

@@ -21,6 +21,24 @@ class Units(enum.StrEnum):
     M = "m"  # positions in metres (Kinect joints and fingertips)
 
 
+def _jsonable(obj: Any) -> Any:
+    """``obj`` with arrays as (dtype, shape, hash of the bytes), for :meth:`Recording.digest`."""
+    if isinstance(obj, np.ndarray):
+        import xxhash
+
+        arr = np.ascontiguousarray(obj)
+        return ["ndarray", arr.dtype.str, list(arr.shape), xxhash.xxh3_128_hexdigest(arr.tobytes())]
+    if isinstance(obj, Mapping):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return repr(obj)
+    return obj if isinstance(obj, str | int | float | bool) or obj is None else repr(obj)
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class Recording:
     """One recording of one subject.
@@ -57,6 +75,25 @@ class Recording:
     @property
     def n_frames(self) -> int:
         return int(self.values.shape[0])
+
+    def digest(self) -> str:
+        """A hash of everything the recording holds (arrays by their bytes, dtype and shape;
+        metadata as canonical JSON): the key of a per-recording result in the cache."""
+        import json
+
+        import xxhash
+
+        h = xxhash.xxh3_128()
+        h.update(json.dumps([self.id, list(self.joint_names), self.units.value], ensure_ascii=False).encode())
+        for a in (self.time, self.values, self.velocities):
+            if a is None:
+                h.update(b"none")
+                continue
+            arr = np.ascontiguousarray(a)
+            h.update(f"{arr.dtype.str}{arr.shape}".encode())
+            h.update(arr.tobytes())
+        h.update(json.dumps(_jsonable(self.meta), sort_keys=True, ensure_ascii=False).encode())
+        return h.hexdigest()
 
     @property
     def n_joints(self) -> int:

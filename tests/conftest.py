@@ -2,9 +2,16 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
+
+# The suite runs on the serial executor unless a test asks for Dask (tests/engine/test_dask.py,
+# the end-to-end demo run): an embedded cluster costs ~3 s to start and ~2 s of imports per
+# worker, paid by each of the suite's ~150 small runs; what a stage computes does not depend on
+# the executor (test_dask compares the outputs byte for byte).  Subprocess runs inherit it.
+os.environ.setdefault("SYNPIPE_EXECUTOR", "serial")
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_REAL = REPO.parent / "shared" / "data" / "real"

@@ -6,15 +6,72 @@ row), ``explained_variance_`` and ``explained_variance_ratio_``; ``transform`` g
 the synergy coefficients α = Ê⁺(c − c̄) and ``inverse_transform`` the posture
 ĉ = c̄ + Êα.  The decomposition itself is scikit-learn's PCA with the covariance
 eigen-solver (exact, and fast for many frames of few joints).
+
+Out of core: :class:`Moments` holds a recording's sufficient statistics (frame count,
+mean, scatter about the mean); moments of any number of recordings combine exactly
+(Chan, Golub and LeVeque's pairwise update, stable where raw sums of squares cancel) and
+:meth:`PosturalSynergies.fit_moments` gives the same synergies as :meth:`~PosturalSynergies.fit`
+on the stacked frames, with memory of one recording plus d × d, whatever the corpus size.
 """
 
 from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
 
 import numpy as np
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.decomposition import PCA
 
 from synpipe.errors import StageError
+
+
+@dataclasses.dataclass(frozen=True)
+class Moments:
+    """Sufficient statistics of frames for PCA: count ``n``, ``mean`` (d,), ``scatter`` (d, d) =
+    Σ (x − mean)(x − mean)ᵀ, and ``n_unmeasured``, the frames left out for a non-finite value."""
+
+    n: int
+    mean: np.ndarray
+    scatter: np.ndarray
+    n_unmeasured: int = 0
+
+    @classmethod
+    def of(cls, X: np.ndarray) -> Moments:
+        """The moments of the finite rows of ``X`` (n_frames, d)."""
+        X = np.asarray(X, dtype=np.float64)
+        ok = np.isfinite(X).all(axis=1)
+        Y = X if ok.all() else X[ok]
+        n = Y.shape[0]
+        if n == 0:
+            return cls(0, np.zeros(X.shape[1]), np.zeros((X.shape[1], X.shape[1])), int((~ok).sum()))
+        mean = Y.mean(axis=0)
+        Z = Y - mean
+        return cls(n, mean, Z.T @ Z, int((~ok).sum()))
+
+    def __add__(self, other: Moments) -> Moments:
+        """The moments of both sets of frames (Chan et al. 1979, pairwise)."""
+        if other.n == 0:
+            return dataclasses.replace(self, n_unmeasured=self.n_unmeasured + other.n_unmeasured)
+        if self.n == 0:
+            return dataclasses.replace(other, n_unmeasured=self.n_unmeasured + other.n_unmeasured)
+        n = self.n + other.n
+        delta = other.mean - self.mean
+        mean = self.mean + delta * (other.n / n)
+        scatter = self.scatter + other.scatter + np.outer(delta, delta) * (self.n * other.n / n)
+        return Moments(n, mean, scatter, self.n_unmeasured + other.n_unmeasured)
+
+    @staticmethod
+    def reduce(parts: Sequence[Moments]) -> Moments:
+        """The moments of all ``parts``, combined in a balanced tree (log depth: the rounding of a
+        long chain of updates does not accumulate)."""
+        if not parts:
+            raise StageError("expected moments of at least one recording, got none")
+        level = list(parts)
+        while len(level) > 1:
+            level = [level[i] + level[i + 1] if i + 1 < len(level) else level[i]
+                     for i in range(0, len(level), 2)]
+        return level[0]
 
 
 class PosturalSynergies(TransformerMixin, BaseEstimator):
@@ -57,13 +114,39 @@ class PosturalSynergies(TransformerMixin, BaseEstimator):
             self.scale_ = np.ones(X.shape[1])
         Z = (X - self.mean_) / self.scale_
         pca = PCA(svd_solver="covariance_eigh").fit(Z)
-        comp = pca.components_
-        flip = np.sign(comp[np.arange(comp.shape[0]), np.argmax(np.abs(comp), axis=1)])
-        self.components_ = comp * flip[:, None]
-        self.explained_variance_ = pca.explained_variance_
-        self.explained_variance_ratio_ = pca.explained_variance_ratio_
+        self._set_basis(pca.components_, pca.explained_variance_, pca.explained_variance_ratio_)
         self.n_features_in_ = X.shape[1]
         return self
+
+    def fit_moments(self, m: Moments) -> PosturalSynergies:
+        """Learn the synergies from the :class:`Moments` of the frames: the result of :meth:`fit` on
+        those frames (to rounding), without them.
+
+        The same decomposition as scikit-learn's ``covariance_eigh`` solver: the eigenvectors of
+        the (standardised) covariance, negative eigenvalues of rounding set to 0, components in
+        decreasing order of variance with the largest entry of each positive.
+        """
+        if m.n < 2:
+            raise StageError(f"expected at least 2 samples, got {m.n}")
+        self.mean_ = m.mean.copy()
+        if self.standardize:
+            sd = np.sqrt(np.clip(np.diag(m.scatter), 0.0, None) / m.n)  # np.std, ddof 0
+            self.scale_ = np.where(sd > 0, sd, 1.0)
+        else:
+            self.scale_ = np.ones(m.mean.shape[0])
+        cov = m.scatter / np.outer(self.scale_, self.scale_) / (m.n - 1)
+        vals, vecs = np.linalg.eigh((cov + cov.T) / 2)
+        vals = np.clip(vals[::-1], 0.0, None)
+        total = vals.sum()
+        self._set_basis(vecs[:, ::-1].T, vals, vals / total if total > 0 else np.zeros_like(vals))
+        self.n_features_in_ = m.mean.shape[0]
+        return self
+
+    def _set_basis(self, comp: np.ndarray, variance: np.ndarray, ratio: np.ndarray) -> None:
+        flip = np.sign(comp[np.arange(comp.shape[0]), np.argmax(np.abs(comp), axis=1)])
+        self.components_ = comp * flip[:, None]
+        self.explained_variance_ = variance
+        self.explained_variance_ratio_ = ratio
 
     @classmethod
     def from_arrays(cls, *, mean: np.ndarray, scale: np.ndarray, components: np.ndarray,
@@ -186,23 +269,59 @@ def reconstruction_curve(model: PosturalSynergies, X: np.ndarray,
         mean, in the model's (possibly standardised) feature space, so on the
         training data it equals the cumulative ``explained_variance_ratio_``.
     """
-    X = np.asarray(X, dtype=np.float64)
-    A = model.transform(X, model.components_.shape[0])
-    resid = X - model.mean_  # in feature units
-    peak = float(np.max(np.abs(X[:, :n_joints])))
-    n = model.components_.shape[0]
-    out = {"mse": np.empty(n), "error_pct": np.empty(n),
-           "cumulative_explained_variance": np.empty(n)}
-    if X.shape[1] > n_joints:
-        out["mse_velocity"] = np.empty(n)
-    sst = float(np.sum((resid / model.scale_) ** 2))
-    for k in range(n):
-        resid -= np.outer(A[:, k], model.components_[k] * model.scale_)
-        sse = float(np.sum((resid / model.scale_) ** 2))
-        out["cumulative_explained_variance"][k] = 1.0 - sse / sst if sst > 0 else np.nan
-        m = float(np.mean(resid[:, :n_joints] ** 2))
-        out["mse"][k] = m
-        out["error_pct"][k] = 100.0 * np.sqrt(m) / peak if peak > 0 else np.nan
-        if X.shape[1] > n_joints:
-            out["mse_velocity"][k] = float(np.mean(resid[:, n_joints:] ** 2))
-    return out
+    return CurveSums.of(model, X, n_joints).curve()
+
+
+@dataclasses.dataclass(frozen=True)
+class CurveSums:
+    """The additive parts of :func:`reconstruction_curve` over some frames: computed per
+    recording (a task each) and summed, the curve of a whole split streams through memory.
+
+    ``sse_posture``, ``sse_velocity``, ``sse_scaled``: sums of squared residuals per k (posture
+    and velocity in feature units, all features in the model's scaled space); ``sst``: the scaled
+    squares about the model's mean; ``n`` frames, ``peak`` max |posture|.
+    """
+
+    n: int
+    n_joints: int
+    n_features: int
+    peak: float
+    sst: float
+    sse_posture: np.ndarray
+    sse_velocity: np.ndarray
+    sse_scaled: np.ndarray
+
+    @classmethod
+    def of(cls, model: PosturalSynergies, X: np.ndarray, n_joints: int) -> CurveSums:
+        X = np.asarray(X, dtype=np.float64)
+        n = model.components_.shape[0]
+        A = model.transform(X, n)
+        resid = X - model.mean_  # in feature units
+        peak = float(np.max(np.abs(X[:, :n_joints]))) if X.shape[0] else 0.0
+        sse_p, sse_v, sse_s = np.empty(n), np.zeros(n), np.empty(n)
+        sst = float(np.sum((resid / model.scale_) ** 2))
+        for k in range(n):
+            resid -= np.outer(A[:, k], model.components_[k] * model.scale_)
+            sse_s[k] = float(np.sum((resid / model.scale_) ** 2))
+            sse_p[k] = float(np.sum(resid[:, :n_joints] ** 2))
+            if X.shape[1] > n_joints:
+                sse_v[k] = float(np.sum(resid[:, n_joints:] ** 2))
+        return cls(X.shape[0], n_joints, X.shape[1], peak, sst, sse_p, sse_v, sse_s)
+
+    def __add__(self, other: CurveSums) -> CurveSums:
+        return CurveSums(self.n + other.n, self.n_joints, self.n_features, max(self.peak, other.peak),
+                         self.sst + other.sst, self.sse_posture + other.sse_posture,
+                         self.sse_velocity + other.sse_velocity, self.sse_scaled + other.sse_scaled)
+
+    def curve(self) -> dict[str, np.ndarray]:
+        """The :func:`reconstruction_curve` of the frames summed."""
+        if self.n == 0:
+            raise StageError("expected at least one measured frame, got none")
+        mse = self.sse_posture / (self.n * self.n_joints)
+        out = {"mse": mse,
+               "error_pct": 100.0 * np.sqrt(mse) / self.peak if self.peak > 0 else np.full_like(mse, np.nan),
+               "cumulative_explained_variance": 1.0 - self.sse_scaled / self.sst if self.sst > 0
+               else np.full_like(mse, np.nan)}
+        if self.n_features > self.n_joints:
+            out["mse_velocity"] = self.sse_velocity / (self.n * (self.n_features - self.n_joints))
+        return out

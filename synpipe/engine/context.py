@@ -19,6 +19,7 @@ from typing import Any, TypeVar
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+from synpipe.engine.hashing import hash_file, hash_json
 from synpipe.errors import StageError, SynpipeError
 
 T = TypeVar("T")
@@ -74,7 +75,72 @@ def die_with_parent(parent: int) -> None:
         os._exit(1)
 
 
-def _call(fn: Callable[[Any], Any], item: Any) -> tuple[bool, Any]:
+#: the per-item cache's folder under ``data/processed``
+ITEMS = "items"
+
+
+@dataclasses.dataclass(frozen=True)
+class ItemCache:
+    """Results of a stage's per-recording function, keyed by the item's content.
+
+    ``salt`` is the hash of the stage's name, code and params (the runner's); an item's key
+    is that and the item's own content key (a raw file's hash, a recording's digest), so a
+    cached result is reused exactly when recomputing it would run the same code on the same
+    bytes with the same params.  Files an item's result was made from besides the item itself
+    (a calibration a recording names, read by the reader) are stored with their hashes and
+    checked on reuse.  Each result is a pickle written to a temporary file and renamed, so a
+    killed run leaves none half-written.  Only synpipe writes this folder (like the rest of
+    the cache), so unpickling it trusts nothing the cache does not already trust.
+    """
+
+    root: Path
+    salt: str
+
+    def key(self, item_key: str) -> str:
+        return hash_json([self.salt, item_key])
+
+    def path(self, key: str) -> Path:
+        return self.root / key[:2] / f"{key}.pkl"
+
+    def get(self, key: str) -> tuple[bool, Any]:
+        import pickle
+
+        try:
+            with open(self.path(key), "rb") as fh:
+                value, deps = pickle.load(fh)
+        except (OSError, EOFError, pickle.UnpicklingError, ValueError, TypeError, AttributeError,
+                ImportError):
+            return False, None
+        for dep, digest in deps.items():
+            try:
+                if hash_file(Path(dep)) != digest:
+                    return False, None
+            except OSError:
+                return False, None
+        return True, value
+
+    def put(self, key: str, value: Any, deps: Iterable[Path] = ()) -> None:
+        import pickle
+        import uuid
+
+        hashes = {}
+        for d in sorted({Path(p).resolve() for p in deps}):
+            with contextlib.suppress(OSError):
+                hashes[str(d)] = hash_file(d)
+        path = self.path(key)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
+        try:
+            with open(tmp, "wb") as fh:
+                pickle.dump((value, hashes), fh, protocol=pickle.HIGHEST_PROTOCOL)
+            os.replace(tmp, path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
+
+
+def call_item(fn: Callable[[Any], Any], item: Any) -> tuple[bool, Any]:
+    """``(True, fn(item))``, or ``(False, message)`` when ``fn`` raises a :class:`SynpipeError`."""
     try:
         return True, fn(item)
     except SynpipeError as exc:
@@ -116,6 +182,17 @@ class StageContext:
     extra_inputs: set[Path] = dataclasses.field(default_factory=set)
     #: for ``raw:`` inputs: name -> the whole listing (files not read, with their reasons)
     raw_listings: dict[str, Any] = dataclasses.field(default_factory=dict)
+    #: how :meth:`map` runs its items when not on the local process pool: a function
+    #: ``(fn, items) -> [(ok, value), ...]`` (the Dask executor sends them to its cluster)
+    mapper: Callable[[Callable[[Any], Any], Sequence[Any]], list[tuple[bool, Any]]] | None = None
+    #: per-item results of earlier runs (None: every item is computed)
+    item_cache: ItemCache | None = None
+    #: the hashes of the declared inputs, as in the cache key (a raw folder: path -> file hash)
+    input_hashes: dict[str, Any] = dataclasses.field(default_factory=dict)
+    #: the item keys :meth:`map` used (written beside the outputs, for ``synpipe gc``)
+    item_keys: list[str] = dataclasses.field(default_factory=list)
+    #: "(n computed, m reused)" of the last cached map, for the runner's "done" line
+    reuse_line: str = ""
 
     def depends_on(self, path: Path) -> None:
         """Declare a file the stage read that is not one of its declared inputs.
@@ -151,16 +228,50 @@ class StageContext:
         self.console.print(f"  [dim]{self.instance}:[/] {msg}")
 
     def map(self, fn: Callable[[T], R], items: Sequence[T], *, desc: str = "",
-            labels: Sequence[str] | None = None) -> tuple[list[R | None], list[Failure]]:
-        """Apply the pure function ``fn`` to every item, on ``jobs`` worker processes.
+            labels: Sequence[str] | None = None, keys: Sequence[str] | None = None,
+            deps: Callable[[R], Iterable[Path]] | None = None) -> tuple[list[R | None], list[Failure]]:
+        """Apply the pure function ``fn`` to every item, on ``jobs`` worker processes (or as
+        tasks of the Dask executor's cluster).
 
         Returns the results in order (None where an item failed) and the failures:
         each :class:`SynpipeError` raised by ``fn`` becomes a :class:`Failure`.  Any
         other exception is a bug and propagates.
+
+        ``keys``: a content key per item (a raw file's hash, :meth:`Recording.digest`): an item
+        whose result an earlier run cached is not computed again, and the stage's line says
+        how many were computed and how many reused.  ``deps(result)``: the other files that
+        result was made from (checked by hash before it is reused).  Failures are not cached.
         """
+        if keys is None or self.item_cache is None:
+            return self._map(fn, items, desc=desc, labels=labels)
+        labels = list(labels) if labels is not None else [str(i) for i in range(len(items))]
+        full = [self.item_cache.key(k) for k in keys]
+        self.item_keys.extend(full)
+        results: list[Any] = [None] * len(items)
+        todo = []
+        for i, key in enumerate(full):
+            hit, value = self.item_cache.get(key)
+            if hit:
+                results[i] = value
+            else:
+                todo.append(i)
+        got, failures = self._map(fn, [items[i] for i in todo], desc=desc, labels=[labels[i] for i in todo])
+        for i, value in zip(todo, got, strict=True):
+            if value is not None:
+                results[i] = value
+                self.item_cache.put(full[i], value, deps(value) if deps is not None else ())
+        self.reuse_line = f"({len(todo)} computed, {len(items) - len(todo)} reused)"
+        return results, failures
+
+    def _map(self, fn: Callable[[T], R], items: Sequence[T], *, desc: str = "",
+             labels: Sequence[str] | None = None) -> tuple[list[R | None], list[Failure]]:
         labels = list(labels) if labels is not None else [str(i) for i in range(len(items))]
         results: list[R | None] = [None] * len(items)
         failures: list[Failure] = []
+        if self.mapper is not None:
+            for i, (ok, val) in enumerate(self.mapper(fn, items)):
+                self._collect(i, ok, val, labels, results, failures)
+            return results, failures
         jobs = min(self.jobs, max(1, len(items) // 4))
         pool = None
         if jobs > 1:
@@ -176,10 +287,10 @@ class StageContext:
                           transient=True, disable=not self.console.is_terminal) as progress:
                 task = progress.add_task(desc, total=len(items))
                 if pool is None:
-                    outs: Iterable[tuple[bool, Any]] = (_call(fn, it) for it in items)
+                    outs: Iterable[tuple[bool, Any]] = (call_item(fn, it) for it in items)
                 else:
                     chunk = max(1, len(items) // (jobs * 8))
-                    outs = pool.map(_call, [fn] * len(items), items, chunksize=chunk)
+                    outs = pool.map(call_item, [fn] * len(items), items, chunksize=chunk)
                 for i, (ok, val) in enumerate(outs):
                     self._collect(i, ok, val, labels, results, failures)
                     progress.advance(task)

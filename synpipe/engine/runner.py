@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import json
 import os
 import re
@@ -21,7 +20,19 @@ from rich.markup import escape
 
 from synpipe.config import PipelineConfig
 from synpipe.engine import codehash
-from synpipe.engine.context import StageContext
+from synpipe.engine.context import ITEMS
+from synpipe.engine.executor import (
+    ENV_EXECUTOR,
+    ENV_SCHEDULER,
+    DaskExecutor,
+    Executor,
+    InstanceResult,
+    InstanceTask,
+    SerialExecutor,
+    resolve_executor,
+    security_from,
+    timeline_record,
+)
 from synpipe.engine.hashing import HashMemo, hash_file, hash_json
 from synpipe.engine.lock import WorkspaceLock
 from synpipe.engine.rawfiles import RawListing, list_raw
@@ -99,6 +110,11 @@ class Workspace:
                     if is_atomic_leftover(p):
                         p.unlink(missing_ok=True)
                         n += 1
+        # per-recording results and shared blobs are written under a dot name and renamed
+        for folder in (self.processed / ITEMS, self.store.blobs):
+            for p in folder.glob("*/.*") if folder.is_dir() else ():
+                p.unlink(missing_ok=True)
+                n += 1
         return n
 
 
@@ -106,8 +122,14 @@ class Pipeline:
     """A config's stage instances bound to a workspace."""
 
     def __init__(self, cfg: PipelineConfig, workspace: Workspace,
-                 specs: list[StageSpec] | None = None) -> None:
+                 specs: list[StageSpec] | None = None, *, executor: str | None = None,
+                 scheduler: str | None = None) -> None:
         self.cfg = cfg
+        #: the executor and scheduler asked for on the command line (else env, then config)
+        self.executor = executor
+        self.scheduler = scheduler
+        self._exec: Executor | None = None
+        self._run_started = time.time()
         self.ws = workspace
         self.console = workspace.console
         self.specs = specs or load_specs()
@@ -242,6 +264,14 @@ class Pipeline:
                          "params": inst.params})
         return key, closure
 
+    @staticmethod
+    def _item_salt(inst: Instance) -> str:
+        """What a per-recording result depends on besides the recording: the stage's code and
+        params (not the instance or its other inputs: a recording moved to another dataset of
+        the same settings is the same work)."""
+        digest, _ = codehash.code_hash(inst.stage.module)
+        return hash_json({"stage": inst.stage.name, "code": digest, "params": inst.params})
+
     def _why(self, inst: Instance, inputs: dict[str, Any], closure: dict[str, str]) -> str:
         prev = self.lock.get(inst.id)
         if prev is None:
@@ -273,6 +303,7 @@ class Pipeline:
         outcomes: list[Outcome] = []
         if dry_run:
             return self._inspect(plan, forced, dry=True)
+        self._run_started = time.time()
         n_clean = self.ws.clean_leftovers()
         if n_clean:
             self.console.print(f"[dim]removed {n_clean} leftover(s) of an interrupted run[/]")
@@ -293,56 +324,141 @@ class Pipeline:
 
     def _run_plan(self, plan: list[Instance], forced: set[str], entries: dict[str, Entry],
                   outcomes: list[Outcome]) -> None:
+        """Submit every instance whose upstream results are known; collect as they finish.
+
+        Cached instances are served on the spot; the others go to the executor, which runs
+        as many at once as it has workers.  ``on_error: skip`` drops a failing instance and
+        everything downstream of it while the rest go on.
+        """
+        pending = list(plan)
+        running: dict[str, tuple[Instance, str, dict[str, Any], dict[str, str], str]] = {}
+        by_id: dict[str, Outcome] = {}
+        try:
+            while pending or running:
+                ready = self._ready(pending, running)
+                while ready is not None:  # a cached instance frees its downstream at once
+                    pending.remove(ready)
+                    out = self._start(ready, forced, entries, running)
+                    if out is not None:
+                        by_id[ready.id] = out
+                    ready = self._ready(pending, running)
+                if not running:
+                    if pending:  # pragma: no cover - the plan is upstream-first
+                        raise StageError(f"{pending[0].id}: upstream results missing")
+                    break
+                for tid, res in self._executor().wait():
+                    inst, key, inputs, closure, why = running.pop(tid)
+                    by_id[tid] = self._finish(inst, key, inputs, closure, why, res, entries)
+        finally:
+            if self._exec is not None:
+                self._exec.close()
+                self._exec = None
+        order = {i.id: n for n, i in enumerate(plan)}
+        outcomes.extend(sorted(by_id.values(), key=lambda o: order[o.id]))
+
+    @staticmethod
+    def _ready(pending: list[Instance], running: dict[str, Any]) -> Instance | None:
+        """The first pending instance whose upstream instances have all finished."""
+        blocked = {i.id for i in pending} | set(running)
+        return next((i for i in pending if not (i.upstream & blocked)), None)
+
+    def _start(self, inst: Instance, forced: set[str], entries: dict[str, Entry],
+               running: dict[str, Any]) -> Outcome | None:
+        """Serve ``inst`` from the cache, drop it, or submit it (then None: it is running)."""
+        lost = sorted(u for u in inst.upstream if u in self.dropped)
+        if lost and not all(r.many for r in inst.inputs if r.upstream):
+            root, msg = self.dropped[lost[0]]
+            self.dropped[inst.id] = (root, msg)
+            return Outcome(inst.id, "dropped", f"not run: {root} failed", vars=dict(inst.vars))
+        try:
+            inputs = self._input_hashes(inst, entries)
+            if inputs is None:  # pragma: no cover - upstream failed before
+                raise StageError(f"{inst.id}: upstream results missing")
+            key, closure = self._key(inst, inputs)
+            entry, stale_extra = (None, "") if inst.id in forced else self._get(key)
+            if entry is not None:
+                self.console.print(f"[green]skipped[/] {inst.id} [dim](unchanged, {key[:10]})[/]")
+                self._record(inst, key, inputs, closure, entry, entries)
+                return Outcome(inst.id, "skipped", vars=dict(inst.vars))
+            why = "forced" if inst.id in forced else (stale_extra or self._why(inst, inputs, closure))
+            task = self._task(inst, key, entries, inputs)
+            executor = self._executor()
+            self.console.print(f"[cyan]running[/] {inst.id} [dim]({why})[/]")
+            executor.submit(task)
+        except SynpipeError as exc:
+            return self._drop(inst, exc)
+        running[inst.id] = (inst, key, inputs, closure, why)
+        return None
+
+    def _finish(self, inst: Instance, key: str, inputs: dict[str, Any], closure: dict[str, str],
+                why: str, res: InstanceResult | BaseException, entries: dict[str, Entry]) -> Outcome:
+        if isinstance(res, OSError):
+            raise res
+        if isinstance(res, SynpipeError):
+            return self._drop(inst, res)
+        if isinstance(res, BaseException):  # pragma: no cover - the executors return only these
+            raise res
+        for line in res.output.splitlines():
+            self.console.print(f"  {escape(line)}")
+        entry = Entry(key=res.key, path=self.ws.store.entry_path(res.key), files=res.files,
+                      extra_inputs=res.extra_inputs)
+        where = "" if self._exec is None or self._exec.name == "serial" else f" on {res.where}"
+        reuse = f" {res.reuse}" if res.reuse else ""
+        self.console.print(f"  [dim]{inst.id} done in {res.seconds:.1f} s{escape(where)}{reuse}[/]")
+        self._record(inst, key, inputs, closure, entry, entries,
+                     ran=timeline_record(res, self._run_started))
+        return Outcome(inst.id, "ran", why, res.seconds, vars=dict(inst.vars))
+
+    def _drop(self, inst: Instance, exc: SynpipeError) -> Outcome:
+        """``on_error: skip``: leave ``inst`` and everything that needs it out, with the reason;
+        the report covers the rest.  The report itself cannot be skipped."""
         skip = self.cfg.on_error.value == "skip"
-        for inst in plan:
-            lost = sorted(u for u in inst.upstream if u in self.dropped)
-            if lost and not all(r.many for r in inst.inputs if r.upstream):
-                root, msg = self.dropped[lost[0]]
-                self.dropped[inst.id] = (root, msg)
-                outcomes.append(Outcome(inst.id, "dropped", f"not run: {root} failed",
-                                        vars=dict(inst.vars)))
-                continue
-            try:
-                inputs = self._input_hashes(inst, entries)
-                if inputs is None:  # pragma: no cover - upstream failed before
-                    raise StageError(f"{inst.id}: upstream results missing")
-                key, closure = self._key(inst, inputs)
-                entry, stale_extra = (None, "") if inst.id in forced else self._get(key)
+        if not skip or inst.stage.name == "report" or isinstance(exc, (ConfigError, LockError)):
+            raise exc
+        msg = " ".join(str(exc).split("\n"))
+        self.dropped[inst.id] = (inst.id, msg)
+        self.console.print(f"[red]dropped[/] {inst.id}: {escape(msg)}")
+        return Outcome(inst.id, "dropped", msg, vars=dict(inst.vars))
+
+    def _record(self, inst: Instance, key: str, inputs: dict[str, Any], closure: dict[str, str],
+                entry: Entry, entries: dict[str, Entry], ran: dict[str, Any] | None = None) -> None:
+        entries[inst.id] = entry
+        record: dict[str, Any] = {
+            "key": key,
+            "inputs": inputs,
+            "params": inst.params,
+            "code": closure,
+            "outputs": entry.output_hashes,
+        }
+        prev = self.lock.get(inst.id) or {}
+        if ran is not None:  # where and when it ran (synpipe status --timeline)
+            record["ran"] = ran
+        elif prev.get("key") == key and "ran" in prev:
+            record["ran"] = prev["ran"]
+        if prev != record:
+            self.lock[inst.id] = record
+            self._lock_dirty = True
+            self._flush_lock()
+        self.memo.save()
+
+    def _executor(self) -> Executor:
+        """The executor, started when the first instance must be computed (a no-op run starts none)."""
+        if self._exec is None:
+            ex = self.cfg.execution
+            # the command line first (--scheduler means dask), then the environment, then the config
+            name = resolve_executor(self.executor or ("dask" if self.scheduler else None)
+                                    or os.environ.get(ENV_EXECUTOR) or ex.executor)
+            if name == "serial":
+                self._exec = SerialExecutor(self.console)
+            else:
+                scheduler = self.scheduler or os.environ.get(ENV_SCHEDULER) or ex.scheduler
+                raw = sorted({d.raw for d in self.cfg.datasets.values() if d.raw is not None})
                 t0 = time.perf_counter()
-                if entry is not None:
-                    self.console.print(f"[green]skipped[/] {inst.id} [dim](unchanged, {key[:10]})[/]")
-                    outcomes.append(Outcome(inst.id, "skipped", vars=dict(inst.vars)))
-                else:
-                    why = "forced" if inst.id in forced else (
-                        stale_extra or self._why(inst, inputs, closure))
-                    self.console.print(f"[cyan]running[/] {inst.id} [dim]({why})[/]")
-                    entry = self._execute(inst, key, entries)
-                    secs = time.perf_counter() - t0
-                    self.console.print(f"  [dim]{inst.id} done in {secs:.1f} s[/]")
-                    outcomes.append(Outcome(inst.id, "ran", why, secs, vars=dict(inst.vars)))
-            except SynpipeError as exc:
-                # on_error: skip -> the instance and everything that needs it are left out, with
-                # the reason; the report covers the rest.  The report itself cannot be skipped.
-                if not skip or inst.stage.name == "report" or isinstance(exc, (ConfigError, LockError)):
-                    raise
-                msg = " ".join(str(exc).split("\n"))
-                self.dropped[inst.id] = (inst.id, msg)
-                self.console.print(f"[red]dropped[/] {inst.id}: {escape(msg)}")
-                outcomes.append(Outcome(inst.id, "dropped", msg, vars=dict(inst.vars)))
-                continue
-            entries[inst.id] = entry
-            record = {
-                "key": key,
-                "inputs": inputs,
-                "params": inst.params,
-                "code": closure,
-                "outputs": entry.output_hashes,
-            }
-            if self.lock.get(inst.id) != record:
-                self.lock[inst.id] = record
-                self._lock_dirty = True
-                self._flush_lock()
-            self.memo.save()
+                self._exec = DaskExecutor(self.console, jobs=self.cfg.jobs, scheduler=scheduler,
+                                          security=security_from(ex.tls), check=(raw, self.ws.processed))
+                self.console.print(f"[dim]dask: {self._exec.workers} worker(s), {self._exec.where} "
+                                   f"({time.perf_counter() - t0:.1f} s to start)[/]")
+        return self._exec
 
     def _get(self, key: str, *, discard: bool = True) -> tuple[Entry | None, str]:
         """The valid entry for ``key`` (or None) and, if it is stale, why."""
@@ -359,41 +475,20 @@ class Pipeline:
                 return None, f"input {p.name} changed"
         return entry, ""
 
-    def _execute(self, inst: Instance, key: str, entries: dict[str, Entry]) -> Entry:
-        tmp = self.ws.store.new_tmp(key)
-        try:
-            listings = {r.name: self.listing(r.raw_dataset) for r in inst.inputs if r.raw_dataset is not None}
-            inputs = self._input_paths(inst, entries)
-            dropped = self._dropped_upstream(inst)
-            if dropped:
-                inputs["dropped"] = [{"instance": u, "failed": root, "message": msg,
-                                      **self.by_id[root].vars}
-                                     for u, (root, msg) in dropped.items()]
-            ctx = StageContext(
-                instance=inst.id, vars=inst.vars, inputs=inputs,
-                raw_files={n: (li.root, li.files) for n, li in listings.items()},
-                raw_listings=listings,
-                params=inst.params, cosmetic=self.cfg.report.model_dump(mode="json"),
-                out=tmp, jobs=self.cfg.jobs, console=self.console,
-            )
-            module = importlib.import_module(inst.stage.module)
-            module.run(ctx)
-            for name in inst.stage.outputs:
-                p = tmp / name.rstrip("/")
-                if not (p.is_dir() if name.endswith("/") else p.is_file()):
-                    raise RuntimeError(f"stage {inst.id} did not write its output {name}")
-            extra = {str(p): self.memo.file_hash(p) for p in sorted(ctx.extra_inputs)
-                     if p.is_file()}
-            return self.ws.store.commit(key, tmp, extra)
-        except OSError as exc:
-            # a full disk or an unwritable cache inside a stage: the user's to fix, named by
-            # the cache folder when the writer did not say which file (write, fsync, h5py)
-            if exc.errno in STORAGE_ERRNOS:
-                raise at_path(exc, self.ws.processed) from None
-            raise
-        finally:
-            if tmp.exists():
-                shutil.rmtree(tmp, ignore_errors=True)
+    def _task(self, inst: Instance, key: str, entries: dict[str, Entry],
+              input_hashes: dict[str, Any]) -> InstanceTask:
+        listings = {r.name: self.listing(r.raw_dataset) for r in inst.inputs if r.raw_dataset is not None}
+        inputs = self._input_paths(inst, entries)
+        dropped = self._dropped_upstream(inst)
+        if dropped:
+            inputs["dropped"] = [{"instance": u, "failed": root, "message": msg,
+                                  **self.by_id[root].vars}
+                                 for u, (root, msg) in dropped.items()]
+        return InstanceTask(id=inst.id, module=inst.stage.module, outputs=tuple(inst.stage.outputs),
+                            vars=dict(inst.vars), inputs=inputs, raw_listings=listings,
+                            params=inst.params, cosmetic=self.cfg.report.model_dump(mode="json"),
+                            store_root=self.ws.processed, key=key, jobs=self.cfg.jobs,
+                            item_salt=self._item_salt(inst), input_hashes=input_hashes)
 
     def _input_paths(self, inst: Instance, entries: dict[str, Entry]) -> dict[str, Any]:
         out: dict[str, Any] = {}
@@ -456,6 +551,17 @@ class Pipeline:
         self.console.print(f"report: {dest / 'index.html'}")
 
     # -- status / dry run ---------------------------------------------------------------
+    def timeline(self) -> tuple[str | None, list[dict[str, Any]]]:
+        """Where and when each instance of the latest run ran: (that run's start, rows by start).
+
+        Instances the latest run served from the cache are not in it (they ran before)."""
+        runs = [(k, r["ran"]) for k, r in self.lock.items() if isinstance(r.get("ran"), dict)]
+        if not runs:
+            return None, []
+        latest = max(str(r.get("run", "")) for _, r in runs)
+        rows = [{"id": k, **r} for k, r in runs if str(r.get("run", "")) == latest]
+        return latest, sorted(rows, key=lambda r: (str(r["started"]), r["id"]))
+
     def status(self) -> list[Outcome]:
         return self._inspect(list(self.instances), set(), dry=False)
 

@@ -51,6 +51,7 @@ class Store:
         self.root = Path(root)
         self.objects = self.root / "objects"
         self.tmp = self.root / "tmp"
+        self.blobs = self.root / "blobs"
 
     def entry_path(self, key: str) -> Path:
         return self.objects / key[:2] / key
@@ -118,6 +119,7 @@ class Store:
                 with open(f, "rb") as fh:
                     os.fsync(fh.fileno())
                 files[str(f.relative_to(tmp))] = {"size": f.stat().st_size, "hash": hash_file(f)}
+        self._share(tmp, files)
         manifest = tmp / MANIFEST
         try:
             with open(manifest, "w") as fh:
@@ -133,6 +135,40 @@ class Store:
             self.discard(key)
         os.replace(tmp, final)
         return Entry(key=key, path=final, files=files, extra_inputs=dict(extra_inputs or {}))
+
+    def _share(self, tmp: Path, files: dict[str, dict[str, object]]) -> None:
+        """Store equal outputs once: every file of a new entry becomes a hard link of the blob of
+        its hash (``blobs/<hash[:2]>/<hash>``), made from the first file with those bytes.
+
+        Where the file system has no hard links the entry keeps its own copy.  ``synpipe gc``
+        removes a blob no entry links to any more (its link count is 1).
+        """
+        from synpipe.fsutil import link_or_copy
+
+        for name, info in files.items():
+            digest = str(info["hash"])
+            blob = self.blobs / digest[:2] / digest
+            f = tmp / name
+            try:
+                # a blob edited in place (every name of it changes) is checked, never trusted
+                if blob.is_file() and blob.stat().st_size == info["size"] and hash_file(blob) == digest:
+                    if blob.stat().st_ino == f.stat().st_ino:
+                        continue
+                    alias = f.with_name(f".{f.name}.share")
+                    if link_or_copy(blob, alias):
+                        os.replace(alias, f)
+                    else:
+                        alias.unlink(missing_ok=True)
+                else:
+                    blob.parent.mkdir(parents=True, exist_ok=True)
+                    staged = blob.with_name(f".{digest}.{uuid.uuid4().hex[:8]}")
+                    if link_or_copy(f, staged):
+                        os.replace(staged, blob)
+                    else:  # no hard links here: keep the entry's own copy, share nothing
+                        staged.unlink(missing_ok=True)
+                        return
+            except OSError:
+                continue  # sharing saves space; an entry is complete without it
 
     def clean_tmp(self) -> int:
         """Remove leftovers of interrupted runs; call only while holding the workspace lock."""

@@ -118,6 +118,11 @@ def _join_meta(g: h5py.Group) -> dict[str, Any]:
 
 def read_recordings(path: Path, ids: Iterable[str] | None = None) -> list[Recording]:
     """Read all (or the named) recordings of a store file, in stored order."""
+    return list(iter_recordings(path, ids))
+
+
+def iter_recordings(path: Path, ids: Iterable[str] | None = None) -> Iterator[Recording]:
+    """The recordings of a store file one at a time (memory of one recording), in stored order."""
     try:
         f = h5py.File(path, "r")
     except OSError as exc:
@@ -129,11 +134,10 @@ def read_recordings(path: Path, ids: Iterable[str] | None = None) -> list[Record
                               f"got {f.attrs.get('synpipe_store')}")
         grp = f["recordings"]
         names = list(grp.keys()) if ids is None else list(ids)
-        out = []
         for name in names:
             g = grp[name]
             vel = g["velocities"][()] if "velocities" in g else None
-            out.append(Recording(
+            yield Recording(
                 id=name,
                 joint_names=tuple(json.loads(g.attrs["joint_names"])),
                 time=g["time"][()],
@@ -141,8 +145,7 @@ def read_recordings(path: Path, ids: Iterable[str] | None = None) -> list[Record
                 units=Units(g.attrs["units"]),
                 velocities=vel,
                 meta=_join_meta(g),
-            ))
-    return out
+            )
 
 
 def read_units(path: Path) -> dict[str, Units]:

@@ -9,9 +9,11 @@ function returns the names it shows, for the caption); a log axis clipped to the
 
 from __future__ import annotations
 
+import contextlib
+import pickle
 import textwrap
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -35,12 +37,48 @@ LOG_FLOOR = 1e-6
 LINE_STYLES = ("-", "--", ":", "-.")
 
 
-def _save(fig: plt.Figure, path: Path, dpi: int) -> None:
-    if fig.get_layout_engine() is None:
-        fig.tight_layout()
+#: figures whose drawing is deferred (:func:`deferred_saves`): (pickled figure, path, dpi)
+_DEFERRED: list[tuple[bytes, str, int]] | None = None
+
+
+@contextlib.contextmanager
+def deferred_saves() -> Iterator[list[tuple[bytes, str, int]]]:
+    """Collect the figures saved inside the block instead of drawing them; yields the list.
+
+    Drawing (constrained layout, rasterising, PNG encoding) is most of a figure's cost and
+    each figure is independent, so the report hands the list to :func:`render_figure` as a
+    map (tasks on the executor).  A figure is pickled whole, so it draws the same bytes.
+    """
+    global _DEFERRED
+    previous, _DEFERRED = _DEFERRED, []
+    try:
+        yield _DEFERRED
+    finally:
+        _DEFERRED = previous
+
+
+def render_figure(item: tuple[bytes, str, int]) -> str:
+    """Draw one figure collected by :func:`deferred_saves` to its PNG; returns the path."""
+    data, path, dpi = item
+    fig = pickle.loads(data)
+    _draw(fig, Path(path), dpi)
+    return path
+
+
+def _draw(fig: plt.Figure, path: Path, dpi: int) -> None:
     # fixed metadata so equal figures give equal bytes
     fig.savefig(path, dpi=dpi, metadata={"Software": None})
     plt.close(fig)
+
+
+def _save(fig: plt.Figure, path: Path, dpi: int) -> None:
+    if fig.get_layout_engine() is None:
+        fig.tight_layout()
+    if _DEFERRED is not None:
+        _DEFERRED.append((pickle.dumps(fig), str(path), dpi))
+        plt.close(fig)
+        return
+    _draw(fig, path, dpi)
 
 
 def subplots(nrows: int = 1, ncols: int = 1, **kw: Any) -> tuple[plt.Figure, Any]:

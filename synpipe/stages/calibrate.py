@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 from synpipe.core.calibration import check_sensor_count, joint_angles_from_raw
 from synpipe.engine.context import StageContext, raise_or_quarantine
 from synpipe.errors import CalibrationError
+from synpipe.fsutil import link_or_copy
 from synpipe.io.store import read_recordings, read_units, write_recordings
 from synpipe.recording import Recording, Units, check_radians
 from synpipe.stages._common import read_json, write_quarantine
@@ -42,14 +42,15 @@ def needs_calibration(store: Path) -> bool:
 
 def run(ctx: StageContext) -> None:
     if not needs_calibration(ctx.inputs["recordings"]):
-        # nothing to map: the output is the input, byte for byte
-        shutil.copyfile(ctx.inputs["recordings"], ctx.out / "recordings.h5")
-        shutil.copyfile(ctx.inputs["quarantine"], ctx.out / "quarantine.json")
+        # nothing to map: the output is the input, byte for byte (a hard link, not a copy)
+        link_or_copy(ctx.inputs["recordings"], ctx.out / "recordings.h5")
+        link_or_copy(ctx.inputs["quarantine"], ctx.out / "quarantine.json")
         ctx.note("all recordings already in rad, passed through")
         return
     recs = read_recordings(ctx.inputs["recordings"])
     results, failures = ctx.map(calibrate_recording, recs, desc="calibrating",
-                                labels=[r.meta.get("source_file", r.id) for r in recs])
+                                labels=[r.meta.get("source_file", r.id) for r in recs],
+                                keys=[r.digest() for r in recs])
     raise_or_quarantine(failures, ctx.param("on_error"))
     out = [r for r in results if r is not None]
     n_cal = sum(1 for r in recs if r.units is Units.COUNTS)

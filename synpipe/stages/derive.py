@@ -70,7 +70,8 @@ def run(ctx: StageContext) -> None:
     fn = partial(derive_recording, window=ctx.param("derive.window"),
                  polyorder=ctx.param("derive.polyorder"), max_gap=ctx.param("max_gap_frames"))
     results, failures = ctx.map(fn, recs, desc="velocities",
-                                labels=[r.meta.get("source_file", r.id) for r in recs])
+                                labels=[r.meta.get("source_file", r.id) for r in recs],
+                                keys=[r.digest() for r in recs])
     raise_or_quarantine(failures, ctx.param("on_error"))
     out = [r for r in results if r is not None]
     if not out:

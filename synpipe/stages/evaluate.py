@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from synpipe.core.features import POSTURE, frames_from_recording, stack_frames
 from synpipe.core.metrics import metric_names
-from synpipe.core.pca import PosturalSynergies, n_for_variance, reconstruction_curve
-from synpipe.engine.context import StageContext
+from synpipe.core.pca import CurveSums, PosturalSynergies, n_for_variance
+from synpipe.engine.context import StageContext, raise_or_quarantine
 from synpipe.errors import StageError
-from synpipe.io.store import read_recordings
+from synpipe.io.store import iter_recordings, read_recordings
 from synpipe.stages._common import read_json
 from synpipe.stages._functional import evaluate_mfpca
 from synpipe.stages._manipulation import evaluate_manipulation
@@ -30,10 +32,9 @@ def model_from_npz(z: np.lib.npyio.NpzFile) -> PosturalSynergies:
         explained_variance_ratio=z["explained_variance_ratio"])
 
 
-def error_rows(model: PosturalSynergies, X: np.ndarray, nj: int, split: str,
+def error_rows(model: PosturalSynergies, curve: dict[str, np.ndarray], split: str,
                units: str) -> list[tuple[str, str, float, int]]:
     """(split, metric, value, k) for reconstructions with k = 1..n synergies."""
-    curve = reconstruction_curve(model, X, nj)
     names = metric_names(units)
     return [(split, names[key], float(values[k]), k + 1)
             for k in range(model.components_.shape[0]) for key, values in curve.items()]
@@ -57,6 +58,13 @@ def latent_rows(model: PosturalSynergies, k: int, nj: int, assign: dict[str, str
     if is_grasp_dataset(test):
         rows += regrasp_rows(encode, decode, [(q, None) for _, _, q in final_postures(test)], nj, k)
     return rows, decoded_grid(decode, Z, nj)
+
+
+def recording_curve_sums(item: tuple[Any, str, str, PosturalSynergies, int]) -> CurveSums:
+    """The reconstruction-error sums of one recording's measured frames (a task)."""
+    store, rid, features, model, nj = item
+    X = frames_from_recording(next(iter_recordings(store, [rid])), features)
+    return CurveSums.of(model, X[np.isfinite(X).all(axis=1)], nj)
 
 
 def run(ctx: StageContext) -> None:
@@ -96,9 +104,16 @@ def run(ctx: StageContext) -> None:
         ids = sorted(k for k, v in assign.items() if v == split)
         if not ids:
             continue
-        recs = read_recordings(ctx.inputs["recordings"], ids)
-        X = stack_frames(recs, features)
-        ev_rows = error_rows(model, X, nj, split, units)
+        # streamed: each recording's error sums as a task, added up (memory of one recording)
+        store = ctx.inputs["recordings"]
+        parts, failures = ctx.map(recording_curve_sums, [(store, rid, features, model, nj) for rid in ids],
+                                  desc=f"{split} errors", labels=ids)
+        raise_or_quarantine(failures, "fail")
+        sums = [p for p in parts if p is not None]
+        total = sums[0]
+        for p in sums[1:]:
+            total = total + p
+        ev_rows = error_rows(model, total.curve(), split, units)
         rows.extend(ev_rows)
         cum_split = np.array([v for s, m, v, _ in ev_rows if m == "cumulative_explained_variance"])
         per = np.diff(np.concatenate([[0.0], cum_split]))
@@ -108,9 +123,9 @@ def run(ctx: StageContext) -> None:
             rows.append((split, f"n_synergies_for_{thr}pct",
                          float(hit[0] + 1) if hit.size else np.nan, np.nan))
         rows.append((split, "n_recordings", len(ids), np.nan))
-        rows.append((split, "n_frames", X.shape[0], np.nan))
+        rows.append((split, "n_frames", total.n, np.nan))
         if split == "test":
-            rec = recs[0]
+            rec = next(iter_recordings(store, ids[:1]))
             Xr = frames_from_recording(rec, features)  # unmeasured frames stay NaN (gaps)
             example = {"id": rec.id, "time": rec.time, "recorded": rec.measured, "units": units,
                        "reconstructed": model.reconstruct(Xr, k_head)[:, :nj],

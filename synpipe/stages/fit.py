@@ -2,21 +2,20 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
 
 from synpipe.core.features import (
     POSTURE_VELOCITY,
-    count_unmeasured,
     feature_names,
     feature_units,
     frames_from_recording,
-    stack_frames,
 )
-from synpipe.core.pca import PosturalSynergies, n_for_variance, synergy_extremes, synergy_ranges
-from synpipe.engine.context import StageContext
-from synpipe.io.store import create_h5, read_recordings
+from synpipe.core.pca import Moments, PosturalSynergies, n_for_variance, synergy_extremes, synergy_ranges
+from synpipe.engine.context import StageContext, raise_or_quarantine
+from synpipe.io.store import create_h5, iter_recordings
 from synpipe.recording import Recording
 from synpipe.stages._common import read_json, read_limits, section, write_json
 from synpipe.stages._functional import fit_mfpca
@@ -24,7 +23,7 @@ from synpipe.stages._manipulation import fit_manipulation
 
 
 def write_coefficients(path: Path, model: PosturalSynergies, k: int, features: str,
-                       assign: dict[str, str], recs: list[Recording]) -> None:
+                       assign: dict[str, str], recs: Iterable[Recording]) -> None:
     """Synergy coefficients α = Ê⁺(c − c̄) of every recording, for later stages.
 
     ``/recordings/<id>/alpha`` (n_frames, k) and ``time`` (n_frames,), with the
@@ -57,12 +56,18 @@ def run(ctx: StageContext) -> None:
         return fit_neural(ctx, mc)
     assign = read_json(ctx.inputs["split"])["assignment"]
     train_ids = [k for k, v in assign.items() if v == "train"]
-    recs = read_recordings(ctx.inputs["recordings"], train_ids)
     features = mc["features"]
-    X = stack_frames(recs, features)
-    n_unmeasured = count_unmeasured(recs, features)
-    units = recs[0].units.value
-    model = PosturalSynergies(standardize=mc["standardize"]).fit(X)
+    # out of core: each training recording's moments as a task, reduced in a tree; memory of one
+    # recording plus d x d however large the corpus (equal to the PCA of the stacked frames)
+    store = ctx.inputs["recordings"]
+    parts, failures = ctx.map(recording_moments, [(store, rid, features) for rid in train_ids],
+                              desc="moments", labels=train_ids)
+    raise_or_quarantine(failures, "fail")
+    moments = Moments.reduce([m for m in parts if m is not None])
+    first = next(iter_recordings(store, train_ids[:1]))
+    units = first.units.value
+    model = PosturalSynergies(standardize=mc["standardize"]).fit_moments(moments)
+    n_unmeasured, n_frames = moments.n_unmeasured, moments.n
     if mc["n_synergies"] == "auto":
         k = n_for_variance(model.explained_variance_ratio_, mc["variance_threshold"])
     else:
@@ -70,7 +75,7 @@ def run(ctx: StageContext) -> None:
         if k < int(mc["n_synergies"]):
             ctx.note(f"n_synergies {mc['n_synergies']} asked for, but there are only {k} "
                      "features: using all of them")
-    joints = list(recs[0].joint_names)
+    joints = list(first.joint_names)
     nj = len(joints)
     lo, hi = read_limits(ctx.inputs["limits"], joints)
     # min / max configuration (seed 003, 3.2), on the posture part of each synergy
@@ -83,7 +88,7 @@ def run(ctx: StageContext) -> None:
              explained_variance_ratio=model.explained_variance_ratio_, n_synergies=k,
              n_joints=nj, features=features, feature_names=np.array(names),
              synergy_ranges=ranges, limits_lo=lo, limits_hi=hi,
-             n_train_frames=X.shape[0], n_train_recordings=len(recs), units=units)
+             n_train_frames=n_frames, n_train_recordings=len(train_ids), units=units)
     minmax = [{"synergy": i + 1, "alpha_min": float(a), "alpha_max": float(b),
                "min_configuration": lo_conf[i].tolist(), "max_configuration": hi_conf[i].tolist()}
               for i, (a, b) in enumerate(ranges)]  # non-finite values are written as null
@@ -106,13 +111,20 @@ def run(ctx: StageContext) -> None:
         "reconstruction": "x = mean + scale * (components^T @ alpha); "
                           "alpha = components @ ((x - mean) / scale)  (rows orthonormal)",
         "synergy_ranges": minmax,
-        "n_train_recordings": len(recs),
-        "n_train_frames": int(X.shape[0]),
+        "n_train_recordings": len(train_ids),
+        "n_train_frames": int(n_frames),
         "velocity_included": features == POSTURE_VELOCITY,
     })
     if n_unmeasured:
         ctx.note(f"{n_unmeasured} training frame(s) with unmeasured values (NaN) left out")
     write_coefficients(ctx.out / "coefficients.h5", model, k, features, assign,
-                       read_recordings(ctx.inputs["recordings"], list(assign)))
+                       iter_recordings(ctx.inputs["recordings"], list(assign)))
     ctx.note(f"{k} synergies explain {100 * model.explained_variance_ratio_[:k].sum():.1f} % "
-             f"of the training variance ({X.shape[0]} frames)")
+             f"of the training variance ({n_frames} frames)")
+
+
+def recording_moments(item: tuple[Path, str, str]) -> Moments:
+    """The PCA moments of one recording's feature frames (a task: reads only that recording)."""
+    store, rid, features = item
+    rec = next(iter_recordings(store, [rid]))
+    return Moments.of(frames_from_recording(rec, features))

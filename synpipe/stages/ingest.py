@@ -164,6 +164,45 @@ def unused_files(listing: Any, labels: list[str], results: list[Any], used: set[
     return ignored, sorted(problems, key=lambda q: q["item"])
 
 
+def item_keys(root_name: str, labels: list[str], tree: dict[str, str] | None) -> list[str] | None:
+    """A content key per raw file, for the per-file cache: its path (the recording id comes from
+    it), its bytes and those of the files beside it that its reader may read too (an annotation
+    ``<stem>_annot.txt``: every file of the folder whose name starts like it; a ROS 2 bag: every
+    file of its folder).  None when the hashes are not known (the cache is then not used)."""
+    if tree is None:
+        return None
+    import bisect
+    import json
+
+    by_dir: dict[str, list[str]] = {}
+    for rel in tree:
+        d, _, name = rel.rpartition("/")
+        by_dir.setdefault(d, []).append(name)
+    for names in by_dir.values():
+        names.sort()
+    keys = []
+    for rel in labels:
+        d, _, name = rel.rpartition("/")
+        names = by_dir.get(d, [])
+        prefix = "" if name == "metadata.yaml" else name.split(".")[0]
+        lo = bisect.bisect_left(names, prefix)
+        hi = bisect.bisect_left(names, prefix + "\U0010ffff")
+        near = {n: tree[f"{d}/{n}" if d else n] for n in names[lo:hi]}
+        keys.append(json.dumps([root_name, rel, tree.get(rel), near], sort_keys=True))
+    return keys
+
+
+def files_read(result: tuple[list[Recording], str], root: Path) -> set[Path]:
+    """The files outside the raw file itself that its recordings were made from: the calibrations
+    they name and their annotation files (checked by hash before a cached result is reused)."""
+    recs, _ = result
+    out = calibration_paths(recs, root)
+    for rec in recs:
+        if rec.meta.get("annotation_file"):
+            out.add((root.parent / rec.meta["source_file"]).parent / rec.meta["annotation_file"])
+    return out
+
+
 def run(ctx: StageContext) -> None:
     listing = ctx.raw_listings["raw"]
     root, files = listing.root, listing.files
@@ -172,7 +211,9 @@ def run(ctx: StageContext) -> None:
     reader = partial(read_file, root=root, fmt=None if fmt == "auto" else fmt,
                      joints=ctx.param("joints"), options=ctx.param("reader_options"))
     labels = [str(f.relative_to(root)) for f in files]
-    results, failures = ctx.map(reader, files, desc="reading", labels=labels)
+    results, failures = ctx.map(reader, files, desc="reading", labels=labels,
+                                keys=item_keys(root.name, labels, ctx.input_hashes.get("raw")),
+                                deps=lambda r: files_read(r, root))
     raise_or_quarantine(failures, on_error)
     recs = [rec for r in results if r for rec in r[0]]
     cal_files = calibration_paths(recs, root)  # those the recordings name themselves

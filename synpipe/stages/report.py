@@ -11,15 +11,17 @@ import h5py
 import numpy as np
 import pandas as pd
 
-from synpipe.engine.context import StageContext
+from synpipe.engine.context import StageContext, raise_or_quarantine
 from synpipe.errors import StageError
 from synpipe.io.glove import CYBERGLOVE_SENSORS
 from synpipe.report.figures import (
     alignment_figure,
+    deferred_saves,
     error_figure,
     joint_map_frame_figure,
     manipulation_figure,
     mfpca_figure,
+    render_figure,
     retarget_frame_figure,
     synergy_bars_figure,
     trajectory_figure,
@@ -80,6 +82,20 @@ def read_aligned(path: Path) -> dict[str, Any]:
 
 
 def run(ctx: StageContext) -> None:
+    with deferred_saves() as pending:
+        _run(ctx, pending)
+
+
+def _render_figures(ctx: StageContext, pending: list[tuple[bytes, str, int]]) -> None:
+    """Draw the collected figures at once, as a map over the executor's workers."""
+    items = list(pending)
+    pending.clear()
+    _, failures = ctx.map(render_figure, items, desc="figures",
+                          labels=[Path(p).name for _, p, _ in items])
+    raise_or_quarantine(failures, "fail")
+
+
+def _run(ctx: StageContext, pending: list[tuple[bytes, str, int]]) -> None:
     colors, dpi, title = ctx.cosmetic["colors"], ctx.cosmetic["dpi"], ctx.cosmetic["title"]
     parts = [pd.read_parquet(p) for _, p in ctx.inputs["metrics"]]
     if not parts and not ctx.inputs.get("dropped"):
@@ -259,6 +275,7 @@ def run(ctx: StageContext) -> None:
          "length over the straight joint-space distance (1 = straight). Rows in", smooth, "metrics.parquet"),
         *prim_tables,
     ]
+    _render_figures(ctx, pending)
     (ctx.out / "index.html").write_text(render_index(
         title=title, name=ctx.param("name"), headline=head, figures=figures, retarget=retarget,
         aligned=aligned, generated=generated, tables=extra,

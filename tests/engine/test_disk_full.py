@@ -64,8 +64,10 @@ def disk(tmp_path_factory: pytest.TempPathFactory, small_demo_corpus: Path) -> I
 
 
 def _used(folder: Path) -> int:
-    """Bytes the files under ``folder`` take on the tmpfs (whole pages)."""
-    return sum(p.stat().st_blocks * 512 for p in folder.rglob("*") if p.is_file())
+    """Bytes the files under ``folder`` take on the tmpfs (whole pages; a file with several names,
+    hard links of the cache's shared blobs, counted once)."""
+    inodes = {p.stat().st_ino: p.stat().st_blocks * 512 for p in folder.rglob("*") if p.is_file()}
+    return sum(inodes.values())
 
 
 def _fill(point: Path, leave: int) -> None:

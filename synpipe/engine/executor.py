@@ -1,0 +1,404 @@
+"""Where stage instances run: in this process (``serial``) or as tasks on a Dask cluster.
+
+The runner (:mod:`synpipe.engine.runner`) keeps the cache logic: it computes every
+instance's key on the client, serves what the store has, and hands each instance that
+must be computed to an executor as one :class:`InstanceTask`.  The task runs the stage
+module, commits its outputs to the content-addressed store (write to tmp, manifest last,
+rename: :meth:`synpipe.engine.store.Store.commit`) and returns an :class:`InstanceResult`.
+Instances whose upstream results are known run at the same time; the per-recording
+``StageContext.map`` of a task running on Dask becomes tasks of the same cluster
+(``worker_client``), so one slow dataset does not hold up the others.
+
+Why a client-side loop and not one ``dask.delayed`` graph of the whole pipeline: an
+instance's cache key contains the hashes of its upstream outputs, which exist only once
+they ran; a cached instance must not be sent anywhere; and ``on_error: skip`` drops an
+instance and its downstream while the rest go on.  The loop submits an instance as soon
+as its key can be computed, so the cluster sees the same parallelism as a static graph.
+
+This module is not imported by any stage, so it is not part of any cache key: how a
+result was computed does not change what it is.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import datetime as _dt
+import importlib
+import io
+import json
+import os
+import shutil
+import socket
+import threading
+import time
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+
+from synpipe.errors import ConfigError, SynpipeError
+
+#: environment variables naming the executor and an existing scheduler
+ENV_EXECUTOR = "SYNPIPE_EXECUTOR"
+ENV_SCHEDULER = "SYNPIPE_SCHEDULER"
+EXECUTORS = ("dask", "serial")
+#: the file of a cache entry that lists the per-item results it was made of
+ITEM_LIST = "_items.json"
+#: the embedded cluster listens here only: a Dask scheduler runs whatever its clients send
+LOCALHOST = "127.0.0.1"
+
+
+@dataclasses.dataclass(frozen=True)
+class InstanceTask:
+    """Everything a worker needs to compute one stage instance (picklable)."""
+
+    id: str
+    module: str
+    outputs: tuple[str, ...]
+    vars: dict[str, str]
+    inputs: dict[str, Any]
+    raw_listings: dict[str, Any]
+    params: dict[str, Any]
+    cosmetic: dict[str, Any]
+    store_root: Path
+    key: str
+    jobs: int
+    #: hash of the stage's name, code and params: the per-item cache's salt
+    item_salt: str = ""
+    #: the hashes of the declared inputs, as in the cache key
+    input_hashes: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+
+@dataclasses.dataclass(frozen=True)
+class InstanceResult:
+    """What a task hands back: the committed entry and where and when it ran."""
+
+    id: str
+    key: str
+    files: dict[str, dict[str, object]]
+    extra_inputs: dict[str, str]
+    where: str
+    started: float  # epoch seconds
+    ended: float
+    output: str = ""  # what the stage printed, when it ran away from the terminal
+    cpu_s: float = 0.0
+    reuse: str = ""  # "(n computed, m reused)" of a stage with a per-item cache
+
+    @property
+    def seconds(self) -> float:
+        return self.ended - self.started
+
+
+def _stamp(t: float) -> str:
+    return _dt.datetime.fromtimestamp(t, _dt.UTC).isoformat(timespec="milliseconds")
+
+
+def timeline_record(res: InstanceResult, run_started: float) -> dict[str, Any]:
+    """The lock file's record of where and when an instance ran (``synpipe status --timeline``).
+
+    ``cpu_s``: CPU seconds of the process that ran the instance while it ran (its
+    per-recording tasks on other workers are not in it).
+    """
+    return {"run": _stamp(run_started), "where": res.where, "started": _stamp(res.started),
+            "ended": _stamp(res.ended), "seconds": round(res.seconds, 3), "cpu_s": round(res.cpu_s, 3)}
+
+
+def run_instance(task: InstanceTask, *, console: Console | None = None,
+                 mapper: Callable[..., Any] | None = None, where: str = "local") -> InstanceResult:
+    """Compute one instance and commit it to the store; runs on a worker or in this process.
+
+    ``console``: where the stage prints (None: recorded and returned in the result, as on a
+    worker, whose output nobody reads).  ``mapper``: how ``ctx.map`` runs its items (None:
+    the context's own process pool).
+    """
+    from synpipe.engine.context import ITEMS, ItemCache, StageContext
+    from synpipe.engine.hashing import hash_file
+    from synpipe.engine.store import Store
+    from synpipe.fsutil import STORAGE_ERRNOS, at_path
+
+    store = Store(task.store_root)
+    buffer = None
+    if console is None:
+        buffer = io.StringIO()
+        console = Console(file=buffer, width=120, force_terminal=False, no_color=True)
+    started, cpu0 = time.time(), time.process_time()
+    tmp = store.new_tmp(task.key)
+    try:
+        ctx = StageContext(instance=task.id, vars=task.vars, inputs=task.inputs,
+                           raw_files={n: (li.root, li.files) for n, li in task.raw_listings.items()},
+                           raw_listings=task.raw_listings, params=task.params,
+                           cosmetic=task.cosmetic, out=tmp, jobs=task.jobs, console=console,
+                           mapper=mapper, input_hashes=task.input_hashes,
+                           item_cache=ItemCache(task.store_root / ITEMS, task.item_salt)
+                           if task.item_salt else None)
+        module = importlib.import_module(task.module)
+        module.run(ctx)
+        if ctx.item_keys:  # which per-item results this entry was made of (synpipe gc keeps them)
+            (tmp / ITEM_LIST).write_text(json.dumps(sorted(set(ctx.item_keys)), indent=0) + "\n")
+        for name in task.outputs:
+            p = tmp / name.rstrip("/")
+            if not (p.is_dir() if name.endswith("/") else p.is_file()):
+                raise RuntimeError(f"stage {task.id} did not write its output {name}")
+        extra = {str(p): hash_file(p) for p in sorted(ctx.extra_inputs) if p.is_file()}
+        entry = store.commit(task.key, tmp, extra)
+    except OSError as exc:
+        # a full disk or an unwritable cache inside a stage: the user's to fix, named by
+        # the cache folder when the writer did not say which file (write, fsync, h5py)
+        if exc.errno in STORAGE_ERRNOS:
+            raise at_path(exc, task.store_root) from None
+        raise
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return InstanceResult(id=task.id, key=task.key, files=entry.files,
+                          extra_inputs=entry.extra_inputs, where=where, started=started,
+                          ended=time.time(), output=buffer.getvalue() if buffer else "",
+                          cpu_s=time.process_time() - cpu0, reuse=ctx.reuse_line)
+
+
+# -- executors --------------------------------------------------------------------------------
+class Executor:
+    """Runs :class:`InstanceTask` s; :meth:`wait` returns finished ones as (task id, result or error)."""
+
+    name = "?"
+    workers = 1
+
+    def submit(self, task: InstanceTask) -> None:
+        raise NotImplementedError
+
+    def wait(self) -> list[tuple[str, InstanceResult | BaseException]]:
+        raise NotImplementedError
+
+    @property
+    def busy(self) -> bool:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        """Release the cluster (a no-op for the serial executor)."""
+
+
+class SerialExecutor(Executor):
+    """One instance at a time, in this process; ``ctx.map`` on a local process pool.
+
+    For debugging (a breakpoint in a stage works) and as the baseline of ``make bench``.
+    """
+
+    name = "serial"
+
+    def __init__(self, console: Console) -> None:
+        self.console = console
+        self.queue: list[InstanceTask] = []
+
+    def submit(self, task: InstanceTask) -> None:
+        self.queue.append(task)
+
+    @property
+    def busy(self) -> bool:
+        return bool(self.queue)
+
+    def wait(self) -> list[tuple[str, InstanceResult | BaseException]]:
+        task = self.queue.pop(0)
+        try:
+            return [(task.id, run_instance(task, console=self.console,
+                                           where=f"{socket.gethostname()} pid {os.getpid()}"))]
+        except SynpipeError as exc:
+            return [(task.id, exc)]
+
+
+def _map_chunk(fn: Callable[[Any], Any], items: Sequence[Any]) -> list[tuple[bool, Any]]:
+    from synpipe.engine.context import call_item
+
+    with _one_thread():
+        return [call_item(fn, it) for it in items]
+
+
+@contextlib.contextmanager
+def _one_thread() -> Iterator[None]:
+    """One BLAS / OpenMP / torch thread in this task (a worker process runs one task at a time:
+    two processes of two OpenBLAS threads each made the standardised PCA 8x slower)."""
+    from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
+
+    with threadpool_limits(limits=1):
+        yield
+
+
+_SECEDED = threading.local()
+
+
+def dask_map(fn: Callable[[Any], Any], items: Sequence[Any]) -> list[tuple[bool, Any]]:
+    """``ctx.map`` inside a task on a Dask worker: the items as tasks of the same cluster.
+
+    The items go in chunks (a few per worker) because a task costs the scheduler about a
+    millisecond and a recording's work is often less; they have a higher priority than any
+    instance still waiting for a worker, so what has started finishes first.  The calling task
+    secedes from its worker's pool for good (Dask's pattern for a task that waits on others):
+    it frees its slot for the chunks, and it does not ``rejoin``, which would wait for the next
+    task of that worker to end (a two-minute network fit made a PCA fit wait 40 s).  The
+    worker runs one thread more than its slots until the task ends.
+    """
+    from distributed import get_client, secede
+
+    if not items:
+        return []
+    client = get_client()
+    n_workers = max(1, sum(client.nthreads().values()))
+    size = max(1, -(-len(items) // (n_workers * 4)))
+    chunks = [list(items[i:i + size]) for i in range(0, len(items), size)]
+    futures = client.map(_map_chunk, [fn] * len(chunks), chunks, pure=False, priority=100)
+    if not getattr(_SECEDED, "done", False):
+        secede()
+        _SECEDED.done = True
+    out: list[tuple[bool, Any]] = []
+    for part in client.gather(futures):
+        out.extend(part)
+    return out
+
+
+def _dask_task(task: InstanceTask) -> InstanceResult:
+    """The function a Dask worker runs for one instance."""
+    from distributed import get_worker
+
+    _SECEDED.done = False  # a thread of the worker's pool (a seceded one never runs another task)
+    with _one_thread():
+        return run_instance(task, console=None, mapper=dask_map, where=get_worker().address)
+
+
+def _check_worker(paths: list[str], cache: str) -> str | None:
+    """On a worker: None when it can read every raw folder and write the cache, else why not."""
+    for p in paths:
+        if not os.path.isdir(p) or not os.access(p, os.R_OK | os.X_OK):
+            return f"cannot read the raw folder {p}"
+    probe = Path(cache) / "tmp"
+    try:
+        probe.mkdir(parents=True, exist_ok=True)
+        f = probe / f".probe.{socket.gethostname()}.{os.getpid()}"
+        f.write_bytes(b"synpipe")
+        f.unlink()
+    except OSError as exc:
+        return f"cannot write the cache {cache} ({os.strerror(exc.errno or 0).lower()})"
+    return None
+
+
+def _die_with_parent() -> None:
+    """On an embedded worker: end with the process that started it (the fork server, which
+    ends with the client; or the client itself where workers are spawned)."""
+    from synpipe.engine.context import die_with_parent
+
+    die_with_parent(os.getppid())
+
+
+class DaskExecutor(Executor):
+    """Instances as tasks on a ``distributed.Client``: an embedded ``LocalCluster`` or a scheduler."""
+
+    name = "dask"
+
+    def __init__(self, console: Console, *, jobs: int, scheduler: str | None = None,
+                 security: Any = None, check: tuple[list[Path], Path] | None = None) -> None:
+        import logging
+
+        from distributed import Client, LocalCluster
+
+        self.console = console
+        self.futures: dict[Any, str] = {}
+        self._done: Any = None  # distributed.as_completed over the submitted futures
+        self.cluster = None
+        if scheduler is None:
+            # processes, one thread each (torch and BLAS are not thread-safe to share, and the
+            # GIL); scheduler, nannies, workers on 127.0.0.1 only; no dashboard.  Workers are
+            # spawned (Dask's default): a fork server that imports numpy, scipy, h5py, pandas and
+            # matplotlib once took 8.3 s to start against 3.4 s, on 2 cores (the spawned workers
+            # import in parallel, and only what their tasks need)
+            # (the scheduler always runs an HTTP server: on a free port of 127.0.0.1, serving nothing)
+            import dask
+
+            with dask.config.set({"distributed.scheduler.http.routes": []}):
+                self.cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
+                                            host=LOCALHOST, dashboard_address=f"{LOCALHOST}:0",
+                                            scheduler_kwargs={"dashboard": False},
+                                            silence_logs=logging.ERROR)
+            self.client = Client(self.cluster, set_as_default=False)
+            # a worker of a killed run must not live on (the nanny's pipe covers most cases;
+            # this covers a nanny that is killed with the client)
+            self.client.run(_die_with_parent)
+            self.where = "embedded cluster"
+        else:
+            try:
+                self.client = Client(scheduler, security=security, timeout="20s",
+                                     set_as_default=False)
+            except (OSError, TimeoutError) as exc:
+                raise ConfigError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+            self.where = scheduler
+        self.workers = max(1, sum(self.client.nthreads().values()))
+        if check is not None and scheduler is not None:
+            self._check(*check)
+
+    def _check(self, raw: list[Path], cache: Path) -> None:
+        if not self.client.nthreads():
+            raise ConfigError(f"{self.where}: the scheduler has no workers")
+        answers = self.client.run(_check_worker, [str(p) for p in raw], str(cache))
+        bad = {addr: why for addr, why in answers.items() if why}
+        if bad:
+            addr, why = sorted(bad.items())[0]
+            more = f" (and {len(bad) - 1} more worker(s))" if len(bad) > 1 else ""
+            raise ConfigError(f"worker {addr}: {why}{more}; the workspace must be on a path "
+                              "every worker sees (say NFS)")
+
+    def submit(self, task: InstanceTask) -> None:
+        # pure=False: the cache decides what is reused, not Dask's key of the arguments
+        fut = self.client.submit(_dask_task, task, pure=False, key=f"synpipe-{task.id}-{task.key[:12]}")
+        self.futures[fut] = task.id
+        if self._done is None:
+            from distributed import as_completed
+
+            self._done = as_completed([fut], loop=self.client.loop)
+        else:
+            self._done.add(fut)
+
+    @property
+    def busy(self) -> bool:
+        return bool(self.futures)
+
+    def wait(self) -> list[tuple[str, InstanceResult | BaseException]]:
+        assert self._done is not None
+        done = [next(self._done)]
+        done += self._done.next_batch(block=False) if self._done.has_ready() else []
+        out: list[tuple[str, InstanceResult | BaseException]] = []
+        for fut in done:
+            tid = self.futures.pop(fut)
+            try:
+                out.append((tid, fut.result()))
+            except SynpipeError as exc:
+                out.append((tid, exc))
+            except OSError as exc:
+                out.append((tid, exc))
+        return out
+
+    def close(self) -> None:
+        for fut in self.futures:
+            fut.cancel()
+        self.futures.clear()
+        with contextlib.suppress(Exception):
+            self.client.close()
+        if self.cluster is not None:
+            with contextlib.suppress(Exception):
+                self.cluster.close()
+
+
+def resolve_executor(name: str | None) -> str:
+    """``name`` checked; None is the default, dask."""
+    name = name or "dask"
+    if name not in EXECUTORS:
+        raise ConfigError(f"--executor: expected one of {', '.join(EXECUTORS)}, got {name!r}")
+    return name
+
+
+def security_from(tls: Any) -> Any:
+    """Dask's security settings for a ``tls://`` scheduler (None without certificates)."""
+    if tls is None:
+        return None
+    from distributed.security import Security
+
+    return Security(tls_ca_file=str(tls.ca_file), tls_client_cert=str(tls.cert),
+                    tls_client_key=str(tls.key), require_encryption=True)

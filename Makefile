@@ -28,7 +28,7 @@ demo: $(STAMP)
 ## test: the whole test suite, on two workers (a test file stays on one worker: the end-to-end
 ## demo run of tests/test_pipeline_e2e.py is built once)
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n 2 --dist loadfile
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile --durations=15
 
 ## tables: regenerate tests/expected/ from the small demo corpus (review the diff)
 tables: $(STAMP)

@@ -147,6 +147,7 @@ def _run(target: str | None, *, config: Path, workspace: Path, raw: Path | None 
          on_error: OnError | None = None, jobs: int | None = None, no_wait: bool = False,
          without: list[str] | None = None, strict: bool = False, executor: str | None = None,
          scheduler: str | None = None) -> None:
+    from synpipe.config import SCHEDULER_SCHEMES
     from synpipe.engine.executor import resolve_executor
     from synpipe.engine.runner import Pipeline, Workspace
 
@@ -155,6 +156,8 @@ def _run(target: str | None, *, config: Path, workspace: Path, raw: Path | None 
         ws = Workspace(workspace, console=console)
         if executor is not None:
             resolve_executor(executor)  # refused before anything is read
+        if scheduler is not None and not scheduler.startswith(SCHEDULER_SCHEMES):
+            raise ConfigError(f"--scheduler: expected an address such as tcp://HOST:8786, got {scheduler!r}")
         t0 = time.perf_counter()
         with ws.exclusive(wait=not no_wait):
             pipe = Pipeline(cfg, ws, executor=executor, scheduler=scheduler)
@@ -422,19 +425,18 @@ def _timeline(name: str, run: str | None, rows: list[dict[str, Any]], width: int
     span = max((b - t0).total_seconds() for _, b in t) or 1.0
     busy = sum(float(r["seconds"]) for r in rows)
     console.print(f"pipeline {name}: the run of {run}; {len(rows)} instance(s) ran (the others came "
-                  "from the cache)", markup=False)
+                  "from the cache)", markup=False, soft_wrap=True)
     w = max(len(r["id"]) for r in rows)
     console.print(f"{'instance':<{w}}  {'start':>7}  {'s':>7}  {'cpu s':>6}  {'':<{width}}  where",
-                  markup=False)
+                  markup=False, soft_wrap=True)
     for r, (a, b) in zip(rows, t, strict=True):
         lo = int((a - t0).total_seconds() / span * width)
         hi = min(width, max(lo + 1, int(round((b - t0).total_seconds() / span * width))))
         bar = (" " * lo + "#" * (hi - lo)).ljust(width)
         console.print(f"{r['id']:<{w}}  {(a - t0).total_seconds():7.1f}  {float(r['seconds']):7.1f}  "
-                      f"{float(r.get('cpu_s', 0.0)):6.1f}  {bar}  {r['where']}", markup=False,
-                      soft_wrap=True)
+                      f"{float(r.get('cpu_s', 0.0)):6.1f}  {bar}  {r['where']}", markup=False, soft_wrap=True)
     console.print(f"wall {span:.1f} s, sum of instance times {busy:.1f} s: {busy / span:.2f} instances "
-                  "at once on average", markup=False)
+                  "at once on average", markup=False, soft_wrap=True)
 
 
 @app.command()

@@ -364,6 +364,10 @@ class QualityConfig(_Strict):
         return lim
 
 
+#: the address forms of a dask scheduler
+SCHEDULER_SCHEMES = ("tcp://", "tls://", "ucx://")
+
+
 class TlsConfig(_Strict):
     """Certificates for a ``tls://`` scheduler (Dask's security settings, client side)."""
 
@@ -386,7 +390,7 @@ class ExecutionConfig(_Strict):
     @field_validator("scheduler")
     @classmethod
     def _scheduler(cls, v: str | None) -> str | None:
-        if v is not None and not v.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
+        if v is not None and not v.startswith(SCHEDULER_SCHEMES):
             raise ValueError(f"expected an address such as tcp://HOST:8786, got {v!r}")
         return v
 

@@ -278,3 +278,16 @@ def test_unwritable_workspace_is_one_line(ws: Path, tmp_path: Path) -> None:
     assert r.exit_code == 1, r.output
     (line,) = error_lines(r)
     assert line == f"error: {ro / 'data'}: permission denied"
+
+
+@pytest.mark.parametrize(("option", "expected"), [
+    (["--executor", "threads"], "error: --executor: expected one of dask, serial, got 'threads'"),
+    (["--scheduler", "head-node:8786"],
+     "error: --scheduler: expected an address such as tcp://HOST:8786, got 'head-node:8786'"),
+])
+def test_bad_executor_options_are_one_line(tmp_path: Path, option: list[str], expected: str) -> None:
+    r = CliRunner().invoke(app, ["run", "--config", str(REPO / "configs/demo.yaml"), "-C", str(tmp_path),
+                                 *option])
+    assert r.exit_code == 1, r.output
+    assert error_lines(r) == [expected]
+    assert not (tmp_path / "data").exists()  # refused before anything was read or written

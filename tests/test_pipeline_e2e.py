@@ -225,6 +225,42 @@ def test_fit_keeps_synergy_coefficients_of_every_recording(demo_ws: Path) -> Non
     assert posture.shape == (alpha.shape[0], 22) and np.isfinite(posture).all()
 
 
+def test_out_of_core_pca_equals_in_memory_pca_on_every_demo_dataset(demo_ws: Path) -> None:
+    """fit's PCA comes from per-recording moments reduced in a tree; on every PCA model of the
+    demo it equals scikit-learn's PCA of the stacked training frames (our fit) to 1e-10."""
+    import numpy as np
+
+    from synpipe.core.features import stack_frames
+    from synpipe.core.pca import PosturalSynergies
+    from synpipe.io.store import read_recordings
+
+    stages = yaml.safe_load((demo_ws / "data/processed/locks/demo.lock.yaml").read_text())["stages"]
+
+    def entry(inst: str) -> Path:
+        return demo_ws / "data/processed/objects" / stages[inst]["key"][:2] / stages[inst]["key"]
+
+    checked = []
+    for inst, rec in stages.items():
+        if not inst.startswith("fit:"):
+            continue
+        with np.load(entry(inst) / "model.npz") as z:
+            if "kind" in z.files and str(z["kind"]) != "pca":
+                continue
+            got = {k: z[k] for k in ("mean", "scale", "components", "explained_variance",
+                                     "explained_variance_ratio")}
+            features, standardize = str(z["features"]), bool(np.any(z["scale"] != 1))
+        (store,) = rec["inputs"]["recordings"]
+        (split,) = rec["inputs"]["split"]
+        assign = json.loads((entry(split) / "split.json").read_text())["assignment"]
+        recs = read_recordings(entry(store) / "recordings.h5", [k for k, v in assign.items() if v == "train"])
+        ref = PosturalSynergies(standardize=standardize).fit(stack_frames(recs, features))
+        for name, value in got.items():
+            np.testing.assert_allclose(value, getattr(ref, f"{name}_"), rtol=0, atol=1e-10,
+                                       err_msg=f"{inst} {name}")
+        checked.append(inst)
+    assert len(checked) >= 8, checked  # every dataset's pca_pos / pca_posvel
+
+
 def test_latent_spaces_report_table2_sweep_and_smoothness(demo_ws: Path) -> None:
     import numpy as np
 

@@ -246,7 +246,10 @@ def dask_map(fn: Callable[[Any], Any], items: Sequence[Any]) -> list[tuple[bool,
     n_workers = max(1, sum(client.nthreads().values()))
     size = max(1, -(-len(items) // (n_workers * 4)))
     chunks = [list(items[i:i + size]) for i in range(0, len(items), size)]
-    futures = client.map(_map_chunk, [fn] * len(chunks), chunks, pure=False, priority=100)
+    # the items (recordings, pickled figures: megabytes) go to the workers directly, not
+    # through the scheduler inside the task graph
+    data = client.scatter(chunks, hash=False)
+    futures = client.map(_map_chunk, [fn] * len(chunks), data, pure=False, priority=100)
     if not getattr(_SECEDED, "done", False):
         secede()
         _SECEDED.done = True

@@ -24,6 +24,7 @@ from synpipe.engine.context import ITEMS
 from synpipe.engine.executor import (
     ENV_EXECUTOR,
     ENV_SCHEDULER,
+    ITEM_LIST,
     DaskExecutor,
     Executor,
     InstanceResult,
@@ -430,6 +431,11 @@ class Pipeline:
             "code": closure,
             "outputs": entry.output_hashes,
         }
+        if ITEM_LIST in entry.files:  # the per-recording results it was made of
+            try:
+                record["items"] = json.loads(entry.file(ITEM_LIST).read_text())
+            except (OSError, ValueError):
+                pass
         prev = self.lock.get(inst.id) or {}
         if ran is not None:  # where and when it ran (synpipe status --timeline)
             record["ran"] = ran

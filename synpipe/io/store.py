@@ -121,6 +121,14 @@ def read_recordings(path: Path, ids: Iterable[str] | None = None) -> list[Record
     return list(iter_recordings(path, ids))
 
 
+def frame_counts(path: Path, ids: Iterable[str] | None = None) -> dict[str, tuple[int, int]]:
+    """(n_frames, n_joints) of every (or the named) recording, from the shapes alone."""
+    with h5py.File(path, "r") as f:
+        grp = f["recordings"]
+        names = list(grp.keys()) if ids is None else list(ids)
+        return {n: tuple(int(x) for x in grp[n]["values"].shape) for n in names}  # type: ignore[misc]
+
+
 def iter_recordings(path: Path, ids: Iterable[str] | None = None) -> Iterator[Recording]:
     """The recordings of a store file one at a time (memory of one recording), in stored order."""
     try:

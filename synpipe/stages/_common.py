@@ -68,3 +68,31 @@ def read_limits(path: Path, joint_names: Sequence[str] | None = None) -> tuple[n
                          f"{', '.join(list(index)[:6])}{' ...' if len(index) > 6 else ''}")
     idx = [index[n] for n in joint_names]
     return lo[idx], hi[idx]
+
+
+def available_memory() -> int:
+    """Bytes of memory this process could still get (the kernel's MemAvailable), or 0 if unknown."""
+    try:
+        import psutil  # type: ignore[import-untyped]  # a dependency of dask.distributed
+
+        return int(psutil.virtual_memory().available)
+    except (ImportError, OSError):  # pragma: no cover - psutil comes with distributed
+        return 0
+
+
+def check_memory(ctx: Any, what: str, need: int, *, available: int | None = None) -> None:
+    """Say how much memory a fit that needs all its frames at once will take, before it starts,
+    and stop with a message naming the dataset when the machine does not have it.
+
+    ``need`` is an estimate (the arrays the fit holds, a factor for its working copies); it is
+    printed beside what is available so a user can judge it.
+    """
+    have = available_memory() if available is None else available
+    mb = need / 1e6
+    where = f"{ctx.vars.get('dataset', '')}/{ctx.vars.get('model', '')}".strip("/")
+    if have and need > have:
+        raise StageError(f"{where}: expected about {mb:,.0f} MB of memory for {what}, got "
+                         f"{have / 1e6:,.0f} MB available on this machine; fit it on a machine "
+                         "with more (--scheduler), or leave recordings out (.synpipeignore)")
+    ctx.note(f"{what}: about {mb:,.0f} MB of memory"
+             + (f" ({have / 1e6:,.0f} MB available)" if have else ""))

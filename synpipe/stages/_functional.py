@@ -19,7 +19,7 @@ from synpipe.core.pca import n_for_variance
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
 from synpipe.io.store import create_h5
-from synpipe.stages._common import read_json, write_json
+from synpipe.stages._common import check_memory, read_json, write_json
 from synpipe.stages._metrics import metrics_frame
 
 
@@ -38,7 +38,13 @@ def _rows(X: np.ndarray, ids: list[str], assign: dict[str, str], split: str) -> 
 
 def fit_mfpca(ctx: StageContext, mc: dict[str, Any]) -> None:
     ds, model_name = ctx.vars["dataset"], ctx.vars["model"]
-    X, ids, joints = read_tensor(ctx.inputs.get("aligned"), ds)
+    aligned = ctx.inputs.get("aligned")
+    if aligned is not None:  # the whole aligned tensor at once: its size, and the covariance's
+        with h5py.File(aligned, "r") as f:
+            n, t, j = f["X"].shape
+        check_memory(ctx, f"MFPCA of {n} aligned motions ({t} samples x {j} joints)",
+                     n * t * j * 8 * 4 + (t * j) ** 2 * 8 * 3)
+    X, ids, joints = read_tensor(aligned, ds)
     assign = read_json(ctx.inputs["split"])["assignment"]
     Xtr, train_ids = _rows(X, ids, assign, "train")
     # every component is kept (the error curves need them); the headline number is the

@@ -30,9 +30,9 @@ from synpipe.demo.hand_model import fingertips_from_glove_angles
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
 from synpipe.io.glove import CYBERGLOVE_SENSORS
-from synpipe.io.store import create_h5, read_recordings
+from synpipe.io.store import create_h5, frame_counts, read_recordings
 from synpipe.recording import Recording, Units
-from synpipe.stages._common import read_json, write_json
+from synpipe.stages._common import check_memory, read_json, write_json
 from synpipe.stages._metrics import metrics_frame
 from synpipe.stages._smoothness import (
     decoded_grid,
@@ -122,8 +122,15 @@ def _frames(recs: list[Recording], features: str) -> tuple[np.ndarray, np.ndarra
 def fit_neural(ctx: StageContext, mc: dict[str, Any]) -> None:
     ds, model_name = ctx.vars["dataset"], ctx.vars["model"]
     assign = read_json(ctx.inputs["split"])["assignment"]
-    recs = read_recordings(ctx.inputs["recordings"], [k for k, v in assign.items() if v == "train"])
+    train = [k for k, v in assign.items() if v == "train"]
     features = mc["features"]
+    # all training frames at once: say how much memory that takes before reading them
+    shapes = frame_counts(ctx.inputs["recordings"], train).values()
+    width = 2 if features == "posture_velocity" else 1
+    # the float64 frames, their measured copy and float32 tensors of them (x 3), the encodings
+    need = sum(n * j * width for n, j in shapes) * 8 * 3 + 300_000_000  # + torch's own
+    check_memory(ctx, f"{mc['kind']} training on {sum(n for n, _ in shapes):,} frames", need)
+    recs = read_recordings(ctx.inputs["recordings"], train)
     X, ok, counts = _frames(recs, features)
     if mc["n_synergies"] == "auto":
         raise StageError(f"{ds}/{model_name}: expected a latent dimension (n_synergies) for a "

@@ -112,3 +112,60 @@ def test_curve_explained_variance_on_training_data_equals_ratio() -> None:
         curve = reconstruction_curve(m, X, n_joints=6)
         np.testing.assert_allclose(curve["cumulative_explained_variance"],
                                    np.cumsum(m.explained_variance_ratio_), rtol=1e-10)
+
+
+# -- out of core: moments per recording, reduced ------------------------------------------------
+def _recordings(seed: int = 3, n: int = 30, d: int = 12) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    mix = rng.normal(size=(d, d)) * np.linspace(2.0, 0.05, d)[:, None]  # well separated variances
+    offset = rng.normal(size=d) * 5.0  # a large mean: raw sums of squares would cancel
+    return [rng.normal(size=(int(rng.integers(2, 400)), d)) @ mix + offset for _ in range(n)]
+
+
+@pytest.mark.parametrize("standardize", [False, True])
+def test_moments_fit_equals_the_fit_of_the_stacked_frames(standardize: bool) -> None:
+    from synpipe.core.pca import Moments
+
+    parts = _recordings()
+    ref = PosturalSynergies(standardize=standardize).fit(np.vstack(parts))
+    moments = Moments.reduce([Moments.of(p) for p in parts])
+    got = PosturalSynergies(standardize=standardize).fit_moments(moments)
+    for name in ("mean_", "scale_", "components_", "explained_variance_", "explained_variance_ratio_"):
+        np.testing.assert_allclose(getattr(got, name), getattr(ref, name), rtol=0, atol=1e-10, err_msg=name)
+
+
+def test_moments_leave_out_unmeasured_frames_and_any_grouping_gives_the_same() -> None:
+    from synpipe.core.pca import Moments
+
+    parts = _recordings(n=9)
+    parts[2] = parts[2].copy()
+    parts[2][[0, 5], 3] = np.nan
+    whole = Moments.of(np.vstack(parts))
+    tree = Moments.reduce([Moments.of(p) for p in parts])
+    chain = Moments.of(parts[0])
+    for p in parts[1:]:
+        chain = chain + Moments.of(p)
+    assert tree.n == whole.n == sum(len(p) for p in parts) - 2
+    assert tree.n_unmeasured == chain.n_unmeasured == 2
+    for m in (tree, chain):
+        np.testing.assert_allclose(m.mean, whole.mean, atol=1e-12)
+        np.testing.assert_allclose(m.scatter, whole.scatter, rtol=1e-11, atol=1e-9)
+    with pytest.raises(StageError, match="at least one recording"):
+        Moments.reduce([])
+
+
+def test_curve_sums_per_recording_add_up_to_the_curve_of_all_frames() -> None:
+    from synpipe.core.pca import CurveSums, reconstruction_curve
+
+    parts = _recordings(n=6)
+    nj = 7  # the first 7 features are postures, the rest velocities
+    model = PosturalSynergies(standardize=True).fit(np.vstack(parts[:3]))
+    total = CurveSums.of(model, parts[3], nj)
+    for p in parts[4:]:
+        total = total + CurveSums.of(model, p, nj)
+    ref = reconstruction_curve(model, np.vstack(parts[3:]), nj)
+    got = total.curve()
+    assert set(got) == set(ref) == {"mse", "error_pct", "cumulative_explained_variance", "mse_velocity"}
+    for k in ref:  # with every synergy kept what is left is rounding (~1e-30): absolute there
+        np.testing.assert_allclose(got[k][:-1], ref[k][:-1], rtol=1e-12, err_msg=k)
+        np.testing.assert_allclose(got[k][-1], ref[k][-1], rtol=0, atol=1e-10, err_msg=k)

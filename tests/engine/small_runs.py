@@ -3,8 +3,13 @@ for the tests that kill runs, fill disks and compare outputs byte for byte."""
 
 from __future__ import annotations
 
+import contextlib
+import os
+import signal
 import subprocess
 import sys
+import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import yaml
@@ -75,3 +80,56 @@ def leftovers(root: Path) -> list[Path]:
     tmp = root / "data/processed/tmp"
     return ([*tmp.iterdir()] if tmp.exists() else []) + [
         p for p in root.rglob(".*") if p.name not in (".run.lock", ".synpipe-report")]
+
+
+def where(root: Path) -> dict[str, str]:
+    """Instance -> the worker that ran it in the last run (the lock file's timeline)."""
+    lock = yaml.safe_load((root / "data/processed/locks/k.lock.yaml").read_text())
+    return {k: v["ran"]["where"] for k, v in lock["stages"].items() if "ran" in v}
+
+
+# -- an existing cluster: a real scheduler and two workers ---------------------------------------
+@contextlib.contextmanager
+def cluster(tmp: Path) -> Iterator[tuple[str, list[subprocess.Popen[bytes]]]]:
+    """``dask scheduler`` and two ``dask worker`` processes on localhost, from the project's venv,
+    each worker in its own working directory; yields (address, worker processes)."""
+    sched_file = tmp / "scheduler.json"
+    common = ["--host", "127.0.0.1", "--no-dashboard"]
+    procs: list[subprocess.Popen[bytes]] = []
+    log = open(tmp / "cluster.log", "wb")  # noqa: SIM115 - closed below
+    try:
+        procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler",
+                                       "--port", "0", "--scheduler-file", str(sched_file), *common],
+                                      stdout=log, stderr=subprocess.STDOUT, start_new_session=True))
+        _wait(sched_file.exists, 60, "the scheduler did not start")
+        workers = []
+        for i in range(2):
+            cwd = tmp / f"worker{i}"
+            cwd.mkdir()
+            w = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", "--scheduler-file",
+                                  str(sched_file), "--nthreads", "1", "--nworkers", "1", *common],
+                                 cwd=cwd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+            procs.append(w)
+            workers.append(w)
+        from distributed import Client
+
+        with Client(scheduler_file=str(sched_file), timeout="60s") as c:
+            c.wait_for_workers(2, timeout=60)
+            address = c.scheduler.address
+        yield address, workers
+    finally:
+        for p in procs:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+        log.close()
+
+
+
+
+def _wait(cond: Callable[[], bool], timeout: float, what: str) -> None:
+    t0 = time.monotonic()
+    while not cond():
+        if time.monotonic() - t0 > timeout:
+            raise TimeoutError(what)
+        time.sleep(0.05)

@@ -6,12 +6,13 @@ import contextlib
 import os
 import signal
 import subprocess
+import threading
 import time
 from pathlib import Path
 
 import pytest
 import yaml
-from small_runs import children, eight_recordings, leftovers, outputs, running, start_k
+from small_runs import children, cluster, eight_recordings, leftovers, outputs, running, start_k, where
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -27,11 +28,11 @@ def start(ws: Path, *extra: str) -> subprocess.Popen[str]:
     return start_k(ws, *extra)
 
 
-def wait_for(cond, timeout: float = 60.0) -> None:
+def wait_for(cond, timeout: float = 60.0, what: str = "") -> None:
     t0 = time.monotonic()
     while not cond():
         if time.monotonic() - t0 > timeout:
-            raise TimeoutError
+            raise TimeoutError(what)
         time.sleep(0.05)
 
 
@@ -168,5 +169,87 @@ def test_kill_9_at_any_moment(tmp_path: Path, small_demo_corpus: Path, ref: Path
     final = start_k(ws)
     out, _ = final.communicate(timeout=300)
     assert final.returncode == 0, out
+    assert outputs(ws) == outputs(ref)
+    assert leftovers(ws) == []
+
+
+# -- the Dask executor: a worker killed mid-task, the client killed with its workers ----------------
+
+@needs_proc
+@pytest.mark.slow
+def test_scheduler_run_matches_embedded_and_survives_a_killed_worker(
+        tmp_path: Path, small_demo_corpus: Path, ref: Path) -> None:
+    """``--scheduler``: both workers run tasks; one is killed with SIGKILL in the middle of the
+    report (figures as tasks): the run finishes and its outputs are byte-identical to an
+    undisturbed serial run's (and so to the embedded cluster's, the next test)."""
+    from distributed import Client
+
+    ws = tmp_path / "ws"
+    eight_recordings(ws, small_demo_corpus)
+    with cluster(tmp_path) as (address, _):
+        killed: list[str] = []
+
+        def kill_mid_report() -> None:
+            with Client(address, timeout="30s") as c:
+                pids = c.run(os.getpid)
+                t0 = time.monotonic()
+                while time.monotonic() - t0 < 240:
+                    for addr, keys in c.processing().items():
+                        if any(str(k).startswith("synpipe-report-") for k in keys):
+                            time.sleep(1.0)  # inside the stage: its figure tasks are out
+                            os.kill(pids[addr], signal.SIGKILL)
+                            killed.append(addr)
+                            return
+                    time.sleep(0.05)
+
+        killer = threading.Thread(target=kill_mid_report, daemon=True)
+        killer.start()
+        proc = start_k(ws, "--scheduler", address)
+        out, _ = proc.communicate(timeout=400)
+        killer.join(timeout=10)
+    assert proc.returncode == 0, out
+    assert killed, "the report never ran on a worker"
+    ran_on = where(ws)
+    assert len(set(ran_on.values())) >= 2, ran_on  # both workers (and the restarted one) ran tasks
+    assert killed[0] not in {ran_on["report"]}  # the report was run again elsewhere
+    assert outputs(ws) == outputs(ref)
+    # the killed task's temporary folder is the only leftover; the next run (a no-op: it starts
+    # no executor, so the cluster being gone does not matter) removes it
+    assert {p.parent.name for p in leftovers(ws)} <= {"tmp"}
+    again = start_k(ws, "--scheduler", address)
+    out, _ = again.communicate(timeout=120)
+    assert again.returncode == 0 and "running" not in out, out
+    assert leftovers(ws) == []
+
+
+@needs_proc
+@pytest.mark.slow
+def test_kill_9_of_the_client_takes_its_embedded_workers(
+        tmp_path: Path, small_demo_corpus: Path, ref: Path) -> None:
+    """kill -9 of ``synpipe run`` while its embedded cluster's workers compute: the workers end
+    with it, the next run (on the embedded cluster too) starts at once and its outputs are those
+    of an undisturbed serial run."""
+    ws = tmp_path / "ws"
+    eight_recordings(ws, small_demo_corpus)
+    proc = start_k(ws, "--executor", "dask")
+    assert proc.stdout is not None
+    try:
+        seen = ""
+        while not seen.startswith("running evaluate"):
+            seen = proc.stdout.readline()
+            assert seen, "the run ended before evaluate"
+        workers = children(proc.pid)
+        assert len(workers) >= 2, workers
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.communicate(timeout=30)  # no worker outlives it holding the pipe
+        wait_for(lambda: not any(running(w) for w in workers), timeout=15,
+                 what="a worker outlived the killed run")
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+    again = start_k(ws, "--executor", "dask")
+    out, _ = again.communicate(timeout=300)
+    assert again.returncode == 0, out
+    assert "waiting" not in out, out
     assert outputs(ws) == outputs(ref)
     assert leftovers(ws) == []

@@ -191,10 +191,12 @@ def test_model_param_change_reruns_only_that_fit(demo_ws: Path, tmp_path: Path) 
     p.write_text(yaml.safe_dump(cfg))
     ws = tmp_path / "ws"
     shutil.copytree(demo_ws, ws, symlinks=True)
-    r = invoke("run", "--config", str(p), *WITHOUT, "-C", str(ws))
+    # up to evaluate: the report's re-run (its input changed) is the cache tests' to check, and
+    # drawing its 81 figures again was most of this test's minute
+    r = invoke("evaluate", "--config", str(p), *WITHOUT, "-C", str(ws))
     assert r.exit_code == 0, r.output
     ran = [line.split()[1] for line in r.output.splitlines() if line.startswith("running")]
-    assert ran == ["fit:grasps/pca_pos", "evaluate:grasps/pca_pos", "report"]
+    assert ran == ["fit:grasps/pca_pos", "evaluate:grasps/pca_pos"]
 
 
 def test_help_on_every_command() -> None:

@@ -229,7 +229,8 @@ class StageContext:
 
     def map(self, fn: Callable[[T], R], items: Sequence[T], *, desc: str = "",
             labels: Sequence[str] | None = None, keys: Sequence[str] | None = None,
-            deps: Callable[[R], Iterable[Path]] | None = None) -> tuple[list[R | None], list[Failure]]:
+            deps: Callable[[R], Iterable[Path]] | None = None,
+            light: bool = False) -> tuple[list[R | None], list[Failure]]:
         """Apply the pure function ``fn`` to every item, on ``jobs`` worker processes (or as
         tasks of the Dask executor's cluster).
 
@@ -241,9 +242,13 @@ class StageContext:
         whose result an earlier run cached is not computed again, and the stage's line says
         how many were computed and how many reused.  ``deps(result)``: the other files that
         result was made from (checked by hash before it is reused).  Failures are not cached.
+
+        ``light``: each item is quick (milliseconds: a recording's moments or error sums), so
+        off a cluster they run in this process, one at a time: a local pool's start would cost
+        more than it saves.  On a cluster they are tasks all the same.
         """
         if keys is None or self.item_cache is None:
-            return self._map(fn, items, desc=desc, labels=labels)
+            return self._map(fn, items, desc=desc, labels=labels, light=light)
         labels = list(labels) if labels is not None else [str(i) for i in range(len(items))]
         full = [self.item_cache.key(k) for k in keys]
         self.item_keys.extend(full)
@@ -255,7 +260,8 @@ class StageContext:
                 results[i] = value
             else:
                 todo.append(i)
-        got, failures = self._map(fn, [items[i] for i in todo], desc=desc, labels=[labels[i] for i in todo])
+        got, failures = self._map(fn, [items[i] for i in todo], desc=desc, labels=[labels[i] for i in todo],
+                                  light=light)
         for i, value in zip(todo, got, strict=True):
             if value is not None:
                 results[i] = value
@@ -264,7 +270,8 @@ class StageContext:
         return results, failures
 
     def _map(self, fn: Callable[[T], R], items: Sequence[T], *, desc: str = "",
-             labels: Sequence[str] | None = None) -> tuple[list[R | None], list[Failure]]:
+             labels: Sequence[str] | None = None,
+             light: bool = False) -> tuple[list[R | None], list[Failure]]:
         labels = list(labels) if labels is not None else [str(i) for i in range(len(items))]
         results: list[R | None] = [None] * len(items)
         failures: list[Failure] = []
@@ -272,7 +279,7 @@ class StageContext:
             for i, (ok, val) in enumerate(self.mapper(fn, items)):
                 self._collect(i, ok, val, labels, results, failures)
             return results, failures
-        jobs = min(self.jobs, max(1, len(items) // 4))
+        jobs = 1 if light else min(self.jobs, max(1, len(items) // 4))
         pool = None
         if jobs > 1:
             # start the workers before the progress bar's refresh thread: forking a

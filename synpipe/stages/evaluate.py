@@ -107,7 +107,7 @@ def run(ctx: StageContext) -> None:
         # streamed: each recording's error sums as a task, added up (memory of one recording)
         store = ctx.inputs["recordings"]
         parts, failures = ctx.map(recording_curve_sums, [(store, rid, features, model, nj) for rid in ids],
-                                  desc=f"{split} errors", labels=ids)
+                                  desc=f"{split} errors", labels=ids, light=True)
         raise_or_quarantine(failures, "fail")
         sums = [p for p in parts if p is not None]
         total = sums[0]

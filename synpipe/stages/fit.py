@@ -61,7 +61,7 @@ def run(ctx: StageContext) -> None:
     # recording plus d x d however large the corpus (equal to the PCA of the stacked frames)
     store = ctx.inputs["recordings"]
     parts, failures = ctx.map(recording_moments, [(store, rid, features) for rid in train_ids],
-                              desc="moments", labels=train_ids)
+                              desc="moments", labels=train_ids, light=True)
     raise_or_quarantine(failures, "fail")
     moments = Moments.reduce([m for m in parts if m is not None])
     first = next(iter_recordings(store, train_ids[:1]))

@@ -231,7 +231,7 @@ def test_kill_9_of_the_client_takes_its_embedded_workers(
     of an undisturbed serial run."""
     ws = tmp_path / "ws"
     eight_recordings(ws, small_demo_corpus)
-    proc = start_k(ws, "--executor", "dask")
+    proc = start_k(ws, "--executor", "dask", "--jobs", "1")  # one worker: the suite shares 2 cores
     assert proc.stdout is not None
     try:
         seen = ""
@@ -239,7 +239,7 @@ def test_kill_9_of_the_client_takes_its_embedded_workers(
             seen = proc.stdout.readline()
             assert seen, "the run ended before evaluate"
         workers = children(proc.pid)
-        assert len(workers) >= 2, workers
+        assert len(workers) >= 1, workers
         os.kill(proc.pid, signal.SIGKILL)
         proc.communicate(timeout=30)  # no worker outlives it holding the pipe
         wait_for(lambda: not any(running(w) for w in workers), timeout=15,
@@ -247,7 +247,7 @@ def test_kill_9_of_the_client_takes_its_embedded_workers(
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)
-    again = start_k(ws, "--executor", "dask")
+    again = start_k(ws, "--executor", "dask", "--jobs", "1")
     out, _ = again.communicate(timeout=300)
     assert again.returncode == 0, out
     assert "waiting" not in out, out

@@ -180,7 +180,8 @@ class Executor:
 
 
 class SerialExecutor(Executor):
-    """One instance at a time, in this process; ``ctx.map`` on a local process pool.
+    """One instance at a time, in this process; ``ctx.map`` on a local process pool (whose
+    workers parallelise what BLAS threads would).
 
     For debugging (a breakpoint in a stage works) and as the baseline of ``make bench``.
     """
@@ -201,8 +202,12 @@ class SerialExecutor(Executor):
     def wait(self) -> list[tuple[str, InstanceResult | BaseException]]:
         task = self.queue.pop(0)
         try:
-            return [(task.id, run_instance(task, console=self.console,
-                                           where=f"{socket.gethostname()} pid {os.getpid()}"))]
+            # one BLAS thread, as on a Dask worker: the same rounding, so the same bytes (with the
+            # library's default of one thread per core, the demo's PCA and geodesics differed
+            # from the cluster's by 1e-15 .. 5e-12 relative)
+            with _one_thread():
+                return [(task.id, run_instance(task, console=self.console,
+                                               where=f"{socket.gethostname()} pid {os.getpid()}"))]
         except SynpipeError as exc:
             return [(task.id, exc)]
 

@@ -321,11 +321,15 @@ class DaskExecutor(Executor):
             # (the scheduler always runs an HTTP server: on a free port of 127.0.0.1, serving nothing)
             import dask
 
-            with dask.config.set({"distributed.scheduler.http.routes": []}):
-                self.cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
-                                            host=LOCALHOST, dashboard_address=f"{LOCALHOST}:0",
-                                            scheduler_kwargs={"dashboard": False},
-                                            silence_logs=logging.ERROR)
+            try:
+                with dask.config.set({"distributed.scheduler.http.routes": []}):
+                    self.cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
+                                                host=LOCALHOST, dashboard_address=f"{LOCALHOST}:0",
+                                                scheduler_kwargs={"dashboard": False},
+                                                silence_logs=logging.ERROR)
+            except (OSError, RuntimeError, TimeoutError) as exc:  # no free port, no processes, ...
+                raise ConfigError(f"the embedded Dask cluster did not start ({exc}); run with "
+                                  "--executor serial") from None
             self.client = Client(self.cluster, set_as_default=False)
             # a worker of a killed run must not live on (the nanny's pipe covers most cases;
             # this covers a nanny that is killed with the client)

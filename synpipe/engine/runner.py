@@ -174,7 +174,7 @@ class Pipeline:
 
     # -- selection --------------------------------------------------------------------
     def select(self, target: str | None) -> list[Instance]:
-        """Instances up to and including stage ``target`` (all when None)."""
+        """Instances up to and including stage ``target`` and those they need (all when None)."""
         if target is None:
             return list(self.instances)
         names = [s.name for s in self.specs]
@@ -182,7 +182,15 @@ class Pipeline:
             raise ConfigError(f"expected a stage name ({', '.join(names)}), got {target!r}")
         last = names.index(target)
         keep = set(names[: last + 1])
-        return [i for i in self.instances if i.stage.name in keep]
+        wanted = {i.id for i in self.instances if i.stage.name in keep}
+        # and what they need from later stages (a retarget of generated motions needs generate)
+        todo = list(wanted)
+        while todo:
+            for up in self.by_id[todo.pop()].upstream:
+                if up not in wanted and up in self.by_id:
+                    wanted.add(up)
+                    todo.append(up)
+        return [i for i in self.instances if i.id in wanted]
 
     def match(self, pattern: str) -> set[str]:
         """Instance ids named by ``pattern``: a stage name or an instance id."""

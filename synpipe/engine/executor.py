@@ -202,12 +202,11 @@ class SerialExecutor(Executor):
     def wait(self) -> list[tuple[str, InstanceResult | BaseException]]:
         task = self.queue.pop(0)
         try:
-            # one BLAS thread, as on a Dask worker: the same rounding, so the same bytes (with the
-            # library's default of one thread per core, the demo's PCA and geodesics differed
-            # from the cluster's by 1e-15 .. 5e-12 relative)
-            with _one_thread():
-                return [(task.id, run_instance(task, console=self.console,
-                                               where=f"{socket.gethostname()} pid {os.getpid()}"))]
+            # BLAS keeps its threads here (one process: they are the parallelism the pool does not
+            # give); so its rounding differs from a worker's, by 1e-15 .. 5e-12 relative on the
+            # demo's PCA and geodesics, and limiting it to one thread cost the demo 110 s of 307
+            return [(task.id, run_instance(task, console=self.console,
+                                           where=f"{socket.gethostname()} pid {os.getpid()}"))]
         except SynpipeError as exc:
             return [(task.id, exc)]
 

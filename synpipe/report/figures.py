@@ -10,7 +10,6 @@ function returns the names it shows, for the caption); a log axis clipped to the
 from __future__ import annotations
 
 import contextlib
-import pickle
 import textwrap
 import warnings
 from collections.abc import Iterator, Sequence
@@ -37,17 +36,18 @@ LOG_FLOOR = 1e-6
 LINE_STYLES = ("-", "--", ":", "-.")
 
 
-#: figures whose drawing is deferred (:func:`deferred_saves`): (pickled figure, path, dpi)
-_DEFERRED: list[tuple[bytes, str, int]] | None = None
+#: figures whose drawing is deferred (:func:`deferred_saves`): (figure, path, dpi)
+_DEFERRED: list[tuple[plt.Figure, str, int]] | None = None
 
 
 @contextlib.contextmanager
-def deferred_saves() -> Iterator[list[tuple[bytes, str, int]]]:
+def deferred_saves() -> Iterator[list[tuple[plt.Figure, str, int]]]:
     """Collect the figures saved inside the block instead of drawing them; yields the list.
 
     Drawing (constrained layout, rasterising, PNG encoding) is most of a figure's cost and
     each figure is independent, so the report hands the list to :func:`render_figure` as a
-    map (tasks on the executor).  A figure is pickled whole, so it draws the same bytes.
+    map: drawn in this process when there are few (no copy at all), else pickled to the pool's
+    or the cluster's workers (a figure pickles whole, so it draws the same bytes).
     """
     global _DEFERRED
     previous, _DEFERRED = _DEFERRED, []
@@ -57,10 +57,9 @@ def deferred_saves() -> Iterator[list[tuple[bytes, str, int]]]:
         _DEFERRED = previous
 
 
-def render_figure(item: tuple[bytes, str, int]) -> str:
+def render_figure(item: tuple[plt.Figure, str, int]) -> str:
     """Draw one figure collected by :func:`deferred_saves` to its PNG; returns the path."""
-    data, path, dpi = item
-    fig = pickle.loads(data)
+    fig, path, dpi = item
     _draw(fig, Path(path), dpi)
     return path
 
@@ -75,8 +74,8 @@ def _save(fig: plt.Figure, path: Path, dpi: int) -> None:
     if fig.get_layout_engine() is None:
         fig.tight_layout()
     if _DEFERRED is not None:
-        _DEFERRED.append((pickle.dumps(fig), str(path), dpi))
-        plt.close(fig)
+        plt.close(fig)  # out of pyplot's registry (it warns past 20 open); it still draws
+        _DEFERRED.append((fig, str(path), dpi))
         return
     _draw(fig, path, dpi)
 

@@ -86,7 +86,7 @@ def run(ctx: StageContext) -> None:
         _run(ctx, pending)
 
 
-def _render_figures(ctx: StageContext, pending: list[tuple[bytes, str, int]]) -> None:
+def _render_figures(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
     """Draw the collected figures at once, as a map over the executor's workers."""
     items = list(pending)
     pending.clear()
@@ -95,7 +95,7 @@ def _render_figures(ctx: StageContext, pending: list[tuple[bytes, str, int]]) ->
     raise_or_quarantine(failures, "fail")
 
 
-def _run(ctx: StageContext, pending: list[tuple[bytes, str, int]]) -> None:
+def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
     colors, dpi, title = ctx.cosmetic["colors"], ctx.cosmetic["dpi"], ctx.cosmetic["title"]
     parts = [pd.read_parquet(p) for _, p in ctx.inputs["metrics"]]
     if not parts and not ctx.inputs.get("dropped"):

@@ -204,7 +204,7 @@ class SerialExecutor(Executor):
         try:
             # BLAS keeps its threads here (one process: they are the parallelism the pool does not
             # give); so its rounding differs from a worker's, by 1e-15 .. 5e-12 relative on the
-            # demo's PCA and geodesics, and limiting it to one thread cost the demo 110 s of 307
+            # demo's PCA and geodesics; with one thread the suite's demo run took 416 s against 307
             return [(task.id, run_instance(task, console=self.console,
                                            where=f"{socket.gethostname()} pid {os.getpid()}"))]
         except SynpipeError as exc:

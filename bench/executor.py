@@ -83,12 +83,6 @@ def critical_path(ws: Path, config: Path) -> tuple[float, list[str]]:
     return max(best.values())
 
 
-def disk_bytes(root: Path) -> int:
-    from synpipe.engine.gc import disk_bytes as unique_bytes
-
-    return unique_bytes(root)
-
-
 def dask_overheads(n: int = 2000) -> dict[str, float]:
     """ms per item: Dask's no-op task against synpipe's per-recording map of a no-op."""
     from distributed import Client, LocalCluster
@@ -137,6 +131,8 @@ def fit_memory(corpus: Path, copies: int) -> float:
 
 
 def main() -> None:
+    from synpipe.engine.gc import disk_bytes  # each file once (hard links)
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--size", choices=["small", "full"], default="small")
     ap.add_argument("--skip-memory", action="store_true", help="leave out the 10x fit (minutes)")

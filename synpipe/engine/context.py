@@ -121,7 +121,8 @@ class ItemCache:
 
     def put(self, key: str, value: Any, deps: Iterable[Path] = ()) -> None:
         import pickle
-        import uuid
+
+        from synpipe.fsutil import atomic_write
 
         hashes = {}
         for d in sorted({Path(p).resolve() for p in deps}):
@@ -129,14 +130,7 @@ class ItemCache:
                 hashes[str(d)] = hash_file(d)
         path = self.path(key)
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
-        try:
-            with open(tmp, "wb") as fh:
-                pickle.dump((value, hashes), fh, protocol=pickle.HIGHEST_PROTOCOL)
-            os.replace(tmp, path)
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
+        atomic_write(path, [pickle.dumps((value, hashes), protocol=pickle.HIGHEST_PROTOCOL)])
 
 
 def call_item(fn: Callable[[Any], Any], item: Any) -> tuple[bool, Any]:

@@ -274,12 +274,11 @@ class Pipeline:
         return key, closure
 
     @staticmethod
-    def _item_salt(inst: Instance) -> str:
-        """What a per-recording result depends on besides the recording: the stage's code and
-        params (not the instance or its other inputs: a recording moved to another dataset of
-        the same settings is the same work)."""
-        digest, _ = codehash.code_hash(inst.stage.module)
-        return hash_json({"stage": inst.stage.name, "code": digest, "params": inst.params})
+    def _item_salt(inst: Instance, closure: dict[str, str]) -> str:
+        """What a per-recording result depends on besides the recording: the stage's code (its
+        ``closure`` from :meth:`_key`) and params (not the instance or its other inputs: a
+        recording moved to another dataset of the same settings is the same work)."""
+        return hash_json({"stage": inst.stage.name, "code": hash_json(closure), "params": inst.params})
 
     def _why(self, inst: Instance, inputs: dict[str, Any], closure: dict[str, str]) -> str:
         prev = self.lock.get(inst.id)
@@ -390,7 +389,7 @@ class Pipeline:
                 self._record(inst, key, inputs, closure, entry, entries)
                 return Outcome(inst.id, "skipped", vars=dict(inst.vars))
             why = "forced" if inst.id in forced else (stale_extra or self._why(inst, inputs, closure))
-            task = self._task(inst, key, entries, inputs)
+            task = self._task(inst, key, entries, inputs, closure)
             executor = self._executor()
             self.console.print(f"[cyan]running[/] {inst.id} [dim]({why})[/]")
             executor.submit(task)
@@ -490,7 +489,7 @@ class Pipeline:
         return entry, ""
 
     def _task(self, inst: Instance, key: str, entries: dict[str, Entry],
-              input_hashes: dict[str, Any]) -> InstanceTask:
+              input_hashes: dict[str, Any], closure: dict[str, str]) -> InstanceTask:
         listings = {r.name: self.listing(r.raw_dataset) for r in inst.inputs if r.raw_dataset is not None}
         inputs = self._input_paths(inst, entries)
         dropped = self._dropped_upstream(inst)
@@ -502,7 +501,7 @@ class Pipeline:
                             vars=dict(inst.vars), inputs=inputs, raw_listings=listings,
                             params=inst.params, cosmetic=self.cfg.report.model_dump(mode="json"),
                             store_root=self.ws.processed, key=key, jobs=self.cfg.jobs,
-                            item_salt=self._item_salt(inst), input_hashes=input_hashes)
+                            item_salt=self._item_salt(inst, closure), input_hashes=input_hashes)
 
     def _input_paths(self, inst: Instance, entries: dict[str, Entry]) -> dict[str, Any]:
         out: dict[str, Any] = {}

@@ -30,6 +30,14 @@ def test_embedded_cluster_listens_on_localhost_only(tmp_path: Path) -> None:
         assert len(listening) >= 3  # the scheduler and two workers at least
         assert {c.laddr.ip for c in listening} == {"127.0.0.1"}, listening
         assert not [c for c in listening if c.laddr.port == 8787]  # no dashboard
+        # the scheduler's HTTP server (Dask always starts one) answers nothing
+        import urllib.error
+        import urllib.request
+
+        port = ex.cluster.scheduler.http_server.port
+        for path in ("/", "/health", "/status", "/metrics", "/info/main/workers.html"):
+            with pytest.raises(urllib.error.HTTPError, match="404"):
+                urllib.request.urlopen(f"http://127.0.0.1:{port}{path}", timeout=10)
         assert ex.workers == 2
         with pytest.raises(ConfigError, match=r"^worker tcp://127\.0\.0\.1:\d+: cannot read the raw "
                                               r"folder /nonexistent/raw \(and 1 more worker\(s\)\)"):

@@ -63,11 +63,10 @@ from synpipe.core.features import POSTURE, POSTURE_VELOCITY, stack_frames  # noq
 from synpipe.core.riemann import (  # noqa: E402
     curve_energy,
     geodesic,
-    grid_smoothness,
     mean_decoder,
-    mean_posture_variation,
     minimise_energy,
 )
+from synpipe.core.smoothness import grid_smoothness, mean_posture_variation  # noqa: E402
 from synpipe.core.vae import SynergyVAE, kl_schedule  # noqa: E402
 
 HIDDEN: tuple[int, ...] = tuple(SynergyVAE().hidden)  # ours and the peer: the class default

@@ -48,12 +48,16 @@ def _umask() -> int:
     return mask
 
 
-def atomic_write(path: Path | str, parts: Iterable[str | bytes | memoryview]) -> None:
+def atomic_write(path: Path | str, parts: Iterable[str | bytes | memoryview], *,
+                 durable: bool = True) -> None:
     """Write ``parts`` to a temporary file beside ``path``, fsync, then rename into place.
 
-    Text parts are UTF-8 with ``\\n`` line endings.  On any error (including Ctrl-C)
-    the temporary file is removed and ``path`` is left as it was; a storage error (full
-    disk, unwritable folder) is raised as an ``OSError`` naming ``path``.
+    ``durable=False`` leaves out the fsync, for files whose reader checks them and treats a
+    damaged one as absent (a cache entry that is recomputed): the rename still makes a
+    killed run leave nothing half-written under ``path``, but a power cut may leave the
+    renamed file empty or torn.  Text parts are UTF-8 with ``\\n`` line endings.  On any error
+    (including Ctrl-C) the temporary file is removed and ``path`` is left as it was; a storage
+    error (full disk, unwritable folder) is raised as an ``OSError`` naming ``path``.
     """
     path = Path(path)
     try:
@@ -66,7 +70,8 @@ def atomic_write(path: Path | str, parts: Iterable[str | bytes | memoryview]) ->
             for part in parts:
                 fh.write(part.encode() if isinstance(part, str) else part)
             fh.flush()
-            os.fsync(fh.fileno())
+            if durable:
+                os.fsync(fh.fileno())
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; give the usual mode
         os.replace(tmp, path)
     except BaseException as exc:

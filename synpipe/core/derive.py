@@ -24,7 +24,6 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 from synpipe.errors import StageError
 
@@ -378,5 +377,9 @@ def velocities_from_angles(q: np.ndarray, *, rate_hz: float, window: int = 21,
     if q.shape[0] < window:
         raise StageError(f"{where}: expected at least {window} frames for the Savitzky-Golay "
                          f"window, got {q.shape[0]}")
+    # imported here: scipy.signal costs 0.8 s of CPU, and every reader imports this module
+    # (for the time-base helpers) in processes that never differentiate
+    from scipy.signal import savgol_filter
+
     return savgol_filter(q, window_length=window, polyorder=polyorder, deriv=1,
                          delta=1.0 / rate_hz, axis=0, mode="interp")

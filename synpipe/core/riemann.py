@@ -1,4 +1,4 @@
-"""Riemannian geometry of a stochastic decoder's latent space, and latent smoothness.
+"""Riemannian geometry of a stochastic decoder's latent space.
 
 Seed 000 (IV-C) equips the VAE synergy space with the pull-back metric of the
 decoder's mean and standard deviation,
@@ -18,10 +18,9 @@ be a differentiable torch function that treats the rows independently (any VAE
 decoder, or an analytic function in the tests).  Jacobians are taken with
 :mod:`torch.func` (``vmap`` of ``jacfwd``: forward mode, d ≪ 2D).
 
-The smoothness measures (seed 000, V-A, after Dimou et al.; seed 001, S and V)
-take a plain decoder-mean callable ``decode(z: ndarray (n, d)) -> ndarray (n, D)``
-so that PCA, VAE and GP-LVM synergy spaces are measured the same way;
-:func:`mean_decoder` turns a torch decoder into one.
+The smoothness measures (seed 000, V-A, after Dimou et al.; seed 001, S and V) are in
+:mod:`synpipe.core.smoothness` (numpy only); :func:`mean_decoder` turns a torch decoder
+into the decoder-mean callable they take.
 
 Geodesic ODE
 ------------
@@ -46,7 +45,6 @@ automatic differentiation, and the tests check that the two agree.
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -56,13 +54,11 @@ import numpy as np
 import torch
 from torch import func as tf
 
+from synpipe.core.smoothness import Decode
 from synpipe.errors import StageError
 
 Decoder = Callable[[torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
 """``decoder(z (n, d)) -> (mu (n, D), sigma (n, D))``, differentiable, row-wise."""
-
-Decode = Callable[[np.ndarray], np.ndarray]
-"""``decode(z (n, d)) -> posture (n, D)``: the decoder mean, in numpy."""
 
 EnergyForm = Literal["difference", "metric"]
 
@@ -611,262 +607,3 @@ def mean_decoder(decoder: Decoder, dtype: torch.dtype | None = None) -> Decode:
             mu, _ = decoder(zt)
         return mu.detach().cpu().numpy().astype(np.float64)
     return decode
-
-
-def _bounding_box(Z_train: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    Z = np.asarray(Z_train, dtype=np.float64)
-    if Z.ndim != 2 or Z.shape[0] < 1 or Z.shape[1] < 1:
-        raise StageError(f"expected latent codes Z_train of shape (n, d) with n, d >= 1, got {Z.shape}")
-    if not np.all(np.isfinite(Z)):
-        raise StageError("expected finite latent codes Z_train, got NaN or infinity")
-    lo, hi = Z.min(axis=0), Z.max(axis=0)
-    flat = np.flatnonzero(hi <= lo)
-    if flat.size:
-        raise StageError(f"expected latent codes spanning a box of positive extent, got zero extent on "
-                         f"axis {int(flat[0])}")
-    return lo, hi
-
-
-def _check_batch(batch_size: int) -> None:
-    if not isinstance(batch_size, int) or batch_size < 1:
-        raise StageError(f"expected batch_size >= 1, got {batch_size}")
-
-
-def _decode_batched(decode: Decode, coords: Callable[[np.ndarray], np.ndarray], n: int,
-                    batch_size: int) -> np.ndarray:
-    """Decode points ``coords(idx)`` for idx in range(n), in batches; shape (n, D)."""
-    out: np.ndarray | None = None
-    for start in range(0, n, batch_size):
-        idx = np.arange(start, min(start + batch_size, n))
-        z = coords(idx)
-        q = np.asarray(decode(z), dtype=np.float64)
-        if q.ndim != 2 or q.shape[0] != idx.size:
-            raise StageError(f"expected decode to return shape ({idx.size}, D), got {q.shape}")
-        if out is None:
-            out = np.empty((n, q.shape[1]))
-        out[idx] = q
-    assert out is not None
-    return out
-
-
-def _distance(dq: np.ndarray, distance: Literal["euclidean", "mse"]) -> np.ndarray:
-    if distance == "euclidean":
-        return np.sqrt(np.einsum("...k,...k->...", dq, dq))
-    return np.mean(dq * dq, axis=-1)
-
-
-@dataclass
-class GridSmoothness:
-    """Seed 001's latent smoothness on a Cartesian grid.
-
-    Attributes
-    ----------
-    S : float
-        Mean of ``s`` over the scored vertices.
-    V : float
-        Variance of ``s`` (population variance, ddof = 0).
-    s, v : ndarray, shape (N,)
-        Per vertex: mean and variance (ddof = 0) of the distances d_ij to its neighbours.
-    axes : list of ndarray
-        Grid coordinates along each latent axis (the scored vertices are the interior ones).
-    n_neighbours : int
-        2·d (``"axis"``) or 3^d − 1 (``"full"``).
-    """
-
-    S: float
-    V: float
-    s: np.ndarray
-    v: np.ndarray
-    axes: list[np.ndarray]
-    n_neighbours: int
-
-
-def _grid_axes(lo: np.ndarray, hi: np.ndarray, n_per_axis: int | None,
-               step: float | None) -> list[np.ndarray]:
-    if (n_per_axis is None) == (step is None):
-        raise StageError(f"expected exactly one of n_per_axis and step, got n_per_axis={n_per_axis}, "
-                         f"step={step}")
-    if step is not None:
-        if not step > 0:
-            raise StageError(f"expected step > 0, got {step}")
-        return [l_ + step * np.arange(int(np.floor((h - l_) / step + 1e-9)) + 1)
-                for l_, h in zip(lo, hi, strict=True)]
-    assert n_per_axis is not None
-    if not isinstance(n_per_axis, int) or n_per_axis < 3:
-        raise StageError(f"expected n_per_axis >= 3, got {n_per_axis}")
-    return [np.linspace(l_, h, n_per_axis) for l_, h in zip(lo, hi, strict=True)]
-
-
-def _offsets(d: int, neighbourhood: str) -> np.ndarray:
-    if neighbourhood == "axis":
-        eye = np.eye(d, dtype=np.int64)
-        return np.concatenate([-eye, eye])
-    if neighbourhood == "full":
-        if d > 4:
-            raise StageError(f"expected neighbourhood='full' only for d <= 4 latent dimensions, got d = {d}")
-        off = np.array(list(itertools.product((-1, 0, 1), repeat=d)), dtype=np.int64)
-        return off[np.any(off != 0, axis=1)]
-    raise StageError(f"expected neighbourhood 'axis' or 'full', got {neighbourhood!r}")
-
-
-def grid_smoothness(decode: Decode, Z_train: np.ndarray, n_per_axis: int | None = 10, *,
-                    step: float | None = None, neighbourhood: Literal["axis", "full"] = "axis",
-                    batch_size: int = 65536, max_vertices: int = 2_000_000) -> GridSmoothness:
-    """Latent smoothness S and its variance V (seed 001, Dimou et al. 2021/2023).
-
-    A Cartesian grid fills the bounding box of the training codes ``Z_train`` —
-    ``n_per_axis`` vertices per axis (spacing follows each axis' extent) or a
-    common spacing ``step`` from the box's lower corner.  For every vertex z_i
-    whose whole neighbourhood lies in the grid (the interior vertices; the outer
-    layer of the grid only serves as neighbours, so every s_i averages the same
-    number of terms, as the seed's Σ_{j=1}^{8}/8 does)
-
-        s_i = (1/K) Σ_j d_ij,  d_ij = ‖D(z_i) − D(z_j)‖₂,  v_i = Var_j(d_ij),
-
-    and S = mean_i s_i, V = Var_i(s_i).  The seed's 2-D example uses the K = 8
-    surrounding vertices.  In d dimensions ``neighbourhood="axis"`` (default) uses
-    the K = 2·d vertices one step along each axis, which stays affordable for any
-    d; ``"full"`` uses all K = 3^d − 1 surrounding vertices (the seed's 8 for d = 2)
-    and is offered for d <= 4.
-
-    Parameters
-    ----------
-    decode : callable
-        ``decode(z (n, d)) -> (n, D)`` decoder mean (PCA, VAE, GP-LVM, ...).
-    Z_train : ndarray, shape (n, d)
-        Latent codes of the training data.
-    n_per_axis, step : int or None, float or None
-        Grid resolution; give exactly one.
-    neighbourhood : {"axis", "full"}
-    batch_size : int
-        Points per ``decode`` call.
-    max_vertices : int
-        Refuse grids with more vertices than this.
-
-    Returns
-    -------
-    GridSmoothness
-    """
-    _check_batch(batch_size)
-    lo, hi = _bounding_box(Z_train)
-    d = lo.size
-    axes = _grid_axes(lo, hi, n_per_axis, step)
-    offsets = _offsets(d, neighbourhood)
-    shape = tuple(a.size for a in axes)
-    if min(shape) < 3:
-        raise StageError(f"expected at least 3 grid vertices per axis (an interior), got {shape}")
-    total = math.prod(shape)
-    if total > max_vertices:
-        raise StageError(f"expected at most {max_vertices} grid vertices, got {total} ({shape}); "
-                         "lower the resolution or use neighbourhood-free sampling")
-
-    def coords(idx: np.ndarray) -> np.ndarray:
-        multi = np.unravel_index(idx, shape)
-        return np.stack([axes[k][multi[k]] for k in range(d)], axis=1)
-
-    Q = _decode_batched(decode, coords, total, batch_size)
-    strides = np.array([math.prod(shape[k + 1:]) for k in range(d)], dtype=np.int64)
-    inner = np.ravel_multi_index(np.meshgrid(*[np.arange(1, n - 1) for n in shape], indexing="ij"),
-                                 shape).ravel()
-    flat_off = offsets @ strides
-    s = np.empty(inner.size)
-    v = np.empty(inner.size)
-    chunk = max(1, batch_size // max(1, flat_off.size))
-    for start in range(0, inner.size, chunk):
-        i = inner[start:start + chunk]
-        dij = _distance(Q[i][:, None, :] - Q[i[:, None] + flat_off[None, :]], "euclidean")
-        s[start:start + chunk] = dij.mean(axis=1)
-        v[start:start + chunk] = dij.var(axis=1)
-    return GridSmoothness(S=float(s.mean()), V=float(s.var()), s=s, v=v, axes=axes,
-                          n_neighbours=int(flat_off.size))
-
-
-def mean_posture_variation(decode: Decode, Z_train: np.ndarray, step: float = 0.1, *,
-                           sampling: Literal["random", "grid"] = "random", n_samples: int = 10_000,
-                           seed: int = 0, distance: Literal["euclidean", "mse"] = "euclidean",
-                           batch_size: int = 65536, max_vertices: int = 2_000_000) -> float:
-    """Mean posture variation between latent neighbours at ``step`` (seed 000, V-A).
-
-    Seed 000 samples postures "uniformly ... from the area of latent space that is
-    covered by the training data", with step 0.1, and averages the distance
-    between postures adjacent in latent space, following Dimou et al. (seed 001):
-    the area is the bounding box of the training codes, adjacency is one step
-    along one latent axis.
-
-    ``sampling="grid"``: the grid of spacing ``step`` from the box's lower corner,
-    averaged over every pair of axis-adjacent vertices (feasible for few latent
-    dimensions only: the seed's 5–10-D spaces give ~(extent/0.1)^d vertices).
-    ``sampling="random"`` (default): ``n_samples`` points u uniform in the box and,
-    for every axis k, the pair u ± ½·step·e_k — an unbiased Monte-Carlo estimate
-    of the same average, at 2·d·n_samples decodings whatever d.
-
-    Parameters
-    ----------
-    decode : callable
-        ``decode(z (n, d)) -> (n, D)`` decoder mean.
-    Z_train : ndarray, shape (n, d)
-        Latent codes of the training data.
-    step : float
-        Latent distance between neighbours (seed: 0.1).
-    sampling : {"random", "grid"}
-    n_samples : int
-        Random anchors (``"random"``).
-    seed : int
-        Random generator seed (``"random"``).
-    distance : {"euclidean", "mse"}
-        ``‖ΔD‖₂`` (Dimou's d_ij; default) or the mean over joints of ΔD², the
-        squared-error reading of the seed's MSE-style numbers; the seed does not
-        say which, and only relative comparisons are meaningful (seed 000).
-    batch_size, max_vertices : int
-        Points per ``decode`` call; the grid's size limit.
-
-    Returns
-    -------
-    float
-    """
-    _check_batch(batch_size)
-    if not step > 0:
-        raise StageError(f"expected step > 0, got {step}")
-    if distance not in ("euclidean", "mse"):
-        raise StageError(f"expected distance 'euclidean' or 'mse', got {distance!r}")
-    lo, hi = _bounding_box(Z_train)
-    d = lo.size
-    if sampling == "grid":
-        axes = _grid_axes(lo, hi, None, step)
-        shape = tuple(a.size for a in axes)
-        total = math.prod(shape)
-        if total > max_vertices:
-            raise StageError(f"expected at most {max_vertices} grid vertices, got {total} ({shape}); "
-                             "use sampling='random'")
-        if max(shape) < 2:
-            raise StageError(f"expected a box at least one step wide, got grid shape {shape}")
-
-        def coords(idx: np.ndarray) -> np.ndarray:
-            multi = np.unravel_index(idx, shape)
-            return np.stack([axes[k][multi[k]] for k in range(d)], axis=1)
-
-        Q = _decode_batched(decode, coords, total, batch_size)
-        multi = np.unravel_index(np.arange(total), shape)
-        total_dist, n_pairs = 0.0, 0
-        for k in range(d):
-            stride = math.prod(shape[k + 1:])
-            i = np.flatnonzero(multi[k] < shape[k] - 1)
-            for start in range(0, i.size, batch_size):
-                j = i[start:start + batch_size]
-                total_dist += float(_distance(Q[j + stride] - Q[j], distance).sum())
-            n_pairs += i.size
-        return total_dist / n_pairs
-    if sampling != "random":
-        raise StageError(f"expected sampling 'random' or 'grid', got {sampling!r}")
-    if not isinstance(n_samples, int) or n_samples < 1:
-        raise StageError(f"expected n_samples >= 1, got {n_samples}")
-    rng = np.random.default_rng(seed)
-    u = lo + rng.random((n_samples, d)) * (hi - lo)
-    half = 0.5 * step * np.eye(d)
-    # rows: for anchor a and axis k, index (a * d + k); first the minus, then the plus points
-    minus = (u[:, None, :] - half[None]).reshape(-1, d)
-    plus = (u[:, None, :] + half[None]).reshape(-1, d)
-    pts = np.concatenate([minus, plus])
-    Q = _decode_batched(decode, lambda idx: pts[idx], pts.shape[0], batch_size)
-    m = minus.shape[0]
-    return float(_distance(Q[m:] - Q[:m], distance).mean())

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import dataclasses
+import hashlib
 import multiprocessing
 import os
 import signal
@@ -77,6 +78,8 @@ def die_with_parent(parent: int) -> None:
 
 #: the per-item cache's folder under ``data/processed``
 ITEMS = "items"
+#: bytes of the blake2b digest that heads every per-item cache entry
+_DIGEST = 16
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,7 +92,8 @@ class ItemCache:
     bytes with the same params.  Files an item's result was made from besides the item itself
     (a calibration a recording names, read by the reader) are stored with their hashes and
     checked on reuse.  Each result is a pickle written to a temporary file and renamed, so a
-    killed run leaves none half-written.  Only synpipe writes this folder (like the rest of
+    killed run leaves none half-written; the file starts with the payload's digest, so one torn
+    by a power cut reads as absent.  Only synpipe writes this folder (like the rest of
     the cache), so unpickling it trusts nothing the cache does not already trust.
     """
 
@@ -106,9 +110,15 @@ class ItemCache:
         import pickle
 
         try:
-            with open(self.path(key), "rb") as fh:
-                value, deps = pickle.load(fh)
-        except (OSError, EOFError, pickle.UnpicklingError, ValueError, TypeError, AttributeError,
+            data = self.path(key).read_bytes()
+        except OSError:
+            return False, None
+        digest, payload = data[:_DIGEST], data[_DIGEST:]
+        if digest != hashlib.blake2b(payload, digest_size=_DIGEST).digest():
+            return False, None  # torn by a crash (entries are written without fsync)
+        try:
+            value, deps = pickle.loads(payload)
+        except (EOFError, pickle.UnpicklingError, ValueError, TypeError, AttributeError,
                 ImportError):
             return False, None
         for dep, digest in deps.items():
@@ -130,7 +140,11 @@ class ItemCache:
                 hashes[str(d)] = hash_file(d)
         path = self.path(key)
         path.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write(path, [pickle.dumps((value, hashes), protocol=pickle.HIGHEST_PROTOCOL)])
+        payload = pickle.dumps((value, hashes), protocol=pickle.HIGHEST_PROTOCOL)
+        # not fsynced (a cache entry, checked by its digest on reading): an fsync per recording
+        # cost ingest 0.5 ms of wall time per file
+        atomic_write(path, [hashlib.blake2b(payload, digest_size=_DIGEST).digest(), payload],
+                     durable=False)
 
 
 def call_item(fn: Callable[[Any], Any], item: Any) -> tuple[bool, Any]:

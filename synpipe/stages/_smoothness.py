@@ -5,7 +5,7 @@ restricted to the posture joints, over the region the training codes cover:
 
 - ``latent_smoothness_S`` / ``latent_smoothness_V``: seed 001's S and V on a Cartesian grid of
   the training codes' bounding box, with the 2·d axis neighbours of every vertex (the full
-  3^d − 1 neighbourhood is :func:`synpipe.core.riemann.grid_smoothness`'s ``"full"`` option,
+  3^d − 1 neighbourhood is :func:`synpipe.core.smoothness.grid_smoothness`'s ``"full"`` option,
   offered for d <= 4); the grid has as many vertices per axis (3 to 20) as keep it near
   :data:`GRID_VERTICES` in all, and is left out above :data:`MAX_GRID_DIM` dimensions;
 - ``posture_variation_step_0.1``: seed 000's mean posture variation between latent neighbours
@@ -32,7 +32,7 @@ from collections.abc import Callable
 import numpy as np
 
 from synpipe.core.features import grasp_posture
-from synpipe.core.riemann import grid_smoothness, mean_posture_variation
+from synpipe.core.smoothness import grid_smoothness, mean_posture_variation
 from synpipe.recording import Recording
 
 GRID_VERTICES = 100_000

@@ -13,14 +13,13 @@ from synpipe.core.riemann import (
     curve_length,
     geodesic,
     geodesic_acceleration,
-    grid_smoothness,
     log_volume,
     mean_decoder,
-    mean_posture_variation,
     metric,
     minimise_energy,
     straight_line,
 )
+from synpipe.core.smoothness import grid_smoothness, mean_posture_variation
 from synpipe.errors import StageError
 
 F64 = torch.float64

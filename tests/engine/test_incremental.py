@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pickle
 import re
 import shutil
 from pathlib import Path
@@ -144,3 +145,20 @@ def test_status_timeline_shows_where_and_when_each_instance_ran(ws: Path) -> Non
     run(ws)
     again = CliRunner().invoke(app, ["status", "--config", str(ws / "k.yaml"), "-C", str(ws), "--timeline"])
     assert again.output.splitlines()[0] == lines[0]
+
+
+def test_a_torn_per_recording_entry_reads_as_absent(tmp_path: Path) -> None:
+    """Entries are written without fsync: one a power cut left torn must be recomputed, not used."""
+    from synpipe.engine.context import ItemCache
+
+    cache = ItemCache(tmp_path / "items", salt="s")
+    key = cache.key("rec-1")
+    cache.put(key, {"values": list(range(100))})
+    assert cache.get(key) == (True, {"values": list(range(100))})
+    path = cache.path(key)
+    whole = path.read_bytes()
+    # a valid pickle of other data under the old digest: only the digest tells
+    other = whole[:16] + pickle.dumps(({"values": [0]}, {}), protocol=pickle.HIGHEST_PROTOCOL)
+    for torn in (whole[: len(whole) // 2], b"\0" * len(whole), other, b""):
+        path.write_bytes(torn)
+        assert cache.get(key) == (False, None)

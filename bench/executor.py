@@ -10,7 +10,13 @@ Measured in one run on this machine, each number beside the one it is compared w
   of a task) against Dask's own no-op task (``client.map`` of a function that returns at once);
 - peak memory of the PCA fit (``synpipe fit``, serial, one process, upstream cached) on the
   bimanual corpus and on a 10x copy of it made of symbolic links;
-- ``data/processed`` against the raw data, each file counted once (hard links).
+- ``data/processed`` against the raw data, each file counted once (hard links);
+- the cost of the machinery: a cold PCA-only run (the two PCA models of the bimanual dataset)
+  on the full bimanual corpus (588 MMM files), through ``fit`` and through ``report``, on each
+  executor, against ``bench/bare_pca.py`` doing the bare work on the same bytes (a regex/numpy
+  parse, gap filling, one Savitzky-Golay call per recording, the two PCA fits).  Both sides
+  are whole processes timed by the same rule: user + system CPU seconds of the process and
+  everything it waited for, interpreter start and imports included.
 No timing is asserted anywhere: the numbers are reported as they come.
 """
 
@@ -130,14 +136,56 @@ def fit_memory(corpus: Path, copies: int) -> float:
     return peak_rss_mb([*SYNPIPE, "fit", "-c", str(cfg_path), "-C", str(ws), "--force", "fit"], env)
 
 
+BIMANUAL_JOINTS = ["LSx_joint", "LSy_joint", "LSz_joint", "LEx_joint", "LEz_joint", "LWx_joint",
+                   "LWy_joint", "RSx_joint", "RSy_joint", "RSz_joint", "REx_joint", "REz_joint",
+                   "RWx_joint", "RWy_joint"]
+
+
+def pca_only_against_bare(bimanual: Path) -> dict[str, Any]:
+    """CPU seconds of cold PCA-only runs against the bare work on the same files."""
+    out: dict[str, Any] = {"files": len(list(bimanual.glob("*.xml")))}
+    out["bare"] = run_timed([sys.executable, str(REPO / "bench" / "bare_pca.py"), str(bimanual)])
+    cfg = {"name": "pcaonly", "datasets": {"bimanual": {
+        "raw": str(bimanual), "joints": BIMANUAL_JOINTS, "models": {
+            "pca_pos": {"kind": "pca", "features": "posture", "n_synergies": 5},
+            "pca_posvel": {"kind": "pca", "features": "posture_velocity", "n_synergies": 10,
+                           "standardize": True}}}}}
+    for executor in ("dask", "serial"):
+        for target in ("fit", "run"):
+            ws = BUILD / f"pcaonly_{executor}_{target}"
+            shutil.rmtree(ws, ignore_errors=True)
+            ws.mkdir(parents=True)
+            (ws / "pca.yaml").write_text(yaml.safe_dump(cfg))
+            out[f"{executor}_{target}"] = run_timed(
+                [*SYNPIPE, target, "-c", str(ws / "pca.yaml"), "-C", str(ws)],
+                {"SYNPIPE_EXECUTOR": executor})
+    return out
+
+
 def main() -> None:
     from synpipe.engine.gc import disk_bytes  # each file once (hard links)
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--size", choices=["small", "full"], default="small")
     ap.add_argument("--skip-memory", action="store_true", help="leave out the 10x fit (minutes)")
+    ap.add_argument("--only-machinery", action="store_true",
+                    help="only the PCA-only runs against the bare work (a minute); the other "
+                         "numbers of reports/bench/executor.json are kept")
     args = ap.parse_args()
     BUILD.mkdir(parents=True, exist_ok=True)
+    full = BUILD / "corpus_full"
+    if not full.exists():
+        subprocess.run([*SYNPIPE, "demo", "--size", "full", "--out", str(full)], check=True,
+                       stdout=subprocess.DEVNULL)
+    machinery = pca_only_against_bare(full / "bimanual")
+    if args.only_machinery:
+        result = json.loads(OUT.read_text()) if OUT.exists() else {}
+        result["machinery"] = machinery
+        OUT.parent.mkdir(parents=True, exist_ok=True)
+        OUT.write_text(json.dumps(result, indent=1) + "\n")
+        machinery_table(machinery)
+        print(f"written {OUT}")
+        return
     corpus = BUILD / f"corpus_{args.size}"
     if not corpus.exists():
         subprocess.run([*SYNPIPE, "demo", "--size", args.size, "--out", str(corpus)], check=True,
@@ -157,6 +205,7 @@ def main() -> None:
             path, chain = critical_path(ws, ws / "configs/demo.yaml")
             result["critical_path_s"], result["critical_chain"] = path, chain
     result["runs"] = runs
+    result["machinery"] = machinery
     result["overheads"] = dask_overheads()
     if not args.skip_memory:
         result["fit_peak_mb"] = {"x1": fit_memory(corpus, 1), "x10": fit_memory(corpus, 10)}
@@ -187,7 +236,22 @@ def main() -> None:
         t.add_row("PCA fit peak memory, 10x corpus", f"{m['x10']:.0f} MB", f"1x {m['x1']:.0f} MB",
                   f"{m['x10'] / m['x1']:.2f}")
     Console().print(t)
+    machinery_table(machinery)
     print(f"written {OUT}")
+
+
+def machinery_table(m: dict[str, Any]) -> None:
+    t = Table(title=f"cost of the machinery: cold PCA-only runs on {m['files']} MMM files, CPU s "
+                    "(user + system, whole processes)")
+    for col in ("run", "synpipe", "bare work", "ratio"):
+        t.add_column(col)
+    bare = m["bare"]["cpu_s"]
+    for executor in ("dask", "serial"):
+        for target, what in (("fit", "ingest .. fit"), ("run", "ingest .. report")):
+            cpu = m[f"{executor}_{target}"]["cpu_s"]
+            t.add_row(f"{what}, {'embedded cluster' if executor == 'dask' else 'serial'}",
+                      f"{cpu:.1f}", f"{bare:.1f}", f"{cpu / bare:.1f}")
+    Console().print(t)
 
 
 if __name__ == "__main__":

@@ -51,8 +51,9 @@ def run_small_demo(workspace: Path) -> Path:
     if r.exit_code != 0:
         raise RuntimeError(r.output)
     without = [a for d in left_out() for a in ("--without", d)]
+    # on the embedded Dask cluster, as `make demo` runs it (the suite's default is serial)
     r = runner.invoke(app, ["run", "--config", str(REPO / "configs" / "demo.yaml"),
-                            "-C", str(workspace), *without])
+                            "-C", str(workspace), "--executor", "dask", *without])
     if r.exit_code != 0:
         raise RuntimeError(r.output)
     return workspace / "reports" / "demo"

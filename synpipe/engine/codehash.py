@@ -15,6 +15,7 @@ import ast
 import functools
 import importlib.metadata
 import importlib.util
+import json
 import sys
 from pathlib import Path
 
@@ -52,10 +53,9 @@ def _module_file(name: str) -> Path | None:
     return None
 
 
-def _imports(tree: ast.Module, module: str, is_pkg: bool) -> tuple[set[str], set[str]]:
-    """Modules of synpipe (or of the module's own package) and third-party names imported."""
-    ours: set[str] = set()
-    theirs: set[str] = set()
+def _imported_names(tree: ast.Module, module: str, is_pkg: bool) -> list[str]:
+    """Every dotted name an import statement of ``tree`` names (``from a import b``: a, a.b)."""
+    out: list[str] = []
     package = module if is_pkg else module.rpartition(".")[0]
     for node in ast.walk(tree):
         names: list[str] = []
@@ -70,14 +70,70 @@ def _imports(tree: ast.Module, module: str, is_pkg: bool) -> tuple[set[str], set
             else:
                 mod = node.module or ""
             names = [mod] + [f"{mod}.{a.name}" for a in node.names]
-        for n in names:
-            top = n.split(".")[0]
-            if top in (PACKAGE, module.split(".")[0]):
-                if _module_file(n) is not None:
-                    ours.add(n)
-            elif top and top not in sys.stdlib_module_names and top != "__future__":
-                theirs.add(top)
+        out.extend(names)
+    return out
+
+
+def _imports(names: list[str], module: str) -> tuple[set[str], set[str]]:
+    """Modules of synpipe (or of the module's own package) and third-party names imported."""
+    ours: set[str] = set()
+    theirs: set[str] = set()
+    for n in names:
+        top = n.split(".")[0]
+        if top in (PACKAGE, module.split(".")[0]):
+            if _module_file(n) is not None:
+                ours.add(n)
+        elif top and top not in sys.stdlib_module_names and top != "__future__":
+            theirs.add(top)
     return ours, theirs
+
+
+#: source digest -> (AST digest, imported names) of modules parsed in this or an earlier run
+#: (:func:`load_memo`): parsing and dumping the ~60 modules of a pipeline cost 0.6 s of CPU
+#: per run; keyed by the source bytes (and the module's name, which resolves relative
+#: imports), so an edited file is parsed again and nothing is trusted by its time stamp
+_MEMO: dict[str, tuple[str, list[str]]] = {}
+_USED: set[str] = set()  # the entries this process looked up (only these are saved)
+_MEMO_VERSION = 1
+
+
+def _parsed(name: str, path: Path) -> tuple[str, list[str]]:
+    src = path.read_bytes()
+    is_pkg = path.name == "__init__.py"
+    key = hash_bytes(f"{name}\0{int(is_pkg)}\0".encode() + src)
+    hit = _MEMO.get(key)
+    if hit is None:
+        tree = ast.parse(src, filename=str(path))
+        hit = (hash_bytes(ast.dump(tree, include_attributes=False).encode()),
+               _imported_names(tree, name, is_pkg))
+        _MEMO[key] = hit
+    _USED.add(key)
+    return hit
+
+
+def load_memo(path: Path) -> None:
+    """Add the parses an earlier run saved at ``path`` (:func:`save_memo`); a missing or
+    unreadable file is an empty memo."""
+    try:
+        data = json.loads(path.read_text())
+        if data.get("version") == _MEMO_VERSION:
+            _MEMO.update({k: (str(d), [str(n) for n in names])
+                          for k, (d, names) in data["modules"].items()})
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        pass
+
+
+def save_memo(path: Path) -> None:
+    """Write the parses this process used to ``path`` (atomically), for the next run; the
+    entries of edited-away sources drop out."""
+    from synpipe.fsutil import atomic_write_text
+
+    used = {k: _MEMO[k] for k in sorted(_USED)}
+    try:  # only a speed-up: a full disk here costs the next run 0.6 s, and says so nowhere
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(path, json.dumps({"version": _MEMO_VERSION, "modules": used}) + "\n")
+    except OSError:
+        pass
 
 
 @functools.cache
@@ -85,9 +141,8 @@ def _module_digest(name: str) -> tuple[str, frozenset[str], frozenset[str]]:
     path = _module_file(name)
     if path is None:
         return "", frozenset(), frozenset()
-    tree = ast.parse(path.read_bytes(), filename=str(path))
-    digest = hash_bytes(ast.dump(tree, include_attributes=False).encode())
-    ours, theirs = _imports(tree, name, path.name == "__init__.py")
+    digest, names = _parsed(name, path)
+    ours, theirs = _imports(names, name)
     # a module's parent packages run on import too
     parts = name.split(".")
     ours |= {".".join(parts[:i]) for i in range(1, len(parts))}
@@ -148,3 +203,5 @@ def clear_caches() -> None:
     _package_root.cache_clear()
     _module_file.cache_clear()
     _module_digest.cache_clear()
+    _MEMO.clear()
+    _USED.clear()

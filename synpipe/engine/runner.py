@@ -119,6 +119,10 @@ class Workspace:
         return n
 
 
+#: the parsed stage code of earlier runs (:func:`synpipe.engine.codehash.load_memo`)
+CODE_MEMO = "codehash.json"
+
+
 class Pipeline:
     """A config's stage instances bound to a workspace."""
 
@@ -137,6 +141,7 @@ class Pipeline:
         self.instances = expand(self.specs, cfg)
         self.by_id = {i.id: i for i in self.instances}
         self.memo = HashMemo(self.ws.processed / "hashmemo.json")
+        codehash.load_memo(self.ws.processed / CODE_MEMO)
         self.lock: dict[str, Any] = self._read_lock()
         self._listings: dict[str, RawListing] = {}
         self._lock_dirty = False
@@ -319,6 +324,7 @@ class Pipeline:
             self._run_plan(plan, forced, entries, outcomes)
         finally:  # the lock file explains the cache: written whatever happened (not after each stage:
             self._flush_lock(force=True)  # it holds every raw file's hash, a large file to rewrite)
+            codehash.save_memo(self.ws.processed / CODE_MEMO)
         if "report" in entries:
             self._publish(entries["report"])
         return outcomes

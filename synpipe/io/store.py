@@ -129,8 +129,13 @@ def frame_counts(path: Path, ids: Iterable[str] | None = None) -> dict[str, tupl
         return {n: tuple(int(x) for x in grp[n]["values"].shape) for n in names}  # type: ignore[misc]
 
 
-def iter_recordings(path: Path, ids: Iterable[str] | None = None) -> Iterator[Recording]:
-    """The recordings of a store file one at a time (memory of one recording), in stored order."""
+def iter_recordings(path: Path, ids: Iterable[str] | None = None, *,
+                    meta: bool = True) -> Iterator[Recording]:
+    """The recordings of a store file one at a time (memory of one recording), in stored order.
+
+    ``meta=False`` leaves the metadata out (``Recording.meta`` is empty): for work on the
+    arrays alone (PCA moments, coefficients), where decoding it was a third of the read.
+    """
     try:
         f = h5py.File(path, "r")
     except OSError as exc:
@@ -152,7 +157,7 @@ def iter_recordings(path: Path, ids: Iterable[str] | None = None) -> Iterator[Re
                 values=g["values"][()],
                 units=Units(g.attrs["units"]),
                 velocities=vel,
-                meta=_join_meta(g),
+                meta=_join_meta(g) if meta else {},
             )
 
 

@@ -63,7 +63,7 @@ def latent_rows(model: PosturalSynergies, k: int, nj: int, assign: dict[str, str
 def recording_curve_sums(item: tuple[Any, str, str, PosturalSynergies, int]) -> CurveSums:
     """The reconstruction-error sums of one recording's measured frames (a task)."""
     store, rid, features, model, nj = item
-    X = frames_from_recording(next(iter_recordings(store, [rid])), features)
+    X = frames_from_recording(next(iter_recordings(store, [rid], meta=False)), features)
     return CurveSums.of(model, X[np.isfinite(X).all(axis=1)], nj)
 
 

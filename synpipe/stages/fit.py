@@ -118,7 +118,7 @@ def run(ctx: StageContext) -> None:
     if n_unmeasured:
         ctx.note(f"{n_unmeasured} training frame(s) with unmeasured values (NaN) left out")
     write_coefficients(ctx.out / "coefficients.h5", model, k, features, assign,
-                       iter_recordings(ctx.inputs["recordings"], list(assign)))
+                       iter_recordings(ctx.inputs["recordings"], list(assign), meta=False))
     ctx.note(f"{k} synergies explain {100 * model.explained_variance_ratio_[:k].sum():.1f} % "
              f"of the training variance ({n_frames} frames)")
 
@@ -126,5 +126,5 @@ def run(ctx: StageContext) -> None:
 def recording_moments(item: tuple[Path, str, str]) -> Moments:
     """The PCA moments of one recording's feature frames (a task: reads only that recording)."""
     store, rid, features = item
-    rec = next(iter_recordings(store, [rid]))
+    rec = next(iter_recordings(store, [rid], meta=False))
     return Moments.of(frames_from_recording(rec, features))

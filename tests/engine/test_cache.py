@@ -236,3 +236,19 @@ def test_leftovers_of_a_killed_run_are_cleared(toy: Path) -> None:
             for f in planted]
     assert [f for f in gone if f.exists()] == []
     assert all(f.exists() for f in keep)
+
+
+def test_stage_code_parsed_by_an_earlier_run_is_not_parsed_again(toy: Path,
+                                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    parsed: list[str] = []
+    real = codehash.ast.parse
+    monkeypatch.setattr(codehash.ast, "parse", lambda src, filename="<unknown>", **kw:
+                        parsed.append(Path(filename).name) or real(src, filename=filename, **kw))
+    make(toy).run()
+    assert "helper.py" in parsed
+    parsed.clear()
+    assert states(make(toy).run()) == {"a:d": "skipped", "b:d": "skipped"}  # memo from disk
+    assert parsed == []
+    (toy / "code/toystages/helper.py").write_text("def double(x):\n    return 2 * x + 1\n")
+    assert states(make(toy).run()) == {"a:d": "ran", "b:d": "ran"}
+    assert parsed == ["helper.py"]  # only the edited module, by its new bytes

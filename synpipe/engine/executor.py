@@ -317,11 +317,15 @@ class DaskExecutor(Executor):
             # spawned (Dask's default): a fork server that imports numpy, scipy, h5py, pandas and
             # matplotlib once took 8.3 s to start against 3.4 s, on 2 cores (the spawned workers
             # import in parallel, and only what their tasks need)
-            # (the scheduler always runs an HTTP server: on a free port of 127.0.0.1, serving nothing)
+            # (the scheduler always runs an HTTP server: on a free port of 127.0.0.1, serving nothing).
+            # The workers' statistical profiler (a thread sampling every task's stack every 10 ms,
+            # for the dashboard we do not serve) is off: it cost a cold PCA-only run of the full
+            # bimanual corpus 2-5 of its 25-30 CPU-seconds
             import dask
 
             try:
-                with dask.config.set({"distributed.scheduler.http.routes": []}):
+                with dask.config.set({"distributed.scheduler.http.routes": [],
+                                      "distributed.worker.profile.enabled": False}):
                     self.cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
                                                 host=LOCALHOST, dashboard_address=f"{LOCALHOST}:0",
                                                 scheduler_kwargs={"dashboard": False},

@@ -12,7 +12,11 @@ defaults); then, over the training half of the recordings, the two PCA fits of t
 config: posture (5 synergies) and standardised posture + velocity (10).  No checks, no
 metadata, no files written.
 
-Usage: ``python bench/bare_pca.py FOLDER [FOLDER ...]``; prints one JSON line.
+``--xml`` parses with ``xml.etree.ElementTree.iterparse`` instead of the regex (the C parser
+synpipe's MMM reader streams through, which checks that the file is well-formed XML; the
+regex does not), as a second reference.
+
+Usage: ``python bench/bare_pca.py [--xml] FOLDER [FOLDER ...]``; prints one JSON line.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from __future__ import annotations
 import json
 import re
 import sys
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +40,20 @@ def parse(path: Path) -> tuple[np.ndarray, np.ndarray]:
     rows = _JOINTS.findall(text)
     q = np.array(b" ".join(rows).split(), dtype=float).reshape(len(rows), -1)
     return t, q
+
+
+def parse_xml(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    t: list[str] = []
+    rows: list[str] = []
+    for _event, elem in ET.iterparse(path, events=("end",)):
+        if elem.tag == "Timestep":
+            t.append(elem.text or "")
+        elif elem.tag == "JointPosition":
+            rows.append(elem.text or "")
+        elif elem.tag == "MotionFrame":
+            elem.clear()
+    q = np.array(" ".join(rows).split(), dtype=float).reshape(len(rows), -1)
+    return np.array(t, dtype=float), q
 
 
 def fill(t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, float]:
@@ -57,11 +76,12 @@ def pca(x: np.ndarray, k: int, standardize: bool) -> np.ndarray:
     return vt[:k]
 
 
-def main(folders: list[str]) -> None:
-    files = sorted(p for f in folders for p in Path(f).glob("*.xml"))
+def main(args: list[str]) -> None:
+    read = parse_xml if "--xml" in args else parse
+    files = sorted(p for f in args if f != "--xml" for p in Path(f).glob("*.xml"))
     pos, posvel = [], []
     for i, path in enumerate(files):
-        t, q = parse(path)
+        t, q = read(path)
         q, rate = fill(t, q)
         v = savgol_filter(q, 21, 3, deriv=1, delta=1.0 / rate, axis=0)
         if i % 2 == 0:  # the training half

@@ -34,6 +34,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 from rich.console import Console
 from rich.table import Table
@@ -141,10 +142,26 @@ BIMANUAL_JOINTS = ["LSx_joint", "LSy_joint", "LSz_joint", "LEx_joint", "LEz_join
                    "RWx_joint", "RWy_joint"]
 
 
+def median_run(cmd: list[str], env: dict[str, str] | None = None, fresh: Path | None = None,
+               repeats: int = 3) -> dict[str, float]:
+    """:func:`run_timed` ``repeats`` times (``fresh`` emptied of its cache before each: cold
+    runs), the median of each measure: on a shared machine one cold run of 20 CPU-seconds
+    varied by +-20 % here."""
+    runs = []
+    for _ in range(repeats):
+        if fresh is not None:
+            shutil.rmtree(fresh / "data", ignore_errors=True)
+            shutil.rmtree(fresh / "reports", ignore_errors=True)
+        runs.append(run_timed(cmd, env))
+    return {k: float(np.median([r[k] for r in runs])) for k in runs[0]} | {"repeats": repeats}
+
+
 def pca_only_against_bare(bimanual: Path) -> dict[str, Any]:
-    """CPU seconds of cold PCA-only runs against the bare work on the same files."""
+    """CPU seconds of cold PCA-only runs against the bare work on the same files (medians of 3)."""
     out: dict[str, Any] = {"files": len(list(bimanual.glob("*.xml")))}
-    out["bare"] = run_timed([sys.executable, str(REPO / "bench" / "bare_pca.py"), str(bimanual)])
+    bare = [sys.executable, str(REPO / "bench" / "bare_pca.py"), str(bimanual)]
+    out["bare"] = median_run(bare)
+    out["bare_xml"] = median_run([*bare, "--xml"])
     cfg = {"name": "pcaonly", "datasets": {"bimanual": {
         "raw": str(bimanual), "joints": BIMANUAL_JOINTS, "models": {
             "pca_pos": {"kind": "pca", "features": "posture", "n_synergies": 5},
@@ -156,9 +173,9 @@ def pca_only_against_bare(bimanual: Path) -> dict[str, Any]:
             shutil.rmtree(ws, ignore_errors=True)
             ws.mkdir(parents=True)
             (ws / "pca.yaml").write_text(yaml.safe_dump(cfg))
-            out[f"{executor}_{target}"] = run_timed(
+            out[f"{executor}_{target}"] = median_run(
                 [*SYNPIPE, target, "-c", str(ws / "pca.yaml"), "-C", str(ws)],
-                {"SYNPIPE_EXECUTOR": executor})
+                {"SYNPIPE_EXECUTOR": executor}, fresh=ws)
     return out
 
 
@@ -242,15 +259,15 @@ def main() -> None:
 
 def machinery_table(m: dict[str, Any]) -> None:
     t = Table(title=f"cost of the machinery: cold PCA-only runs on {m['files']} MMM files, CPU s "
-                    "(user + system, whole processes)")
-    for col in ("run", "synpipe", "bare work", "ratio"):
+                    "(user + system, whole processes, medians of 3)")
+    bare, bare_xml = m["bare"]["cpu_s"], m["bare_xml"]["cpu_s"]
+    for col in ("run", "synpipe", f"bare work {bare:.1f} (regex)", f"bare {bare_xml:.1f} (XML parser)"):
         t.add_column(col)
-    bare = m["bare"]["cpu_s"]
     for executor in ("dask", "serial"):
         for target, what in (("fit", "ingest .. fit"), ("run", "ingest .. report")):
             cpu = m[f"{executor}_{target}"]["cpu_s"]
             t.add_row(f"{what}, {'embedded cluster' if executor == 'dask' else 'serial'}",
-                      f"{cpu:.1f}", f"{bare:.1f}", f"{cpu / bare:.1f}")
+                      f"{cpu:.1f}", f"{cpu / bare:.1f}x", f"{cpu / bare_xml:.1f}x")
     Console().print(t)
 
 

@@ -296,6 +296,22 @@ def _die_with_parent() -> None:
     die_with_parent(os.getppid())
 
 
+#: Dask settings of the embedded cluster: the workers' statistical profiler (a thread sampling
+#: every task's stack every 10 ms) off; the event-loop tick that only feeds "event loop was
+#: unresponsive" warnings every 1 s instead of 20 ms; the system monitor (dashboard plots)
+#: every 2 s instead of 0.5 s; the nanny's memory check every 1 s instead of 0.1 s.  And glibc
+#: keeps its own heap-trimming policy: Dask's nanny sets ``MALLOC_TRIM_THRESHOLD_=65536`` for its
+#: workers, which hands freed memory back to the OS at once and maps it again on the next array
+#: (a cold PCA-only run on one worker: 964 000 page faults against 169 000 serial, and ~10 CPU-s)
+_QUIET = {
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+
+
 class DaskExecutor(Executor):
     """Instances as tasks on a ``distributed.Client``: an embedded ``LocalCluster`` or a scheduler."""
 
@@ -318,14 +334,13 @@ class DaskExecutor(Executor):
             # matplotlib once took 8.3 s to start against 3.4 s, on 2 cores (the spawned workers
             # import in parallel, and only what their tasks need)
             # (the scheduler always runs an HTTP server: on a free port of 127.0.0.1, serving nothing).
-            # The workers' statistical profiler (a thread sampling every task's stack every 10 ms,
-            # for the dashboard we do not serve) is off: it cost a cold PCA-only run of the full
-            # bimanual corpus 2-5 of its 25-30 CPU-seconds
+            # The housekeeping that serves a dashboard (which we do not run) is off or slowed
+            # (_QUIET): measured on an idle 2-worker cluster, it cost 2.3 CPU-seconds per 20 s
+            # (12 % of a core, 35 CPU-s over the demo), 0.4 without
             import dask
 
             try:
-                with dask.config.set({"distributed.scheduler.http.routes": [],
-                                      "distributed.worker.profile.enabled": False}):
+                with dask.config.set({"distributed.scheduler.http.routes": [], **_QUIET}):
                     self.cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
                                                 host=LOCALHOST, dashboard_address=f"{LOCALHOST}:0",
                                                 scheduler_kwargs={"dashboard": False},

@@ -176,7 +176,26 @@ def pca_only_against_bare(bimanual: Path) -> dict[str, Any]:
             out[f"{executor}_{target}"] = median_run(
                 [*SYNPIPE, target, "-c", str(ws / "pca.yaml"), "-C", str(ws)],
                 {"SYNPIPE_EXECUTOR": executor}, fresh=ws)
+    out["one_recording"] = one_recording_read(BUILD / "pcaonly_serial_fit")
     return out
+
+
+def one_recording_read(ws: Path) -> dict[str, float]:
+    """Reading one recording of derive's store (what a per-recording task does) against
+    reading all of them, in ms (best of 5), and the store's size."""
+    from foundation import best_of  # bench/ is this script's folder
+
+    from synpipe.io.store import iter_recordings, read_recordings
+
+    lock = yaml.safe_load((ws / "data/processed/locks/pcaonly.lock.yaml").read_text())
+    key = lock["stages"]["derive:bimanual"]["key"]
+    store = ws / "data/processed/objects" / key[:2] / key / "recordings.h5"
+    ids = [r.id for r in read_recordings(store)]
+    one = best_of(lambda: next(iter_recordings(store, [ids[len(ids) // 2]])), repeats=5)
+    every = best_of(lambda: read_recordings(store), repeats=5)
+    return {"recordings": len(ids), "store_mb": store.stat().st_size / 1e6,
+            "one_ms": one * 1e3, "all_ms": every * 1e3}
+
 
 
 def main() -> None:
@@ -269,6 +288,9 @@ def machinery_table(m: dict[str, Any]) -> None:
             t.add_row(f"{what}, {'embedded cluster' if executor == 'dask' else 'serial'}",
                       f"{cpu:.1f}", f"{cpu / bare:.1f}x", f"{cpu / bare_xml:.1f}x")
     Console().print(t)
+    o = m["one_recording"]
+    print(f"one recording of derive's store ({o['recordings']} recordings, {o['store_mb']:.0f} MB): "
+          f"{o['one_ms']:.2f} ms against {o['all_ms']:.0f} ms for all of them")
 
 
 if __name__ == "__main__":

@@ -90,8 +90,9 @@ def _imports(names: list[str], module: str) -> tuple[set[str], set[str]]:
 
 #: source digest -> (AST digest, imported names) of modules parsed in this or an earlier run
 #: (:func:`load_memo`): parsing and dumping the ~60 modules of a pipeline cost 0.6 s of CPU
-#: per run; keyed by the source bytes (and the module's name, which resolves relative
-#: imports), so an edited file is parsed again and nothing is trusted by its time stamp
+#: per run; keyed by the source bytes (with the module's name, which resolves relative imports,
+#: and the interpreter's version), so an edited file is parsed again, nothing is trusted by its
+#: time stamp, and a key is the same whether its parse came from the memo or not
 _MEMO: dict[str, tuple[str, list[str]]] = {}
 _USED: set[str] = set()  # the entries this process looked up (only these are saved)
 _MEMO_VERSION = 1
@@ -100,7 +101,8 @@ _MEMO_VERSION = 1
 def _parsed(name: str, path: Path) -> tuple[str, list[str]]:
     src = path.read_bytes()
     is_pkg = path.name == "__init__.py"
-    key = hash_bytes(f"{name}\0{int(is_pkg)}\0".encode() + src)
+    # the interpreter's version too: ``ast.dump`` of the same source differs between versions
+    key = hash_bytes(f"{sys.version}\0{name}\0{int(is_pkg)}\0".encode() + src)
     hit = _MEMO.get(key)
     if hit is None:
         tree = ast.parse(src, filename=str(path))

@@ -302,7 +302,8 @@ def _die_with_parent() -> None:
 #: every 2 s instead of 0.5 s; the nanny's memory check every 1 s instead of 0.1 s.  And glibc
 #: keeps its own heap-trimming policy: Dask's nanny sets ``MALLOC_TRIM_THRESHOLD_=65536`` for its
 #: workers, which hands freed memory back to the OS at once and maps it again on the next array
-#: (a cold PCA-only run on one worker: 964 000 page faults against 169 000 serial, and ~10 CPU-s)
+#: (a cold PCA-only run on one worker: 964 000 page faults with it, 254 000 without, 169 000 on
+#: the serial executor; 5.7 s of system time with it, about 4 s without)
 _QUIET = {
     "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
     "distributed.worker.profile.enabled": False,
@@ -336,7 +337,7 @@ class DaskExecutor(Executor):
             # (the scheduler always runs an HTTP server: on a free port of 127.0.0.1, serving nothing).
             # The housekeeping that serves a dashboard (which we do not run) is off or slowed
             # (_QUIET): measured on an idle 2-worker cluster, it cost 2.3 CPU-seconds per 20 s
-            # (12 % of a core, 35 CPU-s over the demo), 0.4 without
+            # (12 % of a core: at that rate 35 CPU-s over a 300 s demo run), 0.4 without
             import dask
 
             try:

@@ -8,11 +8,11 @@ from pathlib import Path
 import pytest
 
 # The suite runs on the serial executor unless a test asks for Dask (tests/engine/test_dask.py,
-# tests/engine/test_processes.py): an embedded cluster costs ~3 s to start and ~2 s of imports
-# per worker, paid by each of the suite's ~150 small runs, and the end-to-end demo run on it
-# took the suite over its 10 minutes (tests/expected_tables.py); what a stage computes does not
-# depend on the executor (test_dask compares the outputs byte for byte).  Subprocess runs
-# inherit it.
+# tests/engine/test_processes.py, and the end-to-end demo run of tests/test_pipeline_e2e.py,
+# which runs the whole demo on a one-worker embedded cluster: tests/expected_tables.py): an
+# embedded cluster costs ~3 s to start and ~2 s of imports per worker, paid by each of the
+# suite's ~150 small runs; what a stage computes does not depend on the executor (test_dask
+# compares the outputs byte for byte).  Subprocess runs inherit it.
 os.environ.setdefault("SYNPIPE_EXECUTOR", "serial")
 
 REPO = Path(__file__).resolve().parents[1]

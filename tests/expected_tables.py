@@ -51,11 +51,11 @@ def run_small_demo(workspace: Path) -> Path:
     if r.exit_code != 0:
         raise RuntimeError(r.output)
     without = [a for d in left_out() for a in ("--without", d)]
-    # on the suite's executor (serial, tests/conftest.py): on the embedded cluster this run made
-    # `make test` 631 s from a fresh clone (one worker; 652 s with two), over its 10 minutes;
-    # the demo on the embedded cluster is what `make demo` and `make bench` run
+    # on the embedded Dask cluster, as `make demo` runs it (the suite's default is serial), with
+    # one worker: under `make test` the other pytest worker has the second core.  Fresh-clone
+    # `make test` in one loaded hour: 631 s this way, 652 s with two workers, 651 s serial
     r = runner.invoke(app, ["run", "--config", str(REPO / "configs" / "demo.yaml"),
-                            "-C", str(workspace), *without])
+                            "-C", str(workspace), "--executor", "dask", "--jobs", "1", *without])
     if r.exit_code != 0:
         raise RuntimeError(r.output)
     return workspace / "reports" / "demo"

@@ -113,7 +113,7 @@ class ItemCache:
             data = self.path(key).read_bytes()
         except OSError:
             return False, None
-        digest, payload = data[:_DIGEST], data[_DIGEST:]
+        digest, payload = data[:_DIGEST], memoryview(data)[_DIGEST:]  # no copy of the payload
         if digest != hashlib.blake2b(payload, digest_size=_DIGEST).digest():
             return False, None  # torn by a crash (entries are written without fsync)
         try:

@@ -134,7 +134,9 @@ def iter_recordings(path: Path, ids: Iterable[str] | None = None, *,
     """The recordings of a store file one at a time (memory of one recording), in stored order.
 
     ``meta=False`` leaves the metadata out (``Recording.meta`` is empty): for work on the
-    arrays alone (PCA moments, coefficients), where decoding it was a third of the read.
+    arrays alone (PCA moments, coefficients), where decoding it was a third of the read.  A
+    recording still in raw counts keeps it: ``Recording.measured`` then refuses it naming its
+    source file.
     """
     try:
         f = h5py.File(path, "r")
@@ -150,14 +152,15 @@ def iter_recordings(path: Path, ids: Iterable[str] | None = None, *,
         for name in names:
             g = grp[name]
             vel = g["velocities"][()] if "velocities" in g else None
+            units = Units(g.attrs["units"])
             yield Recording(
                 id=name,
                 joint_names=tuple(json.loads(g.attrs["joint_names"])),
                 time=g["time"][()],
                 values=g["values"][()],
-                units=Units(g.attrs["units"]),
+                units=units,
                 velocities=vel,
-                meta=_join_meta(g) if meta else {},
+                meta=_join_meta(g) if meta or units is Units.COUNTS else {},
             )
 
 

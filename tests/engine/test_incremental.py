@@ -162,3 +162,21 @@ def test_a_torn_per_recording_entry_reads_as_absent(tmp_path: Path) -> None:
     for torn in (whole[: len(whole) // 2], b"\0" * len(whole), other, b""):
         path.write_bytes(torn)
         assert cache.get(key) == (False, None)
+
+
+def test_a_store_read_without_metadata_still_names_the_file_of_raw_counts(tmp_path: Path) -> None:
+    """Fit and evaluate read arrays without the metadata; a recording still in counts must be
+    refused naming its source file, as with the metadata."""
+    import numpy as np
+
+    from synpipe.errors import FormatError
+    from synpipe.io.store import iter_recordings, write_recordings
+    from synpipe.recording import Recording, Units
+
+    rec = Recording(id="g1", joint_names=("a", "b"), time=np.arange(3) / 60.0,
+                    values=np.ones((3, 2)), units=Units.COUNTS,
+                    meta={"source_file": "/raw/g1.csv"})
+    write_recordings(tmp_path / "r.h5", [rec])
+    got = next(iter_recordings(tmp_path / "r.h5", meta=False))
+    with pytest.raises(FormatError, match=r"^/raw/g1\.csv: expected calibrated values"):
+        _ = got.measured

@@ -17,6 +17,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any, TypeVar
 
+import numpy as np
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -80,6 +81,44 @@ def die_with_parent(parent: int) -> None:
 ITEMS = "items"
 #: bytes of the blake2b digest that heads every per-item cache entry
 _DIGEST = 16
+#: arrays at least this big are stored as a reference to an equal dataset of the stage's output
+_REF_MIN_BYTES = 256
+
+
+class _Stale(Exception):
+    """A per-item entry refers to an output dataset that is gone or no longer holds its bytes."""
+
+
+def array_key(arr: np.ndarray) -> tuple[str, tuple[int, ...], str]:
+    """(dtype, shape, hash of the bytes): what makes two arrays equal for the per-item cache."""
+    import xxhash
+
+    a = np.ascontiguousarray(arr)
+    return a.dtype.str, tuple(int(n) for n in a.shape), xxhash.xxh3_128_hexdigest(a.data)
+
+
+ArrayIndex = dict[tuple[str, tuple[int, ...], str], tuple[str, str]]
+
+
+def index_arrays(root: Path, files: Iterable[str], wanted: set[tuple[str, tuple[int, ...]]]) -> ArrayIndex:
+    """array key -> (file relative to ``root``, dataset path) for the datasets of the HDF5 files
+    ``files`` (relative to ``root``) whose dtype and shape are in ``wanted``."""
+    import h5py
+
+    index: ArrayIndex = {}
+    for rel in files:
+        if not rel.endswith(".h5"):
+            continue
+        try:
+            f = h5py.File(root / rel, "r")
+        except OSError:
+            continue
+        with f:
+            def visit(name: str, obj: Any, rel: str = rel) -> None:
+                if isinstance(obj, h5py.Dataset) and (obj.dtype.str, obj.shape) in wanted:
+                    index.setdefault(array_key(obj[()]), (rel, name))
+            f.visititems(visit)
+    return index
 
 
 @dataclasses.dataclass(frozen=True)
@@ -95,10 +134,19 @@ class ItemCache:
     killed run leaves none half-written; the file starts with the payload's digest, so one torn
     by a power cut reads as absent.  Only synpipe writes this folder (like the rest of
     the cache), so unpickling it trusts nothing the cache does not already trust.
+
+    No bytes twice: an array of the result that the stage's committed output holds too (a
+    recording's time, angles and velocities, written to its ``recordings.h5``) is pickled as a
+    reference to that dataset (file relative to the store, dataset path, dtype, shape and hash
+    of its bytes), checked when it is read back; an entry whose dataset is gone or changed
+    (``synpipe gc`` removed the output) reads as absent and is recomputed.  The stage's runner
+    re-points every entry a run used to the run's own output (:meth:`StageContext.flush_items`),
+    so the entries stay valid as long as the output the lock file refers to.
     """
 
     root: Path
     salt: str
+    _files: dict[str, Any] = dataclasses.field(default_factory=dict, compare=False, repr=False)
 
     def key(self, item_key: str) -> str:
         return hash_json([self.salt, item_key])
@@ -107,6 +155,7 @@ class ItemCache:
         return self.root / key[:2] / f"{key}.pkl"
 
     def get(self, key: str) -> tuple[bool, Any]:
+        import io
         import pickle
 
         try:
@@ -116,10 +165,14 @@ class ItemCache:
         digest, payload = data[:_DIGEST], memoryview(data)[_DIGEST:]  # no copy of the payload
         if digest != hashlib.blake2b(payload, digest_size=_DIGEST).digest():
             return False, None  # torn by a crash (entries are written without fsync)
+        buf = io.BytesIO(data)
+        buf.seek(_DIGEST)
+        unpickler = pickle.Unpickler(buf)
+        unpickler.persistent_load = self._dataset  # type: ignore[method-assign]
         try:
-            value, deps = pickle.loads(payload)
+            value, deps = unpickler.load()
         except (EOFError, pickle.UnpicklingError, ValueError, TypeError, AttributeError,
-                ImportError):
+                ImportError, _Stale):
             return False, None
         for dep, digest in deps.items():
             try:
@@ -129,7 +182,33 @@ class ItemCache:
                 return False, None
         return True, value
 
-    def put(self, key: str, value: Any, deps: Iterable[Path] = ()) -> None:
+    def _dataset(self, ref: Any) -> np.ndarray:
+        import h5py
+
+        try:
+            tag, rel, name, dtype, shape, digest = ref
+            f = self._files.get(rel)
+            if f is None:
+                f = self._files[rel] = h5py.File(self.root.parent / rel, "r")
+            arr = f[name][()]
+        except (OSError, KeyError, ValueError, TypeError) as exc:
+            raise _Stale(str(ref)) from exc
+        if tag != "h5" or array_key(arr) != (dtype, tuple(shape), digest):
+            raise _Stale(str(ref))
+        return arr
+
+    def close(self) -> None:
+        """Close the output files :meth:`get` opened to read referenced arrays."""
+        for f in self._files.values():
+            with contextlib.suppress(Exception):
+                f.close()
+        self._files.clear()
+
+    def put(self, key: str, value: Any, deps: Iterable[Path] = (),
+            arrays: ArrayIndex | None = None) -> None:
+        """Store ``value``; its arrays found in ``arrays`` (:func:`index_arrays` of the stage's
+        committed output) as references to them."""
+        import io
         import pickle
 
         from synpipe.fsutil import atomic_write
@@ -140,11 +219,38 @@ class ItemCache:
                 hashes[str(d)] = hash_file(d)
         path = self.path(key)
         path.parent.mkdir(parents=True, exist_ok=True)
-        payload = pickle.dumps((value, hashes), protocol=pickle.HIGHEST_PROTOCOL)
+        buf = io.BytesIO()
+        pickler = pickle.Pickler(buf, protocol=pickle.HIGHEST_PROTOCOL)
+        if arrays:
+            def ref(obj: Any) -> Any:
+                if isinstance(obj, np.ndarray) and obj.nbytes >= _REF_MIN_BYTES:
+                    k = array_key(obj)
+                    if k in arrays:
+                        return ("h5", *arrays[k], *k)
+                return None
+            pickler.persistent_id = ref  # type: ignore[method-assign]
+        pickler.dump((value, hashes))
+        payload = buf.getbuffer()
         # not fsynced (a cache entry, checked by its digest on reading): an fsync per recording
         # cost ingest 0.5 ms of wall time per file
         atomic_write(path, [hashlib.blake2b(payload, digest_size=_DIGEST).digest(), payload],
                      durable=False)
+
+
+def _arrays_in(value: Any, out: set[tuple[str, tuple[int, ...]]]) -> None:
+    """Add (dtype, shape) of the arrays of ``value`` (recordings, containers of them) to ``out``."""
+    if isinstance(value, np.ndarray):
+        if value.nbytes >= _REF_MIN_BYTES:
+            out.add((value.dtype.str, tuple(int(n) for n in value.shape)))
+    elif isinstance(value, dict):
+        for v in value.values():
+            _arrays_in(v, out)
+    elif isinstance(value, list | tuple):
+        for v in value:
+            _arrays_in(v, out)
+    elif dataclasses.is_dataclass(value) and not isinstance(value, type):
+        for fld in dataclasses.fields(value):
+            _arrays_in(getattr(value, fld.name), out)
 
 
 def call_item(fn: Callable[[Any], Any], item: Any) -> tuple[bool, Any]:
@@ -201,6 +307,28 @@ class StageContext:
     item_keys: list[str] = dataclasses.field(default_factory=list)
     #: "(n computed, m reused)" of the last cached map, for the runner's "done" line
     reuse_line: str = ""
+    #: (item key, result, files it was made from) of the cached maps, for :meth:`flush_items`
+    pending_items: list[tuple[str, Any, list[Path]]] = dataclasses.field(default_factory=list)
+
+    def flush_items(self, root: Path | None = None, files: Iterable[str] = ()) -> None:
+        """Write the per-item results of this instance's cached maps.
+
+        ``files``: the committed output's files, relative to the store ``root``: a result's
+        arrays that they hold are written as references to them.  None of them (the stage
+        failed after its map): every result keeps its own bytes, so a re-run after the fix
+        still reuses them.
+        """
+        if self.item_cache is None or not self.pending_items:
+            return
+        index: ArrayIndex = {}
+        if root is not None:
+            wanted: set[tuple[str, tuple[int, ...]]] = set()
+            for _, value, _ in self.pending_items:
+                _arrays_in(value, wanted)
+            index = index_arrays(root, files, wanted)
+        for key, value, deps in self.pending_items:
+            self.item_cache.put(key, value, deps, index)
+        self.pending_items.clear()
 
     def depends_on(self, path: Path) -> None:
         """Declare a file the stage read that is not one of its declared inputs.
@@ -268,12 +396,16 @@ class StageContext:
                 results[i] = value
             else:
                 todo.append(i)
+        self.item_cache.close()
         got, failures = self._map(fn, [items[i] for i in todo], desc=desc, labels=[labels[i] for i in todo],
                                   light=light)
         for i, value in zip(todo, got, strict=True):
             if value is not None:
                 results[i] = value
-                self.item_cache.put(full[i], value, deps(value) if deps is not None else ())
+        # written once the output is committed (flush_items), reused ones too: their arrays then
+        # refer to this run's output, not to the one this run replaces
+        self.pending_items += [(full[i], v, list(deps(v)) if deps is not None else [])
+                               for i, v in enumerate(results) if v is not None]
         self.reuse_line = f"({len(todo)} computed, {len(items) - len(todo)} reused)"
         return results, failures
 

@@ -125,6 +125,8 @@ def run_instance(task: InstanceTask, *, console: Console | None = None,
         console = Console(file=buffer, width=120, force_terminal=False, no_color=True)
     started, cpu0 = time.time(), time.process_time()
     tmp = store.new_tmp(task.key)
+    ctx = None
+    committed = False
     try:
         ctx = StageContext(instance=task.id, vars=task.vars, inputs=task.inputs,
                            raw_files={n: (li.root, li.files) for n, li in task.raw_listings.items()},
@@ -143,6 +145,11 @@ def run_instance(task: InstanceTask, *, console: Console | None = None,
                 raise RuntimeError(f"stage {task.id} did not write its output {name}")
         extra = {str(p): hash_file(p) for p in sorted(ctx.extra_inputs) if p.is_file()}
         entry = store.commit(task.key, tmp, extra)
+        committed = True
+        # per-recording results, their arrays as references into the committed output; the
+        # entry is complete without them (a full disk here costs the next run its reuse only)
+        with contextlib.suppress(OSError):
+            ctx.flush_items(store.root, [str(entry.path.relative_to(store.root) / n) for n in entry.files])
     except OSError as exc:
         # a full disk or an unwritable cache inside a stage: the user's to fix, named by
         # the cache folder when the writer did not say which file (write, fsync, h5py)
@@ -150,6 +157,10 @@ def run_instance(task: InstanceTask, *, console: Console | None = None,
             raise at_path(exc, task.store_root) from None
         raise
     finally:
+        if ctx is not None and not committed:
+            # the stage failed after its maps: keep what they computed, whole, for the re-run
+            with contextlib.suppress(OSError):
+                ctx.flush_items()
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
     return InstanceResult(id=task.id, key=task.key, files=entry.files,

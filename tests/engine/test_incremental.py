@@ -82,6 +82,51 @@ def test_pass_through_and_equal_outputs_share_their_bytes(ws: Path) -> None:
     assert ingested.stat().st_nlink == 3  # ingest's, calibrate's and the shared blob
 
 
+def test_per_recording_results_refer_to_the_output_instead_of_copying_it(ws: Path) -> None:
+    """The arrays of a cached recording are those of the stage's recordings.h5: the entry holds a
+    reference, re-pointed to each run's output; one whose output is gone is recomputed."""
+    run(ws)
+    items = ws / "data/processed/items"
+    lock = yaml.safe_load((ws / "data/processed/locks/k.lock.yaml").read_text())["stages"]
+    store = ws / "data/processed/objects"
+    derived = store / lock["derive:bimanual"]["key"][:2] / lock["derive:bimanual"]["key"] / "recordings.h5"
+    entries = sum(f.stat().st_size for f in items.rglob("*.pkl"))
+    assert entries < derived.stat().st_size / 4, (entries, derived.stat().st_size)
+    # every recording's output gone (what gc does to an output no lock file refers to): the
+    # entries read as absent, the next run computes them all again, and gets the same outputs
+    before = outputs(ws)
+    for inst in ("ingest:bimanual", "calibrate:bimanual", "derive:bimanual"):
+        key = lock[inst]["key"]
+        shutil.rmtree(store / key[:2] / key)
+    out = run(ws, "--force", "ingest")
+    # the 8 motions; their annotations' results hold no arrays of the output, so are reused
+    assert done(out, "ingest:bimanual") == "(8 computed, 8 reused)"
+    assert done(out, "derive:bimanual") == "(8 computed, 0 reused)"
+    assert outputs(ws) == before
+    # and now they refer to the new outputs: a forced run reuses every one
+    out = run(ws, "--force", "ingest", "--force", "derive")
+    assert done(out, "ingest:bimanual") == "(0 computed, 16 reused)"
+    assert done(out, "derive:bimanual") == "(0 computed, 8 reused)"
+
+
+def test_a_stage_that_fails_after_its_map_keeps_the_results_whole(tmp_path: Path) -> None:
+    """Without a committed output to refer to, a result keeps its own arrays (for the re-run)."""
+    import numpy as np
+
+    from synpipe.engine.context import ItemCache, StageContext
+
+    cache = ItemCache(tmp_path / "items", salt="s")
+    ctx = StageContext(instance="x", vars={}, inputs={}, raw_files={}, params={}, cosmetic={},
+                       out=tmp_path, item_cache=cache)
+    arrays = [np.arange(100.0) * i for i in range(3)]
+    got, failures = ctx.map(lambda a: a * 2, arrays, keys=["a", "b", "c"], light=True)
+    assert not failures
+    ctx.flush_items()  # no output: inline
+    for k, a in zip("abc", arrays, strict=True):
+        hit, value = cache.get(cache.key(k))
+        assert hit and np.array_equal(value, a * 2)
+
+
 def _keys(ws: Path) -> dict[str, str]:
     lock = yaml.safe_load((ws / "data/processed/locks/k.lock.yaml").read_text())["stages"]
     return {k: v["key"] for k, v in lock.items()}

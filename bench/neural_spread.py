@@ -10,7 +10,7 @@ second machine).
 How: the small demo corpus is written into a workspace and the demo pipeline is run up to
 ``split`` for the datasets that have neural models (so the derived recordings and the split are
 the demo's own), then each model is trained and evaluated by the ``fit`` / ``evaluate`` stage
-functions (:func:`synpipe.stages._neural.fit_neural`, :func:`~synpipe.stages._neural.evaluate_neural`)
+functions (:func:`synpipe.models.neural.fit`, :func:`~synpipe.models.neural.evaluate`)
 with only ``seed`` changed, and its row of :func:`synpipe.report.tables.headline_table` kept.
 It prints how many seed-0 rows reproduce the committed ``tests/expected/`` ones: all of them on
 the CPU that wrote the tables (the stage functions are the pipeline's), fewer elsewhere.
@@ -119,8 +119,9 @@ def train_row(workspace: Path, config: Path, dataset: str, model: str, seed: int
 
     from synpipe.config import load_config
     from synpipe.engine.context import StageContext
+    from synpipe.models.neural import evaluate as evaluate_neural
+    from synpipe.models.neural import fit as fit_neural
     from synpipe.report.tables import headline_table
-    from synpipe.stages._neural import evaluate_neural, fit_neural
 
     mc = load_config(config).datasets[dataset].models[model].model_dump(mode="json")
     mc["seed"] = seed

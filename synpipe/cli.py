@@ -353,7 +353,7 @@ def _generate_command(doc: str) -> None:
             with user_errors():
                 raise ConfigError(f"{'--force' if force else '--dry-run'}: expected no stage options with "
                                   "--primitive (it runs no stage), got one")
-        from synpipe.stages._primitives import (
+        from synpipe.models.vmp import (
             find_primitive_export,
             load_primitive_export,
             primitive_trajectory,

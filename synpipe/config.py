@@ -15,8 +15,6 @@ from typing import Any, Literal
 
 import yaml
 from pydantic import (
-    BaseModel,
-    ConfigDict,
     Field,
     ValidationError,
     ValidationInfo,
@@ -25,6 +23,9 @@ from pydantic import (
 )
 
 from synpipe.errors import ConfigError
+from synpipe.models import KINDS
+from synpipe.models.configs import Features, PCAConfig, model_config_type
+from synpipe.models.configs import Strict as _Strict
 
 
 class OnError(enum.StrEnum):
@@ -32,103 +33,15 @@ class OnError(enum.StrEnum):
     SKIP = "skip"
 
 
-class Features(enum.StrEnum):
-    POSTURE = "posture"
-    POSTURE_VELOCITY = "posture_velocity"
+#: every model kind's config class, joined on ``kind`` (:mod:`synpipe.models.configs`); rebuilt
+#: when a kind is registered (:func:`refresh_model_kinds`)
+ModelConfig: Any = model_config_type({name: spec.config for name, spec in KINDS.items()})
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class GenerateConfig(_Strict):
-    """Motions generated in synergy space from the fitted model (the ``generate`` stage)."""
-
-    frames: int = Field(50, ge=1, description="frames per straight segment of a generated path")
-    tasks: list[str] | None = Field(None, min_length=1, description="ae / vae: the example actions (one "
-                                    "segmented test recording each); default the first two tasks")
-    geodesic_points: int = Field(50, ge=3, description="ae / vae: collocation points per geodesic")
-
-    @field_validator("tasks")
-    @classmethod
-    def _distinct(cls, v: list[str] | None) -> list[str] | None:
-        if v is not None and len(set(v)) != len(v):
-            raise ValueError(f"expected distinct tasks, got {v}")
-        return v
-
-
-class SweepConfig(_Strict):
-    """Reconstruction error against the latent dimension on the validation split (seed 000, Fig. 2)."""
-
-    dims: list[int] = Field(default_factory=lambda: list(range(1, 15)), min_length=1,
-                            description="latent dimensions (synergies) to fit, each >= 1")
-    epochs: int | None = Field(None, ge=1, description="ae / vae: training epochs per dimension "
-                               "(default: the model's epochs)")
-
-    @field_validator("dims")
-    @classmethod
-    def _dims(cls, v: list[int]) -> list[int]:
-        if any(d < 1 for d in v):
-            raise ValueError(f"expected latent dimensions >= 1, got {v}")
-        return sorted(set(v))
-
-
-class ModelConfig(_Strict):
-    """One synergy model fitted on one dataset."""
-
-    kind: Literal["pca", "mfpca", "manipulation", "ae", "vae", "cvae", "gplvm", "vmp"] = Field(
-        "pca", description="pca: postural synergies; mfpca: multivariate functional PCA of the aligned "
-        "motions (needs the dataset's align section); manipulation: grasp synergies extended by "
-        "manipulation synergies on the residual (seed 003); ae / vae / cvae: neural synergy "
-        "spaces (seeds 000, 001; n_synergies is the latent dimension); gplvm: Bayesian GP-LVM "
-        "baseline (seed 001, gpytorch); vmp: via-point movement primitives per grasp type on the "
-        "trajectories of n_synergies PCA synergies (seed 002)")
-    features: Features = Features.POSTURE
-    n_synergies: int | Literal["auto"] = Field(
-        "auto", description="synergies used for the headline numbers; 'auto' = fewest reaching "
-        "`variance_threshold` of the training variance")
-    variance_threshold: float = Field(0.9, gt=0, le=1)
-    standardize: bool = Field(False, description="scale every feature to unit variance "
-                              "(training split) before the PCA; sensible for posture+velocity")
-    method: Literal["happ_greven", "stacked"] = Field(
-        "happ_greven", description="mfpca: Happ-Greven (univariate FPCA per joint, then PCA of the "
-        "weighted scores) or the stacked FPCA seed 004 cites")
-    weights: Literal["inverse_variance", "unit"] = Field(
-        "inverse_variance", description="mfpca: joint weights of the inner product")
-    n_manipulation: int = Field(4, ge=1, description="manipulation: manipulation synergies (seed 003: "
-                                "four object DoF)")
-    hidden: list[int] = Field([128, 64], min_length=1, description="ae/vae/cvae: hidden layer widths "
-                              "(with the latent layer, three layers in the encoder and the decoder)")
-    epochs: int = Field(300, ge=1, description="ae/vae/cvae: training epochs (seed 000: 300)")
-    seed: int = Field(0, ge=0, description="ae/vae/cvae: seed of the initialisation and batching")
-    n_kernels: int = Field(20, ge=1, description="vmp: Gaussian kernels of the shape modulation "
-                           "(seed 002: 20)")
-    generate: GenerateConfig | None = Field(
-        None, description="generate motions in synergy space with this model ({} for the defaults)")
-    sweep: SweepConfig | None = Field(
-        None, description="error against the latent dimension on the validation split ({} for 1..14)")
-
-    @model_validator(mode="after")
-    def _latent(self) -> ModelConfig:
-        if self.sweep is not None and self.kind not in ("pca", "ae", "vae"):
-            raise ValueError(f"sweep: expected a model of kind pca, ae or vae, got {self.kind}")
-        if self.kind in ("ae", "vae", "cvae", "gplvm") and self.n_synergies == "auto":
-            raise ValueError(f"n_synergies: expected the latent dimension (a number) for a {self.kind}, "
-                             "got auto")
-        return self
-
-    @field_validator("n_synergies")
-    @classmethod
-    def _positive(cls, v: int | str) -> int | str:
-        if isinstance(v, int) and v < 1:
-            raise ValueError(f"expected a positive number of synergies or 'auto', got {v}")
-        return v
-
-
-def _default_models() -> dict[str, ModelConfig]:
+def _default_models() -> dict[str, Any]:
     return {
-        "pca_pos": ModelConfig(features=Features.POSTURE),
-        "pca_posvel": ModelConfig(features=Features.POSTURE_VELOCITY, standardize=True),
+        "pca_pos": PCAConfig(features=Features.POSTURE),
+        "pca_posvel": PCAConfig(features=Features.POSTURE_VELOCITY, standardize=True),
     }
 
 
@@ -227,7 +140,7 @@ class DatasetConfig(_Strict):
 
     @field_validator("models")
     @classmethod
-    def _names(cls, v: dict[str, ModelConfig]) -> dict[str, ModelConfig]:
+    def _names(cls, v: dict[str, Any]) -> dict[str, Any]:
         for name in v:
             if not name.replace("_", "").isalnum():
                 raise ValueError(f"expected model names of letters, digits and _, got {name!r}")
@@ -470,10 +383,41 @@ class PipelineConfig(_Strict):
         return self.model_copy(update={"datasets": ds, "execution": ex})
 
 
+def _model_error(err: Any) -> tuple[list[Any], str | None]:
+    """The location of an error inside a model section without the union's kind tag, and, for
+    a key the kind does not have or a kind nobody registered, the message (with a "did you mean")."""
+    import difflib
+
+    loc = list(err["loc"])
+    kind = None
+    for i in range(len(loc) - 2):
+        if loc[i] == "models" and isinstance(loc[i + 2], str) and loc[i + 2] in KINDS:
+            kind = str(loc.pop(i + 2))
+            break
+    if err["type"] == "union_tag_invalid":
+        tag = str(err.get("ctx", {}).get("tag", ""))
+        close = difflib.get_close_matches(tag, list(KINDS), n=1)
+        return loc + ["kind"], (f"expected one of {', '.join(KINDS)}, got {tag!r}"
+                                + (f" (did you mean {close[0]!r}?)" if close else ""))
+    if err["type"] == "extra_forbidden" and kind is not None and len(loc) >= 1:
+        key = str(loc[-1])
+        fields = list(KINDS[kind].config.model_fields)
+        close = difflib.get_close_matches(key, fields, n=1)
+        others = [k for k, spec in KINDS.items() if key in spec.config.model_fields]
+        hint = (f" (did you mean {close[0]!r}?)" if close else
+                f" (a setting of kind {', '.join(others)})" if others else "")
+        return loc, f"expected a setting of a {kind} model ({', '.join(fields)}), got {key!r}{hint}"
+    return loc, None
+
+
 def _format_errors(source: str, exc: ValidationError) -> str:
     lines = []
     for err in exc.errors():
-        loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
+        where, msg = _model_error(err)
+        loc = ".".join(str(p) for p in where) or "(top level)"
+        if msg is not None:
+            lines.append(f"{source}: {loc}: {msg}")
+            continue
         got = err.get("input")
         msg = err["msg"].removeprefix("Value error, ")
         got_s = "" if isinstance(got, dict) or ", got " in msg else f", got {got!r}"
@@ -703,3 +647,14 @@ def write_config(path: Path, data: dict[str, Any], notes: list[str], raw: Path) 
               *(f"# note: {line}" for line in notes), ""]
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(path, "\n".join(header) + yaml.safe_dump(full, sort_keys=False, width=100))
+
+
+def refresh_model_kinds() -> None:
+    """Rebuild the config's model union from the registered kinds (:func:`synpipe.models.register`
+    calls it), so a kind registered after import is accepted."""
+    global ModelConfig
+    ModelConfig = model_config_type({name: spec.config for name, spec in KINDS.items()})
+    # pydantic keeps the evaluated annotation: replace it, then rebuild the validators
+    DatasetConfig.model_fields["models"].annotation = dict[str, ModelConfig]
+    DatasetConfig.model_rebuild(force=True)
+    PipelineConfig.model_rebuild(force=True)

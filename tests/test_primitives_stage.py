@@ -20,11 +20,11 @@ from synpipe.cli import app
 from synpipe.core.vmp import VMP, trajectory_band
 from synpipe.engine.store import Store
 from synpipe.errors import StageError
-from synpipe.io.glove import CYBERGLOVE_SENSORS
 from synpipe.io.registry import read_any
 from synpipe.io.store import read_recordings
+from synpipe.joints import CYBERGLOVE_SENSORS
+from synpipe.models.vmp import primitive_trajectory, write_trajectory
 from synpipe.recording import Recording, Units
-from synpipe.stages._primitives import primitive_trajectory, write_trajectory
 
 REPO = Path(__file__).resolve().parents[1]
 NAME = "vmp_test"

@@ -105,7 +105,7 @@ def test_real_two_point_calibrations_calibrate_demo_counts(tmp_path: Path, cal: 
     "cyberglove/shadow_sr_cyberglove_config/right_cyberglove.yaml",
 ])
 def test_real_shadow_calibrations_used_as_dataset_calibration(tmp_path: Path, cal: str) -> None:
-    from synpipe.io.glove import CYBERGLOVE_SENSORS
+    from synpipe.joints import CYBERGLOVE_SENSORS
 
     raw = tmp_path / "raw"
     raw.mkdir()

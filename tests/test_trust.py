@@ -272,7 +272,7 @@ def test_raw_groups_a_mixed_folder_by_format_and_joint_set(tmp_path: Path, small
 
 def test_a_posture_table_runs_as_single_frame_recordings(tmp_path: Path) -> None:
     """Santello-style static postures: one row per posture, no time column; each a recording."""
-    from synpipe.io.glove import CYBERGLOVE_SENSORS
+    from synpipe.joints import CYBERGLOVE_SENSORS
 
     rng = np.random.default_rng(0)
     basis = rng.normal(0, 0.3, (3, 22))

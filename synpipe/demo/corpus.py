@@ -64,7 +64,7 @@ Sensor views (:mod:`synpipe.demo.sensors`)
 The same ground truth as other sensors record it:
 
 - Kinect fingertips + back-of-hand panel (``kinect/*.hand.csv``, 30 Hz): the grasp's glove
-  angles, resampled, go through the hand model of :mod:`synpipe.demo.hand_model` (fingertips
+  angles, resampled, go through the hand model of :mod:`synpipe.core.hand_model` (fingertips
   in the palm frame, scaled by the subject's hand length); the palm follows a minimum-jerk
   reach of about 0.28 m in the camera frame while turning slowly; the five panel markers are
   the panel layout carried by the palm pose; every coordinate gets 1.5 mm Gaussian noise.
@@ -100,13 +100,9 @@ import numpy as np
 
 from synpipe.errors import SynpipeError
 from synpipe.fsutil import atomic_write_text
-from synpipe.io.glove import (
-    CYBERGLOVE_LIMITS,
-    CYBERGLOVE_SENSORS,
-    write_glove_csv,
-    write_two_point_cal,
-)
+from synpipe.io.glove import write_glove_csv, write_two_point_cal
 from synpipe.io.mmm import MMM_ARM_JOINTS, MMM_ARM_LIMITS, write_mmm
+from synpipe.joints import CYBERGLOVE_LIMITS, CYBERGLOVE_SENSORS
 from synpipe.recording import Recording, Units
 
 RATE_HZ = 100.0

@@ -13,7 +13,7 @@ rigid panel on the back of the hand, in the camera frame (OpenCV: ``x`` right, `
 ``z`` away from the camera, hand about 0.5 m away).  For every grasp:
 
 - the glove angles, resampled to 30 Hz, go through the hand model
-  :func:`synpipe.demo.hand_model.fingertips_from_glove_angles`, scaled by the subject's hand
+  :func:`synpipe.core.hand_model.fingertips_from_glove_angles`, scaled by the subject's hand
   length (``U(0.17, 0.205)`` m per subject, drawn once per seed): fingertips in the palm frame;
 - the palm moves along a minimum-jerk reach ``p(tau) = p_s + s(tau) (p_e - p_s) + sin(pi tau)
   h``, ``s = 10 tau^3 - 15 tau^4 + 6 tau^5``, from ``p_s ~ (0.15, 0.12, 0.62) + U(-0.04, 0.04)``
@@ -82,15 +82,16 @@ from typing import Any
 import numpy as np
 
 from synpipe.core.calibration import joint_angles_from_two_point
+from synpipe.core.hand_model import HAND_LENGTH_M, fingertips_from_glove_angles
 from synpipe.core.kinematics import matrix_from_quaternion, points_from_frame
 from synpipe.demo import corpus as _corpus
 from synpipe.demo.corpus import DemoSize, counts_from_angles
-from synpipe.demo.hand_model import HAND_LENGTH_M, fingertips_from_glove_angles
-from synpipe.io.glove import CYBERGLOVE_SENSORS, write_two_point_cal
+from synpipe.io.glove import write_two_point_cal
 from synpipe.io.kinect import PANEL_LAYOUT_M, write_kinect_hand_csv
 from synpipe.io.mmm import MMM_ARM_JOINTS
 from synpipe.io.mvnx import XSENS_JOINT_SEGMENTS, write_mvnx
 from synpipe.io.rosbag import write_jointstate_bag
+from synpipe.joints import CYBERGLOVE_SENSORS
 from synpipe.recording import Units
 
 __all__ = [
@@ -637,7 +638,7 @@ def model_json(seed: int) -> dict[str, Any]:
                    "palm_rotation_0": _R0.tolist(), "reach_start_m": _REACH_START_M.tolist(),
                    "reach_end_m": _REACH_END_M.tolist(), "panel_layout_m":
                    [list(r) for r in PANEL_LAYOUT_M],
-                   "hand_model": "synpipe.demo.hand_model.fingertips_from_glove_angles",
+                   "hand_model": "synpipe.core.hand_model.fingertips_from_glove_angles",
                    "reference_hand_length_m": HAND_LENGTH_M,
                    "hand_length_m": hand_lengths(seed),
                    "manipulation_grasps": list(MANIPULATION_GRASPS),

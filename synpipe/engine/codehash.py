@@ -195,8 +195,13 @@ def code_closure(module: str) -> dict[str, str]:
     return dict(sorted(seen.items()))
 
 
-def code_hash(module: str) -> tuple[str, dict[str, str]]:
-    closure = code_closure(module)
+def code_hash(*modules: str) -> tuple[str, dict[str, str]]:
+    """The hash of the union of the import closures of ``modules`` (a stage's module, and the
+    adapter of the model kind a (dataset, model) instance runs), and that union."""
+    closure: dict[str, str] = {}
+    for m in modules:
+        closure.update(code_closure(m))
+    closure = dict(sorted(closure.items()))
     return hash_json(closure), closure
 
 

@@ -273,7 +273,7 @@ class Pipeline:
         return path
 
     def _key(self, inst: Instance, inputs: dict[str, Any]) -> tuple[str, dict[str, str]]:
-        digest, closure = codehash.code_hash(inst.stage.module)
+        digest, closure = codehash.code_hash(inst.stage.module, *inst.code_modules)
         key = hash_json({"stage": inst.id, "code": digest, "inputs": inputs,
                          "params": inst.params})
         return key, closure

@@ -26,6 +26,12 @@ class StageSpec:
     outputs: tuple[str, ...]
     when: str | None = None  # config key: an instance exists only where it is set
     vars: tuple[tuple[str, str], ...] = ()  # extra names: var -> config key holding its value
+    #: "registry.module:config key": the registry's ``code_modules(value of the key)`` are code of
+    #: the instance too (the adapter of a model's kind), beside ``module``
+    plugin: str | None = None
+    #: (config key, keys left out): every key under the config key is a param too (a model's whole
+    #: section but the keys only other stages read), so a new field needs no edit here
+    subtrees: tuple[tuple[str, tuple[str, ...]], ...] = ()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,6 +56,8 @@ class Instance:
     vars: dict[str, str]
     inputs: tuple[InputRef, ...]
     params: dict[str, Any]
+    #: modules besides the stage's whose import closure is the instance's code (``plugin``)
+    code_modules: tuple[str, ...] = ()
 
     @property
     def upstream(self) -> set[str]:
@@ -67,8 +75,12 @@ def load_specs(path: Path | None = None) -> list[StageSpec]:
         StageSpec(
             name=s["name"], module=s["module"], help=s.get("help", ""),
             foreach=tuple(s.get("foreach", [])), inputs=dict(s.get("inputs", {})),
-            params=tuple(s.get("params", [])), outputs=tuple(s.get("outputs", [])),
+            params=tuple(p for p in s.get("params", []) if isinstance(p, str)),
+            subtrees=tuple((str(p["subtree"]), tuple(p.get("except", []))) for p in s.get("params", [])
+                           if isinstance(p, dict)),
+            outputs=tuple(s.get("outputs", [])),
             when=s.get("when"), vars=tuple((str(k), str(v)) for k, v in (s.get("vars") or {}).items()),
+            plugin=s.get("plugin"),
         )
         for s in data["stages"]
     ]
@@ -142,10 +154,29 @@ def expand(specs: list[StageSpec], cfg: PipelineConfig) -> list[Instance]:
                 else:
                     refs.append(InputRef(name=name, upstream=(_upstream_id(src, inst_part),), file=fname))
             params = {p.format(**vars): lookup(data, p.format(**vars)) for p in spec.params}
+            for key, left_out in spec.subtrees:
+                node = lookup(data, key.format(**vars))
+                if not isinstance(node, dict):
+                    raise ConfigError(f"stage {spec.name}: parameter section {key!r} is not a section")
+                params.update({f"{key.format(**vars)}.{k}": v for k, v in sorted(node.items())
+                               if k not in left_out})
+            params = dict(sorted(params.items())) if spec.subtrees else params
             insts.append(Instance(id=instance_id(spec.name, vars), stage=spec, vars=vars,
-                                  inputs=tuple(refs), params=params))
+                                  inputs=tuple(refs), params=params,
+                                  code_modules=_plugin_modules(spec, data, vars)))
         out.extend(insts)
     return _upstream_first(out)
+
+
+def _plugin_modules(spec: StageSpec, data: dict[str, Any], vars: dict[str, str]) -> tuple[str, ...]:
+    """The modules a ``plugin: "registry:key"`` stage runs for this instance (its model kind's
+    adapter): ``registry.code_modules(value of key)``."""
+    if spec.plugin is None:
+        return ()
+    import importlib
+
+    registry, _, key = spec.plugin.partition(":")
+    return tuple(importlib.import_module(registry).code_modules(str(lookup(data, key.format(**vars)))))
 
 
 def _upstream_first(instances: list[Instance]) -> list[Instance]:

@@ -56,8 +56,9 @@ from synpipe.core.calibration import (
 )
 from synpipe.errors import CalibrationError, FormatError
 from synpipe.io._tables import read_lines, short
-from synpipe.io.glove import CYBERGLOVE_SENSORS, read_two_point_cal
+from synpipe.io.glove import read_two_point_cal
 from synpipe.io.registry import SNIFF_BYTES, AuxSpec, register_aux, xml_root
+from synpipe.joints import CYBERGLOVE_SENSORS
 
 MAT_MAGIC = b"MATLAB 5.0 MAT-file"
 SHADOW_PREFIX = "G_"

@@ -115,8 +115,8 @@ from synpipe.io.calibration_files import (
     mat_variables,
     read_calibration,
 )
-from synpipe.io.glove import CYBERGLOVE_SENSORS
 from synpipe.io.registry import AuxSpec, ReaderSpec, register, register_aux, xml_root
+from synpipe.joints import CYBERGLOVE_SENSORS
 from synpipe.recording import RAD_LIMIT as _RAD_LIMIT
 from synpipe.recording import Recording, Units, check_plausible, check_recording
 

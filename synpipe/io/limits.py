@@ -20,8 +20,8 @@ def joint_limits(names: Sequence[str], model: Path | None = None) -> tuple[np.nd
     model : Path, optional
         An MMM reference model XML; its limits win over the built-in tables.
     """
-    from synpipe.io.glove import CYBERGLOVE_LIMITS
     from synpipe.io.mmm import MMM_ARM_LIMITS, read_mmm_model_limits
+    from synpipe.joints import CYBERGLOVE_LIMITS
 
     table: dict[str, tuple[float, float]] = {**MMM_ARM_LIMITS, **CYBERGLOVE_LIMITS}
     if model is not None:

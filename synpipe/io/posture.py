@@ -46,8 +46,8 @@ from synpipe.errors import ConfigError, FormatError
 from synpipe.io._tables import read_lines, short
 from synpipe.io.calibration_files import _text_head
 from synpipe.io.cyberglove import LTAQUET_TO_SYNPIPE
-from synpipe.io.glove import CYBERGLOVE_SENSORS
 from synpipe.io.registry import ReaderSpec, register
+from synpipe.joints import CYBERGLOVE_SENSORS
 from synpipe.recording import RAD_LIMIT, Recording, Units, check_plausible
 
 __all__ = ["LABEL_COLUMNS", "posture_column", "read_posture_table", "sniff_posture_table"]

@@ -153,7 +153,7 @@ def sigma_band_figure(ex: Mapping[str, np.ndarray], path: Path, title: str, colo
 
 def _hand_side(ax: Any, q: np.ndarray) -> None:
     """One glove posture drawn from the hand model's forward kinematics (palm frame, x-z view)."""
-    from synpipe.demo.hand_model import FINGER_BASES_M, fingertips_from_glove_angles
+    from synpipe.core.hand_model import FINGER_BASES_M, fingertips_from_glove_angles
 
     tips = fingertips_from_glove_angles(q[None])[0]
     for f in range(5):

@@ -1,6 +1,6 @@
 """Report figures and tables of the kinematic synergy primitives (``kind: vmp``, seed 002).
 
-Inputs are what the ``vmp`` stages write (:mod:`synpipe.stages._primitives`):
+Inputs are what the ``vmp`` stages write (:mod:`synpipe.models.vmp`):
 
 - ``evaluate:<dataset>/<model>/example.npz``: ``band_*`` (per grasp type the training synergy
   trajectories on a common progress grid, the primitive's mean and standard deviation) and

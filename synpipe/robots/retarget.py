@@ -267,7 +267,7 @@ def _kit_prosthesis(**opts: Any) -> JointMapTarget:
     lo_deg, hi_deg = opts.pop("range_deg", (0.0, 90.0))
     if opts:
         raise ConfigError(f"robot kit_prosthesis: expected the option range_deg, got {sorted(opts)}")
-    from synpipe.io.glove import CYBERGLOVE_SENSORS
+    from synpipe.joints import CYBERGLOVE_SENSORS
 
     sensors = tuple(CYBERGLOVE_SENSORS)
     groups = {"thumb": ("ThumbRotate", "ThumbMPJ", "ThumbIJ"),
@@ -302,7 +302,7 @@ def svh_glove_map(tree: KinematicTree) -> JointMapTarget:
     Each SVH joint takes its glove sensor (:data:`GLOVE_TO_SVH`); the motors are the least-
     squares solution of ``S m + q0 = q`` (``m = S^+ (q - q0)``), clipped to the motor limits.
     """
-    from synpipe.io.glove import CYBERGLOVE_SENSORS
+    from synpipe.joints import CYBERGLOVE_SENSORS
 
     sensors = tuple(CYBERGLOVE_SENSORS)
     P = np.zeros((tree.n_joints, len(sensors)))

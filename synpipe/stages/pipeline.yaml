@@ -9,10 +9,15 @@
 #              "stage:{dataset}/{model}/file" is an output of that instance;
 #              a "*" in place of the instance takes that output of every instance
 #   params   - the config keys the stage reads; only these are part of its key
-#              (report.title / report.colors are cosmetic and declared by no stage)
+#              (report.title / report.colors are cosmetic and declared by no stage);
+#              {subtree: KEY, except: [...]} is every key of that section but those
+#              listed (a model's section: a new field of a kind needs no edit here)
 #   outputs  - the files the stage must produce (a trailing "/" is a folder)
 #   when     - a config key: the stage has an instance only for datasets where it is set
 #   vars     - extra names for the input references, each the value of a config key
+#   plugin   - "registry:<config key>": the registry module's code_modules(value) are code of
+#              the instance too (a model's kind names its adapter, synpipe/models/): a fit's key
+#              covers this module and that kind's adapter, not every kind's
 # An input "a:{dataset}/f | b:{dataset}/f" takes the first alternative whose instance exists
 # (a retargeted dataset's recordings come from retarget, a recorded one's from calibrate).
 stages:
@@ -93,6 +98,7 @@ stages:
 
   - name: fit
     module: synpipe.stages.fit
+    plugin: "synpipe.models:datasets.{dataset}.models.{model}.kind"
     help: Fit a synergy model on the training split
     foreach: [dataset, model]
     inputs:
@@ -100,33 +106,28 @@ stages:
       split: "split:{dataset}/split.json"
       limits: "ingest:{dataset}/limits.json | retarget:{dataset}/limits.json"
       aligned: "align:{dataset}/aligned.h5 | none"
-    # every model key but `generate` and `sweep` (read only by the generate and sweep stages)
-    params: ["datasets.{dataset}.models.{model}.kind", "datasets.{dataset}.models.{model}.features",
-             "datasets.{dataset}.models.{model}.n_synergies",
-             "datasets.{dataset}.models.{model}.variance_threshold",
-             "datasets.{dataset}.models.{model}.standardize", "datasets.{dataset}.models.{model}.method",
-             "datasets.{dataset}.models.{model}.weights",
-             "datasets.{dataset}.models.{model}.n_manipulation", "datasets.{dataset}.models.{model}.hidden",
-             "datasets.{dataset}.models.{model}.epochs", "datasets.{dataset}.models.{model}.seed",
-             "datasets.{dataset}.models.{model}.n_kernels"]
+    # the model's whole section but `generate` and `sweep` (read only by the generate and sweep stages)
+    params:
+      - {subtree: "datasets.{dataset}.models.{model}", except: [generate, sweep]}
     outputs: [model.npz, model.json, coefficients.h5]
 
   - name: sweep
     module: synpipe.stages.sweep
+    plugin: "synpipe.models:datasets.{dataset}.models.{model}.kind"
     help: Validation error against the latent dimension, a model per dimension (seed 000, Fig. 2)
     foreach: [dataset, model]
     when: "datasets.{dataset}.models.{model}.sweep"
     inputs:
       recordings: "derive:{dataset}/recordings.h5"
       split: "split:{dataset}/split.json"
-    params: ["datasets.{dataset}.models.{model}.kind", "datasets.{dataset}.models.{model}.features",
-             "datasets.{dataset}.models.{model}.standardize", "datasets.{dataset}.models.{model}.hidden",
-             "datasets.{dataset}.models.{model}.epochs", "datasets.{dataset}.models.{model}.seed",
-             "datasets.{dataset}.models.{model}.sweep"]
+    # the model's whole section but `generate` (read only by the generate stage)
+    params:
+      - {subtree: "datasets.{dataset}.models.{model}", except: [generate]}
     outputs: [sweep.json]
 
   - name: evaluate
     module: synpipe.stages.evaluate
+    plugin: "synpipe.models:datasets.{dataset}.models.{model}.kind"
     help: Reconstruction error and explained variance on the test split
     foreach: [dataset, model]
     inputs:
@@ -139,6 +140,7 @@ stages:
 
   - name: generate
     module: synpipe.stages.generate
+    plugin: "synpipe.models:datasets.{dataset}.models.{model}.kind"
     help: Motions generated in synergy space (grasp paths, manipulation, MFPCA scores)
     foreach: [dataset, model]
     when: "datasets.{dataset}.models.{model}.generate"

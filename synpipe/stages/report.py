@@ -13,7 +13,8 @@ import pandas as pd
 
 from synpipe.engine.context import StageContext, raise_or_quarantine
 from synpipe.errors import StageError
-from synpipe.io.glove import CYBERGLOVE_SENSORS
+from synpipe.joints import CYBERGLOVE_SENSORS
+from synpipe.models._metrics import metrics_frame
 from synpipe.report.figures import (
     alignment_figure,
     deferred_saves,
@@ -55,7 +56,6 @@ from synpipe.report.tables import (
     sweep_table,
 )
 from synpipe.stages._common import read_json
-from synpipe.stages._metrics import metrics_frame
 from synpipe.stages._quality import assess, status_by_model
 
 METRIC_COLUMNS = ["dataset", "model", "variant", "units", "split", "metric", "value",

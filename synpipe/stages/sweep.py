@@ -6,7 +6,8 @@ the validation split measured over the posture joints: the MSE (data units², e.
 as seed 000 plots it, the error in % of the maximum joint angle (100·RMSE / max|q|,
 :func:`synpipe.core.metrics.error_percent_of_max_angle`).  A PCA is fitted
 once (its first k components are the k-dimensional PCA); an autoencoder or VAE is trained
-once per dimension (``sweep.epochs`` epochs each, default the model's).
+once per dimension (``sweep.epochs`` epochs each, default the model's).  Kind-agnostic: the
+kind's adapter (:mod:`synpipe.models`) makes the reconstructions.
 """
 
 from __future__ import annotations
@@ -17,14 +18,12 @@ import numpy as np
 
 from synpipe.core.features import stack_frames
 from synpipe.core.metrics import error_percent_of_max_angle, mse
-from synpipe.core.pca import PosturalSynergies
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
 from synpipe.io.store import read_recordings
+from synpipe.models import KINDS, adapter, kind_spec
 from synpipe.recording import Recording
 from synpipe.stages._common import read_json, section, write_json
-
-KINDS = ("pca", "ae", "vae")
 
 
 def _split_frames(ctx: StageContext, assign: dict[str, str], split: str,
@@ -42,9 +41,9 @@ def run(ctx: StageContext) -> None:
     ds, model_name = ctx.vars["dataset"], ctx.vars["model"]
     mc = section(ctx.params, f"datasets.{ds}.models.{model_name}.")
     sc: dict[str, Any] = mc["sweep"]
-    if mc["kind"] not in KINDS:
-        raise StageError(f"{ds}/{model_name}: expected a sweep on a model of kind {', '.join(KINDS)}, "
-                         f"got {mc['kind']}")
+    if not kind_spec(mc["kind"]).sweeps:
+        raise StageError(f"{ds}/{model_name}: expected a sweep on a model of kind "
+                         f"{', '.join(k for k, s in KINDS.items() if s.sweeps)}, got {mc['kind']}")
     assign = read_json(ctx.inputs["split"])["assignment"]
     features = mc["features"]
     Xtr, first = _split_frames(ctx, assign, "train", features)
@@ -54,25 +53,14 @@ def run(ctx: StageContext) -> None:
     if len(dims) < len(sc["dims"]):
         ctx.note(f"latent dimensions above the {Xtr.shape[1]} features left out: "
                  + ", ".join(str(d) for d in sc["dims"] if d > Xtr.shape[1]))
-    recon: list[np.ndarray] = []
-    if mc["kind"] == "pca":
-        pca = PosturalSynergies(standardize=mc["standardize"]).fit(Xtr)
-        recon = [pca.reconstruct(Xval, d) for d in dims]
-    else:
-        from synpipe.stages._neural import CLASSES  # torch only where needed
-
-        epochs = sc["epochs"] or mc["epochs"]
-        for d in dims:
-            model = CLASSES[mc["kind"]](n_latent=d, hidden=tuple(mc["hidden"]), epochs=epochs,
-                                        seed=mc["seed"]).fit(Xtr)
-            recon.append(model.reconstruct(Xval))
+    recon, epochs = adapter(mc["kind"]).sweep(mc, Xtr, Xval, dims)
     errors = [mse(Xval[:, :nj], r[:, :nj]) for r in recon]
     error_pct = [error_percent_of_max_angle(Xval[:, :nj], r[:, :nj]) for r in recon]
     write_json(ctx.out / "sweep.json", {
         "dataset": ds, "model": model_name, "kind": mc["kind"], "features": features, "split": "val",
         "dims": dims, "mse": errors, "error_pct": error_pct, "n_train_frames": int(Xtr.shape[0]),
         "n_val_frames": int(Xval.shape[0]),
-        "epochs": None if mc["kind"] == "pca" else (sc["epochs"] or mc["epochs"]),
+        "epochs": epochs,
         "units": f"{first.units.value}^2", "data_units": first.units.value})
     ctx.note(f"validation error (% of max |q|) at {len(dims)} latent dimension(s): "
              + ", ".join(f"{d}: {e:.3g}" for d, e in list(zip(dims, error_pct, strict=True))[:4])

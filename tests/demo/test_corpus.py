@@ -18,9 +18,10 @@ from synpipe.demo.corpus import (
     write_demo_corpus,
 )
 from synpipe.errors import SynpipeError
-from synpipe.io.glove import CYBERGLOVE_LIMITS, CYBERGLOVE_SENSORS, read_two_point_cal
+from synpipe.io.glove import read_two_point_cal
 from synpipe.io.mmm import MMM_ARM_JOINTS, MMM_ARM_LIMITS
 from synpipe.io.registry import read_any
+from synpipe.joints import CYBERGLOVE_LIMITS, CYBERGLOVE_SENSORS
 from synpipe.recording import Units, check_recording
 
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from synpipe.core.calibration import joint_angles_from_two_point, linear_maps_from_two_point
+from synpipe.core.hand_model import HAND_LENGTH_M, fingertips_from_glove_angles
 from synpipe.core.kinematics import points_in_frame, quaternion_norm_error
 from synpipe.demo import sensors
 from synpipe.demo.corpus import (
@@ -19,12 +20,12 @@ from synpipe.demo.corpus import (
     subject_calibration,
     write_demo_corpus,
 )
-from synpipe.demo.hand_model import HAND_LENGTH_M, fingertips_from_glove_angles
-from synpipe.io.glove import CYBERGLOVE_SENSORS, read_two_point_cal
+from synpipe.io.glove import read_two_point_cal
 from synpipe.io.kinect import FINGERTIPS
 from synpipe.io.mmm import MMM_ARM_JOINTS, MMM_ARM_LIMITS
 from synpipe.io.mvnx import ELBOW_CHANNELS
 from synpipe.io.registry import read_any
+from synpipe.joints import CYBERGLOVE_SENSORS
 from synpipe.recording import Units
 
 KINDS = ("kinect", "mvnx", "glove_bag", "glove_ros2")

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from synpipe.io.angles import write_angles_csv
-from synpipe.io.glove import CYBERGLOVE_SENSORS
+from synpipe.joints import CYBERGLOVE_SENSORS
 from synpipe.recording import Recording, Units
 
 

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from synpipe.io.glove import CYBERGLOVE_SENSORS
+from synpipe.joints import CYBERGLOVE_SENSORS
 
 REAL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real" / "cyberglove"
 N_SENSORS = len(CYBERGLOVE_SENSORS)

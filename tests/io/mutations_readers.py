@@ -32,10 +32,11 @@ from mutations_kinect_mvnx import (
 
 from synpipe.io.angles import write_angles_csv
 from synpipe.io.cyberglove import LTAQUET_TO_SYNPIPE
-from synpipe.io.glove import CYBERGLOVE_SENSORS, write_glove_csv, write_two_point_cal
+from synpipe.io.glove import write_glove_csv, write_two_point_cal
 from synpipe.io.mmm import MMM_ARM_JOINTS, write_mmm
 from synpipe.io.mmm_sensors import write_mmm_sensor_layout
 from synpipe.io.registry import recording_suffixes
+from synpipe.joints import CYBERGLOVE_SENSORS
 from synpipe.recording import Recording, Units
 
 REAL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real"
@@ -57,7 +58,7 @@ POSTURE_GRASPS: tuple[str, ...] = (
 
 def posture_values(n: int | None = None, seed: int = 5) -> np.ndarray:
     """Posture angles in rad, shape (n, 22): within the hand's range, first row well flexed."""
-    from synpipe.io.glove import CYBERGLOVE_LIMITS
+    from synpipe.joints import CYBERGLOVE_LIMITS
 
     n = len(POSTURE_GRASPS) if n is None else n
     rng = np.random.default_rng(seed)

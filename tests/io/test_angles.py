@@ -13,8 +13,9 @@ from typer.testing import CliRunner
 
 from synpipe.errors import FormatError
 from synpipe.io.angles import read_angles_csv, sniff_angles_csv, write_angles_csv
-from synpipe.io.glove import CYBERGLOVE_SENSORS, write_glove_csv, write_two_point_cal
+from synpipe.io.glove import write_glove_csv, write_two_point_cal
 from synpipe.io.registry import READERS, read_any, sniff_format
+from synpipe.joints import CYBERGLOVE_SENSORS
 from synpipe.recording import Recording, Units
 
 N = len(CYBERGLOVE_SENSORS)

@@ -27,8 +27,9 @@ from synpipe.io.calibration_files import (
     read_shadow_cal_yaml,
     read_two_point_calibration,
 )
-from synpipe.io.glove import CYBERGLOVE_SENSORS, read_two_point_cal
+from synpipe.io.glove import read_two_point_cal
 from synpipe.io.registry import AUXILIARY, read_any, sniff_aux, sniff_format
+from synpipe.joints import CYBERGLOVE_SENSORS
 
 REAL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real"
 CG = REAL / "cyberglove"

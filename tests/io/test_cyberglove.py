@@ -34,8 +34,9 @@ from synpipe.io.cyberglove import (
     sniff_ltaquet_txt,
     sniff_raw_glove_table,
 )
-from synpipe.io.glove import CYBERGLOVE_SENSORS, sniff_glove_csv
+from synpipe.io.glove import sniff_glove_csv
 from synpipe.io.registry import READERS, read_any, sniff_aux, sniff_format
+from synpipe.joints import CYBERGLOVE_SENSORS
 from synpipe.recording import Units
 
 REAL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real"

@@ -9,8 +9,6 @@ import pytest
 
 from synpipe.errors import FormatError
 from synpipe.io.glove import (
-    CYBERGLOVE_LIMITS,
-    CYBERGLOVE_SENSORS,
     read_glove_csv,
     read_two_point_cal,
     sniff_glove_csv,
@@ -18,6 +16,7 @@ from synpipe.io.glove import (
     write_two_point_cal,
 )
 from synpipe.io.registry import READERS, read_any, sniff_format
+from synpipe.joints import CYBERGLOVE_LIMITS, CYBERGLOVE_SENSORS
 from synpipe.recording import Recording, Units
 
 REAL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real"

@@ -11,9 +11,9 @@ from mutations_readers import POSTURE_GRASPS, posture_values, write_posture_tabl
 
 from synpipe.errors import ConfigError, FormatError
 from synpipe.io.angles import write_angles_csv
-from synpipe.io.glove import CYBERGLOVE_SENSORS
 from synpipe.io.posture import read_posture_table, sniff_posture_table
 from synpipe.io.registry import READERS, SNIFF_BYTES, read_any, sniff_format
+from synpipe.joints import CYBERGLOVE_SENSORS
 from synpipe.recording import Recording, Units
 
 

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from synpipe.core.anthropometry import FINGERS, finger_lengths
+from synpipe.core.hand_model import fingertips_from_glove_angles
 from synpipe.core.kinematics import quaternion_from_matrix
-from synpipe.demo.hand_model import fingertips_from_glove_angles
-from synpipe.io.glove import CYBERGLOVE_SENSORS
+from synpipe.joints import CYBERGLOVE_SENSORS
 from synpipe.recording import Recording, Units
 from synpipe.robots.clik import ClikStatus, RetargetError
 from synpipe.robots.retarget import (

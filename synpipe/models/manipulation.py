@@ -19,15 +19,17 @@ from typing import Any
 
 import numpy as np
 
+from synpipe.core.generate import clip_to_limits, piecewise_linear
 from synpipe.core.manipulation import ManipulationSynergies, error_curves, fit_manipulation_synergies
 from synpipe.core.metrics import metric_names
 from synpipe.core.pca import PosturalSynergies, n_for_variance
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
 from synpipe.io.store import create_h5, read_recordings
+from synpipe.models._generated import Generated, generated_recording
+from synpipe.models._metrics import metrics_frame
 from synpipe.recording import Recording
 from synpipe.stages._common import read_json, write_json
-from synpipe.stages._metrics import metrics_frame
 
 #: The curves of seed 003 Figs. 3 and 4 (keys of :func:`error_curves`).
 CURVES = ("grasp_on_grasps", "grasp_on_manipulation", "recomputed", "extended")
@@ -69,7 +71,7 @@ def _split_recordings(ctx: StageContext, split: str) -> list[Recording]:
     return read_recordings(ctx.inputs["recordings"], ids) if ids else []
 
 
-def fit_manipulation(ctx: StageContext, mc: dict[str, Any]) -> None:
+def fit(ctx: StageContext, mc: dict[str, Any]) -> None:
     ds, model_name = ctx.vars["dataset"], ctx.vars["model"]
     recs = _split_recordings(ctx, "train")
     C, M, ref = grasp_and_manipulation_sets(recs)
@@ -110,7 +112,7 @@ def fit_manipulation(ctx: StageContext, mc: dict[str, Any]) -> None:
              f"and {M.shape[0]} manipulation configurations")
 
 
-def evaluate_manipulation(ctx: StageContext, z: Any) -> None:
+def evaluate(ctx: StageContext, z: Any) -> None:
     ds, model_name = ctx.vars["dataset"], ctx.vars["model"]
     model = ManipulationSynergies.from_json(json.loads(str(z["model_json"])))
     curves = {k: np.asarray(v) for k, v in json.loads(str(z["curves_json"])).items()}
@@ -163,3 +165,30 @@ def evaluate_manipulation(ctx: StageContext, z: Any) -> None:
     test = df[(df.split == "test") & (df.n_synergies == k_head) & (df.metric == names["error_pct"])]
     ctx.note(f"test: extended basis of {k_head} synergies, {float(test.value.iloc[0]):.2f} % of the "
              "largest absolute value")
+
+
+def generate(ctx: StageContext, z: Any, recs: list[Recording], gc: dict[str, Any], lo: np.ndarray,
+             hi: np.ndarray) -> list[Generated]:
+    """The reference grasp -> each boundary configuration of the manipulation and back, linear in
+    the extended basis (seed 003)."""
+    frames = gc["frames"]
+    model = ManipulationSynergies.from_json(json.loads(str(z["model_json"])))
+    out: list[Generated] = []
+    for r in recs:
+        if "manipulation" not in r.meta:
+            continue
+        C, M, _ = grasp_and_manipulation_sets([r])
+        c0 = C[0]
+        beta = model.beta(M, c0)
+        d = int(np.argmax(beta.var(axis=0)))
+        j_hi, j_lo = int(np.argmax(beta[:, d])), int(np.argmin(beta[:, d]))
+        order = (j_hi, j_lo) if j_hi < j_lo else (j_lo, j_hi)
+        zero = np.zeros(beta.shape[1])
+        path = piecewise_linear(np.stack([zero, beta[order[0]], zero, beta[order[1]], zero]), frames)
+        alpha0 = model.alpha(c0[None])[0]
+        x, clipped = clip_to_limits(model.mean + model.E @ alpha0 + path @ model.W.T, lo, hi)
+        start = float(r.meta["manipulation_start_s"])
+        dur = float(r.time[-1] - start)
+        out.append(Generated(generated_recording(r, f"{r.id}_generated", x, dur, "manipulation_path"), M,
+                             int(clipped.sum())))
+    return out

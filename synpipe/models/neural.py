@@ -24,23 +24,23 @@ from synpipe.core.anthropometry import HAND_LENGTH_M
 from synpipe.core.features import POSTURE, frames_from_recording, grasp_posture
 from synpipe.core.gplvm import STATE_FORMAT as GPLVM_FORMAT
 from synpipe.core.gplvm import SynergyGPLVM
+from synpipe.core.hand_model import fingertips_from_glove_angles
 from synpipe.core.metrics import metric_names
 from synpipe.core.vae import SynergyAE, SynergyCVAE, SynergyVAE, condition_matrix
-from synpipe.demo.hand_model import fingertips_from_glove_angles
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
-from synpipe.io.glove import CYBERGLOVE_SENSORS
 from synpipe.io.store import create_h5, frame_counts, read_recordings
-from synpipe.recording import Recording, Units
-from synpipe.stages._common import check_memory, read_json, write_json
-from synpipe.stages._metrics import metrics_frame
-from synpipe.stages._smoothness import (
+from synpipe.joints import CYBERGLOVE_SENSORS
+from synpipe.models._metrics import metrics_frame
+from synpipe.models._smoothness import (
     decoded_grid,
     final_postures,
     is_grasp_dataset,
     regrasp_rows,
     smoothness_rows,
 )
+from synpipe.recording import Recording, Units
+from synpipe.stages._common import check_memory, read_json, write_json
 
 CLASSES: dict[str, type[SynergyAE]] = {"ae": SynergyAE, "vae": SynergyVAE, "cvae": SynergyCVAE}
 LatentModel = SynergyAE | SynergyGPLVM
@@ -58,7 +58,7 @@ def new_model(kind: str, k: int, mc: dict[str, Any], epochs: int | None = None,
 def hand_grasp_size(q: np.ndarray, joint_names: tuple[str, ...], units: Units,
                     meta: Mapping[str, Any]) -> float | None:
     """The thumb–index fingertip distance (m) of one posture by forward kinematics of the glove hand
-    model (:mod:`synpipe.demo.hand_model`, scaled by ``hand_length_m`` when the metadata has it);
+    model (:mod:`synpipe.core.hand_model`, scaled by ``hand_length_m`` when the metadata has it);
     the 22 CyberGlove joints are picked by name (an ltaquet log has a 23rd).  None when they are
     not all there in rad (no hand model)."""
     names = list(joint_names)
@@ -97,7 +97,7 @@ def conditions(recs: list[Recording], counts: list[int], categories: list[str]) 
 def latent_rows(model: LatentModel, kind: str, X_train: np.ndarray, c_train: np.ndarray | None,
                 categories: list[str], test: list[Recording],
                 nj: int) -> tuple[list[tuple[str, str, float, float]], np.ndarray]:
-    """Smoothness of the latent space and regrasps through it (:mod:`synpipe.stages._smoothness`)."""
+    """Smoothness of the latent space and regrasps through it (:mod:`synpipe.models._smoothness`)."""
     Z = model.transform(X_train, c_train)
     conds: list[np.ndarray | None] | None = None
     if c_train is not None:  # one condition per grasp type: its one-hot and its mean size
@@ -119,7 +119,7 @@ def _frames(recs: list[Recording], features: str) -> tuple[np.ndarray, np.ndarra
     return X, np.all(np.isfinite(X), axis=1), [p.shape[0] for p in parts]
 
 
-def fit_neural(ctx: StageContext, mc: dict[str, Any]) -> None:
+def fit(ctx: StageContext, mc: dict[str, Any]) -> None:
     ds, model_name = ctx.vars["dataset"], ctx.vars["model"]
     assign = read_json(ctx.inputs["split"])["assignment"]
     train = [k for k, v in assign.items() if v == "train"]
@@ -196,7 +196,7 @@ def load_model(z: Any) -> LatentModel:
     return SynergyAE.from_state(state)
 
 
-def evaluate_neural(ctx: StageContext, z: Any) -> None:
+def evaluate(ctx: StageContext, z: Any) -> None:
     ds, model_name = ctx.vars["dataset"], ctx.vars["model"]
     model = load_model(z)
     kind, k_head, nj = str(z["kind"]), int(z["n_synergies"]), int(z["n_joints"])
@@ -253,3 +253,27 @@ def evaluate_neural(ctx: StageContext, z: Any) -> None:
     ctx.note(f"test: {kind} with {k_head} latent dimensions, {float(test.value.iloc[0]):.2f} % of the "
              "largest absolute value")
 
+
+
+def generate(ctx: StageContext, z: Any, recs: list[Recording], gc: dict[str, Any], lo: np.ndarray,
+             hi: np.ndarray) -> None:
+    """ae / vae / gplvm: reconstruction, straight latent lines and geodesics between key
+    configurations (seed 000, V-C); cvae: postures for the grasp type and size of every test grasp
+    (seed 001).  Writes the stage's outputs itself (:mod:`synpipe.models._latent`)."""
+    from synpipe.models._latent import generate_conditional, generate_latent
+
+    model = load_model(z)
+    if str(z["kind"]) == "cvae":
+        assert isinstance(model, SynergyCVAE)
+        generate_conditional(ctx, model, recs, [str(x) for x in z["categories"]], lo, hi)
+    else:
+        generate_latent(ctx, model, recs, gc, lo, hi, str(z["features"]))
+
+
+def sweep(mc: dict[str, Any], Xtr: np.ndarray, Xval: np.ndarray,
+          dims: list[int]) -> tuple[list[np.ndarray], int | None]:
+    """ae / vae: the validation reconstructions of a model trained per latent dimension of ``dims``
+    (``sweep.epochs`` epochs each, default the model's), and those epochs."""
+    epochs = mc["sweep"]["epochs"] or mc["epochs"]
+    return [CLASSES[mc["kind"]](n_latent=d, hidden=tuple(mc["hidden"]), epochs=epochs,
+                                seed=mc["seed"]).fit(Xtr).reconstruct(Xval) for d in dims], epochs

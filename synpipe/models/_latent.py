@@ -193,13 +193,13 @@ def generate_conditional(ctx: StageContext, model: SynergyCVAE, recs: list[Recor
     """Postures of a requested grasp type and size from a conditional VAE (seed 001).
 
     For every test grasp of a type the model knows, its own type and grasp size
-    (:func:`~synpipe.stages._neural.grasp_size`) are requested, ``n`` postures decoded from
+    (:func:`~synpipe.models.neural.grasp_size`) are requested, ``n`` postures decoded from
     latent draws z ~ N(0, I) (:meth:`SynergyCVAE.generate`, seeded by the grasp's index) and
     compared with the grasp's final posture: the MSE of their mean and their spread, and, where
     the joints have a hand model, the grasp size the generated postures have against the size
     requested.  The postures are written as one recording per grasp (frame i = sample i).
     """
-    from synpipe.stages._neural import conditions, hand_grasp_size  # the CVAE's own conditioning
+    from synpipe.models.neural import conditions, hand_grasp_size  # the CVAE's own conditioning
 
     ds, model_name = ctx.vars["dataset"], ctx.vars["model"]
     rows: list[dict[str, Any]] = []

@@ -61,7 +61,7 @@ from numpy.typing import ArrayLike
 
 from synpipe.core.anthropometry import BUCHHOLZ_RATIOS as _RATIOS
 from synpipe.core.anthropometry import HAND_LENGTH_M
-from synpipe.io.glove import CYBERGLOVE_SENSORS
+from synpipe.joints import CYBERGLOVE_SENSORS
 
 __all__ = ["FINGER_BASES_M", "FINGER_SEGMENTS_M", "HAND_LENGTH_M", "fingertips_from_glove_angles"]
 

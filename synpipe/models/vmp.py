@@ -91,11 +91,11 @@ from synpipe.core.vmp import VMP, error_pct, goal_from_size, trajectory_band, vi
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
 from synpipe.io.store import read_recordings, write_recordings
+from synpipe.models._metrics import metrics_frame
 from synpipe.recording import Recording, Units, group_of
 from synpipe.stages._common import read_json, read_limits, write_json
-from synpipe.stages._metrics import metrics_frame
 
-__all__ = ["EXPORT_FORMAT", "evaluate_vmp", "find_primitive_export", "fit_vmp", "generate_vmp",
+__all__ = ["EXPORT_FORMAT", "evaluate", "find_primitive_export", "fit", "generate",
            "load_primitive_export", "primitive_trajectory", "write_trajectory"]
 
 #: ``format`` of the exported ``model.json``.
@@ -196,7 +196,7 @@ def _rate_hz(recs: Sequence[Recording]) -> float:
 # ----------------------------------------------------------------------------- fit
 
 
-def fit_vmp(ctx: StageContext, mc: dict[str, Any]) -> None:
+def fit(ctx: StageContext, mc: dict[str, Any]) -> None:
     """Fit the PCA synergy space and one VMP per grasp type on the training split (see module)."""
     ds, model_name = ctx.vars["dataset"], ctx.vars["model"]
     if mc.get("features", "posture") != "posture":
@@ -263,7 +263,7 @@ def fit_vmp(ctx: StageContext, mc: dict[str, Any]) -> None:
         "n_train_recordings": len(recs), "n_train_frames": int(X.shape[0]),
         "primitives": primitives,
     })
-    from synpipe.stages.fit import write_coefficients  # the synergy trajectory of every recording
+    from synpipe.models.pca import write_coefficients  # the synergy trajectory of every recording
 
     assign = read_json(ctx.inputs["split"])["assignment"]
     write_coefficients(ctx.out / "coefficients.h5", pca, k, "posture", assign,
@@ -327,7 +327,7 @@ def _score_reproductions(name: str, cond: str, gtype: str, targets: Sequence[Ite
         scores.add(split, f"{name}_combined_error_pct.{cond}", gtype, rd, q)
 
 
-def evaluate_vmp(ctx: StageContext, z: Any) -> None:
+def evaluate(ctx: StageContext, z: Any) -> None:
     """Representation errors, kernel sweep and peers (see the module docstring).
 
     Run on one BLAS thread: every matrix here is small (the ProMP's EM inverts 120 x 120 ones
@@ -488,7 +488,7 @@ def _gen_rec(rid: str, joints: Sequence[str], units: Units, t: np.ndarray, q: np
     return Recording(id=rid, joint_names=tuple(joints), time=t, values=q, units=units, meta=plain)
 
 
-def generate_vmp(ctx: StageContext, z: Any, recs: list[Recording], gc: dict[str, Any], lo: np.ndarray,
+def generate(ctx: StageContext, z: Any, recs: list[Recording], gc: dict[str, Any], lo: np.ndarray,
                  hi: np.ndarray) -> None:
     """Grasps generated per grasp type (see the module) -> generated.h5, generate.json, example.npz."""
     ds, model_name = ctx.vars["dataset"], ctx.vars["model"]

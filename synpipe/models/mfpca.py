@@ -13,14 +13,17 @@ from typing import Any
 import h5py
 import numpy as np
 
+from synpipe.core.generate import clip_to_limits
 from synpipe.core.metrics import metric_names
 from synpipe.core.mfpca import MFPCA, trapezoid_weights
 from synpipe.core.pca import n_for_variance
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
 from synpipe.io.store import create_h5
+from synpipe.models._generated import Generated, generated_recording
+from synpipe.models._metrics import metrics_frame
+from synpipe.recording import Recording
 from synpipe.stages._common import check_memory, read_json, write_json
-from synpipe.stages._metrics import metrics_frame
 
 
 def read_tensor(path: Path | None, dataset: str) -> tuple[np.ndarray, list[str], list[str]]:
@@ -36,7 +39,7 @@ def _rows(X: np.ndarray, ids: list[str], assign: dict[str, str], split: str) -> 
     return X[sel], [ids[k] for k in sel]
 
 
-def fit_mfpca(ctx: StageContext, mc: dict[str, Any]) -> None:
+def fit(ctx: StageContext, mc: dict[str, Any]) -> None:
     ds, model_name = ctx.vars["dataset"], ctx.vars["model"]
     aligned = ctx.inputs.get("aligned")
     if aligned is not None:  # the whole aligned tensor at once: its size, and the covariance's
@@ -83,7 +86,7 @@ def _weighted_sq(model: MFPCA, R: np.ndarray) -> float:
     return float(np.einsum("nji,j,i->", R * R, model.weights_, q))
 
 
-def evaluate_mfpca(ctx: StageContext, z: Any) -> None:
+def evaluate(ctx: StageContext, z: Any) -> None:
     ds, model_name = ctx.vars["dataset"], ctx.vars["model"]
     model = MFPCA.from_json(json.loads(str(z["mfpca_json"])))
     k_head, units = int(z["n_synergies"]), "rad"
@@ -138,3 +141,33 @@ def evaluate_mfpca(ctx: StageContext, z: Any) -> None:
     test = df[(df.split == "test") & (df.n_synergies == k_head)]
     err = test.loc[test.metric == names["error_pct"], "value"].iloc[0]
     ctx.note(f"test: {k_head} functional components, {err:.2f} % of the largest absolute value")
+
+
+def generate(ctx: StageContext, z: Any, recs: list[Recording], gc: dict[str, Any], lo: np.ndarray,
+             hi: np.ndarray) -> list[Generated]:
+    """The motion from each test recording's first K scores, and new motions at +-2 SD of each score
+    (seed 004, 2.5)."""
+    model = MFPCA.from_json(json.loads(str(z["mfpca_json"])))
+    k = int(z["n_synergies"])
+    X, ids, _ = read_tensor(ctx.inputs.get("aligned"), ctx.vars["dataset"])
+    by_id = {r.id: r for r in recs}
+    dur = float(np.mean([r.time[-1] - r.time[0] for r in recs])) if recs else 1.0
+    out: list[Generated] = []
+    for i, rid in enumerate(ids):
+        if rid not in by_id:
+            continue
+        x = model.inverse_transform(model.transform(X[i:i + 1], k))[0].T
+        x, clipped = clip_to_limits(x, lo, hi)
+        g = generated_recording(by_id[rid], f"{rid}_generated", x, dur, "mfpca_scores")
+        out.append(Generated(g, X[i].T, int(clipped.sum())))
+    if recs:
+        template = recs[0]
+        sd = np.sqrt(model.eigenvalues_[:k])
+        for c in range(k):
+            for sign, name in ((2.0, "plus"), (-2.0, "minus")):
+                scores = np.zeros((1, k))
+                scores[0, c] = sign * sd[c]
+                x, clipped = clip_to_limits(model.inverse_transform(scores)[0].T, lo, hi)
+                g = generated_recording(template, f"score{c + 1}_{name}2sd", x, dur, "mfpca_new")
+                out.append(Generated(g, None, int(clipped.sum())))
+    return out

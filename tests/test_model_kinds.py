@@ -1,0 +1,249 @@
+"""Model kinds as registered adapters: narrow code keys, kind-agnostic stages, the registry."""
+
+from __future__ import annotations
+
+import ast
+import shutil
+from pathlib import Path
+
+import pytest
+
+from synpipe.engine import codehash
+from synpipe.models import KINDS, adapter, code_modules, kind_spec
+
+STAGES = Path(__file__).resolve().parents[1] / "synpipe" / "stages"
+MODEL_STAGES = ("fit", "evaluate", "generate", "sweep")
+
+
+def closure(stage: str, kind: str) -> dict[str, str]:
+    return codehash.code_hash(f"synpipe.stages.{stage}", *code_modules(kind))[1]
+
+
+@pytest.fixture(autouse=True)
+def _fresh_parses():
+    codehash.clear_caches()
+    yield
+    codehash.clear_caches()
+
+
+@pytest.mark.parametrize("stage", MODEL_STAGES)
+def test_a_pca_instance_covers_neither_the_readers_nor_the_neural_models(stage: str) -> None:
+    code = closure(stage, "pca")
+    assert "synpipe.stages.fit" not in code or stage == "fit"
+    for module in ("synpipe.io.mvnx", "synpipe.io.registry", "synpipe.io.formats", "synpipe.core.vae",
+                   "synpipe.core.gplvm", "synpipe.core.vmp", "synpipe.models.neural", "dist:torch",
+                   "dist:rosbags"):
+        assert module not in code, f"{stage}: {module}"
+    assert "synpipe.core.pca" in code and "synpipe.models.pca" in code
+
+
+def test_a_vae_fit_covers_the_vae_and_torch() -> None:
+    code = closure("fit", "vae")
+    assert {"synpipe.core.vae", "synpipe.models.neural", "dist:torch"} <= code.keys()
+    assert "synpipe.io.mvnx" not in code and "dist:rosbags" not in code
+
+
+def _edited(monkeypatch: pytest.MonkeyPatch, tmp_path: Path, module: str) -> None:
+    """``module`` as if a harmless function had been appended to its source."""
+    real = codehash._module_file
+    src = real(module)
+    assert src is not None
+    copy = tmp_path / src.name
+    shutil.copy(src, copy)
+    copy.write_text(copy.read_text() + "\n\ndef _harmless() -> None:\n    return None\n")
+
+    def patched(name: str) -> Path | None:
+        return copy if name == module else real(name)
+
+    codehash.clear_caches()
+    monkeypatch.setattr(codehash, "_module_file", patched)
+
+
+@pytest.mark.parametrize("module", ["synpipe.io.mvnx", "synpipe.core.vae"])
+def test_editing_a_reader_or_the_vae_leaves_the_pca_keys_alone(module: str, monkeypatch: pytest.MonkeyPatch,
+                                                                tmp_path: Path) -> None:
+    before = {(s, k): codehash.code_hash(f"synpipe.stages.{s}", *code_modules(k))[0]
+              for s in MODEL_STAGES for k in ("pca", "vae")}
+    _edited(monkeypatch, tmp_path, module)
+    after = {(s, k): codehash.code_hash(f"synpipe.stages.{s}", *code_modules(k))[0]
+             for s in MODEL_STAGES for k in ("pca", "vae")}
+    for s in MODEL_STAGES:
+        assert after[(s, "pca")] == before[(s, "pca")], s
+    if module == "synpipe.core.vae":  # ... and makes every VAE instance stale
+        for s in MODEL_STAGES:
+            assert after[(s, "vae")] != before[(s, "vae")], s
+
+
+def test_the_plan_gives_each_model_instance_its_kind_adapter() -> None:
+    from synpipe.config import load_config
+    from synpipe.engine.spec import expand, load_specs
+
+    cfg = load_config(data={"name": "k", "datasets": {"d": {"raw": "raw", "models": {
+        "p": {"kind": "pca"}, "v": {"kind": "vae", "n_synergies": 2}}}}})
+    plan = {i.id: i for i in expand(load_specs(), cfg)}
+    assert plan["fit:d/p"].code_modules == ("synpipe.models.pca",)
+    assert plan["evaluate:d/v"].code_modules == ("synpipe.models.neural",)
+    assert plan["derive:d"].code_modules == ()
+
+
+def test_every_registered_kind_has_an_adapter_with_what_it_declares() -> None:
+    for name, spec in KINDS.items():
+        mod = adapter(name)
+        assert callable(mod.fit) and callable(mod.evaluate), name
+        assert callable(getattr(mod, "generate", None)) == spec.generates, name
+        assert callable(getattr(mod, "sweep", None)) or not spec.sweeps, name
+
+
+def test_an_unknown_kind_is_named_with_the_closest_one() -> None:
+    from synpipe.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"got 'pcaa' \(did you mean 'pca'\?\)"):
+        kind_spec("pcaa")
+
+
+def _imports(path: Path) -> set[str]:
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            names.add(node.module)
+        elif isinstance(node, ast.Import):
+            names |= {a.name for a in node.names}
+    return names
+
+
+def test_no_stage_imports_another_stage() -> None:
+    stages = {p.stem for p in STAGES.glob("*.py") if not p.stem.startswith("_")}
+    for p in STAGES.glob("*.py"):
+        others = {m for m in _imports(p) if m.startswith("synpipe.stages.")
+                  and m.rpartition(".")[2] in stages - {p.stem}}
+        assert not others, f"{p.name} imports {others}"
+
+
+@pytest.mark.parametrize("stage", MODEL_STAGES)
+def test_the_model_stages_hold_no_kind_switch(stage: str) -> None:
+    tree = ast.parse((STAGES / f"{stage}.py").read_text())
+    strings = {n.value for n in ast.walk(tree) if isinstance(n, ast.Constant) and isinstance(n.value, str)}
+    assert not strings & set(KINDS), f"{stage}.py names kinds {strings & set(KINDS)}"
+    assert not any(m.startswith("synpipe.models.") for m in _imports(STAGES / f"{stage}.py"))
+
+
+def test_a_fit_key_covers_the_model_section_but_what_only_other_stages_read() -> None:
+    """Checked against the config class: every field of a model's section is a param of its fit,
+    but ``generate`` and ``sweep``, which the generate and sweep stages declare instead."""
+    from synpipe.config import load_config
+    from synpipe.engine.spec import expand, load_specs
+    from synpipe.models.configs import PCAConfig
+
+    cfg = load_config(data={"name": "k", "datasets": {"d": {"raw": "raw", "models": {
+        "p": {"kind": "pca", "generate": {}, "sweep": {}}}}}})
+    plan = {i.id: i for i in expand(load_specs(), cfg)}
+    prefix = "datasets.d.models.p."
+    fit_keys = {k.removeprefix(prefix) for k in plan["fit:d/p"].params}
+    assert fit_keys == set(PCAConfig.model_fields) - {"generate", "sweep"}
+    assert "n_kernels" not in fit_keys and "epochs" not in fit_keys  # other kinds' settings
+    assert f"{prefix}generate" in plan["generate:d/p"].params
+    assert f"{prefix}sweep" in plan["sweep:d/p"].params
+
+
+TOY_CORE = '''
+import numpy as np
+
+
+def mean_posture(frames):
+    """The toy synergy model: every posture is its mean (zero synergies)."""
+    return np.nanmean(frames, axis=0)
+'''
+
+TOY_ADAPTER = '''
+import json
+
+import numpy as np
+
+from synpipe.io.store import create_h5, iter_recordings
+from synpipe.models._metrics import metrics_frame
+from synpipe.models.configs import ModelBase
+from typing import Literal
+
+from toykind.core import mean_posture
+
+
+class ToyConfig(ModelBase):
+    kind: Literal["toy"] = "toy"
+    shrink: float = 1.0
+
+
+def _ids(ctx, split):
+    assign = json.loads(ctx.inputs["split"].read_text())["assignment"]
+    return sorted(k for k, v in assign.items() if v == split)
+
+
+def fit(ctx, mc):
+    recs = list(iter_recordings(ctx.inputs["recordings"], _ids(ctx, "train")))
+    mean = mc["shrink"] * mean_posture(np.vstack([r.values for r in recs]))
+    np.savez(ctx.out / "model.npz", kind="toy", mean=mean, units=recs[0].units.value)
+    (ctx.out / "model.json").write_text(json.dumps({"kind": "toy", "mean": mean.tolist()}))
+    with create_h5(ctx.out / "coefficients.h5"):
+        pass
+
+
+def evaluate(ctx, z):
+    recs = list(iter_recordings(ctx.inputs["recordings"], _ids(ctx, "test")))
+    X = np.vstack([r.values for r in recs])
+    mse = float(np.nanmean((X - z["mean"]) ** 2))
+    df = metrics_frame([("test", "mse", mse, 0)], dataset=ctx.vars["dataset"], model=ctx.vars["model"],
+                       variant="posture", units=str(z["units"]), k_head=0)
+    df.to_parquet(ctx.out / "metrics.parquet", index=False)
+    np.savez(ctx.out / "example.npz", id=recs[0].id)
+'''
+
+
+def test_a_toy_kind_is_two_files_and_a_registry_line(tmp_path: Path, small_demo_corpus: Path,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    """The README's "adding a model kind": its core module, its adapter, one register(...) line;
+    the stages and the config take it as it is (in-process: the serial executor)."""
+    import sys
+
+    import pandas as pd
+    import yaml
+    from engine.small_runs import eight_recordings
+    from typer.testing import CliRunner
+
+    from synpipe.cli import app
+    from synpipe.models import KindSpec, register, unregister
+
+    pkg = tmp_path / "code" / "toykind"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "core.py").write_text(TOY_CORE)
+    (pkg / "adapter.py").write_text(TOY_ADAPTER)
+    monkeypatch.syspath_prepend(str(tmp_path / "code"))
+    from toykind.adapter import ToyConfig  # type: ignore[import-not-found]
+
+    register(KindSpec("toy", "toykind.adapter", ToyConfig, description="the mean posture"))
+    try:
+        ws = tmp_path / "ws"
+        cfg_path = eight_recordings(ws, small_demo_corpus)
+        cfg = yaml.safe_load(cfg_path.read_text())
+        cfg["datasets"]["bimanual"]["models"] = {"toy": {"kind": "toy", "shrink": 0.5}}
+        cfg_path.write_text(yaml.safe_dump(cfg))
+        r = CliRunner().invoke(app, ["evaluate", "--config", str(cfg_path), "-C", str(ws),
+                                     "--executor", "serial"])
+        assert r.exit_code == 0, r.output
+        assert "evaluate:bimanual/toy done" in r.output, r.output
+        lock = yaml.safe_load((ws / "data/processed/locks/k.lock.yaml").read_text())["stages"]
+        code = lock["fit:bimanual/toy"]["code"]
+        assert {"toykind.adapter", "toykind.core", "synpipe.stages.fit"} <= code.keys()
+        assert "synpipe.models.pca" not in code
+        assert lock["fit:bimanual/toy"]["params"]["datasets.bimanual.models.toy.shrink"] == 0.5
+        key = lock["evaluate:bimanual/toy"]["key"]
+        df = pd.read_parquet(ws / "data/processed/objects" / key[:2] / key / "metrics.parquet")
+        assert list(df.metric) == ["mse"] and df.value.iloc[0] > 0
+        # a setting the toy kind does not have is refused, naming the kind
+        cfg["datasets"]["bimanual"]["models"]["toy"]["n_kernels"] = 3
+        cfg_path.write_text(yaml.safe_dump(cfg))
+        r = CliRunner().invoke(app, ["evaluate", "--config", str(cfg_path), "-C", str(ws)])
+        assert r.exit_code != 0 and "expected a setting of a toy model" in r.output, r.output
+    finally:
+        unregister("toy")
+        for m in [m for m in sys.modules if m.startswith("toykind")]:
+            del sys.modules[m]

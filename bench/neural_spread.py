@@ -119,6 +119,7 @@ def train_row(workspace: Path, config: Path, dataset: str, model: str, seed: int
 
     from synpipe.config import load_config
     from synpipe.engine.context import StageContext
+    from synpipe.io.model_store import load_model
     from synpipe.models.neural import evaluate as evaluate_neural
     from synpipe.models.neural import fit as fit_neural
     from synpipe.report.tables import headline_table
@@ -140,8 +141,7 @@ def train_row(workspace: Path, config: Path, dataset: str, model: str, seed: int
                            vars={"dataset": dataset, "model": model},
                            inputs={**inputs, "model": fit_out / "model.npz"}, raw_files={},
                            params={}, cosmetic={}, out=eval_out, console=quiet)
-        with np.load(fit_out / "model.npz") as z:
-            evaluate_neural(ctx, z)
+        evaluate_neural(ctx, load_model(fit_out / "model.npz"))
         row = headline_table(pd.read_parquet(eval_out / "metrics.parquet")).iloc[0]
     return {"dataset": dataset, "model": model, "seed": seed,
             **{c: float(row[c]) for c in COLUMNS},

@@ -33,5 +33,15 @@ class StageError(SynpipeError):
     """A stage cannot process its inputs (too short recording, empty split, ...)."""
 
 
+class DataError(SynpipeError, ValueError):
+    """The numerics (:mod:`synpipe.core`) were given data they cannot work on: too few frames, a
+    wrong shape, values that are not finite.
+
+    A :class:`ValueError` too, so that code written for scikit-learn and numpy (an estimator
+    check, ``GridSearchCV``'s error handling) sees the error it expects; a stage lets it through
+    to the runner like any :class:`SynpipeError`.
+    """
+
+
 class LockError(SynpipeError):
     """The workspace is held by another synpipe process."""

@@ -159,6 +159,7 @@ import json
 
 import numpy as np
 
+from synpipe.io.model_store import save_model
 from synpipe.io.store import create_h5, iter_recordings
 from synpipe.models._metrics import metrics_frame
 from synpipe.models.configs import ModelBase
@@ -180,7 +181,7 @@ def _ids(ctx, split):
 def fit(ctx, mc):
     recs = list(iter_recordings(ctx.inputs["recordings"], _ids(ctx, "train")))
     mean = mc["shrink"] * mean_posture(np.vstack([r.values for r in recs]))
-    np.savez(ctx.out / "model.npz", kind="toy", mean=mean, units=recs[0].units.value)
+    save_model(ctx.out / "model.npz", "toy", mean=mean, units=recs[0].units.value)
     (ctx.out / "model.json").write_text(json.dumps({"kind": "toy", "mean": mean.tolist()}))
     with create_h5(ctx.out / "coefficients.h5"):
         pass

@@ -26,6 +26,7 @@ from expected_tables import (
 from typer.testing import CliRunner
 
 from synpipe.cli import app
+from synpipe.io.model_store import load_model
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = str(REPO / "configs" / "demo.yaml")
@@ -133,14 +134,15 @@ def test_demo_outputs_exist_and_parse(demo_ws: Path) -> None:
                 k = prim["n_kernels"]
                 assert len(prim["weight_mean"]) == k and len(prim["weight_cov"]) == k * model["n_synergies"]
         elif model["kind"] == "gplvm":
-            from synpipe.core.gplvm import SynergyGPLVM
+            from synpipe.io.torch_models import load_torch_model
 
-            gp = SynergyGPLVM.load(rep / model["weights"].split(" ")[0])
+            gp = load_torch_model(rep / model["weights"].split(" ")[0])
+            assert type(gp).__name__ == "SynergyGPLVM"
             assert gp.n_latent == model["n_synergies"]
         else:  # ae / vae / cvae: the weights beside the description, reloadable in one call
-            from synpipe.core.vae import SynergyAE
+            from synpipe.io.torch_models import load_torch_model
 
-            net = SynergyAE.load(rep / model["weights"].split(" ")[0])
+            net = load_torch_model(rep / model["weights"].split(" ")[0])
             assert net.n_latent == model["n_synergies"] and type(net).__name__.lower().endswith(model["kind"])
     assert kinds == {"pca", "mfpca", "manipulation", "ae", "vae", "cvae", "gplvm", "vmp"}
     bim = json.loads((rep / "models" / "bimanual.pca_pos.json").read_text())
@@ -245,8 +247,8 @@ def test_out_of_core_pca_equals_in_memory_pca_on_every_demo_dataset(demo_ws: Pat
     for inst, rec in stages.items():
         if not inst.startswith("fit:"):
             continue
-        with np.load(entry(inst) / "model.npz") as z:
-            if "kind" in z.files and str(z["kind"]) != "pca":
+        with load_model(entry(inst) / "model.npz") as z:
+            if z.kind != "pca":
                 continue
             got = {k: z[k] for k in ("mean", "scale", "components", "explained_variance",
                                      "explained_variance_ratio")}

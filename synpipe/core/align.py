@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from synpipe.errors import StageError
+from synpipe.errors import DataError
 
 __all__ = ["AlignedGroup", "align_group", "dtw_window", "resample", "warp_onto"]
 
@@ -34,7 +34,7 @@ __all__ = ["AlignedGroup", "align_group", "dtw_window", "resample", "warp_onto"]
 def dtw_window(n_a: int, n_b: int, band: float) -> int:
     """Sakoe-Chiba half-width in frames for sequences of ``n_a`` and ``n_b`` frames."""
     if not 0 < band <= 1:
-        raise StageError(f"expected a DTW band in (0, 1] (fraction of the length), got {band}")
+        raise DataError(f"expected a DTW band in (0, 1] (fraction of the length), got {band}")
     return max(1, math.ceil(band * max(n_a, n_b)))
 
 
@@ -65,7 +65,7 @@ def warp_onto(reference: np.ndarray, x: np.ndarray, band: float) -> tuple[np.nda
     path = np.asarray(dtw_ndim.warping_path(ref, xs, window=w, use_c=True), dtype=np.intp)
     cost = float(dtw_ndim.distance(ref, xs, window=w, use_c=True))
     if path.size == 0 or not np.isfinite(cost):
-        raise StageError(f"expected a DTW path within the band of {w} frames, got none "
+        raise DataError(f"expected a DTW path within the band of {w} frames, got none "
                          f"({reference.shape[0]} and {x.shape[0]} frames)")
     sums = np.zeros_like(ref)
     counts = np.zeros(ref.shape[0])
@@ -108,17 +108,17 @@ def align_group(ids: Sequence[str], series: Sequence[np.ndarray], *, band: float
     from dtaidistance import dtw_barycenter, dtw_ndim
 
     if reference not in ("medoid", "dba"):
-        raise StageError(f"expected reference 'medoid' or 'dba', got {reference!r}")
+        raise DataError(f"expected reference 'medoid' or 'dba', got {reference!r}")
     if length < 2:
-        raise StageError(f"expected an aligned length >= 2 frames, got {length}")
+        raise DataError(f"expected an aligned length >= 2 frames, got {length}")
     if not series:
-        raise StageError("expected at least one recording to align, got none")
+        raise DataError("expected at least one recording to align, got none")
     xs = [np.ascontiguousarray(s, dtype=np.float64) for s in series]
     for i, s in zip(ids, xs, strict=True):
         if s.ndim != 2 or s.shape[1] != xs[0].shape[1] or s.shape[0] < 2:
-            raise StageError(f"{i}: expected (frames >= 2, {xs[0].shape[1]} joints), got {s.shape}")
+            raise DataError(f"{i}: expected (frames >= 2, {xs[0].shape[1]} joints), got {s.shape}")
         if not np.all(np.isfinite(s)):
-            raise StageError(f"{i}: expected finite values to align, got NaN or inf "
+            raise DataError(f"{i}: expected finite values to align, got NaN or inf "
                              f"in {int((~np.isfinite(s)).any(axis=1).sum())} frame(s)")
     if len(xs) == 1:
         medoid = 0

@@ -25,7 +25,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from synpipe.errors import StageError
+from synpipe.errors import DataError
 
 #: Sorted frame intervals more than this fraction apart belong to different tick multiples.
 #: The rounding of written stamps (1 ms on 15.6 ms) stays well inside it; two adjacent
@@ -231,13 +231,13 @@ def nominal_rate(time: np.ndarray, where: str = "") -> float:
     until it no longer changes.
     """
     if time.shape[0] < 2:
-        raise StageError(f"{where}: expected at least 2 frames to find a sampling rate, "
+        raise DataError(f"{where}: expected at least 2 frames to find a sampling rate, "
                          f"got {time.shape[0]}")
     dt = np.diff(time)
     span = float(time[-1] - time[0])
     step = float(np.median(dt))
     if step <= 0:
-        raise StageError(f"{where}: expected increasing time stamps to find a sampling rate")
+        raise DataError(f"{where}: expected increasing time stamps to find a sampling rate")
     clock = clock_from_time(time)
     if clock is not None:
         return float(1.0 / clock.period)
@@ -270,7 +270,7 @@ def frame_index_from_time(time: np.ndarray, rate_hz: float, where: str = "") -> 
 
     Raises
     ------
-    StageError
+    DataError
         On a coarse clock, if the stamps drift more than half a period off the grid of
         ``rate_hz`` (a rate that does not fit the recording).
     """
@@ -286,7 +286,7 @@ def _frame_index(time: np.ndarray, rate_hz: float, clock: FrameClock | None,
     index = _index_on_clock(t, clock, period)
     width = _band_width(t, np.zeros(1, dtype=np.int64), index, period)
     if width > clock.band + 0.5 * period:
-        raise StageError(f"{where}: expected time stamps within a {1e3 * clock.tick:.3f} ms clock "
+        raise DataError(f"{where}: expected time stamps within a {1e3 * clock.tick:.3f} ms clock "
                          f"tick of a {rate_hz:g} Hz grid, got stamps spread "
                          f"{1e3 * width:.1f} ms about it (the clock's time stamps imply "
                          f"{1.0 / clock.period:.6g} Hz)")
@@ -326,12 +326,12 @@ def fill_dropped_frames(time: np.ndarray, q: np.ndarray, *, rate_hz: float, max_
     steps = _frame_index(time, rate_hz, clock, where)
     if np.any(np.diff(steps) < 1):
         i = int(np.argmax(np.diff(steps) < 1)) + 1
-        raise StageError(f"{where}:frame {i}: expected frames on a {rate_hz:g} Hz grid, got two "
+        raise DataError(f"{where}:frame {i}: expected frames on a {rate_hz:g} Hz grid, got two "
                          f"within one frame interval ({time[i - 1]:.4f} s, {time[i]:.4f} s)")
     gaps = np.diff(steps) - 1
     if gaps.size and gaps.max() > max_gap:
         i = int(np.argmax(gaps)) + 1
-        raise StageError(f"{where}:frame {i}: expected at most {max_gap} dropped frames in a row, "
+        raise DataError(f"{where}:frame {i}: expected at most {max_gap} dropped frames in a row, "
                          f"got {int(gaps.max())} missing before {time[i]:.3f} s")
     n = int(steps[-1]) + 1
     if clock is not None:
@@ -371,11 +371,11 @@ def velocities_from_angles(q: np.ndarray, *, rate_hz: float, window: int = 21,
 
     Raises
     ------
-    StageError
+    DataError
         If the recording is shorter than the window.
     """
     if q.shape[0] < window:
-        raise StageError(f"{where}: expected at least {window} frames for the Savitzky-Golay "
+        raise DataError(f"{where}: expected at least {window} frames for the Savitzky-Golay "
                          f"window, got {q.shape[0]}")
     # imported here: scipy.signal costs 0.8 s of CPU, and every reader imports this module
     # (for the time-base helpers) in processes that never differentiate

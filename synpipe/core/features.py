@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from synpipe.errors import StageError
+from synpipe.errors import DataError
 from synpipe.recording import Recording
 
 POSTURE = "posture"
@@ -32,9 +32,9 @@ def frames_from_recording(rec: Recording, features: str) -> np.ndarray:
         return rec.measured
     if rec.velocities is None:
         if rec.n_frames == 1:
-            raise StageError(f"{rec.id}: expected a motion for posture_velocity features, got a static "
+            raise DataError(f"{rec.id}: expected a motion for posture_velocity features, got a static "
                              "posture (one frame, no velocity); use features: posture")
-        raise StageError(f"{rec.id}: expected velocities (derive stage), got none")
+        raise DataError(f"{rec.id}: expected velocities (derive stage), got none")
     return np.hstack([rec.measured, rec.velocities])
 
 
@@ -46,7 +46,7 @@ def stack_frames(recs: Sequence[Recording], features: str) -> np.ndarray:
     :func:`count_unmeasured` to report how many.
     """
     if not recs:
-        raise StageError("expected at least one recording, got none")
+        raise DataError("expected at least one recording, got none")
     n = sum(r.n_frames for r in recs)
     width = recs[0].n_joints * (2 if features == POSTURE_VELOCITY else 1)
     out = np.empty((n, width), dtype=np.float64)
@@ -87,5 +87,5 @@ def most_closed(postures: np.ndarray) -> int:
     angle (flexion is positive on a glove, and its flexion sensors outnumber the abduction ones)."""
     P = np.asarray(postures, dtype=np.float64)
     if P.ndim != 2 or P.shape[0] < 1:
-        raise StageError(f"expected postures of shape (n, n_joints) with n >= 1, got {P.shape}")
+        raise DataError(f"expected postures of shape (n, n_joints) with n >= 1, got {P.shape}")
     return int(np.argmax(P.mean(axis=1)))

@@ -86,12 +86,9 @@ bit-identical.  CPU only; float64 by default.
 
 from __future__ import annotations
 
-import io
 import math
-import pickle
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from pathlib import Path
 from typing import Any
 
 import gpytorch
@@ -104,9 +101,8 @@ from scipy.spatial import cKDTree
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_is_fitted
 
-from synpipe.core.vae import _check_matrix
-from synpipe.errors import StageError
-from synpipe.fsutil import atomic_write
+from synpipe.core.checks import check_matrix
+from synpipe.errors import DataError
 
 STATE_FORMAT = "synpipe.synergy_gplvm/1"
 """Value of ``"format"`` in :meth:`SynergyGPLVM.to_state`; bumped when the layout changes."""
@@ -319,13 +315,13 @@ class SynergyGPLVM(TransformerMixin, BaseEstimator):
                 return
             if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < minimum:
                 what = "a positive integer" if minimum == 1 else f"an integer >= {minimum}"
-                raise StageError(f"expected {name} {what}{' or None' if allow_none else ''}, got {v!r}")
+                raise DataError(f"expected {name} {what}{' or None' if allow_none else ''}, got {v!r}")
 
         def positive(name: str) -> None:
             v = getattr(self, name)
             ok = isinstance(v, int | float | np.number) and not isinstance(v, bool) and math.isfinite(v)
             if not ok or v <= 0:
-                raise StageError(f"expected {name} a positive number, got {v!r}")
+                raise DataError(f"expected {name} a positive number, got {v!r}")
 
         for name in ("n_latent", "n_inducing", "epochs"):
             integer(name)
@@ -337,21 +333,21 @@ class SynergyGPLVM(TransformerMixin, BaseEstimator):
         positive("lr")
         positive("encode_lr")
         if self.dtype not in _DTYPES:
-            raise StageError(f"expected dtype one of {sorted(_DTYPES)}, got {self.dtype!r}")
+            raise DataError(f"expected dtype one of {sorted(_DTYPES)}, got {self.dtype!r}")
 
     def _check_no_c(self, c: Any) -> None:
         if c is not None:
-            raise StageError(f"expected no condition for {type(self).__name__}, got c of shape {np.shape(c)}")
+            raise DataError(f"expected no condition for {type(self).__name__}, got c of shape {np.shape(c)}")
 
     def _check_x(self, X: Any, c: Any) -> np.ndarray:
         check_is_fitted(self, "gp_")
         self._check_no_c(c)
-        return _check_matrix(X, "X", "feature", width=self.n_features_in_)
+        return check_matrix(X, "X", "feature", width=self.n_features_in_)
 
     def _check_z(self, Z: Any, c: Any) -> np.ndarray:
         check_is_fitted(self, "gp_")
         self._check_no_c(c)
-        return _check_matrix(Z, "Z", "latent", width=int(self.n_latent))
+        return check_matrix(Z, "Z", "latent", width=int(self.n_latent))
 
     def _t(self, A: np.ndarray) -> torch.Tensor:
         return torch.as_tensor(A, dtype=_DTYPES[self.dtype])
@@ -366,13 +362,13 @@ class SynergyGPLVM(TransformerMixin, BaseEstimator):
         """
         self._check_params()
         self._check_no_c(c)
-        X = _check_matrix(X, "X", "feature")
+        X = check_matrix(X, "X", "feature")
         n_all, d = X.shape
         if n_all < 2:
-            raise StageError(f"expected at least 2 frames in X, got {n_all}")
+            raise DataError(f"expected at least 2 frames in X, got {n_all}")
         L = int(self.n_latent)
         if L > d:
-            raise StageError(f"expected n_latent at most the {d} feature columns of X, got {L}")
+            raise DataError(f"expected n_latent at most the {d} feature columns of X, got {L}")
         dt = _DTYPES[self.dtype]
         if self.standardize:
             sd = X.std(axis=0)
@@ -521,7 +517,7 @@ class SynergyGPLVM(TransformerMixin, BaseEstimator):
         """
         check_is_fitted(self, "gp_")
         if c is not None:
-            raise StageError(f"expected no condition for {type(self).__name__}, got c of shape "
+            raise DataError(f"expected no condition for {type(self).__name__}, got c of shape "
                              f"{tuple(c.shape)}")
         t = self._dec
         mean, var_f = _predict(t, z.to(dtype=t["noise"].dtype))
@@ -587,9 +583,9 @@ class SynergyGPLVM(TransformerMixin, BaseEstimator):
         """The fitted model of :meth:`to_state`."""
         if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
             got = state.get("format") if isinstance(state, dict) else type(state).__name__
-            raise StageError(f"expected a GP-LVM model state of format {STATE_FORMAT!r}, got {got!r}")
+            raise DataError(f"expected a GP-LVM model state of format {STATE_FORMAT!r}, got {got!r}")
         if state.get("class") != cls.__name__:
-            raise StageError(f"expected a {cls.__name__} state, got class {state.get('class')!r}")
+            raise DataError(f"expected a {cls.__name__} state, got class {state.get('class')!r}")
         m = cls(**state["params"])
         m._check_params()
         inputs = state["inputs"]
@@ -605,19 +601,3 @@ class SynergyGPLVM(TransformerMixin, BaseEstimator):
         m.history_ = {key: list(v) for key, v in state["history"].items()}
         m._set_fitted(gp, lik, state["train_data"].double().numpy().copy())
         return m
-
-    def save(self, path: str | Path) -> None:
-        """Write :meth:`to_state` with ``torch.save`` to ``path`` (a .pt file), atomically."""
-        buf = io.BytesIO()
-        torch.save(self.to_state(), buf)
-        atomic_write(path, [buf.getvalue()])
-
-    @classmethod
-    def load(cls, path: str | Path) -> SynergyGPLVM:
-        """Read a model written by :meth:`save` (``torch.load(weights_only=True)``)."""
-        try:
-            state = torch.load(Path(path), map_location="cpu", weights_only=True)
-        except (RuntimeError, EOFError, ValueError, pickle.UnpicklingError) as exc:
-            raise StageError(f"expected a GP-LVM model .pt file written by save() in {path}, got an "
-                             f"unreadable file ({type(exc).__name__})") from None
-        return cls.from_state(state)

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from synpipe.core.pca import PosturalSynergies, reconstruction_curve
-from synpipe.errors import StageError
+from synpipe.errors import DataError
 
 CURVES = ("grasp_on_grasps", "grasp_on_manipulation", "recomputed", "extended", "eq9")
 
@@ -73,16 +73,16 @@ def _uncentred_pca(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _postures(x: Any, name: str, d: int | None = None, *, min_rows: int = 0) -> np.ndarray:
-    """``x`` as a finite float array of shape (n, d), else a StageError."""
+    """``x`` as a finite float array of shape (n, d), else a DataError."""
     a = np.asarray(x, dtype=np.float64)
     if a.ndim != 2 or (d is not None and a.shape[1] != d):
         want = f"(n_{name}, {'n_joints' if d is None else d})"
-        raise StageError(f"expected {name} of shape {want}, got {a.shape}")
+        raise DataError(f"expected {name} of shape {want}, got {a.shape}")
     if a.shape[0] < min_rows:
-        raise StageError(f"expected at least {min_rows} rows of {name}, got {a.shape[0]}")
+        raise DataError(f"expected at least {min_rows} rows of {name}, got {a.shape[0]}")
     bad = int(np.count_nonzero(~np.isfinite(a)))
     if bad:
-        raise StageError(f"expected finite {name}, got {bad} NaN or infinite values")
+        raise DataError(f"expected finite {name}, got {bad} NaN or infinite values")
     return a
 
 
@@ -90,12 +90,12 @@ def _reference(reference: Any, n_grasps: int, n_manip: int) -> np.ndarray:
     """Reference grasp index of every manipulation configuration, validated."""
     r = np.asarray(reference)
     if r.shape != (n_manip,):
-        raise StageError(f"expected reference of shape ({n_manip},), got {r.shape}")
+        raise DataError(f"expected reference of shape ({n_manip},), got {r.shape}")
     if not np.issubdtype(r.dtype, np.integer):
-        raise StageError(f"expected integer reference indices, got dtype {r.dtype}")
+        raise DataError(f"expected integer reference indices, got dtype {r.dtype}")
     out = (r < 0) | (r >= n_grasps)
     if np.any(out):
-        raise StageError(f"expected reference indices in [0, {n_grasps}), got {int(r[out][0])}")
+        raise DataError(f"expected reference indices in [0, {n_grasps}), got {int(r[out][0])}")
     return r.astype(np.intp)
 
 
@@ -131,14 +131,14 @@ class ManipulationSynergies:
             a.flags.writeable = False
             object.__setattr__(self, name, a)
         if self.mean.ndim != 1:
-            raise StageError(f"expected mean of shape (n_joints,), got {self.mean.shape}")
+            raise DataError(f"expected mean of shape (n_joints,), got {self.mean.shape}")
         d = self.mean.shape[0]
         for name, ratio in (("E", "grasp_variance_ratio"), ("W", "manip_variance_ratio")):
             B, r = getattr(self, name), getattr(self, ratio)
             if B.ndim != 2 or B.shape[0] != d:
-                raise StageError(f"expected {name} of shape ({d}, k), got {B.shape}")
+                raise DataError(f"expected {name} of shape ({d}, k), got {B.shape}")
             if r.shape != (B.shape[1],):
-                raise StageError(f"expected {ratio} of shape ({B.shape[1]},), got {r.shape}")
+                raise DataError(f"expected {ratio} of shape ({B.shape[1]},), got {r.shape}")
 
     @property
     def n_joints(self) -> int:
@@ -194,7 +194,7 @@ class ManipulationSynergies:
         X, single = self._as_rows(c, "configurations")
         R, single_ref = self._as_rows(c_ref, "reference grasps")
         if R.shape[0] != X.shape[0] and not single_ref:
-            raise StageError(f"expected reference grasps of shape ({X.shape[0]}, {self.n_joints}) "
+            raise DataError(f"expected reference grasps of shape ({X.shape[0]}, {self.n_joints}) "
                              f"or ({self.n_joints},), got {R.shape}")
         B = (X - self.grasp_reconstruction(R)) @ np.linalg.pinv(self.W).T
         return B[0] if single and single_ref else B
@@ -219,7 +219,7 @@ class ManipulationSynergies:
         G = self.E_ext
         k = G.shape[1] if k is None else k
         if not 0 <= k <= G.shape[1]:
-            raise StageError(f"expected 0 <= k <= {G.shape[1]} synergies, got {k}")
+            raise DataError(f"expected 0 <= k <= {G.shape[1]} synergies, got {k}")
         G = G[:, :k]
         X, single = self._as_rows(C, "postures")
         out = self.mean + (X - self.mean) @ np.linalg.pinv(G).T @ G.T
@@ -241,7 +241,7 @@ class ManipulationSynergies:
         keys = ("mean", "E", "W", "grasp_variance_ratio", "manip_variance_ratio")
         missing = [k for k in keys if k not in data]
         if missing:
-            raise StageError(f"expected key {missing[0]!r} in manipulation synergies, got {sorted(data)}")
+            raise DataError(f"expected key {missing[0]!r} in manipulation synergies, got {sorted(data)}")
         d = len(data["mean"])
         arrays = {k: np.asarray(data[k], dtype=np.float64) for k in keys}
         for k in ("E", "W"):  # an empty list of columns still has d rows
@@ -264,10 +264,10 @@ def _fit(grasps: Any, manipulations: Any, reference: Any, n_grasp: int) -> _Fit:
     Cm = _postures(manipulations, "manipulations", d, min_rows=1)
     _reference(reference, n_g, Cm.shape[0])
     if not np.any(np.ptp(C, axis=0) > 0):
-        raise StageError("expected grasps that differ, got identical postures")
+        raise DataError("expected grasps that differ, got identical postures")
     limit = min(d, n_g)
     if not 1 <= n_grasp <= limit:
-        raise StageError(f"expected 1 <= n_grasp <= {limit} (joints {d}, grasps {n_g}), got {n_grasp}")
+        raise DataError(f"expected 1 <= n_grasp <= {limit} (joints {d}, grasps {n_g}), got {n_grasp}")
     grasp = PosturalSynergies().fit(C)  # eq. 1 (F is C − c̄)
     E = grasp.components_[:n_grasp].T  # eq. 2
     M = np.vstack([C, Cm]) - grasp.mean_  # the set M of 3.3
@@ -281,7 +281,7 @@ def _fit(grasps: Any, manipulations: Any, reference: Any, n_grasp: int) -> _Fit:
     else:
         Z = Q @ N
         if np.linalg.norm(Z) <= 1e-12 * np.linalg.norm(M):  # Q is round-off only
-            raise StageError("expected configurations outside the grasp synergy subspace, "
+            raise DataError("expected configurations outside the grasp synergy subspace, "
                              "got a zero residual Q")
         V, ratio = _uncentred_pca(Z)
         W_full = _fix_signs(N @ V)
@@ -317,14 +317,14 @@ def fit_manipulation_synergies(grasps: Any, manipulations: Any, reference: Any, 
 
     Raises
     ------
-    StageError
+    DataError
         On shapes that do not match, NaN or infinite values, reference indices out of
         range or not integers, or more synergies than dimensions.
     """
     fit = _fit(grasps, manipulations, reference, n_grasp)
     d = fit.M.shape[1]
     if not 0 <= n_manip <= d - n_grasp:
-        raise StageError(f"expected 0 <= n_manip <= {d - n_grasp} (joints {d} minus n_grasp {n_grasp}), "
+        raise DataError(f"expected 0 <= n_manip <= {d - n_grasp} (joints {d} minus n_grasp {n_grasp}), "
                          f"got {n_manip}")
     g = fit.grasp
     return ManipulationSynergies(mean=g.mean_, E=g.components_[:n_grasp].T,
@@ -390,7 +390,7 @@ def error_curves(grasps: Any, manipulations: Any, reference: Any, *, n_grasp: in
     limit = min(d, g.components_.shape[0])
     K = limit if max_synergies is None else max_synergies
     if not 1 <= K <= limit:
-        raise StageError(f"expected 1 <= max_synergies <= {limit} (joints {d}, grasps {n_g}), got {K}")
+        raise DataError(f"expected 1 <= max_synergies <= {limit} (joints {d}, grasps {n_g}), got {K}")
     c_bar = g.mean_
     E_full = g.components_.T
     X = M + c_bar  # the configurations themselves

@@ -64,7 +64,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from synpipe.errors import StageError
+from synpipe.errors import DataError
 
 __all__ = ["METHODS", "WEIGHTS", "MFPCA", "trapezoid_weights"]
 
@@ -91,18 +91,18 @@ def trapezoid_weights(t: ArrayLike) -> Array:
 
     Raises
     ------
-    StageError
+    DataError
         For a grid that is not 1-D, has fewer than 2 points, is not finite or not strictly
         increasing.
     """
     g = np.asarray(t, dtype=np.float64)
     if g.ndim != 1 or g.shape[0] < 2:
-        raise StageError(f"expected a 1-D time grid of at least 2 points, got shape {g.shape}")
+        raise DataError(f"expected a 1-D time grid of at least 2 points, got shape {g.shape}")
     if not np.all(np.isfinite(g)):
-        raise StageError("expected a finite time grid, got NaN or inf values")
+        raise DataError("expected a finite time grid, got NaN or inf values")
     dt = np.diff(g)
     if np.any(dt <= 0):
-        raise StageError(f"expected a strictly increasing time grid, got a step of {float(dt.min()):g}")
+        raise DataError(f"expected a strictly increasing time grid, got a step of {float(dt.min()):g}")
     q = np.zeros_like(g)
     q[:-1] += dt / 2
     q[1:] += dt / 2
@@ -183,22 +183,22 @@ class MFPCA:
                  weights: str | Sequence[float] | NDArray[np.floating[Any]] = "inverse_variance",
                  univariate_threshold: float | None = None) -> None:
         if method not in METHODS:
-            raise StageError(f"expected method in {METHODS}, got {method!r}")
+            raise DataError(f"expected method in {METHODS}, got {method!r}")
         if not 0.0 < float(variance_threshold) <= 1.0:
-            raise StageError(f"expected variance_threshold in (0, 1], got {variance_threshold}")
+            raise DataError(f"expected variance_threshold in (0, 1], got {variance_threshold}")
         if n_components is not None and (isinstance(n_components, bool)
                                          or int(n_components) != n_components or n_components < 1):
-            raise StageError(f"expected n_components >= 1 or None, got {n_components}")
+            raise DataError(f"expected n_components >= 1 or None, got {n_components}")
         if univariate_threshold is not None and not 0.0 < float(univariate_threshold) <= 1.0:
-            raise StageError(f"expected univariate_threshold in (0, 1] or None, got {univariate_threshold}")
+            raise DataError(f"expected univariate_threshold in (0, 1] or None, got {univariate_threshold}")
         if isinstance(weights, str):
             if weights not in WEIGHTS:
-                raise StageError(f"expected weights in {WEIGHTS} or one positive number per joint, "
+                raise DataError(f"expected weights in {WEIGHTS} or one positive number per joint, "
                                  f"got {weights!r}")
         else:
             w = np.asarray(weights, dtype=np.float64)
             if w.ndim != 1 or w.size == 0 or not np.all(np.isfinite(w)) or np.any(w <= 0):
-                raise StageError(f"expected weights to be positive finite numbers, one per joint, "
+                raise DataError(f"expected weights to be positive finite numbers, one per joint, "
                                  f"got {np.asarray(weights).tolist()}")
         self.method = method
         self.variance_threshold = float(variance_threshold)
@@ -224,24 +224,24 @@ class MFPCA:
 
         Raises
         ------
-        StageError
+        DataError
             For input of the wrong shape, fewer than 2 recordings, NaN or inf values, a bad grid,
             a joint without variance under ``"inverse_variance"`` weights, no variance at all, or
             more ``n_components`` than available.
         """
         Xa = np.asarray(X, dtype=np.float64)
         if Xa.ndim != 3:
-            raise StageError(f"expected curves of shape (n_recordings, n_joints, N), got ndim {Xa.ndim}")
+            raise DataError(f"expected curves of shape (n_recordings, n_joints, N), got ndim {Xa.ndim}")
         n, p, N = Xa.shape
         if n < 2:
-            raise StageError(f"expected at least 2 recordings, got {n}")
+            raise DataError(f"expected at least 2 recordings, got {n}")
         if p < 1 or N < 2:
-            raise StageError(f"expected at least 1 joint and 2 grid points, got shape {Xa.shape}")
+            raise DataError(f"expected at least 1 joint and 2 grid points, got shape {Xa.shape}")
         if not np.all(np.isfinite(Xa)):
-            raise StageError("expected finite curve values, got NaN or inf values")
+            raise DataError("expected finite curve values, got NaN or inf values")
         grid = np.linspace(0.0, 1.0, N) if t is None else np.asarray(t, dtype=np.float64)
         if grid.shape != (N,):
-            raise StageError(f"expected a grid of shape ({N},) matching the curves, got {grid.shape}")
+            raise DataError(f"expected a grid of shape ({N},) matching the curves, got {grid.shape}")
         q = trapezoid_weights(grid)
 
         mean = Xa.mean(axis=0)
@@ -250,7 +250,7 @@ class MFPCA:
         w = self._joint_weights(joint_var, p)
         total = float(w @ joint_var)
         if not total > 0:
-            raise StageError("expected curves that vary across recordings, got zero variance")
+            raise DataError("expected curves that vary across recordings, got zero variance")
 
         if self.method == "stacked":
             phi, lam = self._fit_stacked(Y, q, w)
@@ -259,11 +259,11 @@ class MFPCA:
             phi, lam, m_j = self._fit_happ_greven(Y, q, w)
             self.univariate_n_components_ = m_j
         if lam.size == 0:
-            raise StageError("expected curves that vary across recordings, got zero variance")
+            raise DataError("expected curves that vary across recordings, got zero variance")
         ratio = lam / total
         if self.n_components is not None:
             if self.n_components > lam.size:
-                raise StageError(f"expected n_components <= {lam.size} available components, "
+                raise DataError(f"expected n_components <= {lam.size} available components, "
                                  f"got {self.n_components}")
             k = self.n_components
         else:
@@ -291,13 +291,13 @@ class MFPCA:
                 return np.ones(p)
             if np.any(joint_var <= 0):
                 j = int(np.argmax(joint_var <= 0))
-                raise StageError(f"expected every joint to vary for inverse_variance weights, "
+                raise DataError(f"expected every joint to vary for inverse_variance weights, "
                                  f"got zero variance in joint {j}")
             out: Array = 1.0 / joint_var
             return out
         w = np.asarray(self.weights, dtype=np.float64)
         if w.shape != (p,):
-            raise StageError(f"expected {p} joint weights, got {w.shape[0]}")
+            raise DataError(f"expected {p} joint weights, got {w.shape[0]}")
         return w
 
     @staticmethod
@@ -367,13 +367,13 @@ class MFPCA:
         self._check_fitted()
         Xa = np.asarray(X, dtype=np.float64)
         if Xa.ndim != 3 or Xa.shape[1:] != self.mean_.shape:
-            raise StageError(f"expected curves of shape (n, {self.mean_.shape[0]}, {self.mean_.shape[1]}), "
+            raise DataError(f"expected curves of shape (n, {self.mean_.shape[0]}, {self.mean_.shape[1]}), "
                              f"got {Xa.shape}")
         if not np.all(np.isfinite(Xa)):
-            raise StageError("expected finite curve values, got NaN or inf values")
+            raise DataError("expected finite curve values, got NaN or inf values")
         k = self.n_components_ if n_components is None else int(n_components)
         if not 1 <= k <= self.n_components_:
-            raise StageError(f"expected 1 <= n_components <= {self.n_components_}, got {k}")
+            raise DataError(f"expected 1 <= n_components <= {self.n_components_}, got {k}")
         D = self.weights_[:, None] * self._q[None, :]  # (p, N)
         phi = self.eigenfunctions_[:k]
         out: Array = np.einsum("ijl,kjl->ik", (Xa - self.mean_) * D, phi)
@@ -393,10 +393,10 @@ class MFPCA:
         self._check_fitted()
         S = np.asarray(scores, dtype=np.float64)
         if S.ndim != 2 or not 1 <= S.shape[1] <= self.n_components_:
-            raise StageError(f"expected scores of shape (n, k) with 1 <= k <= {self.n_components_}, "
+            raise DataError(f"expected scores of shape (n, k) with 1 <= k <= {self.n_components_}, "
                              f"got {S.shape}")
         if not np.all(np.isfinite(S)):
-            raise StageError("expected finite scores, got NaN or inf values")
+            raise DataError("expected finite scores, got NaN or inf values")
         out: Array = self.mean_ + np.einsum("ik,kjl->ijl", S, self.eigenfunctions_[: S.shape[1]])
         return out
 

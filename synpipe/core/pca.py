@@ -23,7 +23,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.decomposition import PCA
 
-from synpipe.errors import StageError
+from synpipe.errors import DataError
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,7 +66,7 @@ class Moments:
         """The moments of all ``parts``, combined in a balanced tree (log depth: the rounding of a
         long chain of updates does not accumulate)."""
         if not parts:
-            raise StageError("expected moments of at least one recording, got none")
+            raise DataError("expected moments of at least one recording, got none")
         level = list(parts)
         while len(level) > 1:
             level = [level[i] + level[i + 1] if i + 1 < len(level) else level[i]
@@ -105,7 +105,7 @@ class PosturalSynergies(TransformerMixin, BaseEstimator):
         """Learn the synergies from postures ``X``, shape (n_samples, n_features)."""
         X = np.asarray(X, dtype=np.float64)
         if X.ndim != 2 or X.shape[0] < 2:
-            raise StageError(f"expected at least 2 samples of shape (n, n_features), got {X.shape}")
+            raise DataError(f"expected at least 2 samples of shape (n, n_features), got {X.shape}")
         self.mean_ = X.mean(axis=0)
         if self.standardize:
             sd = X.std(axis=0)
@@ -127,7 +127,7 @@ class PosturalSynergies(TransformerMixin, BaseEstimator):
         decreasing order of variance with the largest entry of each positive.
         """
         if m.n < 2:
-            raise StageError(f"expected at least 2 samples, got {m.n}")
+            raise DataError(f"expected at least 2 samples, got {m.n}")
         self.mean_ = m.mean.copy()
         if self.standardize:
             sd = np.sqrt(np.clip(np.diag(m.scatter), 0.0, None) / m.n)  # np.std, ddof 0
@@ -316,7 +316,7 @@ class CurveSums:
     def curve(self) -> dict[str, np.ndarray]:
         """The :func:`reconstruction_curve` of the frames summed."""
         if self.n == 0:
-            raise StageError("expected at least one measured frame, got none")
+            raise DataError("expected at least one measured frame, got none")
         mse = self.sse_posture / (self.n * self.n_joints)
         out = {"mse": mse,
                "error_pct": 100.0 * np.sqrt(mse) / self.peak if self.peak > 0 else np.full_like(mse, np.nan),

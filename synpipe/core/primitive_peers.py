@@ -39,7 +39,7 @@ an out-of-sample score pass held-out demonstrations as ``targets`` (leave-one-ou
 
 ``movement_primitives`` (BSD-3) is an optional dependency (the ``bench`` extra; its DMP also
 needs ``pytransform3d``).  It is imported only when a peer is fitted; without it a
-:class:`~synpipe.errors.StageError` says how to install it.
+:class:`~synpipe.errors.DataError` says how to install it.
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ from typing import Any
 import numpy as np
 
 from synpipe.core.align import resample
-from synpipe.errors import StageError
+from synpipe.errors import DataError
 
 __all__ = ["check_demos", "dmp_reproductions", "peers_available", "promp_reproductions", "via_phases"]
 
@@ -60,7 +60,7 @@ _INSTALL = "pip install 'synpipe[bench]'"
 
 
 def _import(module: str) -> Any:
-    """``movement_primitives.<module>``, or a StageError naming what is missing."""
+    """``movement_primitives.<module>``, or a DataError naming what is missing."""
     try:
         # plain imports too, so that the installed versions (or their absence) are part of the
         # code hash of the stages that compare with the peers (synpipe.engine.codehash)
@@ -71,8 +71,8 @@ def _import(module: str) -> Any:
     except ImportError as exc:
         missing = (exc.name or "movement_primitives").split(".")[0]
         if missing == "movement_primitives":
-            raise StageError(f"movement_primitives is not installed ({_INSTALL})") from None
-        raise StageError(f"movement_primitives.{module} needs {missing}, which is not installed "
+            raise DataError(f"movement_primitives is not installed ({_INSTALL})") from None
+        raise DataError(f"movement_primitives.{module} needs {missing}, which is not installed "
                          f"({_INSTALL})") from None
 
 
@@ -81,7 +81,7 @@ def peers_available() -> bool:
     try:
         _import("promp")
         _import("dmp")
-    except StageError:
+    except DataError:
         return False
     return True
 
@@ -97,17 +97,17 @@ def check_demos(demos: Sequence[np.ndarray], *, name: str = "demos") -> list[np.
         What the messages call the sequence.
     """
     if len(demos) == 0:
-        raise StageError(f"{name}: expected at least one trajectory, got none")
+        raise DataError(f"{name}: expected at least one trajectory, got none")
     out: list[np.ndarray] = []
     for i, d in enumerate(demos):
         y = np.array(d, dtype=np.float64)
         if y.ndim != 2 or y.shape[0] < 2 or y.shape[1] < 1:
-            raise StageError(f"{name}[{i}]: expected shape (n_steps >= 2, n_dims >= 1), got {y.shape}")
+            raise DataError(f"{name}[{i}]: expected shape (n_steps >= 2, n_dims >= 1), got {y.shape}")
         if out and y.shape[1] != out[0].shape[1]:
-            raise StageError(f"{name}[{i}]: expected {out[0].shape[1]} dimensions like {name}[0], "
+            raise DataError(f"{name}[{i}]: expected {out[0].shape[1]} dimensions like {name}[0], "
                              f"got {y.shape[1]}")
         if not np.all(np.isfinite(y)):
-            raise StageError(f"{name}[{i}]: expected finite values, got NaN or inf")
+            raise DataError(f"{name}[{i}]: expected finite values, got NaN or inf")
         out.append(y)
     return out
 
@@ -115,7 +115,7 @@ def check_demos(demos: Sequence[np.ndarray], *, name: str = "demos") -> list[np.
 def _check_targets(targets: Sequence[np.ndarray], n_dims: int) -> list[np.ndarray]:
     ys = check_demos(targets, name="targets")
     if ys[0].shape[1] != n_dims:
-        raise StageError(f"targets: expected {n_dims} dimensions like demos, got {ys[0].shape[1]}")
+        raise DataError(f"targets: expected {n_dims} dimensions like demos, got {ys[0].shape[1]}")
     return ys
 
 
@@ -126,9 +126,9 @@ def via_phases(n_via: int) -> np.ndarray:
 
 def _check_params(n_weights: int, n_via: int) -> None:
     if isinstance(n_weights, bool) or not isinstance(n_weights, int | np.integer) or n_weights < 2:
-        raise StageError(f"expected n_weights >= 2 (weights per dimension), got {n_weights!r}")
+        raise DataError(f"expected n_weights >= 2 (weights per dimension), got {n_weights!r}")
     if isinstance(n_via, bool) or not isinstance(n_via, int | np.integer) or n_via < 0:
-        raise StageError(f"expected n_via >= 0 (number of via-points), got {n_via!r}")
+        raise DataError(f"expected n_via >= 0 (number of via-points), got {n_via!r}")
 
 
 def _phase(n_steps: int) -> np.ndarray:
@@ -179,9 +179,9 @@ def promp_reproductions(demos: Sequence[np.ndarray], n_weights: int = 20, n_via:
     _check_params(n_weights, n_via)
     targets_ = ys if targets is None else _check_targets(targets, ys[0].shape[1])
     if not obs_var > 0:
-        raise StageError(f"expected obs_var > 0, got {obs_var!r}")
+        raise DataError(f"expected obs_var > 0, got {obs_var!r}")
     if n_fit_steps is not None and n_fit_steps < 2:
-        raise StageError(f"expected n_fit_steps >= 2 or None, got {n_fit_steps!r}")
+        raise DataError(f"expected n_fit_steps >= 2 or None, got {n_fit_steps!r}")
     promp_mod = _import("promp")
 
     n_dims = ys[0].shape[1]

@@ -55,7 +55,7 @@ import torch
 from torch import func as tf
 
 from synpipe.core.smoothness import Decode
-from synpipe.errors import StageError
+from synpipe.errors import DataError
 
 Decoder = Callable[[torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
 """``decoder(z (n, d)) -> (mu (n, D), sigma (n, D))``, differentiable, row-wise."""
@@ -77,14 +77,14 @@ def _as_tensor(z: object, dtype: torch.dtype | None, name: str) -> torch.Tensor:
     if not t.is_floating_point():
         t = t.to(torch.get_default_dtype())
     if not bool(torch.isfinite(t).all()):
-        raise StageError(f"expected finite values in {name}, got NaN or infinity")
+        raise DataError(f"expected finite values in {name}, got NaN or infinity")
     return t
 
 
 def _as_points(z: object, name: str, dtype: torch.dtype | None = None) -> torch.Tensor:
     t = _as_tensor(z, dtype, name)
     if t.ndim != 2 or t.shape[0] < 1 or t.shape[1] < 1:
-        raise StageError(f"expected {name} of shape (n, d) with n, d >= 1, got {tuple(t.shape)}")
+        raise DataError(f"expected {name} of shape (n, d) with n, d >= 1, got {tuple(t.shape)}")
     return t
 
 
@@ -92,11 +92,11 @@ def _stacked(decoder: Decoder, z: torch.Tensor) -> torch.Tensor:
     """f(z) = [μ(z); σ(z)], shape (n, 2D), with the decoder's output checked."""
     out = decoder(z)
     if not isinstance(out, tuple | list) or len(out) != 2:
-        raise StageError(f"expected the decoder to return (mu, sigma), got {type(out).__name__}")
+        raise DataError(f"expected the decoder to return (mu, sigma), got {type(out).__name__}")
     mu, sigma = out
     n = z.shape[0]
     if mu.ndim != 2 or sigma.shape != mu.shape or mu.shape[0] != n:
-        raise StageError(f"expected decoder outputs mu, sigma of equal shape ({n}, D), "
+        raise DataError(f"expected decoder outputs mu, sigma of equal shape ({n}, D), "
                          f"got {tuple(mu.shape)} and {tuple(sigma.shape)}")
     return torch.cat([mu, sigma], dim=1)
 
@@ -169,7 +169,7 @@ def geodesic_acceleration(decoder: Decoder, c: torch.Tensor, dc: torch.Tensor,
     c = _as_points(c, "c")
     dc = _as_points(dc, "dc", dtype=c.dtype)
     if dc.shape != c.shape:
-        raise StageError(f"expected velocities of the curve's shape {tuple(c.shape)}, got {tuple(dc.shape)}")
+        raise DataError(f"expected velocities of the curve's shape {tuple(c.shape)}, got {tuple(dc.shape)}")
     _stacked(decoder, c)
     f1 = _stacked_one(decoder)
 
@@ -194,11 +194,11 @@ def geodesic_acceleration(decoder: Decoder, c: torch.Tensor, dc: torch.Tensor,
             grad_q = tf.grad(lambda x: v @ metric1(x) @ v)(z)  # ∇_z (vᵀ M(z) v)
             return -0.5 * torch.linalg.solve(M, 2.0 * dMv - grad_q)
     else:
-        raise StageError(f"expected form 'pullback' or 'christoffel', got {form!r}")
+        raise DataError(f"expected form 'pullback' or 'christoffel', got {form!r}")
     try:
         out: torch.Tensor = tf.vmap(one)(c, dc)
     except torch.linalg.LinAlgError as exc:
-        raise StageError("expected a non-singular metric along the curve, got a singular one") from exc
+        raise DataError("expected a non-singular metric along the curve, got a singular one") from exc
     return out
 
 
@@ -208,7 +208,7 @@ def geodesic_acceleration(decoder: Decoder, c: torch.Tensor, dc: torch.Tensor,
 def _check_curve(curve: object, name: str = "curve") -> torch.Tensor:
     t = _as_points(curve, name)
     if t.shape[0] < 2:
-        raise StageError(f"expected a {name} of at least 2 points, got {t.shape[0]}")
+        raise DataError(f"expected a {name} of at least 2 points, got {t.shape[0]}")
     return t
 
 
@@ -221,7 +221,7 @@ def _segment_terms(decoder: Decoder, curve: torch.Tensor, form: EnergyForm) -> t
         dz = curve[1:] - curve[:-1]
         M = metric(decoder, 0.5 * (curve[1:] + curve[:-1]))
         return torch.einsum("ni,nij,nj->n", dz, M, dz)
-    raise StageError(f"expected form 'difference' or 'metric', got {form!r}")
+    raise DataError(f"expected form 'difference' or 'metric', got {form!r}")
 
 
 def curve_energy(decoder: Decoder, curve: torch.Tensor | np.ndarray,
@@ -307,7 +307,7 @@ class GeodesicResult:
         """
         tt = np.asarray(t, dtype=np.float64).ravel()
         if tt.size and (tt.min() < 0.0 or tt.max() > 1.0 or not np.all(np.isfinite(tt))):
-            raise StageError(f"expected curve parameters in [0, 1], got [{tt.min():g}, {tt.max():g}]")
+            raise DataError(f"expected curve parameters in [0, 1], got [{tt.min():g}, {tt.max():g}]")
         if self.acceleration is None:
             return np.stack([np.interp(tt, self.t, self.curve[:, k]) for k in range(self.curve.shape[1])],
                             axis=1)
@@ -357,14 +357,14 @@ def _endpoints(z0: object, z1: object, dtype: torch.dtype | None) -> tuple[torch
     a = _as_tensor(z0, dtype, "z0").reshape(-1)
     b = _as_tensor(z1, a.dtype, "z1").reshape(-1)
     if a.numel() < 1 or a.shape != b.shape:
-        raise StageError(f"expected endpoints z0, z1 of equal shape (d,), got {tuple(a.shape)} and "
+        raise DataError(f"expected endpoints z0, z1 of equal shape (d,), got {tuple(a.shape)} and "
                          f"{tuple(b.shape)}")
     return a, b
 
 
 def _check_n_points(n_points: int) -> None:
     if not isinstance(n_points, int) or n_points < 3:
-        raise StageError(f"expected n_points >= 3, got {n_points}")
+        raise DataError(f"expected n_points >= 3, got {n_points}")
 
 
 def straight_line(z0: torch.Tensor | np.ndarray, z1: torch.Tensor | np.ndarray, n_points: int,
@@ -372,7 +372,7 @@ def straight_line(z0: torch.Tensor | np.ndarray, z1: torch.Tensor | np.ndarray, 
     """The Euclidean shortest path: ``n_points`` equally spaced points from z0 to z1."""
     a, b = _endpoints(z0, z1, dtype)
     if not isinstance(n_points, int) or n_points < 2:
-        raise StageError(f"expected n_points >= 2, got {n_points}")
+        raise DataError(f"expected n_points >= 2, got {n_points}")
     t = torch.linspace(0.0, 1.0, n_points, dtype=a.dtype)[:, None]
     return a + t * (b - a)
 
@@ -455,17 +455,17 @@ def geodesic(decoder: Decoder, z0: torch.Tensor | np.ndarray, z1: torch.Tensor |
     """
     _check_n_points(n_points)
     if not 0.0 < damping <= 1.0:
-        raise StageError(f"expected damping in (0, 1], got {damping}")
+        raise DataError(f"expected damping in (0, 1], got {damping}")
     if not isinstance(max_iter, int) or max_iter < 1:
-        raise StageError(f"expected max_iter >= 1, got {max_iter}")
+        raise DataError(f"expected max_iter >= 1, got {max_iter}")
     if fallback not in ("best", "minimise"):
-        raise StageError(f"expected fallback 'best' or 'minimise', got {fallback!r}")
+        raise DataError(f"expected fallback 'best' or 'minimise', got {fallback!r}")
     a0, b0 = _endpoints(z0, z1, dtype)
     dt = a0.dtype
     if tol is None:
         tol = 1e-8 if dt == torch.float64 else 1e-4
     if not tol > 0:
-        raise StageError(f"expected tol > 0, got {tol}")
+        raise DataError(f"expected tol > 0, got {tol}")
     disp = b0 - a0
     scale = float(torch.linalg.vector_norm(disp))
     if scale == 0.0:
@@ -497,7 +497,7 @@ def geodesic(decoder: Decoder, z0: torch.Tensor | np.ndarray, z1: torch.Tensor |
                 break
             try:
                 F = geodesic_acceleration(decoder, c, dc)
-            except StageError:  # singular metric: the iteration left the decoder's support
+            except DataError:  # singular metric: the iteration left the decoder's support
                 break
             if not bool(torch.isfinite(F).all()):
                 break
@@ -555,15 +555,15 @@ def minimise_energy(decoder: Decoder, z0: torch.Tensor | np.ndarray, z1: torch.T
     """
     _check_n_points(n_points)
     if not isinstance(steps, int) or steps < 0:
-        raise StageError(f"expected steps >= 0, got {steps}")
+        raise DataError(f"expected steps >= 0, got {steps}")
     if not lr > 0:
-        raise StageError(f"expected lr > 0, got {lr}")
+        raise DataError(f"expected lr > 0, got {lr}")
     if optimizer not in ("adam", "lbfgs"):
-        raise StageError(f"expected optimizer 'adam' or 'lbfgs', got {optimizer!r}")
+        raise DataError(f"expected optimizer 'adam' or 'lbfgs', got {optimizer!r}")
     a0, b0 = _endpoints(z0, z1, dtype)
     start = straight_line(a0, b0, n_points) if init is None else _as_points(init, "init", a0.dtype)
     if start.shape != (n_points, a0.numel()):
-        raise StageError(f"expected init of shape ({n_points}, {a0.numel()}), got {tuple(start.shape)}")
+        raise DataError(f"expected init of shape ({n_points}, {a0.numel()}), got {tuple(start.shape)}")
     inner = start[1:-1].detach().clone().requires_grad_(True)
 
     def energy() -> torch.Tensor:

@@ -16,7 +16,7 @@ from typing import Literal
 
 import numpy as np
 
-from synpipe.errors import StageError
+from synpipe.errors import DataError
 
 Decode = Callable[[np.ndarray], np.ndarray]
 """``decode(z (n, d)) -> posture (n, D)``: the decoder mean, in numpy."""
@@ -25,20 +25,20 @@ Decode = Callable[[np.ndarray], np.ndarray]
 def _bounding_box(Z_train: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     Z = np.asarray(Z_train, dtype=np.float64)
     if Z.ndim != 2 or Z.shape[0] < 1 or Z.shape[1] < 1:
-        raise StageError(f"expected latent codes Z_train of shape (n, d) with n, d >= 1, got {Z.shape}")
+        raise DataError(f"expected latent codes Z_train of shape (n, d) with n, d >= 1, got {Z.shape}")
     if not np.all(np.isfinite(Z)):
-        raise StageError("expected finite latent codes Z_train, got NaN or infinity")
+        raise DataError("expected finite latent codes Z_train, got NaN or infinity")
     lo, hi = Z.min(axis=0), Z.max(axis=0)
     flat = np.flatnonzero(hi <= lo)
     if flat.size:
-        raise StageError(f"expected latent codes spanning a box of positive extent, got zero extent on "
+        raise DataError(f"expected latent codes spanning a box of positive extent, got zero extent on "
                          f"axis {int(flat[0])}")
     return lo, hi
 
 
 def _check_batch(batch_size: int) -> None:
     if not isinstance(batch_size, int) or batch_size < 1:
-        raise StageError(f"expected batch_size >= 1, got {batch_size}")
+        raise DataError(f"expected batch_size >= 1, got {batch_size}")
 
 
 def _decode_batched(decode: Decode, coords: Callable[[np.ndarray], np.ndarray], n: int,
@@ -50,7 +50,7 @@ def _decode_batched(decode: Decode, coords: Callable[[np.ndarray], np.ndarray], 
         z = coords(idx)
         q = np.asarray(decode(z), dtype=np.float64)
         if q.ndim != 2 or q.shape[0] != idx.size:
-            raise StageError(f"expected decode to return shape ({idx.size}, D), got {q.shape}")
+            raise DataError(f"expected decode to return shape ({idx.size}, D), got {q.shape}")
         if out is None:
             out = np.empty((n, q.shape[1]))
         out[idx] = q
@@ -93,16 +93,16 @@ class GridSmoothness:
 def _grid_axes(lo: np.ndarray, hi: np.ndarray, n_per_axis: int | None,
                step: float | None) -> list[np.ndarray]:
     if (n_per_axis is None) == (step is None):
-        raise StageError(f"expected exactly one of n_per_axis and step, got n_per_axis={n_per_axis}, "
+        raise DataError(f"expected exactly one of n_per_axis and step, got n_per_axis={n_per_axis}, "
                          f"step={step}")
     if step is not None:
         if not step > 0:
-            raise StageError(f"expected step > 0, got {step}")
+            raise DataError(f"expected step > 0, got {step}")
         return [l_ + step * np.arange(int(np.floor((h - l_) / step + 1e-9)) + 1)
                 for l_, h in zip(lo, hi, strict=True)]
     assert n_per_axis is not None
     if not isinstance(n_per_axis, int) or n_per_axis < 3:
-        raise StageError(f"expected n_per_axis >= 3, got {n_per_axis}")
+        raise DataError(f"expected n_per_axis >= 3, got {n_per_axis}")
     return [np.linspace(l_, h, n_per_axis) for l_, h in zip(lo, hi, strict=True)]
 
 
@@ -112,10 +112,10 @@ def _offsets(d: int, neighbourhood: str) -> np.ndarray:
         return np.concatenate([-eye, eye])
     if neighbourhood == "full":
         if d > 4:
-            raise StageError(f"expected neighbourhood='full' only for d <= 4 latent dimensions, got d = {d}")
+            raise DataError(f"expected neighbourhood='full' only for d <= 4 latent dimensions, got d = {d}")
         off = np.array(list(itertools.product((-1, 0, 1), repeat=d)), dtype=np.int64)
         return off[np.any(off != 0, axis=1)]
-    raise StageError(f"expected neighbourhood 'axis' or 'full', got {neighbourhood!r}")
+    raise DataError(f"expected neighbourhood 'axis' or 'full', got {neighbourhood!r}")
 
 
 def grid_smoothness(decode: Decode, Z_train: np.ndarray, n_per_axis: int | None = 10, *,
@@ -163,10 +163,10 @@ def grid_smoothness(decode: Decode, Z_train: np.ndarray, n_per_axis: int | None 
     offsets = _offsets(d, neighbourhood)
     shape = tuple(a.size for a in axes)
     if min(shape) < 3:
-        raise StageError(f"expected at least 3 grid vertices per axis (an interior), got {shape}")
+        raise DataError(f"expected at least 3 grid vertices per axis (an interior), got {shape}")
     total = math.prod(shape)
     if total > max_vertices:
-        raise StageError(f"expected at most {max_vertices} grid vertices, got {total} ({shape}); "
+        raise DataError(f"expected at most {max_vertices} grid vertices, got {total} ({shape}); "
                          "lower the resolution or use neighbourhood-free sampling")
 
     def coords(idx: np.ndarray) -> np.ndarray:
@@ -235,9 +235,9 @@ def mean_posture_variation(decode: Decode, Z_train: np.ndarray, step: float = 0.
     """
     _check_batch(batch_size)
     if not step > 0:
-        raise StageError(f"expected step > 0, got {step}")
+        raise DataError(f"expected step > 0, got {step}")
     if distance not in ("euclidean", "mse"):
-        raise StageError(f"expected distance 'euclidean' or 'mse', got {distance!r}")
+        raise DataError(f"expected distance 'euclidean' or 'mse', got {distance!r}")
     lo, hi = _bounding_box(Z_train)
     d = lo.size
     if sampling == "grid":
@@ -245,10 +245,10 @@ def mean_posture_variation(decode: Decode, Z_train: np.ndarray, step: float = 0.
         shape = tuple(a.size for a in axes)
         total = math.prod(shape)
         if total > max_vertices:
-            raise StageError(f"expected at most {max_vertices} grid vertices, got {total} ({shape}); "
+            raise DataError(f"expected at most {max_vertices} grid vertices, got {total} ({shape}); "
                              "use sampling='random'")
         if max(shape) < 2:
-            raise StageError(f"expected a box at least one step wide, got grid shape {shape}")
+            raise DataError(f"expected a box at least one step wide, got grid shape {shape}")
 
         def coords(idx: np.ndarray) -> np.ndarray:
             multi = np.unravel_index(idx, shape)
@@ -266,9 +266,9 @@ def mean_posture_variation(decode: Decode, Z_train: np.ndarray, step: float = 0.
             n_pairs += i.size
         return total_dist / n_pairs
     if sampling != "random":
-        raise StageError(f"expected sampling 'random' or 'grid', got {sampling!r}")
+        raise DataError(f"expected sampling 'random' or 'grid', got {sampling!r}")
     if not isinstance(n_samples, int) or n_samples < 1:
-        raise StageError(f"expected n_samples >= 1, got {n_samples}")
+        raise DataError(f"expected n_samples >= 1, got {n_samples}")
     rng = np.random.default_rng(seed)
     u = lo + rng.random((n_samples, d)) * (hi - lo)
     half = 0.5 * step * np.eye(d)

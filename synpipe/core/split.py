@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from synpipe.errors import StageError
+from synpipe.errors import DataError
 
 SPLITS = ("train", "val", "test")
 
@@ -79,9 +79,9 @@ def split_recordings(ids: Sequence[str], groups: Sequence[str] | None,
         id -> "train" | "val" | "test".
     """
     if len(set(ids)) != len(ids):
-        raise StageError("expected unique recording ids, got duplicates")
+        raise DataError("expected unique recording ids, got duplicates")
     if len(ids) < 2:
-        raise StageError(f"expected at least 2 recordings to split, got {len(ids)}")
+        raise DataError(f"expected at least 2 recordings to split, got {len(ids)}")
     groups = list(groups) if groups is not None else [""] * len(ids)
     rng = np.random.default_rng(seed)
     names = sorted(set(groups))

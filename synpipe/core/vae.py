@@ -66,11 +66,8 @@ then accurate.
 
 from __future__ import annotations
 
-import io
 import math
-import pickle
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -81,8 +78,8 @@ from sklearn.cluster import KMeans
 from sklearn.utils.validation import check_is_fitted
 from torch import nn
 
-from synpipe.errors import StageError
-from synpipe.fsutil import atomic_write
+from synpipe.core.checks import check_matrix
+from synpipe.errors import DataError
 
 STATE_FORMAT = "synpipe.synergy_ae/1"
 """Value of ``"format"`` in :meth:`SynergyAE.to_state`; bumped when the layout changes."""
@@ -132,45 +129,25 @@ def condition_matrix(types: Sequence[str], sizes: np.ndarray | Sequence[float],
     """
     cats = list(categories)
     if not cats or len(set(cats)) != len(cats):
-        raise StageError(f"expected distinct, non-empty grasp categories, got {cats}")
+        raise DataError(f"expected distinct, non-empty grasp categories, got {cats}")
     try:
         s = np.asarray(sizes, dtype=np.float64)
     except (TypeError, ValueError):
-        raise StageError(f"expected numeric grasp sizes, got {sizes!r}") from None
+        raise DataError(f"expected numeric grasp sizes, got {sizes!r}") from None
     types = list(types)
     if s.ndim != 1 or s.shape[0] != len(types):
-        raise StageError(f"expected one grasp size per grasp type ({len(types)}), got shape {s.shape}")
+        raise DataError(f"expected one grasp size per grasp type ({len(types)}), got shape {s.shape}")
     bad = np.flatnonzero(~np.isfinite(s))
     if bad.size:
-        raise StageError(f"expected finite grasp sizes, got {s[bad[0]]} at row {bad[0]}")
+        raise DataError(f"expected finite grasp sizes, got {s[bad[0]]} at row {bad[0]}")
     index = {c: i for i, c in enumerate(cats)}
     out = np.zeros((len(types), len(cats) + 1))
     for row, t in enumerate(types):
         if t not in index:
-            raise StageError(f"expected grasp type one of {cats}, got {t!r} at row {row}")
+            raise DataError(f"expected grasp type one of {cats}, got {t!r} at row {row}")
         out[row, index[t]] = 1.0
     out[:, -1] = s
     return out
-
-
-def _check_matrix(A: Any, name: str, what: str, width: int | None = None,
-                  rows: int | None = None) -> np.ndarray:
-    """``A`` as a finite float64 matrix, else a one-line StageError."""
-    try:
-        M = np.asarray(A, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise StageError(f"expected {name} as a numeric array, got {type(A).__name__}") from None
-    if M.ndim != 2:
-        raise StageError(f"expected {name} as a 2-D array with {what} columns, got shape {M.shape}")
-    if width is not None and M.shape[1] != width:
-        raise StageError(f"expected {name} with {width} {what} columns, got {M.shape[1]}")
-    if rows is not None and M.shape[0] != rows:
-        raise StageError(f"expected {name} with one row per sample ({rows}), got {M.shape[0]}")
-    bad = np.argwhere(~np.isfinite(M))
-    if bad.size:
-        r, c = bad[0]
-        raise StageError(f"expected finite values in {name}, got {M[r, c]} at row {r}, column {c}")
-    return M
 
 
 def _rbf_design(Z: np.ndarray, centers: np.ndarray, lambdas: np.ndarray) -> np.ndarray:
@@ -386,7 +363,7 @@ class SynergyAE(TransformerMixin, BaseEstimator):
         def positive_int(name: str) -> None:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
-                raise StageError(f"expected {name} a positive integer, got {v!r}")
+                raise DataError(f"expected {name} a positive integer, got {v!r}")
 
         def positive(name: str, allow_zero: bool = False, allow_none: bool = False) -> None:
             v = getattr(self, name)
@@ -395,7 +372,7 @@ class SynergyAE(TransformerMixin, BaseEstimator):
             ok = isinstance(v, int | float | np.number) and not isinstance(v, bool) and math.isfinite(v)
             if not ok or v < 0 or (v == 0 and not allow_zero):
                 what = "a non-negative" if allow_zero else "a positive"
-                raise StageError(f"expected {name} {what} number, got {v!r}")
+                raise DataError(f"expected {name} {what} number, got {v!r}")
 
         for name in ("n_latent", "epochs", "batch_size", "rbf_units"):
             positive_int(name)
@@ -409,9 +386,9 @@ class SynergyAE(TransformerMixin, BaseEstimator):
         if (not isinstance(h, tuple | list) or not h
                 or not all(isinstance(w, int | np.integer) and not isinstance(w, bool) and w >= 1
                            for w in h)):
-            raise StageError(f"expected hidden a non-empty tuple of positive integers, got {h!r}")
+            raise DataError(f"expected hidden a non-empty tuple of positive integers, got {h!r}")
         if self.dtype not in _DTYPES:
-            raise StageError(f"expected dtype one of {sorted(_DTYPES)}, got {self.dtype!r}")
+            raise DataError(f"expected dtype one of {sorted(_DTYPES)}, got {self.dtype!r}")
 
     def _resolve_device(self) -> torch.device:
         if self.device == "auto":
@@ -419,28 +396,28 @@ class SynergyAE(TransformerMixin, BaseEstimator):
         try:
             dev = torch.device(self.device)
         except (RuntimeError, TypeError):
-            raise StageError(f"expected device 'cpu', 'cuda[:n]' or 'auto', got {self.device!r}") from None
+            raise DataError(f"expected device 'cpu', 'cuda[:n]' or 'auto', got {self.device!r}") from None
         if dev.type == "cuda" and not torch.cuda.is_available():
-            raise StageError(f"expected device 'cpu' or 'auto' (CUDA is not available), got {self.device!r}")
+            raise DataError(f"expected device 'cpu' or 'auto' (CUDA is not available), got {self.device!r}")
         if dev.type not in ("cpu", "cuda"):
-            raise StageError(f"expected device 'cpu', 'cuda[:n]' or 'auto', got {self.device!r}")
+            raise DataError(f"expected device 'cpu', 'cuda[:n]' or 'auto', got {self.device!r}")
         return dev
 
     def _check_c(self, c: Any, rows: int, fitting: bool = False) -> np.ndarray | None:
         name = type(self).__name__
         if not self._conditional:
             if c is not None:
-                raise StageError(f"expected no condition for {name} (use SynergyCVAE), got c "
+                raise DataError(f"expected no condition for {name} (use SynergyCVAE), got c "
                                  f"of shape {np.shape(c)}")
             return None
         if c is None:
-            raise StageError(f"expected a condition matrix c with one row per sample for {name}, got None")
+            raise DataError(f"expected a condition matrix c with one row per sample for {name}, got None")
         width = None if fitting else self.n_conditions_in_
-        return _check_matrix(c, "c", "condition", width=width, rows=rows)
+        return check_matrix(c, "c", "condition", width=width, rows=rows)
 
     def _check_x(self, X: Any) -> np.ndarray:
         check_is_fitted(self, "network_")
-        return _check_matrix(X, "X", "feature", width=self.n_features_in_)
+        return check_matrix(X, "X", "feature", width=self.n_features_in_)
 
     # -- torch plumbing
 
@@ -472,9 +449,9 @@ class SynergyAE(TransformerMixin, BaseEstimator):
         :class:`SynergyCVAE` only.
         """
         self._check_params()
-        X = _check_matrix(X, "X", "feature")
+        X = check_matrix(X, "X", "feature")
         if X.shape[0] < 2:
-            raise StageError(f"expected at least 2 samples in X, got {X.shape[0]}")
+            raise DataError(f"expected at least 2 samples in X, got {X.shape[0]}")
         C = self._check_c(c, X.shape[0], fitting=True)
         dev = self._resolve_device()
         dt = _DTYPES[self.dtype]
@@ -595,7 +572,7 @@ class SynergyAE(TransformerMixin, BaseEstimator):
 
     def _check_z(self, Z: Any, c: Any) -> tuple[np.ndarray, np.ndarray | None]:
         check_is_fitted(self, "network_")
-        Zm = _check_matrix(Z, "Z", "latent", width=int(self.n_latent))
+        Zm = check_matrix(Z, "Z", "latent", width=int(self.n_latent))
         return Zm, self._check_c(c, Zm.shape[0])
 
     def decoder_torch(self, z: torch.Tensor,
@@ -620,9 +597,9 @@ class SynergyAE(TransformerMixin, BaseEstimator):
         check_is_fitted(self, "network_")
         name = type(self).__name__
         if self._conditional and c is None:
-            raise StageError(f"expected a condition tensor c for {name}, got None")
+            raise DataError(f"expected a condition tensor c for {name}, got None")
         if not self._conditional and c is not None:
-            raise StageError(f"expected no condition for {name} (use SynergyCVAE), got c of shape "
+            raise DataError(f"expected no condition for {name} (use SynergyCVAE), got c of shape "
                              f"{tuple(c.shape)}")
         t = self._tensors()
         z = z.to(dtype=t["mean"].dtype, device=t["mean"].device)
@@ -719,12 +696,12 @@ class SynergyAE(TransformerMixin, BaseEstimator):
         """The fitted model of :meth:`to_state`; ``device`` overrides the stored one."""
         if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
             got = state.get("format") if isinstance(state, dict) else type(state).__name__
-            raise StageError(f"expected a synergy model state of format {STATE_FORMAT!r}, got {got!r}")
+            raise DataError(f"expected a synergy model state of format {STATE_FORMAT!r}, got {got!r}")
         kinds: dict[str, type[SynergyAE]] = {k.__name__: k for k in (SynergyAE, SynergyVAE, SynergyCVAE)}
         name = state.get("class")
         klass = kinds.get(str(name))
         if klass is None or not issubclass(klass, cls):
-            raise StageError(f"expected a {cls.__name__} state, got class {name!r}")
+            raise DataError(f"expected a {cls.__name__} state, got class {name!r}")
         params = dict(state["params"])
         params["hidden"] = tuple(params["hidden"])
         if device is not None:
@@ -750,24 +727,6 @@ class SynergyAE(TransformerMixin, BaseEstimator):
         m.rbf_weights_ = rbf["weights"].double().numpy().copy()
         m.history_ = {k: list(v) for k, v in state["history"].items()}
         return m
-
-    def save(self, path: str | Path) -> None:
-        """Write :meth:`to_state` with ``torch.save`` to ``path`` (a .pt file), atomically."""
-        buf = io.BytesIO()
-        torch.save(self.to_state(), buf)
-        atomic_write(path, [buf.getvalue()])
-
-    @classmethod
-    def load(cls, path: str | Path, device: str | None = None) -> SynergyAE:
-        """Read a model written by :meth:`save` (``torch.load(weights_only=True)``)."""
-        try:
-            state = torch.load(Path(path), map_location="cpu", weights_only=True)
-        except (RuntimeError, EOFError, ValueError, pickle.UnpicklingError) as exc:
-            # not a torch file, truncated, or holding types weights_only refuses
-            raise StageError(f"expected a synergy model .pt file written by save() in {path}, got an "
-                             f"unreadable file ({type(exc).__name__})") from None
-        return cls.from_state(state, device=device)
-
 
 class SynergyVAE(SynergyAE):
     """Variational autoencoder synergies with an RBF decoder precision (seed 000, IV).
@@ -817,11 +776,11 @@ class SynergyCVAE(SynergyVAE):
         """
         check_is_fitted(self, "network_")
         if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
-            raise StageError(f"expected n a positive integer, got {n!r}")
+            raise DataError(f"expected n a positive integer, got {n!r}")
         try:
             C = np.atleast_2d(np.asarray(c, dtype=np.float64))
         except (TypeError, ValueError):
-            raise StageError(f"expected c as a numeric array, got {type(c).__name__}") from None
+            raise DataError(f"expected c as a numeric array, got {type(c).__name__}") from None
         if C.ndim == 2 and C.shape[0] == 1:
             C = np.repeat(C, n, axis=0)
         Z = np.random.default_rng(seed).standard_normal((int(n), int(self.n_latent)))

@@ -76,7 +76,7 @@ from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
-from synpipe.errors import StageError
+from synpipe.errors import DataError
 
 __all__ = ["VMP", "error_pct", "goal_from_size", "kernel_sweep", "trajectory_band", "via_point_from_joints"]
 
@@ -90,7 +90,7 @@ _JSON_KEYS = ("n_kernels", "width", "ridge", "n_phase", "centers", "widths", "we
 
 def _check_int(value: Any, name: str, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
-        raise StageError(f"expected {name} to be an integer >= {minimum}, got {value!r}")
+        raise DataError(f"expected {name} to be an integer >= {minimum}, got {value!r}")
     return int(value)
 
 
@@ -98,10 +98,10 @@ def _check_positive(value: Any, name: str, *, allow_zero: bool = False) -> float
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise StageError(f"expected {name} to be a number, got {value!r}") from None
+        raise DataError(f"expected {name} to be a number, got {value!r}") from None
     if not np.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
         bound = ">= 0" if allow_zero else "> 0"
-        raise StageError(f"expected {name} {bound} and finite, got {value!r}")
+        raise DataError(f"expected {name} {bound} and finite, got {value!r}")
     return v
 
 
@@ -109,34 +109,34 @@ def _check_demo(demo: Any, name: str, n_dims: int | None = None) -> Array:
     """A demonstration as a finite float array of shape (n_steps >= 2, n_dims)."""
     a = np.asarray(demo, dtype=np.float64)
     if a.ndim != 2:
-        raise StageError(f"expected {name} of shape (n_steps, n_dims), got shape {a.shape}")
+        raise DataError(f"expected {name} of shape (n_steps, n_dims), got shape {a.shape}")
     if a.shape[0] < 2:
-        raise StageError(f"expected {name} with at least 2 steps, got {a.shape[0]}")
+        raise DataError(f"expected {name} with at least 2 steps, got {a.shape[0]}")
     if a.shape[1] < 1:
-        raise StageError(f"expected {name} with at least 1 dimension, got shape {a.shape}")
+        raise DataError(f"expected {name} with at least 1 dimension, got shape {a.shape}")
     if n_dims is not None and a.shape[1] != n_dims:
-        raise StageError(f"expected {name} with {n_dims} dimensions, got {a.shape[1]}")
+        raise DataError(f"expected {name} with {n_dims} dimensions, got {a.shape[1]}")
     if not np.all(np.isfinite(a)):
-        raise StageError(f"expected finite values in {name}, got NaN or inf")
+        raise DataError(f"expected finite values in {name}, got NaN or inf")
     return a
 
 
 def _check_vector(v: Any, name: str, n: int) -> Array:
     a = np.asarray(v, dtype=np.float64)
     if a.shape != (n,):
-        raise StageError(f"expected {name} of shape ({n},), got shape {a.shape}")
+        raise DataError(f"expected {name} of shape ({n},), got shape {a.shape}")
     if not np.all(np.isfinite(a)):
-        raise StageError(f"expected finite values in {name}, got NaN or inf")
+        raise DataError(f"expected finite values in {name}, got NaN or inf")
     return a
 
 
 def _check_progress(p: Any, name: str) -> Array:
     a = np.atleast_1d(np.asarray(p, dtype=np.float64))
     if a.ndim != 1:
-        raise StageError(f"expected {name} as a scalar or 1-D array, got shape {a.shape}")
+        raise DataError(f"expected {name} as a scalar or 1-D array, got shape {a.shape}")
     if not np.all(np.isfinite(a)) or np.any(a < 0) or np.any(a > 1):
         bad = a[~(np.isfinite(a) & (a >= 0) & (a <= 1))][0]
-        raise StageError(f"expected {name} in [0, 1], got {float(bad):g}")
+        raise DataError(f"expected {name} in [0, 1], got {float(bad):g}")
     return a
 
 
@@ -229,7 +229,7 @@ class VMP(BaseEstimator):
 
         Raises
         ------
-        StageError
+        DataError
             For bad parameters, no demonstrations, a demonstration that is not 2-D, has fewer
             than 2 steps, other dimensions than the first one or NaN/inf values, or durations
             that do not match the demonstrations or are not positive.
@@ -240,7 +240,7 @@ class VMP(BaseEstimator):
         lam = _check_positive(self.ridge, "ridge", allow_zero=True)
         demos = list(demos)
         if not demos:
-            raise StageError("expected at least 1 demonstration, got none")
+            raise DataError("expected at least 1 demonstration, got none")
         first = _check_demo(demos[0], "demo 0")
         d = first.shape[1]
         Y = np.stack([_resample(_check_demo(y, f"demo {i}", d), N) for i, y in enumerate(demos)])
@@ -250,9 +250,9 @@ class VMP(BaseEstimator):
         else:
             dur = np.asarray(durations, dtype=np.float64)
             if dur.shape != (n,):
-                raise StageError(f"expected {n} durations, one per demonstration, got shape {dur.shape}")
+                raise DataError(f"expected {n} durations, one per demonstration, got shape {dur.shape}")
             if not np.all(np.isfinite(dur)) or np.any(dur <= 0):
-                raise StageError(f"expected durations > 0 s, got {dur[~(np.isfinite(dur) & (dur > 0))][0]:g}")
+                raise DataError(f"expected durations > 0 s, got {dur[~(np.isfinite(dur) & (dur > 0))][0]:g}")
             duration = float(dur.mean())
 
         self.centers_ = _centers(K)
@@ -286,9 +286,9 @@ class VMP(BaseEstimator):
         a = np.asarray(w, dtype=np.float64)
         want = self.weight_mean_.shape
         if a.shape != want:
-            raise StageError(f"expected weights w of shape {want}, got shape {a.shape}")
+            raise DataError(f"expected weights w of shape {want}, got shape {a.shape}")
         if not np.all(np.isfinite(a)):
-            raise StageError("expected finite weights w, got NaN or inf")
+            raise DataError("expected finite weights w, got NaN or inf")
         return a
 
     def shape(self, x: ArrayLike, w: ArrayLike | None = None) -> Array:
@@ -322,10 +322,10 @@ class VMP(BaseEstimator):
             try:
                 pv, yv = item
             except (TypeError, ValueError):
-                raise StageError(f"expected via-point {i} as (progress, values), got {item!r}") from None
+                raise DataError(f"expected via-point {i} as (progress, values), got {item!r}") from None
             pf = float(_check_progress(pv, f"via-point {i} progress")[0])
             if pf in seen:
-                raise StageError(f"expected via-points at distinct progress, got two at {pf:g}")
+                raise DataError(f"expected via-points at distinct progress, got two at {pf:g}")
             seen.add(pf)
             pts[pf] = _check_vector(yv, f"via-point {i} (progress {pf:g})", d)
         pk = np.array(sorted(pts))
@@ -355,7 +355,7 @@ class VMP(BaseEstimator):
 
         Raises
         ------
-        StageError
+        DataError
             For progress outside [0, 1], start, goal, via-points or weights of the wrong shape,
             or two via-points at the same progress.
         """
@@ -394,7 +394,7 @@ class VMP(BaseEstimator):
 
         Raises
         ------
-        StageError
+        DataError
             For tau <= 0, n_steps < 2, and the errors of :meth:`at`.
         """
         check_is_fitted(self, "weight_mean_")
@@ -420,13 +420,13 @@ class VMP(BaseEstimator):
 
         Raises
         ------
-        StageError
+        DataError
             When fitted on a single demonstration (no covariance), or for n < 1.
         """
         check_is_fitted(self, "weight_mean_")
         m = _check_int(n, "n", 1)
         if self.n_demos_ < 2:
-            raise StageError(f"expected a weight covariance from at least 2 demonstrations to sample, "
+            raise DataError(f"expected a weight covariance from at least 2 demonstrations to sample, "
                              f"got {self.n_demos_}")
         evals, evecs = np.linalg.eigh(self.weight_cov_)
         root = evecs * np.sqrt(np.clip(evals, 0.0, None))  # Σ = root rootᵀ, PSD part only
@@ -488,24 +488,24 @@ class VMP(BaseEstimator):
 
         Raises
         ------
-        StageError
+        DataError
             For a missing key or arrays whose shapes do not fit together.
         """
         missing = [k for k in _JSON_KEYS if k not in data]
         if missing:
-            raise StageError(f"expected key {missing[0]!r} in VMP, got {sorted(data)}")
+            raise DataError(f"expected key {missing[0]!r} in VMP, got {sorted(data)}")
         m = cls(n_kernels=int(data["n_kernels"]), width=float(data["width"]), ridge=float(data["ridge"]),
                 n_phase=int(data["n_phase"]))
         K = _check_int(m.n_kernels, "n_kernels", 1)
         wm = np.asarray(data["weight_mean"], dtype=np.float64)
         if wm.ndim != 2 or wm.shape[0] != K:
-            raise StageError(f"expected weight_mean of shape ({K}, n_dims), got shape {wm.shape}")
+            raise DataError(f"expected weight_mean of shape ({K}, n_dims), got shape {wm.shape}")
         d = wm.shape[1]
         m.centers_ = _check_vector(data["centers"], "centers", K)
         m.widths_ = _check_vector(data["widths"], "widths", K)
         cov = np.asarray(data["weight_cov"], dtype=np.float64)
         if cov.shape != (K * d, K * d):
-            raise StageError(f"expected weight_cov of shape ({K * d}, {K * d}), got shape {cov.shape}")
+            raise DataError(f"expected weight_cov of shape ({K * d}, {K * d}), got shape {cov.shape}")
         m.weight_mean_, m.weight_cov_ = wm, cov
         m.start_mean_ = _check_vector(data["start_mean"], "start_mean", d)
         m.goal_mean_ = _check_vector(data["goal_mean"], "goal_mean", d)
@@ -534,23 +534,23 @@ def via_point_from_joints(q: ArrayLike, mean: ArrayLike, basis: ArrayLike) -> Ar
 
     Raises
     ------
-    StageError
+    DataError
         For shapes that do not fit, NaN/inf values, or basis rows that are not orthonormal
         (within 1e-6).
     """
     B = np.asarray(basis, dtype=np.float64)
     if B.ndim != 2 or B.shape[0] < 1:
-        raise StageError(f"expected basis of shape (n_synergies, n_joints), got shape {B.shape}")
+        raise DataError(f"expected basis of shape (n_synergies, n_joints), got shape {B.shape}")
     nj = B.shape[1]
     mu = _check_vector(mean, "mean", nj)
     qa = np.asarray(q, dtype=np.float64)
     if qa.ndim not in (1, 2) or qa.shape[-1] != nj:
-        raise StageError(f"expected q of shape ({nj},) or (n_postures, {nj}), got shape {qa.shape}")
+        raise DataError(f"expected q of shape ({nj},) or (n_postures, {nj}), got shape {qa.shape}")
     if not (np.all(np.isfinite(qa)) and np.all(np.isfinite(B))):
-        raise StageError("expected finite q and basis, got NaN or inf")
+        raise DataError("expected finite q and basis, got NaN or inf")
     dev = float(np.max(np.abs(B @ B.T - np.eye(B.shape[0]))))
     if dev > 1e-6:
-        raise StageError(f"expected a basis with orthonormal rows, got |B Bᵀ - I| up to {dev:.3g}")
+        raise DataError(f"expected a basis with orthonormal rows, got |B Bᵀ - I| up to {dev:.3g}")
     out: Array = (qa - mu) @ B.T
     return out
 
@@ -578,7 +578,7 @@ def error_pct(y_hat: ArrayLike, y: ArrayLike, peak: float) -> float:
     a = np.asarray(y_hat, dtype=np.float64)
     b = np.asarray(y, dtype=np.float64)
     if a.shape != b.shape or a.size == 0:
-        raise StageError(f"expected y_hat and y of the same non-empty shape, got {a.shape} and {b.shape}")
+        raise DataError(f"expected y_hat and y of the same non-empty shape, got {a.shape} and {b.shape}")
     pk = _check_positive(peak, "peak")
     return float(100.0 * np.sqrt(np.mean((a - b) ** 2)) / pk)
 
@@ -610,14 +610,14 @@ def kernel_sweep(demos: Sequence[ArrayLike], n_kernels: Sequence[int], *, width:
     """
     ks = list(n_kernels)
     if not ks:
-        raise StageError("expected at least one number of kernels, got none")
+        raise DataError("expected at least one number of kernels, got none")
     demos = list(demos)
     checked = [_check_demo(y, f"demo {i}") for i, y in enumerate(demos)]
     if not checked:
-        raise StageError("expected at least 1 demonstration, got none")
+        raise DataError("expected at least 1 demonstration, got none")
     ref = np.concatenate(checked) if len({c.shape[1] for c in checked}) == 1 else None
     if ref is None:
-        raise StageError("expected demonstrations with the same number of dimensions, got "
+        raise DataError("expected demonstrations with the same number of dimensions, got "
                          f"{sorted({c.shape[1] for c in checked})}")
     pk = float(np.max(np.abs(ref))) if peak is None else _check_positive(peak, "peak")
     out = np.empty(len(ks))

@@ -25,6 +25,7 @@ from synpipe.core.metrics import metric_names
 from synpipe.core.pca import PosturalSynergies, n_for_variance
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
+from synpipe.io.model_store import save_model
 from synpipe.io.store import create_h5, read_recordings
 from synpipe.models._generated import Generated, generated_recording
 from synpipe.models._metrics import metrics_frame
@@ -85,7 +86,7 @@ def fit(ctx: StageContext, mc: dict[str, Any]) -> None:
     curves = error_curves(C, M, ref, n_grasp=n_grasp)
     doc = model.to_json()
     k = n_grasp + mc["n_manipulation"]
-    np.savez(ctx.out / "model.npz", kind="manipulation", model_json=json.dumps(doc), n_synergies=k,
+    save_model(ctx.out / "model.npz", "manipulation", model_json=json.dumps(doc), n_synergies=k,
              n_grasp=n_grasp, n_joints=len(joints), joint_names=np.array(joints),
              curves_json=json.dumps({key: np.asarray(v).tolist() for key, v in curves.items()}),
              n_train_recordings=len(recs), n_grasps=C.shape[0], n_manipulations=M.shape[0],

@@ -19,6 +19,7 @@ from synpipe.core.mfpca import MFPCA, trapezoid_weights
 from synpipe.core.pca import n_for_variance
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
+from synpipe.io.model_store import save_model
 from synpipe.io.store import create_h5
 from synpipe.models._generated import Generated, generated_recording
 from synpipe.models._metrics import metrics_frame
@@ -57,7 +58,7 @@ def fit(ctx: StageContext, mc: dict[str, Any]) -> None:
     k = n_for_variance(ratio, mc["variance_threshold"]) if mc["n_synergies"] == "auto" \
         else min(int(mc["n_synergies"]), ratio.shape[0])
     doc = model.to_json()
-    np.savez(ctx.out / "model.npz", kind="mfpca", mfpca_json=json.dumps(doc), n_synergies=k,
+    save_model(ctx.out / "model.npz", "mfpca", mfpca_json=json.dumps(doc), n_synergies=k,
              n_joints=len(joints), features="aligned_motion", joint_names=np.array(joints),
              n_train_recordings=len(train_ids), units="rad")
     write_json(ctx.out / "model.json", {

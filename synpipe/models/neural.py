@@ -3,7 +3,7 @@
 The model is trained on the frames of the training split (posture, or posture + velocity),
 like PCA; its torch state travels inside ``model.npz`` (``torch_state``, the bytes of
 :meth:`SynergyAE.save`'s file) and the report exports it as ``models/<dataset>.<model>.pt``,
-which :meth:`SynergyAE.load` reloads in one call.
+which :func:`synpipe.io.torch_models.load_torch_model` reloads in one call.
 
 The conditional VAE (seed 001) is conditioned on the grasp type (the recording's ``task``)
 and the grasp size (:func:`grasp_size`: the thumb–index fingertip distance of the hand model,
@@ -29,6 +29,7 @@ from synpipe.core.metrics import metric_names
 from synpipe.core.vae import SynergyAE, SynergyCVAE, SynergyVAE, condition_matrix
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
+from synpipe.io.model_store import save_model
 from synpipe.io.store import create_h5, frame_counts, read_recordings
 from synpipe.joints import CYBERGLOVE_SENSORS
 from synpipe.models._metrics import metrics_frame
@@ -146,7 +147,7 @@ def fit(ctx: StageContext, mc: dict[str, Any]) -> None:
     buf = io.BytesIO()
     torch.save(model.to_state(), buf)
     joints = list(recs[0].joint_names)
-    np.savez(ctx.out / "model.npz", kind=mc["kind"], torch_state=np.frombuffer(buf.getvalue(), np.uint8),
+    save_model(ctx.out / "model.npz", mc["kind"], torch_state=np.frombuffer(buf.getvalue(), np.uint8),
              n_synergies=k, n_joints=len(joints), features=features, units=recs[0].units.value,
              n_train_recordings=len(recs), categories=np.array(categories),
              history=json.dumps({key: [float(v) for v in vals] for key, vals in model.history_.items()}))
@@ -188,7 +189,7 @@ def _description(mc: dict[str, Any], k: int, model: LatentModel) -> dict[str, An
                          "grad_clip": 1.0}}
 
 
-def load_model(z: Any) -> LatentModel:
+def latent_model(z: Any) -> LatentModel:
     """The trained model from ``model.npz`` (the bytes of its ``.pt`` file)."""
     state = torch.load(io.BytesIO(np.asarray(z["torch_state"]).tobytes()), weights_only=True)
     if state.get("format") == GPLVM_FORMAT:
@@ -198,7 +199,7 @@ def load_model(z: Any) -> LatentModel:
 
 def evaluate(ctx: StageContext, z: Any) -> None:
     ds, model_name = ctx.vars["dataset"], ctx.vars["model"]
-    model = load_model(z)
+    model = latent_model(z)
     kind, k_head, nj = str(z["kind"]), int(z["n_synergies"]), int(z["n_joints"])
     features, units = str(z["features"]), str(z["units"])
     categories = [str(x) for x in z["categories"]]
@@ -262,7 +263,7 @@ def generate(ctx: StageContext, z: Any, recs: list[Recording], gc: dict[str, Any
     (seed 001).  Writes the stage's outputs itself (:mod:`synpipe.models._latent`)."""
     from synpipe.models._latent import generate_conditional, generate_latent
 
-    model = load_model(z)
+    model = latent_model(z)
     if str(z["kind"]) == "cvae":
         assert isinstance(model, SynergyCVAE)
         generate_conditional(ctx, model, recs, [str(x) for x in z["categories"]], lo, hi)

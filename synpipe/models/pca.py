@@ -34,6 +34,7 @@ from synpipe.core.pca import (
 )
 from synpipe.engine.context import StageContext, raise_or_quarantine
 from synpipe.errors import StageError
+from synpipe.io.model_store import save_model
 from synpipe.io.store import create_h5, iter_recordings, read_recordings
 from synpipe.models._generated import Generated, generated_recording
 from synpipe.models._metrics import metrics_frame
@@ -96,7 +97,7 @@ def fit(ctx: StageContext, mc: dict[str, Any]) -> None:
     ranges = synergy_ranges(model.mean_[:nj], post, lo, hi)
     lo_conf, hi_conf = synergy_extremes(model.mean_[:nj], post, ranges)
     names = feature_names(joints, features)
-    np.savez(ctx.out / "model.npz", kind="pca", mean=model.mean_, scale=model.scale_,
+    save_model(ctx.out / "model.npz", "pca", mean=model.mean_, scale=model.scale_,
              components=model.components_, explained_variance=model.explained_variance_,
              explained_variance_ratio=model.explained_variance_ratio_, n_synergies=k,
              n_joints=nj, features=features, feature_names=np.array(names),

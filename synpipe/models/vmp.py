@@ -90,6 +90,7 @@ from synpipe.core.pca import PosturalSynergies, n_for_variance, reconstruction_c
 from synpipe.core.vmp import VMP, error_pct, goal_from_size, trajectory_band, via_point_from_joints
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
+from synpipe.io.model_store import save_model
 from synpipe.io.store import read_recordings, write_recordings
 from synpipe.models._metrics import metrics_frame
 from synpipe.recording import Recording, Units, group_of
@@ -239,7 +240,7 @@ def fit(ctx: StageContext, mc: dict[str, Any]) -> None:
         if len(group) < 2:
             ctx.note(f"{gtype}: a single training demonstration; its primitive cannot be sampled")
     ratio = pca.explained_variance_ratio_
-    np.savez(ctx.out / "model.npz", kind="vmp", mean=pca.mean_, scale=pca.scale_,
+    save_model(ctx.out / "model.npz", "vmp", mean=pca.mean_, scale=pca.scale_,
              components=pca.components_, explained_variance=pca.explained_variance_,
              explained_variance_ratio=ratio, n_synergies=k, n_joints=len(joints), features="posture",
              feature_names=np.array(joints), joint_names=np.array(joints), units=units,

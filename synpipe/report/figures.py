@@ -70,7 +70,7 @@ def _draw(fig: plt.Figure, path: Path, dpi: int) -> None:
     plt.close(fig)
 
 
-def _save(fig: plt.Figure, path: Path, dpi: int) -> None:
+def save_figure(fig: plt.Figure, path: Path, dpi: int) -> None:
     if fig.get_layout_engine() is None:
         fig.tight_layout()
     if _DEFERRED is not None:
@@ -172,7 +172,7 @@ def variance_figure(metrics: pd.DataFrame, dataset: str, path: Path, colors: Seq
         ax.set_ylim(0, 102)
         ax.legend(fontsize=8, loc="center right")
     fig.suptitle(f"{dataset}: explained variance (training split)", fontsize=10)
-    _save(fig, path, dpi)
+    save_figure(fig, path, dpi)
 
 
 def error_figure(metrics: pd.DataFrame, dataset: str, path: Path, colors: Sequence[str],
@@ -206,7 +206,7 @@ def error_figure(metrics: pd.DataFrame, dataset: str, path: Path, colors: Sequen
     axes[1].set_ylim(bottom=max(floor, 0.5 * lowest) if np.isfinite(lowest) else floor)
     axes[0].legend(fontsize=7)
     fig.suptitle(f"{dataset}: reconstruction error on the test split", fontsize=10)
-    _save(fig, path, dpi)
+    save_figure(fig, path, dpi)
 
 
 def trajectory_figure(example: dict[str, np.ndarray], path: Path, title: str,
@@ -244,7 +244,7 @@ def trajectory_figure(example: dict[str, np.ndarray], path: Path, title: str,
     fig.supxlabel(xlabel, fontsize=8)
     units = str(example["units"]) if "units" in example else "rad"
     fig.supylabel(value_label(units), fontsize=8)
-    _save(fig, path, dpi)
+    save_figure(fig, path, dpi)
     return [names[j] for j in shown]
 
 
@@ -269,7 +269,7 @@ def synergy_bars_figure(model: dict, path: Path, colors: Sequence[str], dpi: int
                            fontsize=7 if len(names) <= 40 else 5)
     fig.suptitle(f"{model['dataset']} / {model['model']}: change of each channel for +1 SD of each "
                  f"synergy ({unit})", fontsize=10)
-    _save(fig, path, dpi)
+    save_figure(fig, path, dpi)
 
 
 def retarget_frame_figure(frame: dict[str, np.ndarray], path: Path, caption: str,
@@ -314,7 +314,7 @@ def retarget_frame_figure(frame: dict[str, np.ndarray], path: Path, caption: str
             ax.set_zticks([])
             ax.set_title("seen from above (+z)", fontsize=8)
     fig.suptitle(wrap(caption, 9, 9), fontsize=9)
-    _save(fig, path, dpi)
+    save_figure(fig, path, dpi)
 
 
 def joint_map_frame_figure(frame: dict[str, np.ndarray], path: Path, caption: str,
@@ -329,7 +329,7 @@ def joint_map_frame_figure(frame: dict[str, np.ndarray], path: Path, caption: st
     ax.set_xlabel("robot channel")
     ax.set_ylabel("joint angle (deg)")
     ax.set_title(wrap(caption, width, 9), fontsize=9)
-    _save(fig, path, dpi)
+    save_figure(fig, path, dpi)
 
 
 def alignment_figure(aligned: dict[str, np.ndarray], group: str, path: Path, colors: Sequence[str],
@@ -371,7 +371,7 @@ def alignment_figure(aligned: dict[str, np.ndarray], group: str, path: Path, col
     ax.set_ylabel(f"DTW distance ({units})", fontsize=8)
     integer_ticks(ax)
     fig.suptitle(f"group {group}", fontsize=9)
-    _save(fig, path, dpi)
+    save_figure(fig, path, dpi)
     return [names[j] for j in shown]
 
 
@@ -423,7 +423,7 @@ def mfpca_figure(model: dict, path: Path, colors: Sequence[str], dpi: int, n_sho
         ax.set_xlabel("normalised time (0-1)", fontsize=8)
     fig.suptitle(wrap(f"mean function and first functional components (row 1, {units}); the motion at "
                       "the mean ±2 SD of each score (rows 2-)", 2.3 * len(shown), 9), fontsize=9)
-    _save(fig, path, dpi)
+    save_figure(fig, path, dpi)
     return [str(names[j]) for j in shown]
 
 
@@ -455,4 +455,4 @@ def manipulation_figure(metrics: pd.DataFrame, dataset: str, model: str, path: P
     axes[1].set_ylim(bottom=floor)
     axes[1].legend(fontsize=7)
     fig.suptitle(f"{dataset}: manipulation synergies (seed 003, Figs. 3-4; training sets)", fontsize=9)
-    _save(fig, path, dpi)
+    save_figure(fig, path, dpi)

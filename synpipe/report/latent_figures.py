@@ -9,9 +9,9 @@ from typing import Any
 import numpy as np
 
 from synpipe.report.figures import (
-    _save,
     integer_ticks,
     plt,
+    save_figure,
     styles,
     subplots,
     top_channels,
@@ -45,7 +45,7 @@ def sweep_figure(sweeps: Sequence[Mapping[str, Any]], path: Path, colors: Sequen
     integer_ticks(ax)
     ax.legend(fontsize=7)
     ax.set_title(f"{sweeps[0]['dataset']}: error against the latent dimension (seed 000, Fig. 2)", fontsize=9)
-    _save(fig, path, dpi)
+    save_figure(fig, path, dpi)
 
 
 def loss_curves_figure(histories: Mapping[str, Mapping[str, Sequence[float]]], path: Path,
@@ -81,7 +81,7 @@ def loss_curves_figure(histories: Mapping[str, Mapping[str, Sequence[float]]], p
         ax.set_title(key, fontsize=9)
         ax.tick_params(labelsize=7)
     axes.flat[0].legend(fontsize=7)
-    _save(fig, path, dpi)
+    save_figure(fig, path, dpi)
 
 
 def latent_map_figure(ex: Mapping[str, np.ndarray], path: Path, title: str, colors: Sequence[str],
@@ -107,7 +107,7 @@ def latent_map_figure(ex: Mapping[str, np.ndarray], path: Path, title: str, colo
     ax.set_ylabel("z2 (latent units; other axes at the test codes' mean)", fontsize=9)
     ax.legend(fontsize=7, loc="upper right")
     ax.set_title(title, fontsize=9)
-    _save(fig, path, dpi)
+    save_figure(fig, path, dpi)
 
 
 def sigma_band_figure(ex: Mapping[str, np.ndarray], path: Path, title: str, colors: Sequence[str],
@@ -147,7 +147,7 @@ def sigma_band_figure(ex: Mapping[str, np.ndarray], path: Path, title: str, colo
     fig.suptitle(wrap(title, 3.2 * cols, 9), fontsize=9)
     fig.supxlabel("time (s)", fontsize=8)
     fig.supylabel(value_label(str(ex["units"]) if "units" in ex else "rad"), fontsize=8)
-    _save(fig, path, dpi)
+    save_figure(fig, path, dpi)
     return names
 
 

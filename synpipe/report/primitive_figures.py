@@ -25,7 +25,7 @@ matplotlib.use("Agg")
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from synpipe.report.figures import _save, integer_ticks, styles, subplots, wrap  # noqa: E402
+from synpipe.report.figures import integer_ticks, save_figure, styles, subplots, wrap  # noqa: E402
 
 __all__ = ["adaptation_figure", "coordinate_unit", "kernel_sweep_figure", "primitive_band_figure",
            "primitive_error_figure", "primitive_tables"]
@@ -80,7 +80,7 @@ def primitive_band_figure(example: Mapping[str, Any], path: Path, colors: Sequen
     fig.supxlabel("progress (0 start, 1 goal)", fontsize=8)
     fig.supylabel(f"synergy coordinate ({unit}), per grasp type", fontsize=8)
     fig.suptitle(wrap(title or "synergy primitives per grasp type", 3.2 * k, 9), fontsize=9)
-    _save(fig, path, dpi)
+    save_figure(fig, path, dpi)
 
 
 def adaptation_figure(example: Mapping[str, Any], path: Path, colors: Sequence[str], dpi: int,
@@ -124,7 +124,7 @@ def adaptation_figure(example: Mapping[str, Any], path: Path, colors: Sequence[s
     head = title or f"{example['adapt_type']}: adaptation of the primitive"
     fig.suptitle(wrap(f"{head}: start, goal and speed (top), via-points (bottom); squares: "
                       "start and goal, circles: via-points", 5.0 * max(k, 1), 9), fontsize=9)
-    _save(fig, path, dpi)
+    save_figure(fig, path, dpi)
 
 
 def kernel_sweep_figure(example: Mapping[str, Any], path: Path, colors: Sequence[str], dpi: int,
@@ -157,7 +157,7 @@ def kernel_sweep_figure(example: Mapping[str, Any], path: Path, colors: Sequence
     integer_ticks(ax)
     ax.legend(fontsize=7)
     ax.set_title(wrap(title or "representation error against the number of kernels", 6.4, 9), fontsize=9)
-    _save(fig, path, dpi)
+    save_figure(fig, path, dpi)
 
 
 def _value(df: pd.DataFrame, metric: str) -> float:
@@ -193,7 +193,7 @@ def primitive_error_figure(metrics: pd.DataFrame, dataset: str, model: str, path
     axes[0].set_ylabel("error (% of max |q|)")
     axes[0].legend(fontsize=7)
     fig.suptitle(f"{dataset}/{model}: representation error per grasp type ({split} split)", fontsize=10)
-    _save(fig, path, dpi)
+    save_figure(fig, path, dpi)
 
 
 def primitive_tables(metrics: pd.DataFrame, dataset: str, model: str,

@@ -29,6 +29,7 @@ import numpy as np
 from synpipe.core.align import resample
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
+from synpipe.io.model_store import load_model
 from synpipe.io.store import read_recordings, write_recordings
 from synpipe.models import KINDS, adapter, kind_spec
 from synpipe.recording import Units
@@ -41,8 +42,8 @@ def run(ctx: StageContext) -> None:
     assign = read_json(ctx.inputs["split"])["assignment"]
     test_ids = sorted(k for k, v in assign.items() if v == "test")
     recs = read_recordings(ctx.inputs["recordings"], test_ids)
-    with np.load(ctx.inputs["model"]) as z:
-        kind = str(z["kind"])
+    with load_model(ctx.inputs["model"]) as z:
+        kind = z.kind
         spec = kind_spec(kind)
         if not spec.generates:
             raise StageError(f"{ds}/{model_name}: expected a model that generates ("

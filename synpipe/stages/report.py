@@ -13,6 +13,7 @@ import pandas as pd
 
 from synpipe.engine.context import StageContext, raise_or_quarantine
 from synpipe.errors import StageError
+from synpipe.io.model_store import load_model
 from synpipe.joints import CYBERGLOVE_SENSORS
 from synpipe.models._metrics import metrics_frame
 from synpipe.report.figures import (
@@ -122,10 +123,10 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
         m = read_json(p)
         models[inst.partition(":")[2]] = m
         shutil.copyfile(p, ctx.out / "models" / f"{m['dataset']}.{m['model']}.json")
-        if m["kind"] in ("ae", "vae", "cvae", "gplvm"):  # torch state: SynergyAE / SynergyGPLVM.load
-            with np.load(arrays[inst]) as z:
-                (ctx.out / "models" / f"{m['dataset']}.{m['model']}.pt").write_bytes(
-                    np.asarray(z["torch_state"]).tobytes())
+        # the torch state, for synpipe.io.torch_models.load_torch_model
+        if m["kind"] in ("ae", "vae", "cvae", "gplvm"):
+            (ctx.out / "models" / f"{m['dataset']}.{m['model']}.pt").write_bytes(
+                np.asarray(load_model(arrays[inst])["torch_state"]).tobytes())
     examples = {inst.partition(":")[2]: p for inst, p in ctx.inputs["examples"]}
     figures: dict[str, list[tuple[str, str]]] = {}
     sweeps = [read_json(p) for _, p in ctx.inputs["sweeps"]]
@@ -300,8 +301,7 @@ def _latent_figures(ctx: StageContext, dataset: str, models: dict[str, Any], arr
               if m["dataset"] == dataset and m["kind"] in ("ae", "vae", "cvae")}
     histories = {}
     for inst, m in sorted(neural.items()):
-        with np.load(arrays[f"fit:{inst}"]) as z:
-            histories[m["model"]] = json.loads(str(z["history"]))
+        histories[m["model"]] = json.loads(str(load_model(arrays[f"fit:{inst}"])["history"]))
     if histories:
         f = f"figures/{dataset}_training.png"
         loss_curves_figure(histories, ctx.out / f, colors, dpi)

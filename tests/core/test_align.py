@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from synpipe.core.align import align_group, dtw_window, resample, warp_onto
-from synpipe.errors import StageError
+from synpipe.errors import DataError
 
 
 def _warped_copies(n: int = 6, seed: int = 0) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -66,13 +66,13 @@ def test_warp_onto_identity_and_band() -> None:
 
 
 def test_bad_input() -> None:
-    with pytest.raises(StageError, match="expected a DTW band in \\(0, 1\\]"):
+    with pytest.raises(DataError, match="expected a DTW band in \\(0, 1\\]"):
         dtw_window(10, 10, 0.0)
-    with pytest.raises(StageError, match="expected reference 'medoid' or 'dba', got 'mean'"):
+    with pytest.raises(DataError, match="expected reference 'medoid' or 'dba', got 'mean'"):
         align_group(["a"], [np.zeros((5, 2))], reference="mean")
     bad = np.zeros((5, 2))
     bad[2, 1] = np.nan
-    with pytest.raises(StageError, match="b: expected finite values to align, got NaN or inf in 1 frame"):
+    with pytest.raises(DataError, match="b: expected finite values to align, got NaN or inf in 1 frame"):
         align_group(["a", "b"], [np.zeros((5, 2)), bad])
-    with pytest.raises(StageError, match=r"b: expected \(frames >= 2, 2 joints\), got \(5, 3\)"):
+    with pytest.raises(DataError, match=r"b: expected \(frames >= 2, 2 joints\), got \(5, 3\)"):
         align_group(["a", "b"], [np.zeros((5, 2)), np.zeros((5, 3))])

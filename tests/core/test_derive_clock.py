@@ -17,7 +17,7 @@ from synpipe.core.derive import (
     frame_index_from_time,
     nominal_rate,
 )
-from synpipe.errors import StageError
+from synpipe.errors import DataError
 
 LT = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real" / "cyberglove" / "ltaquet"
 LTAQUET_LOGS = sorted(p.name for p in LT.glob("*.txt") if "_annot" not in p.name) \
@@ -93,7 +93,7 @@ def test_coarse_clock_fills_only_real_gaps(rate: float, tick: float, rounding: f
     np.testing.assert_array_equal(qu[keep], q)  # measured frames untouched
     # a missing frame lies on the line between its grid neighbours
     np.testing.assert_allclose(qu[402], q_all[399] + (q_all[403] - q_all[399]) * 3 / 4)
-    with pytest.raises(StageError, match="expected at most 4 dropped frames in a row, got 5"):
+    with pytest.raises(DataError, match="expected at most 4 dropped frames in a row, got 5"):
         fill_dropped_frames(t, q, rate_hz=est, max_gap=4, where="g.txt")
 
 
@@ -122,7 +122,7 @@ def test_ms_rounded_stamps_and_few_drops_are_not_a_clock(rate: float, n_drops: i
 
 def test_rate_that_does_not_fit_the_clock() -> None:
     t = random_clock_stamps(np.random.default_rng(0), 60.0, WINDOWS_TICK, 2000)
-    with pytest.raises(StageError, match=r"g.txt: expected time stamps within a 15\.6.. ms clock "
+    with pytest.raises(DataError, match=r"g.txt: expected time stamps within a 15\.6.. ms clock "
                                          r"tick of a 59\.5 Hz grid, got stamps spread .* ms "
                                          r"about it \(the clock's time stamps imply 60\.?\d* Hz\)"):
         fill_dropped_frames(t, np.zeros((2000, 1)), rate_hz=59.5, max_gap=3, where="g.txt")

@@ -9,7 +9,7 @@ import pytest
 
 from synpipe.core.derive import fill_dropped_frames, nominal_rate, velocities_from_angles
 from synpipe.core.split import split_recordings
-from synpipe.errors import StageError
+from synpipe.errors import DataError
 
 
 def test_velocity_of_cubic_is_exact() -> None:
@@ -20,7 +20,7 @@ def test_velocity_of_cubic_is_exact() -> None:
 
 
 def test_too_short_for_window() -> None:
-    with pytest.raises(StageError, match="expected at least 21 frames .* got 20"):
+    with pytest.raises(DataError, match="expected at least 21 frames .* got 20"):
         velocities_from_angles(np.zeros((20, 2)), rate_hz=100.0, where="r.xml")
 
 
@@ -32,7 +32,7 @@ def test_fill_dropped_frames() -> None:
     assert n == 2
     np.testing.assert_allclose(tu, t, atol=1e-12)
     np.testing.assert_allclose(qu, q, atol=1e-12)
-    with pytest.raises(StageError, match="expected at most 1 dropped frames in a row, got 2"):
+    with pytest.raises(DataError, match="expected at most 1 dropped frames in a row, got 2"):
         fill_dropped_frames(t[keep], q[keep], rate_hz=100.0, max_gap=1, where="r.xml")
 
 
@@ -51,7 +51,7 @@ def test_split_ratios_groups_and_determinism() -> None:
 def test_split_small_groups_get_train_and_test() -> None:
     s = split_recordings(["a", "b", "c"], None, (2, 1, 1), seed=0)
     assert set(s.values()) >= {"train", "test"}
-    with pytest.raises(StageError, match="at least 2 recordings"):
+    with pytest.raises(DataError, match="at least 2 recordings"):
         split_recordings(["a"], None)
 
 

@@ -15,7 +15,8 @@ from test_vae import random_manifold_postures as vae_manifold_postures
 
 from synpipe.core.gplvm import STATE_FORMAT, SynergyGPLVM, pca_scores
 from synpipe.core.riemann import metric
-from synpipe.errors import StageError
+from synpipe.errors import DataError, FormatError
+from synpipe.io.torch_models import load_torch_model, save_torch_model
 
 # full-batch steps converge fastest on 300 frames: about 1.5 s a fit
 TINY: dict[str, Any] = {"n_latent": 2, "n_inducing": 16, "epochs": 300, "batch_size": None, "lr": 0.05,
@@ -177,10 +178,11 @@ def test_subsamples_to_max_points(data: tuple[np.ndarray, np.ndarray]) -> None:
 def test_state_round_trip(gplvm: SynergyGPLVM, data: tuple[np.ndarray, np.ndarray], tmp_path: Path) -> None:
     X, Xt = data
     path = tmp_path / "gplvm.pt"
-    gplvm.save(path)
+    save_torch_model(gplvm, path)
     state = torch.load(path, weights_only=True)  # only safe types inside
     assert state["format"] == STATE_FORMAT and state["class"] == "SynergyGPLVM"
-    m = SynergyGPLVM.load(path)
+    m = load_torch_model(path)
+    assert isinstance(m, SynergyGPLVM)
     assert m.get_params() == {**gplvm.get_params()}
     assert m.history_ == gplvm.history_
     np.testing.assert_array_equal(m.train_index_, gplvm.train_index_)
@@ -209,21 +211,21 @@ def test_pca_scores_are_unit_variance_and_sign_fixed() -> None:
     ("abc", r"expected X as a numeric array, got str"),
 ])
 def test_bad_x_raises(gplvm: SynergyGPLVM, bad: object, match: str) -> None:
-    with pytest.raises(StageError, match=match):
+    with pytest.raises(DataError, match=match):
         gplvm.transform(bad)  # type: ignore[arg-type]
-    with pytest.raises(StageError, match=match):
+    with pytest.raises(DataError, match=match):
         gplvm.mse(bad)  # type: ignore[arg-type]
 
 
 def test_bad_z_and_condition_raise(gplvm: SynergyGPLVM, data: tuple[np.ndarray, np.ndarray]) -> None:
-    with pytest.raises(StageError, match=r"expected Z with 2 latent columns, got 3"):
+    with pytest.raises(DataError, match=r"expected Z with 2 latent columns, got 3"):
         gplvm.inverse_transform(np.zeros((4, 3)))
-    with pytest.raises(StageError, match=r"expected finite values in Z, got inf at row 1, column 0"):
+    with pytest.raises(DataError, match=r"expected finite values in Z, got inf at row 1, column 0"):
         gplvm.decode_mean_std(np.array([[0.0, 0.0], [np.inf, 0.0]]))
-    with pytest.raises(StageError,
+    with pytest.raises(DataError,
                        match=r"expected no condition for SynergyGPLVM, got c of shape \(100, 2\)"):
         gplvm.transform(data[1], np.zeros((100, 2)))
-    with pytest.raises(StageError, match=r"expected no condition"):
+    with pytest.raises(DataError, match=r"expected no condition"):
         gplvm.decoder_torch(torch.zeros(1, 2), torch.zeros(1, 2))
 
 
@@ -240,14 +242,14 @@ def test_bad_z_and_condition_raise(gplvm: SynergyGPLVM, data: tuple[np.ndarray, 
 ])
 def test_bad_fit_inputs_raise(params: dict[str, Any], X: np.ndarray | None, match: str,
                               data: tuple[np.ndarray, np.ndarray]) -> None:
-    with pytest.raises(StageError, match=match):
+    with pytest.raises(DataError, match=match):
         SynergyGPLVM(**{**TINY, "epochs": 1, **params}).fit(data[0] if X is None else X)
 
 
 def test_bad_state_raises(gplvm: SynergyGPLVM, tmp_path: Path) -> None:
-    with pytest.raises(StageError, match=r"expected a GP-LVM model state of format .*, got 'other/1'"):
+    with pytest.raises(DataError, match=r"expected a GP-LVM model state of format .*, got 'other/1'"):
         SynergyGPLVM.from_state({**gplvm.to_state(), "format": "other/1"})
     junk = tmp_path / "junk.pt"
     junk.write_bytes(b"not a torch file")
-    with pytest.raises(StageError, match=r"expected a GP-LVM model \.pt file .*, got an unreadable file"):
-        SynergyGPLVM.load(junk)
+    with pytest.raises(FormatError, match=r"junk\.pt: expected a synpipe torch model \(\.pt\), got"):
+        load_torch_model(junk)

@@ -18,7 +18,7 @@ from synpipe.core.manipulation import (
     fit_manipulation_synergies,
 )
 from synpipe.core.pca import PosturalSynergies
-from synpipe.errors import StageError
+from synpipe.errors import DataError
 
 D_JOINTS = 15
 PROJECTIONS = ("grasp_on_grasps", "grasp_on_manipulation", "recomputed", "extended")
@@ -185,7 +185,7 @@ def test_json_round_trip_and_frozen() -> None:
         m.E = np.zeros((D_JOINTS, 2))  # type: ignore[misc]
     with pytest.raises(ValueError):
         m.W[0, 0] = 1.0
-    with pytest.raises(StageError, match="expected key 'W'"):
+    with pytest.raises(DataError, match="expected key 'W'"):
         ManipulationSynergies.from_json({k: v for k, v in js.items() if k != "W"})
 
 
@@ -323,7 +323,7 @@ def test_max_synergies_and_few_grasps() -> None:
         np.testing.assert_allclose(v, full[k][:5], rtol=1e-12, atol=1e-15)
     C, Cm, ref, *_ = make_hand(n_grasps=8)  # fewer grasps than joints: 8 grasp synergies
     assert error_curves(C, Cm, ref)["extended"].shape == (8,)
-    with pytest.raises(StageError, match=r"expected 1 <= max_synergies <= 8 \(joints 15, grasps 8\), got 9"):
+    with pytest.raises(DataError, match=r"expected 1 <= max_synergies <= 8 \(joints 15, grasps 8\), got 9"):
         error_curves(C, Cm, ref, max_synergies=9)
 
 
@@ -386,10 +386,10 @@ def _bad(case):
 ])
 def test_bad_input(case, message) -> None:
     C, Cm, ref, kw = _bad(case)
-    with pytest.raises(StageError, match=message):
+    with pytest.raises(DataError, match=message):
         fit_manipulation_synergies(C, Cm, ref, **kw)
     if case != "n_manip":
-        with pytest.raises(StageError, match=message):
+        with pytest.raises(DataError, match=message):
             error_curves(C, Cm, ref, n_grasp=kw.get("n_grasp", 3))
 
 
@@ -397,22 +397,22 @@ def test_zero_residual_is_an_error() -> None:
     # noise-free grasps and displacements inside span(Ê): nothing is left for Ŵ
     C, Cm, ref, L, *_ = make_hand(0.0)
     Cm = C[ref] + np.random.default_rng(2).normal(size=(30, 3)) @ L.T
-    with pytest.raises(StageError, match="expected configurations outside the grasp synergy subspace"):
+    with pytest.raises(DataError, match="expected configurations outside the grasp synergy subspace"):
         fit_manipulation_synergies(C, Cm, ref)
 
 
 def test_bad_input_to_the_fitted_model() -> None:
     C, Cm, ref, *_ = make_hand()
     m = fit_manipulation_synergies(C, Cm, ref)
-    with pytest.raises(StageError, match=r"expected postures of shape \(n_postures, 15\), got \(4, 14\)"):
+    with pytest.raises(DataError, match=r"expected postures of shape \(n_postures, 15\), got \(4, 14\)"):
         m.alpha(C[:4, :14])
     msg = r"expected reference grasps of shape \(5, 15\) or \(15,\), got \(4, 15\)"
-    with pytest.raises(StageError, match=msg):
+    with pytest.raises(DataError, match=msg):
         m.beta(Cm[:5], C[:4])
-    with pytest.raises(StageError, match=r"expected finite configurations, got 1 NaN"):
+    with pytest.raises(DataError, match=r"expected finite configurations, got 1 NaN"):
         m.beta(np.where(np.arange(15) == 3, np.nan, 0.0), C[0])
-    with pytest.raises(StageError, match=r"expected 0 <= k <= 7 synergies, got 8"):
+    with pytest.raises(DataError, match=r"expected 0 <= k <= 7 synergies, got 8"):
         m.project(Cm, 8)
-    with pytest.raises(StageError, match=r"expected W of shape \(15, k\), got \(14, 4\)"):
+    with pytest.raises(DataError, match=r"expected W of shape \(15, k\), got \(14, 4\)"):
         ManipulationSynergies(mean=m.mean, E=m.E, W=m.W[:14], grasp_variance_ratio=m.grasp_variance_ratio,
                               manip_variance_ratio=m.manip_variance_ratio)

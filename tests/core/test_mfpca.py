@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from synpipe.core.mfpca import MFPCA, trapezoid_weights
-from synpipe.errors import StageError, SynpipeError
+from synpipe.errors import DataError, SynpipeError
 
 N_REC, N_JOINTS, N_GRID = 40, 3, 60
 VARIANCES = np.array([9.0, 3.0, 1.0])  # ratios 9/13, 12/13, 1: the 90 % point is K = 2
@@ -327,12 +327,12 @@ GOOD = make_curves(n=5)[0]
     (np.zeros((4, 2, 10)), None, r"expected every joint to vary"),
 ])
 def test_bad_fit_input(X, t, match: str) -> None:
-    with pytest.raises(StageError, match=match):
+    with pytest.raises(DataError, match=match):
         MFPCA().fit(X, t)
 
 
 def test_zero_variance_with_unit_weights() -> None:
-    with pytest.raises(StageError, match=r"expected curves that vary across recordings"):
+    with pytest.raises(DataError, match=r"expected curves that vary across recordings"):
         MFPCA(weights="unit").fit(np.ones((4, 2, 10)))
 
 
@@ -347,23 +347,23 @@ def test_zero_variance_with_unit_weights() -> None:
     ({"n_components": 0}, r"expected n_components >= 1 or None, got 0"),
 ])
 def test_bad_parameters(kwargs: dict, match: str) -> None:
-    with pytest.raises(StageError, match=match):
+    with pytest.raises(DataError, match=match):
         MFPCA(**kwargs)
 
 
 def test_bad_use_after_fit(noisy) -> None:
     X, *_ = noisy
-    with pytest.raises(StageError, match=r"expected n_components <= 39 available components, got 50"):
+    with pytest.raises(DataError, match=r"expected n_components <= 39 available components, got 50"):
         MFPCA(n_components=50).fit(X)
-    with pytest.raises(StageError, match=r"expected 3 joint weights, got 2"):
+    with pytest.raises(DataError, match=r"expected 3 joint weights, got 2"):
         MFPCA(weights=[1.0, 2.0]).fit(X)
     m = MFPCA().fit(X)
-    with pytest.raises(StageError, match=rf"expected curves of shape \(n, 3, {N_GRID}\), got \(2, 3, 10\)"):
+    with pytest.raises(DataError, match=rf"expected curves of shape \(n, 3, {N_GRID}\), got \(2, 3, 10\)"):
         m.transform(np.zeros((2, 3, 10)))
-    with pytest.raises(StageError, match=r"expected 1 <= n_components <= 2, got 3"):
+    with pytest.raises(DataError, match=r"expected 1 <= n_components <= 2, got 3"):
         m.transform(X, n_components=3)
-    with pytest.raises(StageError, match=r"expected scores of shape \(n, k\) with 1 <= k <= 2, got \(4, 3\)"):
+    with pytest.raises(DataError, match=r"expected scores of shape \(n, k\) with 1 <= k <= 2, got \(4, 3\)"):
         m.inverse_transform(np.zeros((4, 3)))
     with pytest.raises(RuntimeError, match="not fitted"):
         MFPCA().transform(X)
-    assert issubclass(StageError, SynpipeError)
+    assert issubclass(DataError, SynpipeError)

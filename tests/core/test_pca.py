@@ -12,7 +12,7 @@ from synpipe.core.pca import (
     reconstruction_curve,
     synergy_ranges,
 )
-from synpipe.errors import StageError
+from synpipe.errors import DataError
 
 
 def random_synergy_data(rng: np.random.Generator, n: int = 400, d: int = 6,
@@ -84,7 +84,7 @@ def test_error_percent() -> None:
 
 
 def test_too_few_samples() -> None:
-    with pytest.raises(StageError, match="expected at least 2 samples"):
+    with pytest.raises(DataError, match="expected at least 2 samples"):
         PosturalSynergies().fit(np.zeros((1, 3)))
 
 
@@ -150,7 +150,7 @@ def test_moments_leave_out_unmeasured_frames_and_any_grouping_gives_the_same() -
     for m in (tree, chain):
         np.testing.assert_allclose(m.mean, whole.mean, atol=1e-12)
         np.testing.assert_allclose(m.scatter, whole.scatter, rtol=1e-11, atol=1e-9)
-    with pytest.raises(StageError, match="at least one recording"):
+    with pytest.raises(DataError, match="at least one recording"):
         Moments.reduce([])
 
 

@@ -18,7 +18,7 @@ from synpipe.core.primitive_peers import (  # noqa: E402
     promp_reproductions,
     via_phases,
 )
-from synpipe.errors import StageError  # noqa: E402
+from synpipe.errors import DataError  # noqa: E402
 
 
 def random_demos(rng: np.random.Generator, n_demos: int, n_dims: int = 3) -> list[np.ndarray]:
@@ -142,22 +142,22 @@ def test_dmp_has_no_via_points(demos5: list[np.ndarray]) -> None:
 ])
 def test_bad_input_raises(fn: Callable[..., object], demos: list[np.ndarray], kwargs: dict[str, int],
                           match: str) -> None:
-    with pytest.raises(StageError, match=match):
+    with pytest.raises(DataError, match=match):
         fn(demos, **kwargs)
 
 
 def test_bad_promp_options_raise(demos5: list[np.ndarray]) -> None:
-    with pytest.raises(StageError, match="expected obs_var > 0, got 0.0"):
+    with pytest.raises(DataError, match="expected obs_var > 0, got 0.0"):
         promp_reproductions(demos5, obs_var=0.0)
-    with pytest.raises(StageError, match="expected n_fit_steps >= 2 or None, got 1"):
+    with pytest.raises(DataError, match="expected n_fit_steps >= 2 or None, got 1"):
         promp_reproductions(demos5, n_fit_steps=1)
 
 
 @pytest.mark.parametrize("fn", [promp_reproductions, dmp_reproductions])
 def test_bad_targets_raise(fn: Callable[..., object], demos5: list[np.ndarray]) -> None:
-    with pytest.raises(StageError, match=r"targets: expected 3 dimensions like demos, got 2"):
+    with pytest.raises(DataError, match=r"targets: expected 3 dimensions like demos, got 2"):
         fn(demos5, targets=[np.zeros((10, 2))])
-    with pytest.raises(StageError, match=r"targets\[0\]: expected finite values"):
+    with pytest.raises(DataError, match=r"targets\[0\]: expected finite values"):
         fn(demos5, targets=[np.full((10, 3), np.inf)])
 
 
@@ -191,9 +191,9 @@ def test_missing_package_says_how_to_install(monkeypatch: pytest.MonkeyPatch,
         monkeypatch.setitem(sys.modules, name, None)
     assert not peers_available()
     msg = r"movement_primitives is not installed \(pip install 'synpipe\[bench\]'\)"
-    with pytest.raises(StageError, match=msg):
+    with pytest.raises(DataError, match=msg):
         promp_reproductions(demos5)
-    with pytest.raises(StageError, match=msg):
+    with pytest.raises(DataError, match=msg):
         dmp_reproductions(demos5)
 
 
@@ -202,5 +202,5 @@ def test_missing_pytransform3d_is_named(monkeypatch: pytest.MonkeyPatch, demos5:
         monkeypatch.delitem(sys.modules, name)
     monkeypatch.setitem(sys.modules, "pytransform3d", None)
     monkeypatch.setitem(sys.modules, "pytransform3d.rotations", None)
-    with pytest.raises(StageError, match=r"movement_primitives.dmp needs pytransform3d.* not installed"):
+    with pytest.raises(DataError, match=r"movement_primitives.dmp needs pytransform3d.* not installed"):
         dmp_reproductions(demos5)

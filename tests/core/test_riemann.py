@@ -20,7 +20,7 @@ from synpipe.core.riemann import (
     straight_line,
 )
 from synpipe.core.smoothness import grid_smoothness, mean_posture_variation
-from synpipe.errors import StageError
+from synpipe.errors import DataError
 
 F64 = torch.float64
 
@@ -304,54 +304,54 @@ def test_bad_input_errors() -> None:
     dec = tanh_decoder()
     lin = linear_decode(np.eye(2), np.zeros(2))
     Z = np.random.default_rng(10).uniform(size=(10, 2))
-    with pytest.raises(StageError, match=r"^expected z of shape \(n, d\) with n, d >= 1, got \(3,\)$"):
+    with pytest.raises(DataError, match=r"^expected z of shape \(n, d\) with n, d >= 1, got \(3,\)$"):
         metric(dec, torch.zeros(3, dtype=F64))
-    with pytest.raises(StageError, match=r"^expected finite values in z, got NaN or infinity$"):
+    with pytest.raises(DataError, match=r"^expected finite values in z, got NaN or infinity$"):
         metric(dec, torch.full((2, 3), float("nan"), dtype=F64))
-    with pytest.raises(StageError, match=r"^expected decoder outputs mu, sigma of equal shape \(2, D\), "
+    with pytest.raises(DataError, match=r"^expected decoder outputs mu, sigma of equal shape \(2, D\), "
                                          r"got \(2, 5\) and \(2, 4\)$"):
         metric(lambda z: (z @ torch.ones(3, 5, dtype=F64), z @ torch.ones(3, 4, dtype=F64)),
                torch.zeros(2, 3, dtype=F64))
-    with pytest.raises(StageError, match=r"^expected a curve of at least 2 points, got 1$"):
+    with pytest.raises(DataError, match=r"^expected a curve of at least 2 points, got 1$"):
         curve_energy(dec, torch.zeros(1, 3, dtype=F64))
-    with pytest.raises(StageError, match=r"^expected form 'difference' or 'metric', got 'x'$"):
+    with pytest.raises(DataError, match=r"^expected form 'difference' or 'metric', got 'x'$"):
         curve_energy(dec, torch.zeros(2, 3, dtype=F64), form="x")  # type: ignore[arg-type]
-    with pytest.raises(StageError, match=r"^expected endpoints z0, z1 of equal shape \(d,\), got \(3,\) "
+    with pytest.raises(DataError, match=r"^expected endpoints z0, z1 of equal shape \(d,\), got \(3,\) "
                                          r"and \(2,\)$"):
         geodesic(dec, torch.zeros(3, dtype=F64), torch.zeros(2, dtype=F64))
-    with pytest.raises(StageError, match=r"^expected n_points >= 3, got 2$"):
+    with pytest.raises(DataError, match=r"^expected n_points >= 3, got 2$"):
         geodesic(dec, torch.zeros(3, dtype=F64), torch.ones(3, dtype=F64), n_points=2)
-    with pytest.raises(StageError, match=r"^expected damping in \(0, 1\], got 0.0$"):
+    with pytest.raises(DataError, match=r"^expected damping in \(0, 1\], got 0.0$"):
         geodesic(dec, torch.zeros(3, dtype=F64), torch.ones(3, dtype=F64), damping=0.0)
-    with pytest.raises(StageError, match=r"^expected optimizer 'adam' or 'lbfgs', got 'sgd'$"):
+    with pytest.raises(DataError, match=r"^expected optimizer 'adam' or 'lbfgs', got 'sgd'$"):
         minimise_energy(dec, torch.zeros(3, dtype=F64), torch.ones(3, dtype=F64),
                         optimizer="sgd")  # type: ignore[arg-type]
-    with pytest.raises(StageError, match=r"^expected latent codes Z_train of shape \(n, d\) with n, d >= 1, "
+    with pytest.raises(DataError, match=r"^expected latent codes Z_train of shape \(n, d\) with n, d >= 1, "
                                          r"got \(10,\)$"):
         grid_smoothness(lin, Z[:, 0])
-    with pytest.raises(StageError, match=r"^expected latent codes spanning a box of positive extent, "
+    with pytest.raises(DataError, match=r"^expected latent codes spanning a box of positive extent, "
                                          r"got zero extent on axis 1$"):
         grid_smoothness(lin, np.c_[Z[:, 0], np.ones(10)])
-    with pytest.raises(StageError, match=r"^expected neighbourhood='full' only for d <= 4 latent dimensions, "
+    with pytest.raises(DataError, match=r"^expected neighbourhood='full' only for d <= 4 latent dimensions, "
                                          r"got d = 5$"):
         grid_smoothness(linear_decode(np.ones((2, 5)), np.zeros(2)),
                         np.random.default_rng(0).uniform(size=(9, 5)), 3, neighbourhood="full")
-    with pytest.raises(StageError, match=r"^expected neighbourhood 'axis' or 'full', got 'moore'$"):
+    with pytest.raises(DataError, match=r"^expected neighbourhood 'axis' or 'full', got 'moore'$"):
         grid_smoothness(lin, Z, neighbourhood="moore")  # type: ignore[arg-type]
-    with pytest.raises(StageError, match=r"^expected n_per_axis >= 3, got 2$"):
+    with pytest.raises(DataError, match=r"^expected n_per_axis >= 3, got 2$"):
         grid_smoothness(lin, Z, 2)
-    with pytest.raises(StageError, match=r"^expected exactly one of n_per_axis and step, got n_per_axis=5, "
+    with pytest.raises(DataError, match=r"^expected exactly one of n_per_axis and step, got n_per_axis=5, "
                                          r"step=0.1$"):
         grid_smoothness(lin, Z, 5, step=0.1)
-    with pytest.raises(StageError, match=r"^expected at most 100 grid vertices, got 400 \(\(20, 20\)\); "):
+    with pytest.raises(DataError, match=r"^expected at most 100 grid vertices, got 400 \(\(20, 20\)\); "):
         grid_smoothness(lin, Z, 20, max_vertices=100)
-    with pytest.raises(StageError, match=r"^expected batch_size >= 1, got 0$"):
+    with pytest.raises(DataError, match=r"^expected batch_size >= 1, got 0$"):
         grid_smoothness(lin, Z, batch_size=0)
-    with pytest.raises(StageError, match=r"^expected decode to return shape \(100, D\), got \(100,\)$"):
+    with pytest.raises(DataError, match=r"^expected decode to return shape \(100, D\), got \(100,\)$"):
         grid_smoothness(lambda z: z[:, 0], Z)
-    with pytest.raises(StageError, match=r"^expected step > 0, got -0.1$"):
+    with pytest.raises(DataError, match=r"^expected step > 0, got -0.1$"):
         mean_posture_variation(lin, Z, -0.1)
-    with pytest.raises(StageError, match=r"^expected sampling 'random' or 'grid', got 'sobol'$"):
+    with pytest.raises(DataError, match=r"^expected sampling 'random' or 'grid', got 'sobol'$"):
         mean_posture_variation(lin, Z, sampling="sobol")  # type: ignore[arg-type]
-    with pytest.raises(StageError, match=r"^expected distance 'euclidean' or 'mse', got 'l1'$"):
+    with pytest.raises(DataError, match=r"^expected distance 'euclidean' or 'mse', got 'l1'$"):
         mean_posture_variation(lin, Z, distance="l1")  # type: ignore[arg-type]

@@ -15,7 +15,8 @@ from synpipe.core.vae import (
     condition_matrix,
     kl_schedule,
 )
-from synpipe.errors import StageError
+from synpipe.errors import DataError, FormatError
+from synpipe.io.torch_models import load_torch_model, save_torch_model
 
 TINY = {"n_latent": 2, "hidden": (16, 8), "epochs": 6, "batch_size": 64, "rbf_units": 20}
 CATS = ["tripod", "pinch", "power"]
@@ -219,7 +220,7 @@ def test_condition_matrix_is_one_hot_plus_size() -> None:
     (["pinch"], [0.1], ["pinch", "pinch"], r"^expected distinct, non-empty grasp categories"),
 ])
 def test_condition_matrix_errors(types: list[str], sizes: list[float], cats: list[str], match: str) -> None:
-    with pytest.raises(StageError, match=match):
+    with pytest.raises(DataError, match=match):
         condition_matrix(types, sizes, cats)
 
 
@@ -248,7 +249,7 @@ def test_cvae_decoder_torch_takes_the_condition(cvae: tuple[SynergyCVAE, np.ndar
     z = torch.zeros(3, 2, dtype=torch.float64)
     mu, sigma = m.decoder_torch(z, torch.from_numpy(C[:3]))
     np.testing.assert_allclose(mu.numpy(), m.inverse_transform(z.numpy(), C[:3]), rtol=1e-12)
-    with pytest.raises(StageError, match=r"^expected a condition tensor c for SynergyCVAE, got None$"):
+    with pytest.raises(DataError, match=r"^expected a condition tensor c for SynergyCVAE, got None$"):
         m.decoder_torch(z)
 
 
@@ -259,31 +260,31 @@ def test_bad_inputs_raise_one_line_stage_errors(vae: SynergyVAE,
                                                 cvae: tuple[SynergyCVAE, np.ndarray, np.ndarray],
                                                 data: tuple[np.ndarray, np.ndarray]) -> None:
     X = data[0]
-    with pytest.raises(StageError, match=r"^expected X with 14 feature columns, got 13$"):
+    with pytest.raises(DataError, match=r"^expected X with 14 feature columns, got 13$"):
         vae.transform(X[:, :13])
-    with pytest.raises(StageError, match=r"^expected Z with 2 latent columns, got 3$"):
+    with pytest.raises(DataError, match=r"^expected Z with 2 latent columns, got 3$"):
         vae.inverse_transform(np.zeros((4, 3)))
-    with pytest.raises(StageError,
+    with pytest.raises(DataError,
                        match=r"^expected X as a 2-D array with feature columns, got shape \(14,\)$"):
         vae.transform(X[0])
     bad = X.copy()
     bad[5, 3] = np.nan
-    with pytest.raises(StageError, match=r"^expected finite values in X, got nan at row 5, column 3$"):
+    with pytest.raises(DataError, match=r"^expected finite values in X, got nan at row 5, column 3$"):
         SynergyVAE(**TINY).fit(bad)
-    with pytest.raises(StageError, match=r"^expected at least 2 samples in X, got 1$"):
+    with pytest.raises(DataError, match=r"^expected at least 2 samples in X, got 1$"):
         SynergyAE(**TINY).fit(X[:1])
-    with pytest.raises(StageError, match=r"^expected no condition for SynergyVAE \(use SynergyCVAE\), "
+    with pytest.raises(DataError, match=r"^expected no condition for SynergyVAE \(use SynergyCVAE\), "
                                          r"got c of shape \(400, 4\)$"):
         SynergyVAE(**TINY).fit(X, np.zeros((400, 4)))
     m, Xc, C = cvae
-    with pytest.raises(StageError, match=r"^expected c with 4 condition columns, got 3$"):
+    with pytest.raises(DataError, match=r"^expected c with 4 condition columns, got 3$"):
         m.transform(Xc, C[:, :3])
-    with pytest.raises(StageError, match=r"^expected c with one row per sample \(300\), got 299$"):
+    with pytest.raises(DataError, match=r"^expected c with one row per sample \(300\), got 299$"):
         m.transform(Xc, C[:-1])
-    with pytest.raises(StageError, match=r"^expected a condition matrix c with one row per sample for "
+    with pytest.raises(DataError, match=r"^expected a condition matrix c with one row per sample for "
                                          r"SynergyCVAE, got None$"):
         SynergyCVAE(**TINY).fit(Xc)
-    with pytest.raises(StageError, match=r"^expected c with 4 condition columns, got 5$"):
+    with pytest.raises(DataError, match=r"^expected c with 4 condition columns, got 5$"):
         m.generate(np.zeros(5), 3)
 
 
@@ -295,13 +296,13 @@ def test_bad_inputs_raise_one_line_stage_errors(vae: SynergyVAE,
     ("device", "tpu", r"^expected device 'cpu', 'cuda\[:n\]' or 'auto', got 'tpu'$"),
 ])
 def test_bad_parameters(param: str, value: object, match: str, data: tuple[np.ndarray, np.ndarray]) -> None:
-    with pytest.raises(StageError, match=match):
+    with pytest.raises(DataError, match=match):
         SynergyAE(**{**TINY, param: value}).fit(data[0])
 
 
 @pytest.mark.skipif(torch.cuda.is_available(), reason="tests the CPU-only message")
 def test_cuda_requested_without_cuda(data: tuple[np.ndarray, np.ndarray]) -> None:
-    with pytest.raises(StageError, match=r"^expected device 'cpu' or 'auto' \(CUDA is not available\), "
+    with pytest.raises(DataError, match=r"^expected device 'cpu' or 'auto' \(CUDA is not available\), "
                                          r"got 'cuda'$"):
         SynergyAE(**TINY, device="cuda").fit(data[0])
     assert SynergyAE(**TINY, device="auto").fit(data[0]).device_ == "cpu"
@@ -319,10 +320,10 @@ def test_float32_fits(data: tuple[np.ndarray, np.ndarray]) -> None:
 def test_save_load_round_trip_is_exact(vae: SynergyVAE, data: tuple[np.ndarray, np.ndarray],
                                        tmp_path: Path) -> None:
     path = tmp_path / "vae.pt"
-    vae.save(path)
+    save_torch_model(vae, path)
     state = torch.load(path, weights_only=True)  # only safe types inside
     assert state["class"] == "SynergyVAE" and state["inputs"] == {"n_features": 14, "n_conditions": 0}
-    back = SynergyAE.load(path)
+    back = load_torch_model(path)
     assert type(back) is SynergyVAE and back.get_params() == {**vae.get_params()}
     Xt = data[1]
     np.testing.assert_array_equal(back.transform(Xt), vae.transform(Xt))
@@ -336,20 +337,20 @@ def test_save_load_round_trip_is_exact(vae: SynergyVAE, data: tuple[np.ndarray, 
 
 def test_cvae_state_round_trip(cvae: tuple[SynergyCVAE, np.ndarray, np.ndarray], tmp_path: Path) -> None:
     m, X, C = cvae
-    m.save(tmp_path / "cvae.pt")
-    back = SynergyCVAE.load(tmp_path / "cvae.pt")
+    save_torch_model(m, tmp_path / "cvae.pt")
+    back = load_torch_model(tmp_path / "cvae.pt")
     np.testing.assert_array_equal(back.transform(X, C), m.transform(X, C))
     np.testing.assert_array_equal(back.generate(C[0], 5, seed=3), m.generate(C[0], 5, seed=3))
 
 
 def test_load_rejects_wrong_files(vae: SynergyVAE, tmp_path: Path) -> None:
-    with pytest.raises(StageError, match=r"^expected a SynergyCVAE state, got class 'SynergyVAE'$"):
+    with pytest.raises(DataError, match=r"^expected a SynergyCVAE state, got class 'SynergyVAE'$"):
         SynergyCVAE.from_state(vae.to_state())
-    with pytest.raises(StageError, match=r"^expected a synergy model state of format 'synpipe.synergy_ae/1', "
+    with pytest.raises(DataError, match=r"^expected a synergy model state of format 'synpipe.synergy_ae/1', "
                                          r"got 'other/2'$"):
         SynergyAE.from_state({"format": "other/2"})
     junk = tmp_path / "junk.pt"
     junk.write_bytes(b"not a torch file")
-    with pytest.raises(StageError, match=r"^expected a synergy model \.pt file written by save\(\) in "
-                                         r".*junk\.pt, got an unreadable file \(UnpicklingError\)$"):
-        SynergyAE.load(junk)
+    with pytest.raises(FormatError, match=r"^.*junk\.pt: expected a synpipe torch model \(\.pt\), got an "
+                                           r"unreadable file \(UnpicklingError\)$"):
+        load_torch_model(junk)

@@ -10,7 +10,7 @@ from sklearn.base import clone
 from sklearn.exceptions import NotFittedError
 
 from synpipe.core.vmp import VMP, error_pct, kernel_sweep, via_point_from_joints
-from synpipe.errors import StageError, SynpipeError
+from synpipe.errors import DataError, SynpipeError
 
 D = 3  # synergies
 
@@ -217,9 +217,9 @@ def test_novel_grasps_from_sampled_weights():
 def test_error_pct_known_answer():
     y = np.zeros((10, 2))
     assert error_pct(y + 0.1, y, peak=2.0) == pytest.approx(5.0)
-    with pytest.raises(StageError, match=r"same non-empty shape, got \(10, 2\) and \(9, 2\)"):
+    with pytest.raises(DataError, match=r"same non-empty shape, got \(10, 2\) and \(9, 2\)"):
         error_pct(y, y[:-1], 1.0)
-    with pytest.raises(StageError, match=r"expected peak > 0"):
+    with pytest.raises(DataError, match=r"expected peak > 0"):
         error_pct(y, y, 0.0)
 
 
@@ -231,13 +231,13 @@ def test_via_point_from_joints_round_trip():
     np.testing.assert_allclose(via_point_from_joints(mean + s @ B, mean, B), s)
     S = rng.normal(size=(4, 3))
     np.testing.assert_allclose(via_point_from_joints(mean + S @ B, mean, B), S)
-    with pytest.raises(StageError, match=r"expected q of shape \(7,\) or \(n_postures, 7\), got shape \(6,"):
+    with pytest.raises(DataError, match=r"expected q of shape \(7,\) or \(n_postures, 7\), got shape \(6,"):
         via_point_from_joints(np.zeros(6), mean, B)
-    with pytest.raises(StageError, match=r"expected mean of shape \(7,\), got shape \(3,\)"):
+    with pytest.raises(DataError, match=r"expected mean of shape \(7,\), got shape \(3,\)"):
         via_point_from_joints(np.zeros(7), np.zeros(3), B)
-    with pytest.raises(StageError, match=r"expected basis of shape \(n_synergies, n_joints\)"):
+    with pytest.raises(DataError, match=r"expected basis of shape \(n_synergies, n_joints\)"):
         via_point_from_joints(np.zeros(7), mean, B[0])
-    with pytest.raises(StageError, match=r"orthonormal rows"):
+    with pytest.raises(DataError, match=r"orthonormal rows"):
         via_point_from_joints(np.zeros(7), mean, 2 * B)
 
 
@@ -249,7 +249,7 @@ def test_kernel_sweep_error_falls_with_kernels():
     assert np.all(np.diff(errs) < 0) and errs[-1] < 1.0
     demos, _ = grasp_demos(n_demos=4, seed=9)
     assert kernel_sweep(demos, [20], n_via=3)[0] < 0.5 * kernel_sweep(demos, [20])[0]
-    with pytest.raises(StageError, match=r"same number of dimensions, got \[2, 3\]"):
+    with pytest.raises(DataError, match=r"same number of dimensions, got \[2, 3\]"):
         kernel_sweep([wiggly, demos[0]], [5])
 
 
@@ -259,65 +259,65 @@ def test_kernel_sweep_error_falls_with_kernels():
 @pytest.mark.parametrize("p, shown", [(-0.1, "-0.1"), (1.5, "1.5"), (np.nan, "nan")])
 def test_via_progress_outside_unit_interval(fitted, p, shown):
     vmp, _ = fitted
-    with pytest.raises(StageError, match=rf"expected via-point 0 progress in \[0, 1\], got {shown}"):
+    with pytest.raises(DataError, match=rf"expected via-point 0 progress in \[0, 1\], got {shown}"):
         vmp.trajectory(via=[(p, np.zeros(D))])
 
 
 def test_dimension_mismatches(fitted):
     vmp, _ = fitted
-    with pytest.raises(StageError,
+    with pytest.raises(DataError,
                        match=r"expected via-point 0 \(progress 0.5\) of shape \(3,\), got shape \(2,\)"):
         vmp.trajectory(via=[(0.5, np.zeros(2))])
-    with pytest.raises(StageError, match=r"expected start of shape \(3,\), got shape \(4,\)"):
+    with pytest.raises(DataError, match=r"expected start of shape \(3,\), got shape \(4,\)"):
         vmp.trajectory(start=np.zeros(4))
-    with pytest.raises(StageError, match=r"expected goal of shape \(3,\), got shape \(2,\)"):
+    with pytest.raises(DataError, match=r"expected goal of shape \(3,\), got shape \(2,\)"):
         vmp.trajectory(goal=np.zeros(2))
-    with pytest.raises(StageError, match=r"expected weights w of shape \(20, 3\), got shape \(20, 2\)"):
+    with pytest.raises(DataError, match=r"expected weights w of shape \(20, 3\), got shape \(20, 2\)"):
         vmp.trajectory(w=np.zeros((20, 2)))
-    with pytest.raises(StageError, match=r"expected demo with 3 dimensions, got 2"):
+    with pytest.raises(DataError, match=r"expected demo with 3 dimensions, got 2"):
         vmp.reproduce(np.zeros((10, 2)))
 
 
 def test_other_trajectory_errors(fitted):
     vmp, _ = fitted
     for tau in (0.0, -1.0):
-        with pytest.raises(StageError, match=rf"expected tau > 0 and finite, got {tau}"):
+        with pytest.raises(DataError, match=rf"expected tau > 0 and finite, got {tau}"):
             vmp.trajectory(tau=tau)
-    with pytest.raises(StageError, match=r"expected n_steps to be an integer >= 2, got 1"):
+    with pytest.raises(DataError, match=r"expected n_steps to be an integer >= 2, got 1"):
         vmp.trajectory(n_steps=1)
-    with pytest.raises(StageError, match=r"distinct progress, got two at 0.5"):
+    with pytest.raises(DataError, match=r"distinct progress, got two at 0.5"):
         vmp.trajectory(via=[(0.5, np.zeros(D)), (0.5, np.ones(D))])
-    with pytest.raises(StageError, match=r"expected via-point 0 as \(progress, values\)"):
+    with pytest.raises(DataError, match=r"expected via-point 0 as \(progress, values\)"):
         vmp.trajectory(via=[0.5])  # type: ignore[list-item]
-    with pytest.raises(StageError, match=r"expected progress in \[0, 1\], got 2"):
+    with pytest.raises(DataError, match=r"expected progress in \[0, 1\], got 2"):
         vmp.at([0.5, 2.0])
-    with pytest.raises(StageError, match=r"expected n to be an integer >= 1, got 0"):
+    with pytest.raises(DataError, match=r"expected n to be an integer >= 1, got 0"):
         vmp.sample(0)
 
 
 def test_sample_needs_two_demos():
     vmp = VMP().fit([smooth_demo(50)])
     np.testing.assert_array_equal(vmp.weight_cov_, 0.0)
-    with pytest.raises(StageError, match=r"at least 2 demonstrations to sample, got 1"):
+    with pytest.raises(DataError, match=r"at least 2 demonstrations to sample, got 1"):
         vmp.sample(1)
 
 
 def test_bad_demos():
-    with pytest.raises(StageError, match=r"expected demo 1 with 3 dimensions, got 2"):
+    with pytest.raises(DataError, match=r"expected demo 1 with 3 dimensions, got 2"):
         VMP().fit([smooth_demo(20), np.zeros((20, 2))])
-    with pytest.raises(StageError, match=r"expected demo 1 with at least 2 steps, got 1"):
+    with pytest.raises(DataError, match=r"expected demo 1 with at least 2 steps, got 1"):
         VMP().fit([smooth_demo(20), np.zeros((1, 3))])
-    with pytest.raises(StageError, match=r"expected demo 0 of shape \(n_steps, n_dims\), got shape \(20,\)"):
+    with pytest.raises(DataError, match=r"expected demo 0 of shape \(n_steps, n_dims\), got shape \(20,\)"):
         VMP().fit([np.zeros(20)])
     bad = smooth_demo(20)
     bad[3, 1] = np.nan
-    with pytest.raises(StageError, match=r"expected finite values in demo 0"):
+    with pytest.raises(DataError, match=r"expected finite values in demo 0"):
         VMP().fit([bad])
-    with pytest.raises(StageError, match=r"expected at least 1 demonstration, got none"):
+    with pytest.raises(DataError, match=r"expected at least 1 demonstration, got none"):
         VMP().fit([])
-    with pytest.raises(StageError, match=r"expected 2 durations, one per demonstration, got shape \(1,\)"):
+    with pytest.raises(DataError, match=r"expected 2 durations, one per demonstration, got shape \(1,\)"):
         VMP().fit([smooth_demo(20)] * 2, durations=[1.0])
-    with pytest.raises(StageError, match=r"expected durations > 0 s, got -1"):
+    with pytest.raises(DataError, match=r"expected durations > 0 s, got -1"):
         VMP().fit([smooth_demo(20)] * 2, durations=[1.0, -1.0])
 
 
@@ -328,12 +328,12 @@ def test_bad_demos():
     ({"ridge": -1.0}, r"expected ridge >= 0 and finite, got -1.0"),
 ])
 def test_bad_parameters(params, match):
-    with pytest.raises(StageError, match=match):
+    with pytest.raises(DataError, match=match):
         VMP(**params).fit([smooth_demo(20)])
 
 
 def test_errors_are_synpipe_errors():
-    assert issubclass(StageError, SynpipeError)
+    assert issubclass(DataError, SynpipeError)
 
 
 # ---------------------------------------------------------------- export and contract
@@ -351,7 +351,7 @@ def test_json_round_trip(fitted):
     np.testing.assert_array_equal(vmp.sample(4, seed=1), back.sample(4, seed=1))
     assert back.get_params() == vmp.get_params()
     del data["weight_cov"]
-    with pytest.raises(StageError, match=r"expected key 'weight_cov' in VMP"):
+    with pytest.raises(DataError, match=r"expected key 'weight_cov' in VMP"):
         VMP.from_json(data)
 
 
@@ -359,7 +359,7 @@ def test_json_shape_check(fitted):
     vmp, _ = fitted
     data = vmp.to_json()
     data["weight_cov"] = [[0.0]]
-    with pytest.raises(StageError, match=r"expected weight_cov of shape \(60, 60\), got shape \(1, 1\)"):
+    with pytest.raises(DataError, match=r"expected weight_cov of shape \(60, 60\), got shape \(1, 1\)"):
         VMP.from_json(data)
 
 

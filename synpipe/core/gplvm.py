@@ -101,7 +101,7 @@ from scipy.spatial import cKDTree
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_is_fitted
 
-from synpipe.core.checks import check_matrix
+from synpipe.core.checks import check_matrix, checked_input
 from synpipe.errors import DataError
 
 STATE_FORMAT = "synpipe.synergy_gplvm/1"
@@ -342,7 +342,7 @@ class SynergyGPLVM(TransformerMixin, BaseEstimator):
     def _check_x(self, X: Any, c: Any) -> np.ndarray:
         check_is_fitted(self, "gp_")
         self._check_no_c(c)
-        return check_matrix(X, "X", "feature", width=self.n_features_in_)
+        return checked_input(self, X, reset=False)
 
     def _check_z(self, Z: Any, c: Any) -> np.ndarray:
         check_is_fitted(self, "gp_")
@@ -354,21 +354,18 @@ class SynergyGPLVM(TransformerMixin, BaseEstimator):
 
     # -- fitting
 
-    def fit(self, X: np.ndarray, c: np.ndarray | None = None) -> SynergyGPLVM:
+    def fit(self, X: np.ndarray, y: np.ndarray | None = None) -> SynergyGPLVM:
         """Train on postures ``X``, shape (n_frames, n_features), data units.
 
-        ``c`` must be None (the GP-LVM is unconditional); it is accepted for the common
-        ``fit(X, c)`` signature of the synergy models.
+        ``y`` is ignored (the GP-LVM is unconditional), as a transformer ignores the targets a
+        scikit-learn pipeline passes every step.
         """
         self._check_params()
-        self._check_no_c(c)
-        X = check_matrix(X, "X", "feature")
+        X = checked_input(self, X, reset=True)
         n_all, d = X.shape
-        if n_all < 2:
-            raise DataError(f"expected at least 2 frames in X, got {n_all}")
         L = int(self.n_latent)
         if L > d:
-            raise DataError(f"expected n_latent at most the {d} feature columns of X, got {L}")
+            raise DataError(f"expected n_latent at most n_features = {d}, got {L}")
         dt = _DTYPES[self.dtype]
         if self.standardize:
             sd = X.std(axis=0)
@@ -446,11 +443,11 @@ class SynergyGPLVM(TransformerMixin, BaseEstimator):
         self._dec["scale"], self._dec["offset"] = self._t(self.scale_), self._t(self.mean_)
         self.noise_ = self._dec["noise"].double().numpy().copy()
         self._train_std = Xs  # standardised kept frames, for the nearest-frame initialisation
-        self._tree: cKDTree | None = None
+        self._tree: cKDTree | None = cKDTree(Xs)  # built now: transform leaves the model as it is
 
-    def fit_transform(self, X: np.ndarray, c: np.ndarray | None = None) -> np.ndarray:
-        """``fit(X, c).transform(X, c)``."""
-        return self.fit(X, c).transform(X, c)
+    def fit_transform(self, X: np.ndarray, y: np.ndarray | None = None) -> np.ndarray:
+        """``fit(X).transform(X)``."""
+        return self.fit(X, y).transform(X)
 
     # -- mapping
 
@@ -546,6 +543,10 @@ class SynergyGPLVM(TransformerMixin, BaseEstimator):
         """Mean squared reconstruction error over all samples and features, data units²."""
         X = self._check_x(X, c)
         return float(np.mean((self.reconstruct(X) - X) ** 2))
+
+    def score(self, X: np.ndarray, y: np.ndarray | None = None) -> float:
+        """The negative :meth:`mse`: larger is better, as scikit-learn's model selection expects."""
+        return -self.mse(X)
 
     # -- export
 

@@ -63,6 +63,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from sklearn.base import BaseEstimator, TransformerMixin
 
 from synpipe.errors import DataError
 
@@ -134,7 +135,7 @@ def _fix_signs(phi: Array) -> Array:
     return out
 
 
-class MFPCA:
+class MFPCA(TransformerMixin, BaseEstimator):
     """Multivariate functional PCA of curves on a common grid.
 
     Parameters
@@ -182,6 +183,16 @@ class MFPCA:
                  n_components: int | None = None,
                  weights: str | Sequence[float] | NDArray[np.floating[Any]] = "inverse_variance",
                  univariate_threshold: float | None = None) -> None:
+        # stored as given and checked by fit (scikit-learn's contract: get_params / set_params)
+        self.method = method
+        self.variance_threshold = variance_threshold
+        self.n_components = n_components
+        self.weights = weights
+        self.univariate_threshold = univariate_threshold
+
+    def _check_params(self) -> None:
+        method, variance_threshold, n_components = self.method, self.variance_threshold, self.n_components
+        univariate_threshold, weights = self.univariate_threshold, self.weights
         if method not in METHODS:
             raise DataError(f"expected method in {METHODS}, got {method!r}")
         if not 0.0 < float(variance_threshold) <= 1.0:
@@ -200,11 +211,6 @@ class MFPCA:
             if w.ndim != 1 or w.size == 0 or not np.all(np.isfinite(w)) or np.any(w <= 0):
                 raise DataError(f"expected weights to be positive finite numbers, one per joint, "
                                  f"got {np.asarray(weights).tolist()}")
-        self.method = method
-        self.variance_threshold = float(variance_threshold)
-        self.n_components = None if n_components is None else int(n_components)
-        self.weights = weights
-        self.univariate_threshold = None if univariate_threshold is None else float(univariate_threshold)
 
     # ------------------------------------------------------------------ fitting
 
@@ -227,8 +233,9 @@ class MFPCA:
         DataError
             For input of the wrong shape, fewer than 2 recordings, NaN or inf values, a bad grid,
             a joint without variance under ``"inverse_variance"`` weights, no variance at all, or
-            more ``n_components`` than available.
+            more ``n_components`` than available, and for a bad parameter.
         """
+        self._check_params()
         Xa = np.asarray(X, dtype=np.float64)
         if Xa.ndim != 3:
             raise DataError(f"expected curves of shape (n_recordings, n_joints, N), got ndim {Xa.ndim}")
@@ -262,12 +269,12 @@ class MFPCA:
             raise DataError("expected curves that vary across recordings, got zero variance")
         ratio = lam / total
         if self.n_components is not None:
-            if self.n_components > lam.size:
+            if int(self.n_components) > lam.size:
                 raise DataError(f"expected n_components <= {lam.size} available components, "
                                  f"got {self.n_components}")
-            k = self.n_components
+            k = int(self.n_components)
         else:
-            k = _n_for_ratio(ratio, self.variance_threshold)
+            k = _n_for_ratio(ratio, float(self.variance_threshold))
 
         self.t_ = grid
         self._q = q
@@ -284,6 +291,13 @@ class MFPCA:
     def fit_transform(self, X: ArrayLike, t: ArrayLike | None = None) -> Array:
         """``fit(X, t)`` and return the training scores, shape (n_recordings, K)."""
         return self.fit(X, t).scores_
+
+    def score(self, X: ArrayLike, y: object = None) -> float:
+        """The negative mean squared reconstruction error of the curves ``X`` (n, n_joints, N) from
+        the ``n_components_`` kept components: larger is better, as scikit-learn's model
+        selection expects."""
+        Xa = np.asarray(X, dtype=np.float64)
+        return -float(np.mean((self.inverse_transform(self.transform(Xa)) - Xa) ** 2))
 
     def _joint_weights(self, joint_var: Array, p: int) -> Array:
         if isinstance(self.weights, str):
@@ -325,7 +339,7 @@ class MFPCA:
             lam = s**2
             m = int(np.count_nonzero(lam > _rank_tol(lam, A.shape)))
             if self.univariate_threshold is not None and m > 0:
-                m = min(m, _n_for_ratio(lam / lam.sum(), self.univariate_threshold))
+                m = min(m, _n_for_ratio(lam / lam.sum(), float(self.univariate_threshold)))
             phi_j = vt[:m] / sq
             basis.append(phi_j)
             blocks.append(np.sqrt(w[j]) * ((Y[:, j, :] * q) @ phi_j.T))

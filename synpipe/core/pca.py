@@ -18,11 +18,14 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.decomposition import PCA
+from sklearn.utils.validation import check_is_fitted
 
+from synpipe.core.checks import checked_input
 from synpipe.errors import DataError
 
 
@@ -74,6 +77,10 @@ class Moments:
         return level[0]
 
 
+#: ``format`` of the language-neutral JSON export of a fitted PCA model (``model.json``)
+EXPORT_FORMAT = "synpipe-synergies/1"
+
+
 class PosturalSynergies(TransformerMixin, BaseEstimator):
     """PCA postural synergies.
 
@@ -101,11 +108,20 @@ class PosturalSynergies(TransformerMixin, BaseEstimator):
         self.n_components = n_components
         self.standardize = standardize
 
+    def __sklearn_tags__(self) -> Any:
+        tags = super().__sklearn_tags__()
+        tags.input_tags.allow_nan = True  # an unmeasured frame: left out of fit, NaN coefficients
+        return tags
+
     def fit(self, X: np.ndarray, y: object = None) -> PosturalSynergies:
-        """Learn the synergies from postures ``X``, shape (n_samples, n_features)."""
-        X = np.asarray(X, dtype=np.float64)
-        if X.ndim != 2 or X.shape[0] < 2:
-            raise DataError(f"expected at least 2 samples of shape (n, n_features), got {X.shape}")
+        """Learn the synergies from postures ``X``, shape (n_samples, n_features); rows with an
+        unmeasured (NaN) value are left out, as :meth:`fit_moments` leaves them out."""
+        X = checked_input(self, X, reset=True, allow_nan=True)
+        ok = np.isfinite(X).all(axis=1)
+        if not ok.all():
+            X = X[ok]
+        if X.shape[0] < 2:
+            raise DataError(f"expected at least 2 fully measured samples, got {X.shape[0]}")
         self.mean_ = X.mean(axis=0)
         if self.standardize:
             sd = X.std(axis=0)
@@ -115,7 +131,6 @@ class PosturalSynergies(TransformerMixin, BaseEstimator):
         Z = (X - self.mean_) / self.scale_
         pca = PCA(svd_solver="covariance_eigh").fit(Z)
         self._set_basis(pca.components_, pca.explained_variance_, pca.explained_variance_ratio_)
-        self.n_features_in_ = X.shape[1]
         return self
 
     def fit_moments(self, m: Moments) -> PosturalSynergies:
@@ -161,6 +176,28 @@ class PosturalSynergies(TransformerMixin, BaseEstimator):
         m.n_features_in_ = m.mean_.shape[0]
         return m
 
+    @classmethod
+    def from_json(cls, doc: dict[str, Any]) -> PosturalSynergies:
+        """The model of a ``synpipe-synergies/1`` export (``reports/<name>/models/<dataset>.<model>.json``,
+        as ``fit`` writes it): its ``n_synergies`` components, mean and scale."""
+        fmt = doc.get("format") if isinstance(doc, dict) else None
+        if fmt != EXPORT_FORMAT:
+            raise DataError(f"expected a {EXPORT_FORMAT} export, got format {fmt!r}")
+        try:
+            k = int(doc["n_synergies"])
+            comp = np.asarray(doc["components"], dtype=np.float64)[:k]
+            mean = np.asarray(doc["mean"], dtype=np.float64)
+            scale = np.asarray(doc["scale"], dtype=np.float64)
+            var = np.asarray(doc["explained_variance"], dtype=np.float64)[:k]
+            ratio = np.asarray(doc["explained_variance_ratio"], dtype=np.float64)[:k]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise DataError(f"expected a complete {EXPORT_FORMAT} export, got one without {exc}") from None
+        if comp.ndim != 2 or comp.shape[1] != mean.shape[0] or scale.shape != mean.shape:
+            raise DataError(f"expected components of shape (k, {mean.shape[0]}) and a scale per feature, "
+                            f"got {comp.shape} and {scale.shape}")
+        return cls.from_arrays(mean=mean, scale=scale, components=comp, explained_variance=var,
+                               explained_variance_ratio=ratio)
+
     def posture_basis(self, k: int, n_joints: int) -> np.ndarray:
         """The posture part of the first ``k`` synergies in feature units, shape (k, n_joints)."""
         return self.components_[:k, :n_joints] * self.scale_[:n_joints]
@@ -170,16 +207,37 @@ class PosturalSynergies(TransformerMixin, BaseEstimator):
         return self.components_ if k is None else self.components_[:k]
 
     def transform(self, X: np.ndarray, n_components: int | None = None) -> np.ndarray:
-        """Synergy coefficients α = Ê⁺(c − c̄), shape (n_samples, k)."""
+        """Synergy coefficients α = Ê⁺(c − c̄), shape (n_samples, k); NaN for a frame with an
+        unmeasured value."""
+        check_is_fitted(self, "components_")
         E = self._basis(n_components).T  # (n_features, k)
-        Z = (np.asarray(X, dtype=np.float64) - self.mean_) / self.scale_
+        Z = (checked_input(self, X, reset=False, allow_nan=True) - self.mean_) / self.scale_
         return Z @ np.linalg.pinv(E).T
 
     def inverse_transform(self, A: np.ndarray) -> np.ndarray:
-        """Postures ĉ = c̄ + Êα from coefficients, shape (n_samples, n_features)."""
-        A = np.asarray(A, dtype=np.float64)
+        """Postures ĉ = c̄ + Êα from coefficients (one column per synergy, at most
+        ``components_``' rows), shape (n_samples, n_features)."""
+        check_is_fitted(self, "components_")
+        try:
+            A = np.asarray(A, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise DataError(f"expected coefficients as a numeric array, got {type(A).__name__}") from None
+        if A.ndim != 2 or A.shape[1] > self.components_.shape[0]:
+            raise DataError(f"expected coefficients of shape (n, k <= {self.components_.shape[0]}), "
+                            f"got {A.shape}")
         E = self.components_[: A.shape[1]].T
         return (A @ E.T) * self.scale_ + self.mean_
+
+    def score(self, X: np.ndarray, y: object = None) -> float:
+        """The negative mean squared reconstruction error of ``X`` from ``n_components`` synergies
+        (all when None), over its fully measured frames: larger is better, as scikit-learn's
+        model selection (``GridSearchCV``, ``cross_val_score``) expects."""
+        X = checked_input(self, X, reset=False, allow_nan=True)
+        X = X[np.isfinite(X).all(axis=1)]
+        if X.shape[0] == 0:
+            raise DataError("expected at least one fully measured sample to score, got none")
+        k = self.components_.shape[0] if self.n_components is None else int(self.n_components)
+        return -float(np.mean((self.reconstruct(X, k) - X) ** 2))
 
     def reconstruct(self, X: np.ndarray, n_components: int) -> np.ndarray:
         """Projection of ``X`` onto the first ``n_components`` synergies."""

@@ -78,7 +78,7 @@ from sklearn.cluster import KMeans
 from sklearn.utils.validation import check_is_fitted
 from torch import nn
 
-from synpipe.core.checks import check_matrix
+from synpipe.core.checks import check_matrix, checked_input
 from synpipe.errors import DataError
 
 STATE_FORMAT = "synpipe.synergy_ae/1"
@@ -417,7 +417,22 @@ class SynergyAE(TransformerMixin, BaseEstimator):
 
     def _check_x(self, X: Any) -> np.ndarray:
         check_is_fitted(self, "network_")
-        return check_matrix(X, "X", "feature", width=self.n_features_in_)
+        return checked_input(self, X, reset=False)
+
+    def _fit_conditions(self, y: Any, rows: int) -> np.ndarray | None:
+        """The conditions ``fit`` trains on: ``y`` for :class:`SynergyCVAE` (a vector is one
+        condition column); ignored otherwise, as a transformer ignores the targets a
+        scikit-learn pipeline passes every step."""
+        if not self._conditional:
+            return None
+        if y is not None:
+            try:
+                y = np.asarray(y, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise DataError(f"expected conditions as a numeric array, got {type(y).__name__}") from None
+            if y.ndim == 1:
+                y = y[:, None]
+        return self._check_c(y, rows, fitting=True)
 
     # -- torch plumbing
 
@@ -442,22 +457,19 @@ class SynergyAE(TransformerMixin, BaseEstimator):
 
     # -- fitting
 
-    def fit(self, X: np.ndarray, c: np.ndarray | None = None) -> SynergyAE:
+    def fit(self, X: np.ndarray, y: np.ndarray | None = None) -> SynergyAE:
         """Train on postures ``X``, shape (n_samples, n_features) (both steps; module docstring).
 
-        ``c`` is the condition matrix, shape (n_samples, n_conditions), for
-        :class:`SynergyCVAE` only.
+        ``y`` is the condition matrix, shape (n_samples, n_conditions), for
+        :class:`SynergyCVAE`; the other kinds ignore it.
         """
         self._check_params()
-        X = check_matrix(X, "X", "feature")
-        if X.shape[0] < 2:
-            raise DataError(f"expected at least 2 samples in X, got {X.shape[0]}")
-        C = self._check_c(c, X.shape[0], fitting=True)
+        X = checked_input(self, X, reset=True)
+        C = self._fit_conditions(y, X.shape[0])
         dev = self._resolve_device()
         dt = _DTYPES[self.dtype]
         self.__dict__.pop("_tensor_cache", None)
 
-        self.n_features_in_ = X.shape[1]
         self.n_conditions_in_ = 0 if C is None else C.shape[1]
         self.device_ = str(dev)
         self.mean_, self.scale_ = self._moments(X)
@@ -488,6 +500,7 @@ class SynergyAE(TransformerMixin, BaseEstimator):
             codes.cpu().double().numpy(), sq.cpu().double().numpy(), int(self.rbf_units),
             float(self.rbf_floor), float(self.rbf_scale), int(self.seed))
         self.rbf_centers_, self.rbf_bandwidths_, self.rbf_weights_ = centers, lambdas, weights
+        self._tensors()  # built now: transform leaves the estimator as it is
         return self
 
     def _moments(self, A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -554,9 +567,11 @@ class SynergyAE(TransformerMixin, BaseEstimator):
             torch.set_num_threads(was_threads)
         return history
 
-    def fit_transform(self, X: np.ndarray, c: np.ndarray | None = None) -> np.ndarray:
-        """``fit(X, c).transform(X, c)``."""
-        return self.fit(X, c).transform(X, c)
+    def fit_transform(self, X: np.ndarray, y: np.ndarray | None = None) -> np.ndarray:
+        """``fit(X, y).transform(X)`` (with the conditions ``y`` for :class:`SynergyCVAE`)."""
+        self.fit(X, y)
+        Xc = self._check_x(X)
+        return self.transform(Xc, self._fit_conditions(y, Xc.shape[0]))
 
     # -- mapping
 
@@ -644,6 +659,12 @@ class SynergyAE(TransformerMixin, BaseEstimator):
         """Mean squared reconstruction error over all samples and features, data units²."""
         X = self._check_x(X)
         return float(np.mean((self.reconstruct(X, c) - X) ** 2))
+
+    def score(self, X: np.ndarray, y: np.ndarray | None = None) -> float:
+        """The negative :meth:`mse` (``y``: the conditions of :class:`SynergyCVAE`): larger is
+        better, as scikit-learn's model selection (``GridSearchCV``) expects."""
+        Xc = self._check_x(X)
+        return -self.mse(Xc, self._fit_conditions(y, Xc.shape[0]))
 
     # -- export
 

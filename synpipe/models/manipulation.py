@@ -87,10 +87,10 @@ def fit(ctx: StageContext, mc: dict[str, Any]) -> None:
     doc = model.to_json()
     k = n_grasp + mc["n_manipulation"]
     save_model(ctx.out / "model.npz", "manipulation", model_json=json.dumps(doc), n_synergies=k,
-             n_grasp=n_grasp, n_joints=len(joints), joint_names=np.array(joints),
-             curves_json=json.dumps({key: np.asarray(v).tolist() for key, v in curves.items()}),
-             n_train_recordings=len(recs), n_grasps=C.shape[0], n_manipulations=M.shape[0],
-             units=recs[0].units.value)
+               n_grasp=n_grasp, n_joints=len(joints), joint_names=np.array(joints),
+               curves_json=json.dumps({key: np.asarray(v).tolist() for key, v in curves.items()}),
+               n_train_recordings=len(recs), n_grasps=C.shape[0], n_manipulations=M.shape[0],
+               units=recs[0].units.value)
     write_json(ctx.out / "model.json", {
         "format": "synpipe-manipulation-synergies/1", "dataset": ds, "model": model_name,
         "kind": "manipulation", "features": "grasp_manipulation", "joint_names": joints,

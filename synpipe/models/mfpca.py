@@ -59,8 +59,8 @@ def fit(ctx: StageContext, mc: dict[str, Any]) -> None:
         else min(int(mc["n_synergies"]), ratio.shape[0])
     doc = model.to_json()
     save_model(ctx.out / "model.npz", "mfpca", mfpca_json=json.dumps(doc), n_synergies=k,
-             n_joints=len(joints), features="aligned_motion", joint_names=np.array(joints),
-             n_train_recordings=len(train_ids), units="rad")
+               n_joints=len(joints), features="aligned_motion", joint_names=np.array(joints),
+               n_train_recordings=len(train_ids), units="rad")
     write_json(ctx.out / "model.json", {
         "format": "synpipe-mfpca/1", "dataset": ds, "model": model_name, "kind": "mfpca",
         "features": "aligned_motion", "joint_names": joints, "units": "rad", "n_synergies": k,

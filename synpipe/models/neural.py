@@ -148,9 +148,9 @@ def fit(ctx: StageContext, mc: dict[str, Any]) -> None:
     torch.save(model.to_state(), buf)
     joints = list(recs[0].joint_names)
     save_model(ctx.out / "model.npz", mc["kind"], torch_state=np.frombuffer(buf.getvalue(), np.uint8),
-             n_synergies=k, n_joints=len(joints), features=features, units=recs[0].units.value,
-             n_train_recordings=len(recs), categories=np.array(categories),
-             history=json.dumps({key: [float(v) for v in vals] for key, vals in model.history_.items()}))
+               n_synergies=k, n_joints=len(joints), features=features, units=recs[0].units.value,
+               n_train_recordings=len(recs), categories=np.array(categories),
+               history=json.dumps({key: [float(v) for v in vals] for key, vals in model.history_.items()}))
     write_json(ctx.out / "model.json", {
         "format": "synpipe-neural-synergies/1", "dataset": ds, "model": model_name, "kind": mc["kind"],
         "features": features, "joint_names": joints, "units": recs[0].units.value, "n_synergies": k,

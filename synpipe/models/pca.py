@@ -25,6 +25,7 @@ from synpipe.core.features import (
 from synpipe.core.generate import clip_to_limits, piecewise_linear
 from synpipe.core.metrics import metric_names
 from synpipe.core.pca import (
+    EXPORT_FORMAT,
     CurveSums,
     Moments,
     PosturalSynergies,
@@ -98,16 +99,16 @@ def fit(ctx: StageContext, mc: dict[str, Any]) -> None:
     lo_conf, hi_conf = synergy_extremes(model.mean_[:nj], post, ranges)
     names = feature_names(joints, features)
     save_model(ctx.out / "model.npz", "pca", mean=model.mean_, scale=model.scale_,
-             components=model.components_, explained_variance=model.explained_variance_,
-             explained_variance_ratio=model.explained_variance_ratio_, n_synergies=k,
-             n_joints=nj, features=features, feature_names=np.array(names),
-             synergy_ranges=ranges, limits_lo=lo, limits_hi=hi,
-             n_train_frames=n_frames, n_train_recordings=len(train_ids), units=units)
+               components=model.components_, explained_variance=model.explained_variance_,
+               explained_variance_ratio=model.explained_variance_ratio_, n_synergies=k,
+               n_joints=nj, features=features, feature_names=np.array(names),
+               synergy_ranges=ranges, limits_lo=lo, limits_hi=hi,
+               n_train_frames=n_frames, n_train_recordings=len(train_ids), units=units)
     minmax = [{"synergy": i + 1, "alpha_min": float(a), "alpha_max": float(b),
                "min_configuration": lo_conf[i].tolist(), "max_configuration": hi_conf[i].tolist()}
               for i, (a, b) in enumerate(ranges)]  # non-finite values are written as null
     write_json(ctx.out / "model.json", {
-        "format": "synpipe-synergies/1",
+        "format": EXPORT_FORMAT,
         "dataset": ctx.vars["dataset"],
         "model": ctx.vars["model"],
         "kind": "pca",

@@ -241,11 +241,11 @@ def fit(ctx: StageContext, mc: dict[str, Any]) -> None:
             ctx.note(f"{gtype}: a single training demonstration; its primitive cannot be sampled")
     ratio = pca.explained_variance_ratio_
     save_model(ctx.out / "model.npz", "vmp", mean=pca.mean_, scale=pca.scale_,
-             components=pca.components_, explained_variance=pca.explained_variance_,
-             explained_variance_ratio=ratio, n_synergies=k, n_joints=len(joints), features="posture",
-             feature_names=np.array(joints), joint_names=np.array(joints), units=units,
-             limits_lo=lo, limits_hi=hi, n_train_frames=X.shape[0], n_train_recordings=len(recs),
-             n_kernels=int(mc["n_kernels"]), primitives_json=json.dumps(primitives, sort_keys=True))
+               components=pca.components_, explained_variance=pca.explained_variance_,
+               explained_variance_ratio=ratio, n_synergies=k, n_joints=len(joints), features="posture",
+               feature_names=np.array(joints), joint_names=np.array(joints), units=units,
+               limits_lo=lo, limits_hi=hi, n_train_frames=X.shape[0], n_train_recordings=len(recs),
+               n_kernels=int(mc["n_kernels"]), primitives_json=json.dumps(primitives, sort_keys=True))
     write_json(ctx.out / "model.json", {
         "format": EXPORT_FORMAT, "dataset": ds, "model": model_name, "kind": "vmp", "features": "posture",
         "joint_names": joints, "units": units, "n_synergies": k,

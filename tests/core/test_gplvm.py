@@ -205,10 +205,10 @@ def test_pca_scores_are_unit_variance_and_sign_fixed() -> None:
 
 
 @pytest.mark.parametrize(("bad", "match"), [
-    (np.zeros((5, 4)), r"expected X with 6 feature columns, got 4"),
-    (np.full((2, 6), np.nan), r"expected finite values in X, got nan at row 0, column 0"),
-    (np.zeros(6), r"expected X as a 2-D array with feature columns, got shape \(6,\)"),
-    ("abc", r"expected X as a numeric array, got str"),
+    (np.zeros((5, 4)), r"X has 4 features, but SynergyGPLVM is expecting 6 features as input"),
+    (np.full((2, 6), np.nan), r"expected finite values in X \(no NaN or inf\), got nan at row 0, column 0"),
+    (np.zeros(6), r"expected X as a 2-D array \(n_samples, n_features\), got shape \(6,\)"),
+    ("abc", r"expected X as a numeric array, got <U3 values"),
 ])
 def test_bad_x_raises(gplvm: SynergyGPLVM, bad: object, match: str) -> None:
     with pytest.raises(DataError, match=match):
@@ -236,9 +236,10 @@ def test_bad_z_and_condition_raise(gplvm: SynergyGPLVM, data: tuple[np.ndarray, 
     ({"max_points": 1}, None, r"expected max_points an integer >= 2 or None, got 1"),
     ({"lr": -1.0}, None, r"expected lr a positive number, got -1.0"),
     ({"dtype": "float16"}, None, r"expected dtype one of \['float32', 'float64'\], got 'float16'"),
-    ({"n_latent": 7}, None, r"expected n_latent at most the 6 feature columns of X, got 7"),
-    ({}, np.zeros((1, 6)), r"expected at least 2 frames in X, got 1"),
-    ({}, np.array([[0.0, np.nan]]), r"expected finite values in X, got nan at row 0, column 1"),
+    ({"n_latent": 7}, None, r"expected n_latent at most n_features = 6, got 7"),
+    ({}, np.zeros((1, 6)), r"expected at least 2 samples to fit SynergyGPLVM, got n_samples = 1"),
+    ({}, np.array([[0.0, np.nan]]),
+        r"expected finite values in X \(no NaN or inf\), got nan at row 0, column 1"),
 ])
 def test_bad_fit_inputs_raise(params: dict[str, Any], X: np.ndarray | None, match: str,
                               data: tuple[np.ndarray, np.ndarray]) -> None:

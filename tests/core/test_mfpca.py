@@ -347,8 +347,10 @@ def test_zero_variance_with_unit_weights() -> None:
     ({"n_components": 0}, r"expected n_components >= 1 or None, got 0"),
 ])
 def test_bad_parameters(kwargs: dict, match: str) -> None:
+    m = MFPCA(**kwargs)  # stored as given (get_params / set_params), checked by fit
+    assert m.get_params()[next(iter(kwargs))] is next(iter(kwargs.values()))
     with pytest.raises(DataError, match=match):
-        MFPCA(**kwargs)
+        m.fit(np.random.default_rng(0).standard_normal((5, 3, 10)))
 
 
 def test_bad_use_after_fit(noisy) -> None:

@@ -84,7 +84,8 @@ def test_error_percent() -> None:
 
 
 def test_too_few_samples() -> None:
-    with pytest.raises(DataError, match="expected at least 2 samples"):
+    with pytest.raises(DataError, match=r"^expected at least 2 samples to fit PosturalSynergies, "
+                                        r"got n_samples = 1$"):
         PosturalSynergies().fit(np.zeros((1, 3)))
 
 

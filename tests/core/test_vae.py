@@ -260,22 +260,25 @@ def test_bad_inputs_raise_one_line_stage_errors(vae: SynergyVAE,
                                                 cvae: tuple[SynergyCVAE, np.ndarray, np.ndarray],
                                                 data: tuple[np.ndarray, np.ndarray]) -> None:
     X = data[0]
-    with pytest.raises(DataError, match=r"^expected X with 14 feature columns, got 13$"):
+    with pytest.raises(DataError, match=r"^X has 13 features, but SynergyVAE is expecting 14 "
+                                        r"features as input$"):
         vae.transform(X[:, :13])
     with pytest.raises(DataError, match=r"^expected Z with 2 latent columns, got 3$"):
         vae.inverse_transform(np.zeros((4, 3)))
     with pytest.raises(DataError,
-                       match=r"^expected X as a 2-D array with feature columns, got shape \(14,\)$"):
+                       match=r"^expected X as a 2-D array \(n_samples, n_features\), got shape "
+                             r"\(14,\); Reshape"):
         vae.transform(X[0])
     bad = X.copy()
     bad[5, 3] = np.nan
-    with pytest.raises(DataError, match=r"^expected finite values in X, got nan at row 5, column 3$"):
+    with pytest.raises(DataError, match=r"^expected finite values in X \(no NaN or inf\), got nan "
+                                        r"at row 5, column 3$"):
         SynergyVAE(**TINY).fit(bad)
-    with pytest.raises(DataError, match=r"^expected at least 2 samples in X, got 1$"):
+    with pytest.raises(DataError, match=r"^expected at least 2 samples to fit SynergyAE, got n_samples = 1$"):
         SynergyAE(**TINY).fit(X[:1])
     with pytest.raises(DataError, match=r"^expected no condition for SynergyVAE \(use SynergyCVAE\), "
                                          r"got c of shape \(400, 4\)$"):
-        SynergyVAE(**TINY).fit(X, np.zeros((400, 4)))
+        vae.transform(X, np.zeros((400, 4)))  # fit ignores y, as a scikit-learn transformer does
     m, Xc, C = cvae
     with pytest.raises(DataError, match=r"^expected c with 4 condition columns, got 3$"):
         m.transform(Xc, C[:, :3])

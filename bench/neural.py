@@ -304,7 +304,7 @@ def bench_smoothness(model: SynergyVAE, Z: np.ndarray, repeats: int,
         "ours": {"mean_decoder": "mean_decoder(model.decoder_torch, dtype=float64), the documented "
                                  "torch path",
                  "inverse_transform": "model.inverse_transform, the evaluate stage's decode "
-                                      "(synpipe/stages/_smoothness.py)"},
+                                      "(synpipe/models/_smoothness.py)"},
         "peers": {"decoder_torch": "model.decoder_torch on prepared float64 tensors, no_grad (mean "
                                    "and RBF std)",
                   "bare_mean_network": "dec_mean(decoder(z)) * scale + mean on prepared tensors, no_grad"},

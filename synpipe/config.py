@@ -396,6 +396,10 @@ def _model_error(err: Any) -> tuple[list[Any], str | None]:
             break
     if err["type"] == "union_tag_invalid":
         tag = str(err.get("ctx", {}).get("tag", ""))
+        from synpipe.models import BROKEN
+
+        if tag in BROKEN:
+            return loc + ["kind"], f"kind {tag!r}: its plugin did not load ({BROKEN[tag]})"
         close = difflib.get_close_matches(tag, list(KINDS), n=1)
         return loc + ["kind"], (f"expected one of {', '.join(KINDS)}, got {tag!r}"
                                 + (f" (did you mean {close[0]!r}?)" if close else ""))

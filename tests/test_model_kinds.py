@@ -84,6 +84,8 @@ def test_the_plan_gives_each_model_instance_its_kind_adapter() -> None:
     assert plan["fit:d/p"].code_modules == ("synpipe.models.pca",)
     assert plan["evaluate:d/v"].code_modules == ("synpipe.models.neural",)
     assert plan["derive:d"].code_modules == ()
+    # the report draws every kind's figures: its key covers the adapters of the kinds there are
+    assert plan["report"].code_modules == ("synpipe.models.neural", "synpipe.models.pca")
 
 
 def test_every_registered_kind_has_an_adapter_with_what_it_declares() -> None:
@@ -119,12 +121,13 @@ def test_no_stage_imports_another_stage() -> None:
         assert not others, f"{p.name} imports {others}"
 
 
-@pytest.mark.parametrize("stage", MODEL_STAGES)
+@pytest.mark.parametrize("stage", [*MODEL_STAGES, "report"])
 def test_the_model_stages_hold_no_kind_switch(stage: str) -> None:
     tree = ast.parse((STAGES / f"{stage}.py").read_text())
     strings = {n.value for n in ast.walk(tree) if isinstance(n, ast.Constant) and isinstance(n.value, str)}
     assert not strings & set(KINDS), f"{stage}.py names kinds {strings & set(KINDS)}"
-    assert not any(m.startswith("synpipe.models.") for m in _imports(STAGES / f"{stage}.py"))
+    adapters = {spec.module for spec in KINDS.values()}
+    assert not _imports(STAGES / f"{stage}.py") & adapters  # looked up by kind, never imported
 
 
 def test_a_fit_key_covers_the_model_section_but_what_only_other_stages_read() -> None:
@@ -248,3 +251,40 @@ def test_a_toy_kind_is_two_files_and_a_registry_line(tmp_path: Path, small_demo_
         unregister("toy")
         for m in [m for m in sys.modules if m.startswith("toykind")]:
             del sys.modules[m]
+
+
+def test_kinds_from_installed_packages_load_by_entry_point(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A package's kind registers itself through the synpipe.model_kinds entry point (so Dask
+    workers see it too); one that fails to load is named, with why, where a config uses it."""
+    import importlib.metadata
+
+    import synpipe.models as registry
+    from synpipe.config import load_config
+    from synpipe.errors import ConfigError
+    from synpipe.models.configs import PCAConfig
+
+    good = registry.KindSpec("pca2", "synpipe.models.pca", PCAConfig)
+
+    class EP:
+        def __init__(self, name: str, value: object) -> None:
+            self.name, self.value, self._v = name, f"plugin:{name}", value
+
+        def load(self) -> object:
+            if isinstance(self._v, Exception):
+                raise self._v
+            return self._v
+
+    eps = [EP("pca2", good), EP("broken", ImportError("no module named plugin"))]
+    monkeypatch.setattr(importlib.metadata, "entry_points", lambda group: eps if group == registry.ENTRY_POINTS
+                        else [])
+    try:
+        registry._load_entry_points()
+        assert registry.KINDS["pca2"] is good
+        assert "no module named plugin" in registry.BROKEN["broken"]
+        with pytest.raises(ConfigError, match=r"kind 'broken': its plugin did not load \(entry point "
+                                              r"plugin:broken: ImportError: no module named plugin\)"):
+            load_config(data={"name": "k", "datasets": {"d": {"raw": "raw", "models": {
+                "m": {"kind": "broken"}}}}})
+    finally:
+        registry.unregister("pca2")
+        registry.BROKEN.pop("broken", None)

@@ -170,13 +170,31 @@ def expand(specs: list[StageSpec], cfg: PipelineConfig) -> list[Instance]:
 
 def _plugin_modules(spec: StageSpec, data: dict[str, Any], vars: dict[str, str]) -> tuple[str, ...]:
     """The modules a ``plugin: "registry:key"`` stage runs for this instance (its model kind's
-    adapter): ``registry.code_modules(value of key)``."""
+    adapter): ``registry.code_modules(value of key)``; a key with ``*`` takes every value there
+    (the report: the adapters of every model's kind)."""
     if spec.plugin is None:
         return ()
     import importlib
 
     registry, _, key = spec.plugin.partition(":")
-    return tuple(importlib.import_module(registry).code_modules(str(lookup(data, key.format(**vars)))))
+    code_modules = importlib.import_module(registry).code_modules
+    values = _values_at(data, key.format(**vars).split("."))
+    return tuple(sorted({m for v in values for m in code_modules(str(v))}))
+
+
+def _values_at(node: Any, parts: list[str]) -> list[Any]:
+    """The values at a dotted key whose ``*`` parts stand for every key at that level (the kinds of
+    every model: ``datasets.*.models.*.kind``)."""
+    if not parts:
+        return [node]
+    if not isinstance(node, dict):
+        return []
+    head, rest = parts[0], parts[1:]
+    if head == "*":
+        return [v for k in sorted(node) for v in _values_at(node[k], rest)]
+    if head not in node:
+        raise ConfigError(f"stage parameter {'.'.join(parts)!r} is not a config key")
+    return _values_at(node[head], rest)
 
 
 def _upstream_first(instances: list[Instance]) -> list[Instance]:

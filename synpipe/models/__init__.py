@@ -19,6 +19,15 @@ An adapter module provides, as plain functions of a :class:`~synpipe.engine.cont
   reconstructions at every latent dimension, and the epochs each was trained for (None: no
   training).
 
+and, for the report stage, optionally:
+
+- ``export(folder, m, model_npz)``: files beside the model's JSON export (a neural model's ``.pt``);
+- ``report(rc, dataset, models)``: figures and tables of the dataset's models of this adapter
+  (:class:`synpipe.models._report.ReportContext`);
+- ``report_generated(rc, summary, ex)``: figures of the generated motions; returns None where
+  there is no common motion figure, else what its caption, labels and x label say (``{}``: the
+  defaults).
+
 Which inputs a kind needs beyond the recordings (the aligned tensor for MFPCA) are the stage's
 optional inputs (``stages/pipeline.yaml``); the adapter says so with a clear error when absent.
 """
@@ -95,6 +104,8 @@ def unregister(name: str) -> None:
 def kind_spec(name: str) -> KindSpec:
     """The registered kind ``name``; a ConfigError naming the closest one otherwise."""
     spec = KINDS.get(name)
+    if spec is None and name in BROKEN:
+        raise ConfigError(f"model kind {name!r}: its plugin did not load ({BROKEN[name]})")
     if spec is None:
         close = difflib.get_close_matches(name, list(KINDS), n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
@@ -127,3 +138,28 @@ for _kind, _what in (("ae", "autoencoder synergy space (seed 000)"),
                      ("gplvm", "Bayesian GP-LVM baseline (seed 001)")):
     register(KindSpec(_kind, "synpipe.models.neural", GPLVMConfig if _kind == "gplvm" else NeuralConfig,
                       generates=True, sweeps=_kind in ("ae", "vae"), description=_what))
+
+
+#: entry point group a package outside synpipe registers its kinds under:
+#: ``[project.entry-points."synpipe.model_kinds"] mykind = "mypackage.adapter:SPEC"`` (a KindSpec)
+ENTRY_POINTS = "synpipe.model_kinds"
+#: kinds whose entry point failed to load: name -> why (said when a config names them)
+BROKEN: dict[str, str] = {}
+
+
+def _load_entry_points() -> None:
+    """Register the kinds installed packages declare: every process that imports the registry (a
+    Dask worker too) sees the same kinds, unlike a ``register`` call at run time."""
+    from importlib.metadata import entry_points
+
+    for ep in entry_points(group=ENTRY_POINTS):
+        try:
+            spec = ep.load()
+            if not isinstance(spec, KindSpec):
+                raise TypeError(f"expected a KindSpec, got {type(spec).__name__}")
+            register(spec)
+        except Exception as exc:  # noqa: BLE001 - a broken plugin must not break synpipe itself
+            BROKEN[ep.name] = f"entry point {ep.value}: {type(exc).__name__}: {exc}"
+
+
+_load_entry_points()

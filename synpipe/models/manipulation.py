@@ -29,6 +29,7 @@ from synpipe.io.model_store import save_model
 from synpipe.io.store import create_h5, read_recordings
 from synpipe.models._generated import Generated, generated_recording
 from synpipe.models._metrics import metrics_frame
+from synpipe.models._report import ReportContext
 from synpipe.recording import Recording
 from synpipe.stages._common import read_json, write_json
 
@@ -193,3 +194,14 @@ def generate(ctx: StageContext, z: Any, recs: list[Recording], gc: dict[str, Any
         out.append(Generated(generated_recording(r, f"{r.id}_generated", x, dur, "manipulation_path"), M,
                              int(clipped.sum())))
     return out
+
+
+def report(rc: ReportContext, dataset: str, models: list[dict[str, Any]]) -> None:
+    """The report's figure of each manipulation model: square error against the number of synergies
+    (seed 003, Figs. 3 and 4)."""
+    from synpipe.report.figures import manipulation_figure
+
+    for m in models:
+        rel, path = rc.figure(f"{dataset}_{m['model']}_curves.png")
+        manipulation_figure(rc.metrics, dataset, m["model"], path, rc.colors, rc.dpi)
+        rc.add(f"{m['model']}: square error against the number of synergies (seed 003, Figs. 3 and 4)", rel)

@@ -23,6 +23,7 @@ from synpipe.io.model_store import save_model
 from synpipe.io.store import create_h5
 from synpipe.models._generated import Generated, generated_recording
 from synpipe.models._metrics import metrics_frame
+from synpipe.models._report import ReportContext
 from synpipe.recording import Recording
 from synpipe.stages._common import check_memory, read_json, write_json
 
@@ -172,3 +173,17 @@ def generate(ctx: StageContext, z: Any, recs: list[Recording], gc: dict[str, Any
                 g = generated_recording(template, f"score{c + 1}_{name}2sd", x, dur, "mfpca_new")
                 out.append(Generated(g, None, int(clipped.sum())))
     return out
+
+
+def report(rc: ReportContext, dataset: str, models: list[dict[str, Any]]) -> None:
+    """The report's figure of each MFPCA model: mean functions, the first functional principal
+    components and the motion at ±2 SD of each score (seed 004, Fig. 6)."""
+    from synpipe.report.figures import mfpca_figure, shown_note
+
+    for m in models:
+        rel, path = rc.figure(f"{dataset}_{m['model']}_components.png")
+        shown = mfpca_figure(m, path, rc.colors, rc.dpi)
+        rc.add(f"{m['model']}: mean functions and the first functional principal components, and the "
+               "motion at ±2 SD of each score (seed 004, Fig. 6)"
+               + shown_note(shown, list(m["joint_names"]), "joints",
+                            "with the most variance in these components"), rel)

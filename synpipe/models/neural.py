@@ -15,6 +15,7 @@ from __future__ import annotations
 import io
 import json
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -33,6 +34,7 @@ from synpipe.io.model_store import save_model
 from synpipe.io.store import create_h5, frame_counts, read_recordings
 from synpipe.joints import CYBERGLOVE_SENSORS
 from synpipe.models._metrics import metrics_frame
+from synpipe.models._report import ReportContext
 from synpipe.models._smoothness import (
     decoded_grid,
     final_postures,
@@ -278,3 +280,60 @@ def sweep(mc: dict[str, Any], Xtr: np.ndarray, Xval: np.ndarray,
     epochs = mc["sweep"]["epochs"] or mc["epochs"]
     return [CLASSES[mc["kind"]](n_latent=d, hidden=tuple(mc["hidden"]), epochs=epochs,
                                 seed=mc["seed"]).fit(Xtr).reconstruct(Xval) for d in dims], epochs
+
+def export(folder: Path, m: dict[str, Any], model_npz: Path) -> None:
+    """The report's ``models/<dataset>.<model>.pt`` beside the JSON: the torch state, which
+    :func:`synpipe.io.torch_models.load_torch_model` reloads."""
+    from synpipe.io.model_store import load_model
+
+    (folder / f"{m['dataset']}.{m['model']}.pt").write_bytes(
+        np.asarray(load_model(model_npz)["torch_state"]).tobytes())
+
+
+def report(rc: ReportContext, dataset: str, models: list[dict[str, Any]]) -> None:
+    """The training losses per epoch of the dataset's AE / VAE / CVAE models, in one figure."""
+    from synpipe.io.model_store import load_model
+    from synpipe.report.latent_figures import loss_curves_figure
+
+    histories = {m["model"]: json.loads(str(load_model(rc.arrays[f"fit:{dataset}/{m['model']}"])["history"]))
+                 for m in models if m["kind"] in CLASSES}
+    if histories:
+        rel, path = rc.figure(f"{dataset}_training.png")
+        loss_curves_figure(histories, path, rc.colors, rc.dpi)
+        rc.add("Training losses per epoch (first step; total = α·KLD + NLL + L1, α = 0 for the first half); "
+               "each axis spans the epochs after the first 5 %, whose losses are orders of magnitude larger",
+               rel)
+
+
+def report_generated(rc: ReportContext, summary: dict[str, Any], ex: dict[str, Any]) -> dict[str, Any] | None:
+    """``latent_paths``: the latent map with the paths and the σ-band motions (no common figure);
+    ``cvae_postures``: the common figure, of generated postures against the final posture."""
+    if summary["kind"] == "latent_paths":
+        _motion_figures(rc, summary, ex)
+        return None
+    return {"caption": f"{summary['dataset']}/{summary['model']}: postures the CVAE generates for the grasp "
+                       f"type and size of test grasp {ex['id']} (dashed, one per sample on the x axis) "
+                       "against its final posture",
+            "labels": ("final posture", "generated"), "xlabel": "sample (index)"}
+
+
+def _motion_figures(rc: ReportContext, summary: dict[str, Any], ex: dict[str, Any]) -> None:
+    """The latent map with the paths (seed 000, Figs. 5-6) and the σ-band trajectories (Fig. 3)."""
+    from synpipe.report.figures import shown_note
+    from synpipe.report.latent_figures import latent_map_figure, sigma_band_figure
+
+    dataset, model = summary["dataset"], summary["model"]
+    f = f"figures/{dataset}_{model}_latent_map.png"
+    latent_map_figure(ex, rc.out / f, f"{dataset}/{model}: log volume of the Riemannian metric", rc.colors,
+                      rc.dpi)
+    rc.figs.append((f"{dataset}/{model}: log √det M(z) over the first two latent axes, the test trajectories "
+                 f"(white), and the Euclidean and Riemannian paths between the key configurations of "
+                 f"{ex['id']} (seed 000, Figs. 5-6)", f))
+    f = f"figures/{dataset}_{model}_motions.png"
+    cap = (f"{dataset}/{model}: test recording {ex['id']} ({ex['task']}), its reconstruction with ±2σ of "
+           "the decoder, and the Euclidean and Riemannian motions between its key configurations "
+           "(seed 000, Fig. 3)")
+    shown = sigma_band_figure(ex, rc.out / f, f"{dataset}/{model}: test recording {ex['id']} ({ex['task']})",
+                              rc.colors, rc.dpi)
+    rc.figs.append((cap + shown_note(shown, [str(n) for n in ex["joint_names"]], "joints",
+                                  "that move most in the demonstration"), f))

@@ -39,6 +39,7 @@ from synpipe.io.model_store import save_model
 from synpipe.io.store import create_h5, iter_recordings, read_recordings
 from synpipe.models._generated import Generated, generated_recording
 from synpipe.models._metrics import metrics_frame
+from synpipe.models._report import ReportContext
 from synpipe.models._smoothness import (
     decoded_grid,
     final_postures,
@@ -145,7 +146,7 @@ def recording_moments(item: tuple[Path, str, str]) -> Moments:
     return Moments.of(frames_from_recording(rec, features))
 
 
-def model_from_npz(z: np.lib.npyio.NpzFile) -> PosturalSynergies:
+def model_from_npz(z: Any) -> PosturalSynergies:
     return PosturalSynergies.from_arrays(
         mean=z["mean"], scale=z["scale"], components=z["components"],
         explained_variance=z["explained_variance"],
@@ -292,3 +293,20 @@ def sweep(mc: dict[str, Any], Xtr: np.ndarray, Xval: np.ndarray,
     the first d components of a PCA are the d-dimensional PCA), and no training epochs."""
     pca = PosturalSynergies(standardize=mc["standardize"]).fit(Xtr)
     return [pca.reconstruct(Xval, d) for d in dims], None
+
+
+def report(rc: ReportContext, dataset: str, models: list[dict[str, Any]]) -> None:
+    """The report's figures of the dataset's first posture PCA model: a test recording recorded and
+    reconstructed, and the first synergies as joint-angle changes."""
+    from synpipe.report.figures import shown_note, synergy_bars_figure, trajectory_figure
+
+    for m in [m for m in models if m["features"] == "posture"][:1]:
+        ex = rc.example(f"{dataset}/{m['model']}")
+        rel, path = rc.figure(f"{dataset}_trajectories.png")
+        cap = (f"Test recording {ex['id']}: recorded and reconstructed from {int(ex['n_synergies'])} "
+               f"synergies ({m['model']})")
+        shown = trajectory_figure(ex, path, cap, rc.colors, rc.dpi)
+        rc.add(cap + shown_note(shown, [str(n) for n in ex["joint_names"]]), rel)
+        rel, path = rc.figure(f"{dataset}_synergies.png")
+        synergy_bars_figure(m, path, rc.colors, rc.dpi)
+        rc.add("The first synergies as joint-angle changes", rel)

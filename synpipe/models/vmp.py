@@ -93,6 +93,7 @@ from synpipe.errors import StageError
 from synpipe.io.model_store import save_model
 from synpipe.io.store import read_recordings, write_recordings
 from synpipe.models._metrics import metrics_frame
+from synpipe.models._report import ReportContext
 from synpipe.recording import Recording, Units, group_of
 from synpipe.stages._common import read_json, read_limits, write_json
 
@@ -783,3 +784,57 @@ def write_trajectory(path: Path, rec: Recording) -> str:
         Path(tmp).unlink(missing_ok=True)
         raise
     return "synpipe store (h5)"
+
+def report(rc: ReportContext, dataset: str, models: list[dict[str, Any]]) -> None:
+    """Synergy primitives (seed 002): band, kernel sweep and error figures; the error and peer tables."""
+    for m in models:
+        _report_one(rc, m)
+
+
+def _report_one(rc: ReportContext, m: dict[str, Any]) -> None:
+    from synpipe.report.primitive_figures import (
+        coordinate_unit,
+        kernel_sweep_figure,
+        primitive_band_figure,
+        primitive_error_figure,
+        primitive_tables,
+    )
+
+    dataset, model = m["dataset"], m["model"]
+    ev = rc.example(f"{dataset}/{model}")
+    f = f"figures/{dataset}_{model}_primitives.png"
+    primitive_band_figure(ev, rc.out / f, rc.colors, rc.dpi, title=f"{dataset}/{model}: synergy primitives",
+                          unit=coordinate_unit(m))
+    rc.figs.append((f"{model}: per grasp type the training demonstrations in the first synergies, the "
+                 "primitive's mean and its ±2σ band (seed 002, III-B)", f))
+    f = f"figures/{dataset}_{model}_kernels.png"
+    n_kernels = next(iter(m["primitives"].values()))["n_kernels"]
+    kernel_sweep_figure(ev, rc.out / f, rc.colors, rc.dpi, n_kernels=n_kernels)
+    rc.figs.append((f"{model}: representation error of the primitive against the number of kernels "
+                 "(seed 002, Fig. 2)", f))
+    f = f"figures/{dataset}_{model}_errors.png"
+    primitive_error_figure(rc.metrics, dataset, model, rc.out / f, rc.colors, rc.dpi)
+    rc.figs.append((f"{model}: representation error per grasp type of the PCA synergies, the primitive and "
+                 "both in sequence, test split (seed 002, Fig. 3)", f))
+    prim = primitive_tables(rc.metrics, dataset, model)
+    rc.tables += [(f"Synergy primitives: representation error ({dataset}/{model}, seed 002 IV-A)",
+             "Test split; 100·RMSE / max joint angle over every time step, no time shifting; the primitive "
+             "conditioned on each demonstration's start and goal, and on three via-points at 1/4, 1/2, 3/4 "
+             "of it. Rows in", prim["errors"], "metrics.parquet"),
+            (f"Synergy primitives against ProMP and DMP ({dataset}/{model})",
+             "The same training demonstrations and the same conditioning, scored the same way on the test "
+             "split (DMPs have no via-points); fit time summed over the grasp types. Rows in", prim["peers"],
+             "metrics.parquet")]
+
+
+def report_generated(rc: ReportContext, summary: dict[str, Any], ex: dict[str, Any]) -> dict[str, Any]:
+    """One primitive adapted by τ, goal, sampled weights and via-points; then the common figure."""
+    from synpipe.report.primitive_figures import adaptation_figure, coordinate_unit
+
+    dataset, model = summary["dataset"], summary["model"]
+    rel, path = rc.figure(f"{dataset}_{model}_adaptation.png")
+    adaptation_figure(ex, path, rc.colors, rc.dpi, title=f"{dataset}/{model}: adapting a primitive",
+                      unit=coordinate_unit(rc.models.get(f"{dataset}/{model}", {})))
+    rc.add(f"{dataset}/{model}: one primitive adapted by τ, goal, sampled weights (top) and via-points "
+           "(bottom: open first, thumb or fingers first, regrasp; seed 002, III-B)", rel)
+    return {}

@@ -456,3 +456,11 @@ def manipulation_figure(metrics: pd.DataFrame, dataset: str, model: str, path: P
     axes[1].legend(fontsize=7)
     fig.suptitle(f"{dataset}: manipulation synergies (seed 003, Figs. 3-4; training sets)", fontsize=9)
     save_figure(fig, path, dpi)
+
+
+def shown_note(shown: list[str], names: list[str], what: str = "channels",
+               why: str = "that move most or differ most from it") -> str:
+    """The caption's note of which channels a figure draws, where it does not draw them all."""
+    if len(shown) >= len(names):
+        return ""
+    return f"; drawn: the {len(shown)} of {len(names)} {what} {why}: " + ", ".join(shown)

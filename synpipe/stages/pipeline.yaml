@@ -155,6 +155,7 @@ stages:
 
   - name: report
     module: synpipe.stages.report
+    plugin: "synpipe.models:datasets.*.models.*.kind"
     help: Write metrics.parquet, figures, index.html and model exports under reports/<name>/
     foreach: []
     inputs:

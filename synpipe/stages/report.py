@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import json
+import importlib
 import shutil
 from pathlib import Path
 from typing import Any
@@ -13,37 +13,25 @@ import pandas as pd
 
 from synpipe.engine.context import StageContext, raise_or_quarantine
 from synpipe.errors import StageError
-from synpipe.io.model_store import load_model
 from synpipe.joints import CYBERGLOVE_SENSORS
+from synpipe.models import adapter, kind_spec
 from synpipe.models._metrics import metrics_frame
+from synpipe.models._report import ReportContext
 from synpipe.report.figures import (
     alignment_figure,
     deferred_saves,
     error_figure,
     joint_map_frame_figure,
-    manipulation_figure,
-    mfpca_figure,
     render_figure,
     retarget_frame_figure,
-    synergy_bars_figure,
+    shown_note,
     trajectory_figure,
     variance_figure,
 )
 from synpipe.report.html import render_index
 from synpipe.report.latent_figures import (
-    latent_map_figure,
-    loss_curves_figure,
     posture_grid_figure,
-    sigma_band_figure,
     sweep_figure,
-)
-from synpipe.report.primitive_figures import (
-    adaptation_figure,
-    coordinate_unit,
-    kernel_sweep_figure,
-    primitive_band_figure,
-    primitive_error_figure,
-    primitive_tables,
 )
 from synpipe.report.tables import (
     align_table,
@@ -63,14 +51,6 @@ METRIC_COLUMNS = ["dataset", "model", "variant", "units", "split", "metric", "va
                   "n_synergies", "headline"]
 DOWNLOADS = ["metrics.parquet", "quality.parquet", "retarget.parquet", "align.parquet", "generate.parquet",
              "sweep.parquet"]
-
-
-def shown_note(shown: list[str], names: list[str], what: str = "channels",
-               why: str = "that move most or differ most from it") -> str:
-    """The caption's note of which channels a figure draws, where it does not draw them all."""
-    if len(shown) >= len(names):
-        return ""
-    return f"; drawn: the {len(shown)} of {len(names)} {what} {why}: " + ", ".join(shown)
 
 
 def read_aligned(path: Path) -> dict[str, Any]:
@@ -123,10 +103,9 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
         m = read_json(p)
         models[inst.partition(":")[2]] = m
         shutil.copyfile(p, ctx.out / "models" / f"{m['dataset']}.{m['model']}.json")
-        # the torch state, for synpipe.io.torch_models.load_torch_model
-        if m["kind"] in ("ae", "vae", "cvae", "gplvm"):
-            (ctx.out / "models" / f"{m['dataset']}.{m['model']}.pt").write_bytes(
-                np.asarray(load_model(arrays[inst])["torch_state"]).tobytes())
+        hook = getattr(adapter(m["kind"]), "export", None)  # files beside the JSON (a .pt)
+        if hook is not None:
+            hook(ctx.out / "models", m, arrays[inst])
     examples = {inst.partition(":")[2]: p for inst, p in ctx.inputs["examples"]}
     figures: dict[str, list[tuple[str, str]]] = {}
     sweeps = [read_json(p) for _, p in ctx.inputs["sweeps"]]
@@ -145,34 +124,16 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
                      "maximum joint angle (left) and as MSE on a log axis (right) down to 1e-6 of its "
                      "largest value (below it: numerical zeros once every synergy is kept, left off the "
                      "axis)", f))
+        rc = ReportContext(out=ctx.out, metrics=metrics, arrays=arrays, examples=examples, models=models,
+                           colors=colors, dpi=dpi, figs=figs, tables=prim_tables)
+        by_adapter: dict[str, list[dict[str, Any]]] = {}  # a dataset's models, per adapter, in order
         for _, m in sorted(models.items()):
-            if m["dataset"] == dataset and m["kind"] == "mfpca":
-                f = f"figures/{dataset}_{m['model']}_components.png"
-                shown = mfpca_figure(m, ctx.out / f, colors, dpi)
-                figs.append((f"{m['model']}: mean functions and the first functional principal "
-                             "components, and the motion at ±2 SD of each score (seed 004, Fig. 6)"
-                             + shown_note(shown, list(m["joint_names"]), "joints",
-                                          "with the most variance in these components"), f))
-            if m["dataset"] == dataset and m["kind"] == "vmp":
-                prim_tables += _primitive_figures(ctx, m, metrics, examples, figs, colors, dpi)
-            if m["dataset"] == dataset and m["kind"] == "manipulation":
-                f = f"figures/{dataset}_{m['model']}_curves.png"
-                manipulation_figure(metrics, dataset, m["model"], ctx.out / f, colors, dpi)
-                figs.append((f"{m['model']}: square error against the number of synergies "
-                             "(seed 003, Figs. 3 and 4)", f))
-        posture = [k for k, m in models.items() if m["dataset"] == dataset
-                   and m["features"] == "posture" and m["kind"] == "pca"]
-        for key in sorted(posture)[:1]:
-            with np.load(examples[key]) as z:
-                ex = {k: z[k] for k in z.files}
-            f = f"figures/{dataset}_trajectories.png"
-            cap = (f"Test recording {ex['id']}: recorded and reconstructed from "
-                   f"{int(ex['n_synergies'])} synergies ({models[key]['model']})")
-            shown = trajectory_figure(ex, ctx.out / f, cap, colors, dpi)
-            figs.append((cap + shown_note(shown, [str(n) for n in ex["joint_names"]]), f))
-            f = f"figures/{dataset}_synergies.png"
-            synergy_bars_figure(models[key], ctx.out / f, colors, dpi)
-            figs.append(("The first synergies as joint-angle changes", f))
+            if m["dataset"] == dataset:
+                by_adapter.setdefault(kind_spec(m["kind"]).module, []).append(m)
+        for module, ms in by_adapter.items():
+            hook = getattr(importlib.import_module(module), "report", None)
+            if hook is not None:
+                hook(rc, dataset, ms)
     summaries = [read_json(p) for _, p in ctx.inputs["retarget"]]
     retarget = retarget_table(summaries)
     retarget.to_parquet(ctx.out / "retarget.parquet", index=False)
@@ -212,31 +173,22 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
         with np.load(p) as z:
             ex = {k: z[k] for k in z.files}
         dataset, model = summary["dataset"], summary["model"]
-        if summary["kind"] == "latent_paths":
-            _motion_figures(ctx, summary, ex, figures.setdefault(dataset, []), colors, dpi)
+        m = models.get(f"{dataset}/{model}")
+        rc = ReportContext(out=ctx.out, metrics=metrics, arrays=arrays, examples=examples, models=models,
+                           colors=colors, dpi=dpi, figs=figures.setdefault(dataset, []), tables=prim_tables)
+        hook = getattr(adapter(m["kind"]), "report_generated", None) if m else None
+        # the kind's own figures of its motions, and what the common one says (None: no common one)
+        common: dict[str, Any] | None = hook(rc, summary, ex) if hook is not None else {}
+        if common is None or not ex["recorded"].size:
             continue
-        if summary["kind"] == "vmp":
-            f = f"figures/{dataset}_{model}_adaptation.png"
-            adaptation_figure(ex, ctx.out / f, colors, dpi, title=f"{dataset}/{model}: adapting a primitive",
-                              unit=coordinate_unit(models.get(f"{dataset}/{model}", {})))
-            figures.setdefault(dataset, []).append(
-                (f"{dataset}/{model}: one primitive adapted by τ, goal, sampled weights (top) and via-points "
-                 "(bottom: open first, thumb or fingers first, regrasp; seed 002, III-B)", f))
-        if not ex["recorded"].size:
-            continue
-        f = f"figures/{dataset}_{model}_generated.png"
-        if summary["kind"] == "cvae_postures":
-            cap = (f"{dataset}/{model}: postures the CVAE generates for the grasp type and size of test "
-                   f"grasp {ex['id']} (dashed, one per sample on the x axis) against its final posture")
-            labels = ("final posture", "generated")
-        else:
-            cap = (f"{dataset}/{model}: a motion generated in synergy space ({summary['kind']}; the "
-                   f"dashed line) against the human demonstration of test recording {ex['id']}")
-            labels = ("demonstration", "generated")
-        xlabel = "sample (index)" if summary["kind"] == "cvae_postures" else "time (s)"
-        shown = trajectory_figure(ex, ctx.out / f, cap, colors, dpi, labels=labels, xlabel=xlabel)
-        cap += shown_note(shown, [str(n) for n in ex["joint_names"]])
-        figures.setdefault(dataset, []).append((cap, f))
+        rel, path = rc.figure(f"{dataset}_{model}_generated.png")
+        cap = common.get("caption", f"{dataset}/{model}: a motion generated in synergy space "
+                         f"({summary['kind']}; the dashed line) against the human demonstration of test "
+                         f"recording {ex['id']}")
+        shown = trajectory_figure(ex, path, cap, colors, dpi,
+                                  labels=common.get("labels", ("demonstration", "generated")),
+                                  xlabel=common.get("xlabel", "time (s)"))
+        rc.add(cap + shown_note(shown, [str(n) for n in ex["joint_names"]]), rel)
     # every quarantine row with the dataset it belongs to (derive:<dataset>)
     rows = [{**q, "dataset": inst.partition(":")[2]}
             for inst, p in ctx.inputs["quarantine"] for q in read_json(p)]
@@ -297,17 +249,6 @@ def _latent_figures(ctx: StageContext, dataset: str, models: dict[str, Any], arr
         figs.append(("Validation error in % of the maximum joint angle (100·RMSE / max|q|) against the "
                      "latent dimension, one model per dimension (seed 000, Fig. 2; the MSE is in "
                      "sweep.parquet)", f))
-    neural = {k: m for k, m in models.items()
-              if m["dataset"] == dataset and m["kind"] in ("ae", "vae", "cvae")}
-    histories = {}
-    for inst, m in sorted(neural.items()):
-        histories[m["model"]] = json.loads(str(load_model(arrays[f"fit:{inst}"])["history"]))
-    if histories:
-        f = f"figures/{dataset}_training.png"
-        loss_curves_figure(histories, ctx.out / f, colors, dpi)
-        figs.append(("Training losses per epoch (first step; total = α·KLD + NLL + L1, α = 0 for the first "
-                     "half); each axis spans the epochs after the first 5 %, whose losses are orders of "
-                     "magnitude larger", f))
     grids = {}
     for inst, m in sorted(models.items()):
         if m["dataset"] != dataset or inst not in examples or \
@@ -323,54 +264,3 @@ def _latent_figures(ctx: StageContext, dataset: str, models: dict[str, Any], arr
         figs.append(("Postures decoded from a 5×5 grid over the first two latent axes of each model, drawn "
                      "from the hand model's forward kinematics (fingertips, back of the hand view; "
                      "seed 001, Fig. 3)", f))
-
-
-def _motion_figures(ctx: StageContext, summary: dict[str, Any], ex: dict[str, np.ndarray],
-                    figs: list[tuple[str, str]], colors: list[str], dpi: int) -> None:
-    """The latent map with the paths (seed 000, Figs. 5-6) and the σ-band trajectories (Fig. 3)."""
-    dataset, model = summary["dataset"], summary["model"]
-    f = f"figures/{dataset}_{model}_latent_map.png"
-    latent_map_figure(ex, ctx.out / f, f"{dataset}/{model}: log volume of the Riemannian metric", colors, dpi)
-    figs.append((f"{dataset}/{model}: log √det M(z) over the first two latent axes, the test trajectories "
-                 f"(white), and the Euclidean and Riemannian paths between the key configurations of "
-                 f"{ex['id']} (seed 000, Figs. 5-6)", f))
-    f = f"figures/{dataset}_{model}_motions.png"
-    cap = (f"{dataset}/{model}: test recording {ex['id']} ({ex['task']}), its reconstruction with ±2σ of "
-           "the decoder, and the Euclidean and Riemannian motions between its key configurations "
-           "(seed 000, Fig. 3)")
-    shown = sigma_band_figure(ex, ctx.out / f, f"{dataset}/{model}: test recording {ex['id']} ({ex['task']})",
-                              colors, dpi)
-    figs.append((cap + shown_note(shown, [str(n) for n in ex["joint_names"]], "joints",
-                                  "that move most in the demonstration"), f))
-
-
-def _primitive_figures(ctx: StageContext, m: dict[str, Any], metrics: pd.DataFrame, examples: dict[str, Path],
-                       figs: list[tuple[str, str]], colors: list[str],
-                       dpi: int) -> list[tuple[str, str, pd.DataFrame, str]]:
-    """Synergy primitives (seed 002): band, kernel sweep and error figures; the error and peer tables."""
-    dataset, model = m["dataset"], m["model"]
-    with np.load(examples[f"{dataset}/{model}"]) as z:
-        ev = {k: z[k] for k in z.files}
-    f = f"figures/{dataset}_{model}_primitives.png"
-    primitive_band_figure(ev, ctx.out / f, colors, dpi, title=f"{dataset}/{model}: synergy primitives",
-                          unit=coordinate_unit(m))
-    figs.append((f"{model}: per grasp type the training demonstrations in the first synergies, the "
-                 "primitive's mean and its ±2σ band (seed 002, III-B)", f))
-    f = f"figures/{dataset}_{model}_kernels.png"
-    n_kernels = next(iter(m["primitives"].values()))["n_kernels"]
-    kernel_sweep_figure(ev, ctx.out / f, colors, dpi, n_kernels=n_kernels)
-    figs.append((f"{model}: representation error of the primitive against the number of kernels "
-                 "(seed 002, Fig. 2)", f))
-    f = f"figures/{dataset}_{model}_errors.png"
-    primitive_error_figure(metrics, dataset, model, ctx.out / f, colors, dpi)
-    figs.append((f"{model}: representation error per grasp type of the PCA synergies, the primitive and "
-                 "both in sequence, test split (seed 002, Fig. 3)", f))
-    prim = primitive_tables(metrics, dataset, model)
-    return [(f"Synergy primitives: representation error ({dataset}/{model}, seed 002 IV-A)",
-             "Test split; 100·RMSE / max joint angle over every time step, no time shifting; the primitive "
-             "conditioned on each demonstration's start and goal, and on three via-points at 1/4, 1/2, 3/4 "
-             "of it. Rows in", prim["errors"], "metrics.parquet"),
-            (f"Synergy primitives against ProMP and DMP ({dataset}/{model})",
-             "The same training demonstrations and the same conditioning, scored the same way on the test "
-             "split (DMPs have no via-points); fit time summed over the grasp types. Rows in", prim["peers"],
-             "metrics.parquet")]

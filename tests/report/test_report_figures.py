@@ -43,7 +43,7 @@ def captured(monkeypatch: pytest.MonkeyPatch) -> Iterator[list[plt.Figure]]:
         fig.savefig(path, dpi=dpi)
 
     for mod in (figures, latent_figures):
-        monkeypatch.setattr(mod, "_save", keep)
+        monkeypatch.setattr(mod, "save_figure", keep)
     yield figs
     for f in figs:
         plt.close(f)

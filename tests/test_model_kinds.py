@@ -275,8 +275,8 @@ def test_kinds_from_installed_packages_load_by_entry_point(monkeypatch: pytest.M
             return self._v
 
     eps = [EP("pca2", good), EP("broken", ImportError("no module named plugin"))]
-    monkeypatch.setattr(importlib.metadata, "entry_points", lambda group: eps if group == registry.ENTRY_POINTS
-                        else [])
+    monkeypatch.setattr(importlib.metadata, "entry_points",
+                        lambda group: eps if group == registry.ENTRY_POINTS else [])
     try:
         registry._load_entry_points()
         assert registry.KINDS["pca2"] is good

@@ -16,18 +16,14 @@ import io
 import json
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import torch
 
 from synpipe.core.anthropometry import HAND_LENGTH_M
 from synpipe.core.features import POSTURE, frames_from_recording, grasp_posture
-from synpipe.core.gplvm import STATE_FORMAT as GPLVM_FORMAT
-from synpipe.core.gplvm import SynergyGPLVM
 from synpipe.core.hand_model import fingertips_from_glove_angles
 from synpipe.core.metrics import metric_names
-from synpipe.core.vae import SynergyAE, SynergyCVAE, SynergyVAE, condition_matrix
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
 from synpipe.io.model_store import save_model
@@ -45,8 +41,21 @@ from synpipe.models._smoothness import (
 from synpipe.recording import Recording, Units
 from synpipe.stages._common import check_memory, read_json, write_json
 
-CLASSES: dict[str, type[SynergyAE]] = {"ae": SynergyAE, "vae": SynergyVAE, "cvae": SynergyCVAE}
-LatentModel = SynergyAE | SynergyGPLVM
+if TYPE_CHECKING:
+    from synpipe.core.gplvm import SynergyGPLVM
+    from synpipe.core.vae import SynergyAE
+
+    LatentModel = SynergyAE | SynergyGPLVM
+
+#: the kinds trained as networks (torch, :mod:`synpipe.core.vae`); torch and gpytorch are imported
+#: by the functions that train or load them, so the report's hooks here import neither
+NETWORK_KINDS = ("ae", "vae", "cvae")
+
+
+def network_class(kind: str) -> type[SynergyAE]:
+    from synpipe.core.vae import SynergyAE, SynergyCVAE, SynergyVAE
+
+    return {"ae": SynergyAE, "vae": SynergyVAE, "cvae": SynergyCVAE}[kind]
 
 
 def new_model(kind: str, k: int, mc: dict[str, Any], epochs: int | None = None,
@@ -54,8 +63,11 @@ def new_model(kind: str, k: int, mc: dict[str, Any], epochs: int | None = None,
     """An untrained model of ``kind`` with the model section's settings."""
     n = mc["epochs"] if epochs is None else epochs
     if kind == "gplvm":
+        from synpipe.core.gplvm import SynergyGPLVM
+
         return SynergyGPLVM(n_latent=k, epochs=n, seed=mc["seed"], progress=progress)
-    return CLASSES[kind](n_latent=k, hidden=tuple(mc["hidden"]), epochs=n, seed=mc["seed"], progress=progress)
+    return network_class(kind)(n_latent=k, hidden=tuple(mc["hidden"]), epochs=n, seed=mc["seed"],
+                               progress=progress)
 
 
 def hand_grasp_size(q: np.ndarray, joint_names: tuple[str, ...], units: Units,
@@ -94,6 +106,8 @@ def conditions(recs: list[Recording], counts: list[int], categories: list[str]) 
     for r, n in zip(recs, counts, strict=True):
         types += [str(r.meta.get("task", ""))] * n
         sizes += [grasp_size(r)] * n
+    from synpipe.core.vae import condition_matrix
+
     return condition_matrix(types, np.array(sizes), categories)
 
 
@@ -147,6 +161,8 @@ def fit(ctx: StageContext, mc: dict[str, Any]) -> None:
 
         model = new_model(mc["kind"], k, mc, progress=show).fit(X[ok], c)
     buf = io.BytesIO()
+    import torch
+
     torch.save(model.to_state(), buf)
     joints = list(recs[0].joint_names)
     save_model(ctx.out / "model.npz", mc["kind"], torch_state=np.frombuffer(buf.getvalue(), np.uint8),
@@ -176,6 +192,8 @@ def fit(ctx: StageContext, mc: dict[str, Any]) -> None:
 
 def _description(mc: dict[str, Any], k: int, model: LatentModel) -> dict[str, Any]:
     """The architecture and training of the exported model, for its JSON description."""
+    from synpipe.core.gplvm import SynergyGPLVM
+
     if isinstance(model, SynergyGPLVM):
         return {"architecture": {"model": "Bayesian GP-LVM (gpytorch)", "latent": k,
                                  "kernel": "scaled RBF, ARD", "inducing_points": model.n_inducing_,
@@ -193,6 +211,12 @@ def _description(mc: dict[str, Any], k: int, model: LatentModel) -> dict[str, An
 
 def latent_model(z: Any) -> LatentModel:
     """The trained model from ``model.npz`` (the bytes of its ``.pt`` file)."""
+    import torch
+
+    from synpipe.core.gplvm import STATE_FORMAT as GPLVM_FORMAT
+    from synpipe.core.gplvm import SynergyGPLVM
+    from synpipe.core.vae import SynergyAE
+
     state = torch.load(io.BytesIO(np.asarray(z["torch_state"]).tobytes()), weights_only=True)
     if state.get("format") == GPLVM_FORMAT:
         return SynergyGPLVM.from_state(state)
@@ -267,6 +291,8 @@ def generate(ctx: StageContext, z: Any, recs: list[Recording], gc: dict[str, Any
 
     model = latent_model(z)
     if str(z["kind"]) == "cvae":
+        from synpipe.core.vae import SynergyCVAE
+
         assert isinstance(model, SynergyCVAE)
         generate_conditional(ctx, model, recs, [str(x) for x in z["categories"]], lo, hi)
     else:
@@ -278,7 +304,7 @@ def sweep(mc: dict[str, Any], Xtr: np.ndarray, Xval: np.ndarray,
     """ae / vae: the validation reconstructions of a model trained per latent dimension of ``dims``
     (``sweep.epochs`` epochs each, default the model's), and those epochs."""
     epochs = mc["sweep"]["epochs"] or mc["epochs"]
-    return [CLASSES[mc["kind"]](n_latent=d, hidden=tuple(mc["hidden"]), epochs=epochs,
+    return [network_class(mc["kind"])(n_latent=d, hidden=tuple(mc["hidden"]), epochs=epochs,
                                 seed=mc["seed"]).fit(Xtr).reconstruct(Xval) for d in dims], epochs
 
 def export(folder: Path, m: dict[str, Any], model_npz: Path) -> None:
@@ -296,7 +322,7 @@ def report(rc: ReportContext, dataset: str, models: list[dict[str, Any]]) -> Non
     from synpipe.report.latent_figures import loss_curves_figure
 
     histories = {m["model"]: json.loads(str(load_model(rc.arrays[f"fit:{dataset}/{m['model']}"])["history"]))
-                 for m in models if m["kind"] in CLASSES}
+                 for m in models if m["kind"] in NETWORK_KINDS}
     if histories:
         rel, path = rc.figure(f"{dataset}_training.png")
         loss_curves_figure(histories, path, rc.colors, rc.dpi)

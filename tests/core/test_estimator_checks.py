@@ -100,11 +100,14 @@ def test_mfpca_is_an_estimator_and_round_trips_its_curves() -> None:
     np.testing.assert_allclose(back.transform(X), m.transform(X))
 
 
-def test_manipulation_synergies_reload_from_their_export() -> None:
+def test_manipulation_synergies_round_trip_and_reload_from_their_export() -> None:
     rng = np.random.default_rng(2)
-    C = rng.standard_normal((10, 5))
+    C = rng.standard_normal((10, 2)) @ rng.standard_normal((2, 5))  # grasps in a 2-D space
     M = C[[0, 0, 1, 1]] + 0.1 * rng.standard_normal((4, 5))
     model = fit_manipulation_synergies(C, M, np.array([0, 0, 1, 1]), n_grasp=2, n_manip=2)
+    # alpha -> posture: the two grasp synergies hold these grasps exactly (eqs. 3, 4)
+    np.testing.assert_allclose(model.mean + model.alpha(C) @ model.E.T, C, atol=1e-10)
+    np.testing.assert_allclose(model.grasp_reconstruction(C), C, atol=1e-10)
     back = ManipulationSynergies.from_json(json.loads(json.dumps(model.to_json())))
     np.testing.assert_allclose(back.alpha(C), model.alpha(C))
 

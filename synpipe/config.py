@@ -124,10 +124,10 @@ class DatasetConfig(_Strict):
         if (self.raw is None) == (self.retarget is None):
             raise ValueError("expected either a raw folder or a retarget section, got "
                              + ("both" if self.raw is not None else "neither"))
-        functional = [k for k, m in self.models.items() if m.kind == "mfpca"]
+        functional = [(k, m.kind) for k, m in self.models.items() if "align" in KINDS[m.kind].needs]
         if functional and self.align is None:
-            raise ValueError(f"models.{functional[0]}: expected an align section for an mfpca model "
-                             "(it works on the aligned motions), got none")
+            raise ValueError(f"models.{functional[0][0]}: expected an align section for a model of kind "
+                             f"{functional[0][1]} (it works on the aligned motions), got none")
         return self
 
     @field_validator("joints")
@@ -403,13 +403,13 @@ def _model_error(err: Any) -> tuple[list[Any], str | None]:
         close = difflib.get_close_matches(tag, list(KINDS), n=1)
         return loc + ["kind"], (f"expected one of {', '.join(KINDS)}, got {tag!r}"
                                 + (f" (did you mean {close[0]!r}?)" if close else ""))
-    if err["type"] == "extra_forbidden" and kind is not None and len(loc) >= 1:
-        key = str(loc[-1])
+    if err["type"] == "extra_forbidden" and kind is not None and len(loc) >= 3 and loc[-3] == "models":
+        key = str(loc[-1])  # a key right under the model (one in its generate / sweep is pydantic's)
         fields = list(KINDS[kind].config.model_fields)
         close = difflib.get_close_matches(key, fields, n=1)
         others = [k for k, spec in KINDS.items() if key in spec.config.model_fields]
-        hint = (f" (did you mean {close[0]!r}?)" if close else
-                f" (a setting of kind {', '.join(others)})" if others else "")
+        hint = (f" (a setting of kind {', '.join(others)})" if others else
+                f" (did you mean {close[0]!r}?)" if close else "")
         return loc, f"expected a setting of a {kind} model ({', '.join(fields)}), got {key!r}{hint}"
     return loc, None
 

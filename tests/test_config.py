@@ -90,7 +90,7 @@ def test_retarget_stage_instances() -> None:
 
 
 def test_mfpca_needs_an_align_section() -> None:
-    with pytest.raises(ConfigError, match="models.f: expected an align section for an mfpca model"):
+    with pytest.raises(ConfigError, match="models.f: expected an align section for a model of kind mfpca"):
         load_config(data={"datasets": {"a": {"raw": "x", "models": {"f": {"kind": "mfpca"}}}}})
     cfg = load_config(data={"datasets": {"a": {"raw": "x", "align": {"band": 0.2},
                                                "models": {"f": {"kind": "mfpca"}}}}})

@@ -288,3 +288,37 @@ def test_kinds_from_installed_packages_load_by_entry_point(monkeypatch: pytest.M
     finally:
         registry.unregister("pca2")
         registry.BROKEN.pop("broken", None)
+
+
+def _model_error(model: dict) -> str:
+    from synpipe.config import load_config
+    from synpipe.errors import ConfigError
+
+    with pytest.raises(ConfigError) as exc:
+        load_config(data={"name": "k", "datasets": {"d": {"raw": "raw", "models": {"m": model}}}})
+    return str(exc.value)
+
+
+def test_a_key_of_another_kind_is_named_and_a_typo_gets_a_did_you_mean() -> None:
+    assert "got 'n_kernels' (a setting of kind vmp)" in _model_error({"kind": "pca", "n_kernels": 7})
+    assert "got 'seed' (a setting of kind ae, vae, cvae, gplvm)" in _model_error({"kind": "pca", "seed": 1})
+    assert "(did you mean 'standardize'?)" in _model_error({"kind": "pca", "standardise": True})
+    assert "(did you mean 'pca'?)" in _model_error({"kind": "pcaa"})
+    # a typo inside a section of the model is that section's, not the model's
+    msg = _model_error({"kind": "vae", "n_synergies": 2, "sweep": {"epoch": 3}})
+    assert "datasets.d.models.m.sweep.epoch: Extra inputs are not permitted" in msg, msg
+
+
+def test_a_model_section_written_with_every_old_default_still_loads() -> None:
+    """``synpipe init`` used to write every key of the one flat model section with its default;
+    those files load (another kind's key at exactly its old default is dropped)."""
+    from synpipe.config import load_config
+
+    old = {"kind": "pca", "features": "posture", "n_synergies": "auto", "variance_threshold": 0.9,
+           "standardize": False, "method": "happ_greven", "weights": "inverse_variance",
+           "n_manipulation": 4, "hidden": [128, 64], "epochs": 300, "seed": 0, "n_kernels": 20}
+    cfg = load_config(data={"name": "k", "datasets": {"d": {"raw": "raw", "models": {"m": old}}}})
+    assert cfg.datasets["d"].models["m"].model_dump(mode="json") == {
+        "kind": "pca", "generate": None, "n_synergies": "auto", "variance_threshold": 0.9,
+        "features": "posture", "standardize": False, "sweep": None}
+    assert "got 'n_kernels'" in _model_error({**old, "n_kernels": 7})  # a value somebody set

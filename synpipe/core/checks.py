@@ -57,9 +57,10 @@ def checked_input(estimator: Any, X: Any, *, reset: bool, allow_nan: bool = Fals
         raise DataError(f"X has {M.shape[1]} features, but {name} is expecting "
                         f"{estimator.n_features_in_} features as input")
     try:
+        # no rows is fine after fit (a recording with no fully measured frame adds nothing)
         validate_data(estimator, M, reset=reset, ensure_all_finite="allow-nan" if allow_nan else True,
-                      ensure_min_samples=1)
-    except ValueError as exc:  # pragma: no cover - the checks above come first
+                      ensure_min_samples=2 if reset else 0)
+    except ValueError as exc:
         raise DataError(" ".join(str(exc).split())) from None
     return M
 

@@ -790,7 +790,7 @@ proximal-to-distal delays, noise 0.004 rad and 1..3 dropped frames; angles becom
 through the subject's linear calibration (gain -0.005..-0.02 rad/count).
 
 Kinect: the grasp's glove angles (resampled to 30 Hz) give the fingertips in the palm frame
-by forward kinematics of a simple hand model (`synpipe/demo/hand_model.py`: three phalanges
+by forward kinematics of a simple hand model (`synpipe/core/hand_model.py`: three phalanges
 per finger from anthropometric length ratios, flexion towards the palm, spread from the
 abduction sensors; a thumb from ThumbRotate/ThumbMPJ/ThumbIJ/ThumbAb), scaled by the
 subject's hand length; the palm follows a minimum-jerk reach of about 0.28 m in front of the

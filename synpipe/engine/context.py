@@ -140,8 +140,9 @@ class ItemCache:
     reference to that dataset (file relative to the store, dataset path, dtype, shape and hash
     of its bytes), checked when it is read back; an entry whose dataset is gone or changed
     (``synpipe gc`` removed the output) reads as absent and is recomputed.  The stage's runner
-    re-points every entry a run used to the run's own output (:meth:`StageContext.flush_items`),
-    so the entries stay valid as long as the output the lock file refers to.
+    re-points every entry a run used to the run's own output (:meth:`StageContext.flush_items`):
+    an entry refers to the output of the last run that computed its stage, and costs a recompute
+    (never a wrong result) once that output is gone.
     """
 
     root: Path
@@ -223,7 +224,7 @@ class ItemCache:
         pickler = pickle.Pickler(buf, protocol=pickle.HIGHEST_PROTOCOL)
         if arrays:
             def ref(obj: Any) -> Any:
-                if isinstance(obj, np.ndarray) and obj.nbytes >= _REF_MIN_BYTES:
+                if type(obj) is np.ndarray and obj.nbytes >= _REF_MIN_BYTES:  # not a masked array
                     k = array_key(obj)
                     if k in arrays:
                         return ("h5", *arrays[k], *k)

@@ -148,7 +148,7 @@ def run_instance(task: InstanceTask, *, console: Console | None = None,
         committed = True
         # per-recording results, their arrays as references into the committed output; the
         # entry is complete without them (a full disk here costs the next run its reuse only)
-        with contextlib.suppress(OSError):
+        with contextlib.suppress(Exception):  # noqa: BLE001 - a cache of a complete entry
             ctx.flush_items(store.root, [str(entry.path.relative_to(store.root) / n) for n in entry.files])
     except OSError as exc:
         # a full disk or an unwritable cache inside a stage: the user's to fix, named by
@@ -159,7 +159,7 @@ def run_instance(task: InstanceTask, *, console: Console | None = None,
     finally:
         if ctx is not None and not committed:
             # the stage failed after its maps: keep what they computed, whole, for the re-run
-            with contextlib.suppress(OSError):
+            with contextlib.suppress(Exception):  # noqa: BLE001 - the stage's own error comes first
                 ctx.flush_items()
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)

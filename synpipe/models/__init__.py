@@ -67,7 +67,9 @@ class KindSpec:
         The pydantic class of the kind's config section (:mod:`synpipe.models.configs`):
         a key it does not have is an error.
     generates, sweeps : bool
-        Whether the adapter has ``generate`` / ``sweep``.
+        Whether the adapter has ``generate`` / ``sweep`` (a kind that sweeps has ``features``).
+    needs : tuple of str
+        Dataset sections the kind needs (``align``: the aligned motions).
     description : str
         One line for the README and ``synpipe inspect``.
     """
@@ -77,6 +79,7 @@ class KindSpec:
     config: type[ModelBase]
     generates: bool = False
     sweeps: bool = False
+    needs: tuple[str, ...] = ()
     description: str = ""
 
 
@@ -126,7 +129,7 @@ def code_modules(name: str) -> tuple[str, ...]:
 
 register(KindSpec("pca", "synpipe.models.pca", PCAConfig, generates=True, sweeps=True,
                   description="postural synergies (seeds 002-004): PCA of posture or posture + velocity"))
-register(KindSpec("mfpca", "synpipe.models.mfpca", MFPCAConfig, generates=True,
+register(KindSpec("mfpca", "synpipe.models.mfpca", MFPCAConfig, generates=True, needs=("align",),
                   description="multivariate functional PCA of the aligned motions (seed 004)"))
 register(KindSpec("manipulation", "synpipe.models.manipulation", ManipulationConfig, generates=True,
                   description="grasp synergies extended by manipulation synergies (seed 003)"))

@@ -57,12 +57,29 @@ class SweepConfig(Strict):
         return sorted(set(v))
 
 
+#: the defaults of the one flat model section before the config had a class per kind: files that
+#: ``synpipe init`` wrote then list every key with its default; another kind's key holding exactly
+#: that default is dropped (a value anybody set is still an error)
+_FLAT_DEFAULTS: dict[str, Any] = {
+    "features": "posture", "n_synergies": "auto", "variance_threshold": 0.9, "standardize": False,
+    "method": "happ_greven", "weights": "inverse_variance", "n_manipulation": 4, "hidden": [128, 64],
+    "epochs": 300, "seed": 0, "n_kernels": 20}
+
+
 class ModelBase(Strict):
     """What every kind has: its name and an optional ``generate`` section."""
 
     kind: str
     generate: GenerateConfig | None = Field(
         None, description="generate motions in synergy space with this model ({} for the defaults)")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _flat_defaults(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            return {k: v for k, v in data.items()
+                    if k in cls.model_fields or k not in _FLAT_DEFAULTS or v != _FLAT_DEFAULTS[k]}
+        return data
 
     @field_validator("n_synergies", check_fields=False)
     @classmethod

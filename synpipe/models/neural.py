@@ -1,8 +1,9 @@
-"""fit / evaluate for the neural synergy models (``kind: ae | vae | cvae``, seeds 000 and 001).
+"""The neural synergy models' adapter (``kind: ae | vae | cvae | gplvm``, seeds 000 and 001).
 
 The model is trained on the frames of the training split (posture, or posture + velocity),
-like PCA; its torch state travels inside ``model.npz`` (``torch_state``, the bytes of
-:meth:`SynergyAE.save`'s file) and the report exports it as ``models/<dataset>.<model>.pt``,
+like PCA; its torch state travels inside ``model.npz`` (``torch_state``, the bytes of the
+``.pt`` file of :func:`synpipe.io.torch_models.save_torch_model`) and the report exports it as
+``models/<dataset>.<model>.pt``,
 which :func:`synpipe.io.torch_models.load_torch_model` reloads in one call.
 
 The conditional VAE (seed 001) is conditioned on the grasp type (the recording's ``task``)
@@ -177,8 +178,7 @@ def fit(ctx: StageContext, mc: dict[str, Any]) -> None:
         "conditions": {"grasp_types": categories, "size": "thumb-index fingertip distance of the hand "
                        "model (glove joints), else object_size_m"} if mc["kind"] == "cvae" else None,
         "normalisation": {"mean": model.mean_.tolist(), "scale": model.scale_.tolist()},
-        "weights": f"models/{ds}.{model_name}.pt "
-                   f"({'SynergyGPLVM' if mc['kind'] == 'gplvm' else 'SynergyAE'}.load)",
+        "weights": f"models/{ds}.{model_name}.pt (synpipe.io.torch_models.load_torch_model)",
         "loss_final": {key: float(vals[-1]) for key, vals in model.history_.items()},
         # a single latent size: no per-component ratios; kept for the common export keys
         "mean": model.mean_.tolist(), "explained_variance_ratio": [],

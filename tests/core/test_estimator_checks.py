@@ -125,3 +125,10 @@ def test_postural_synergies_reload_from_the_report_export() -> None:
     np.testing.assert_allclose(back.inverse_transform(back.transform(X)), m.reconstruct(X, k))
     with pytest.raises(DataError, match=r"expected a synpipe-synergies/1 export, got format 'other/1'"):
         PosturalSynergies.from_json({**doc, "format": "other/1"})
+
+
+def test_no_rows_after_fit_give_no_coefficients() -> None:
+    """A recording with no fully measured frame adds nothing to the test errors, as before."""
+    X = _postures()
+    for m in (PosturalSynergies().fit(X), SynergyAE(**TINY).fit(X)):
+        assert m.transform(np.zeros((0, X.shape[1]))).shape[0] == 0

@@ -14,15 +14,16 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
-# The SVH model is read from ../shared (GPL data, never copied here); without it the demo
-# leaves out the two SVH datasets.
-SVH_JSON := ../shared/data/real/reference/schunk_svh/svh_joints_derived.json
-DEMO_WITHOUT := $(if $(wildcard $(SVH_JSON)),,--without kinect_svh --without grasps_svh --without vmp_svh)
+# The robot hands' URDFs are read from ../shared (the SVH's is GPL, never copied here); without
+# them the demo leaves out the datasets retargeted onto those hands.
+HANDS := ../shared/data/real/reference/robot_hands
+DEMO_WITHOUT := $(if $(wildcard $(HANDS)/schunk_svh/schunk_svh_hand_right.urdf),,--without kinect_svh \
+	--without grasps_svh --without vmp_svh --without kinect_shadow --without kinect_allegro)
 
 ## demo: write the small demo corpus and run every stage; report in reports/demo/
 demo: $(STAMP)
 	$(BIN)/synpipe demo --size small --out data/raw/demo
-	@$(if $(DEMO_WITHOUT),echo "note: $(SVH_JSON) is absent: the SVH datasets are left out")
+	@$(if $(DEMO_WITHOUT),echo "note: $(HANDS) is absent: the URDF hand datasets are left out")
 	$(BIN)/synpipe run --config configs/demo.yaml $(DEMO_WITHOUT)
 
 ## test: the whole test suite, on two workers (a test file stays on one worker: the end-to-end

@@ -66,9 +66,17 @@ datasets:
     models:
       pca_pos:    {kind: pca, features: posture, n_synergies: 3, generate: {}}  # seed 003
       manip:      {kind: manipulation, n_synergies: 3, n_manipulation: 4, generate: {}}  # seed 003, 3.3
-  kinect_svh:                     # ... on the Schunk SVH through eq. (1) (seed 004): 9 motors
+  kinect_svh:                     # ... on the Schunk SVH from its URDF (seed 004): 9 motors, mimic
     retarget: {source: kinect, target: schunk_svh, subjects: data/raw/demo/subjects.yaml}
-    models:                       # (needs ../shared/data/real/reference/schunk_svh)
+    models:                       # (needs ../shared/data/real/reference/robot_hands)
+      pca_pos:    {kind: pca, features: posture, n_synergies: 3}
+  kinect_shadow:                  # ... on the Shadow hand from its URDF: 22 joints below the palm
+    retarget: {source: kinect, target: shadow_hand, subjects: data/raw/demo/subjects.yaml}
+    models:
+      pca_pos:    {kind: pca, features: posture, n_synergies: 3}
+  kinect_allegro:                 # ... on the four-fingered Allegro hand from its URDF: 16 joints
+    retarget: {source: kinect, target: allegro_hand, subjects: data/raw/demo/subjects.yaml}
+    models:
       pca_pos:    {kind: pca, features: posture, n_synergies: 3}
   grasps_prosthesis:              # the glove grasps on the 2-DoF KIT prosthesis (seed 002, IV-C)
     retarget: {source: grasps, target: kit_prosthesis}

@@ -16,6 +16,7 @@ from typing import Any, Literal
 import yaml
 from pydantic import (
     Field,
+    PositiveFloat,
     ValidationError,
     ValidationInfo,
     field_validator,
@@ -46,8 +47,12 @@ def _default_models() -> dict[str, Any]:
 
 
 #: Built-in retargeting targets (:mod:`synpipe.robots.retarget`).
-RobotName = Literal["ub_hand_iv", "schunk_svh", "graspit_human20", "graspit_shadow", "kuka_lwr4p",
-                    "kit_prosthesis"]
+RobotName = Literal["ub_hand_iv", "schunk_svh", "shadow_hand", "allegro_hand", "graspit_human20",
+                    "graspit_shadow", "kuka_lwr4p", "kit_prosthesis", "urdf"]
+Finger = Literal["thumb", "index", "middle", "ring", "little"]
+#: The CLIK's fingertip weights of a hand retargeting: thumb and index first (precision grasps).
+DEFAULT_FINGER_WEIGHTS: dict[Finger, float] = {"thumb": 1.0, "index": 1.0, "middle": 0.5, "ring": 0.25,
+                                               "little": 0.25}
 
 
 class RetargetConfig(_Strict):
@@ -56,7 +61,32 @@ class RetargetConfig(_Strict):
     source: str = Field(description="the dataset (with a raw folder) whose calibrated recordings "
                         "are retargeted: Kinect fingertips (CLIK) or glove angles (joint map) for "
                         "hands, MVNX for the arm")
-    target: RobotName = Field(description="built-in robot model")
+    target: RobotName = Field(description="built-in robot model, or `urdf` for the hand in `urdf`")
+    urdf: Path | None = Field(None, description="target urdf: the robot hand's URDF (or xacro) file")
+    palm_link: str | None = Field(
+        None, description="target urdf: the palm link, the root of the fingers (default: the URDF's "
+        "root link)")
+    tips: dict[Finger, str] | None = Field(
+        None, description="target urdf: human finger -> the URDF link of the robot fingertip it drives "
+        "(default: leaf links named like th/ff/mf/rf/lf or thumb/index/middle/ring/little)")
+    mapping: Literal["palm", "displacement"] = Field(
+        "palm", description="hands: `palm` puts the measured palm frame on the robot's palm and each "
+        "fingertip, relative to its finger base, scaled by robot / subject finger length; "
+        "`displacement` moves the robot's open-hand tips by the fingertips' displacement from the "
+        "open-hand frame, on a robot scaled to the subject (seed 004, 2.1)")
+    weights: dict[Finger, PositiveFloat] = Field(
+        default_factory=lambda: dict(DEFAULT_FINGER_WEIGHTS),
+        description="hands: weight of each fingertip in the CLIK where coupled fingers cannot all be "
+        "reached (thumb and index first, for precision grasps)")
+
+    @model_validator(mode="after")
+    def _urdf_with_urdf(self) -> RetargetConfig:
+        given = [k for k in ("urdf", "palm_link", "tips") if getattr(self, k) is not None]
+        if self.target == "urdf" and self.urdf is None:
+            raise ValueError("target urdf: expected the robot's URDF file in `urdf`, got none")
+        if self.target != "urdf" and given:
+            raise ValueError(f"expected {given} only with target: urdf, got target {self.target}")
+        return self
     generated: str | None = Field(
         None, description="retarget the motions this model of the source dataset generates (its "
         "generate section) instead of the source's recordings, e.g. the synergy primitives' grasps")

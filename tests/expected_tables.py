@@ -29,14 +29,16 @@ EXPECTED = REPO / "tests" / "expected"
 TOLERANCES = EXPECTED / "tolerances.yaml"
 
 
-#: The demo datasets that need the SVH model from ../shared (GPL data, not in the project).
-SVH_DATASETS = ("kinect_svh", "grasps_svh", "vmp_svh")
-SVH_JSON = REPO.parent / "shared" / "data" / "real" / "reference" / "schunk_svh" / "svh_joints_derived.json"
+#: The demo datasets that need the robot hands' URDFs from ../shared (the SVH's is GPL, not in
+#: the project).
+HAND_DATASETS = ("kinect_svh", "grasps_svh", "vmp_svh", "kinect_shadow", "kinect_allegro")
+HAND_URDF = (REPO.parent / "shared" / "data" / "real" / "reference" / "robot_hands" / "schunk_svh"
+            / "schunk_svh_hand_right.urdf")
 
 
 def left_out() -> tuple[str, ...]:
-    """Demo datasets left out on this machine (as `make demo` does): the SVH ones without ../shared."""
-    return () if SVH_JSON.is_file() else SVH_DATASETS
+    """Demo datasets left out on this machine (as `make demo` does): the URDF hands' without ../shared."""
+    return () if HAND_URDF.is_file() else HAND_DATASETS
 
 
 def run_small_demo(workspace: Path) -> Path:
@@ -168,7 +170,7 @@ def main() -> int:
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         if args.write and left_out():
-            print(f"{SVH_JSON} is absent: cannot write the complete tables", file=sys.stderr)
+            print(f"{HAND_URDF} is absent: cannot write the complete tables", file=sys.stderr)
             return 2
         tables = tables_from_report(run_small_demo(Path(tmp)))
     tol = yaml.safe_load(TOLERANCES.read_text())

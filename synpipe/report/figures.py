@@ -12,7 +12,7 @@ from __future__ import annotations
 import contextlib
 import textwrap
 import warnings
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -315,6 +315,42 @@ def retarget_frame_figure(frame: dict[str, np.ndarray], path: Path, caption: str
             ax.set_title("seen from above (+z)", fontsize=8)
     fig.suptitle(wrap(caption, 9, 9), fontsize=9)
     save_figure(fig, path, dpi)
+
+
+def retarget_residual_figure(summary: Mapping[str, Any], path: Path, colors: Sequence[str],
+                             dpi: int) -> str:
+    """The fingertip residuals of a hand retargeting (all frames and fingers), as a distribution
+    on a log axis, for the mapping used and the other one (solved for comparison).
+
+    Returns the caption, which states the medians and the tolerance.
+    """
+    fig, ax = subplots(figsize=(6.4, 3.2))
+    lines = []
+    runs = [(summary.get("mapping", "palm"), summary["residual_hist_mm"], summary["residual_mm"], "-")]
+    alt = summary.get("alternative")
+    if alt and "residual_hist_mm" in alt:
+        runs.append((alt["mapping"], alt["residual_hist_mm"], alt["residual_mm"], "--"))
+    for k, (name, hist, stats, ls) in enumerate(runs):
+        edges = np.asarray(hist["edges"], dtype=np.float64)
+        counts = np.asarray(hist["counts"], dtype=np.float64)
+        share = 100.0 * counts / max(counts.sum(), 1.0)
+        left = np.maximum(edges[:-1], edges[1] / 2)  # the first bin [0, 0.1) drawn from 0.05 mm
+        ax.stairs(share, np.concatenate([left[:1], edges[1:]]), color=colors[k % len(colors)],
+                  linestyle=ls, lw=1.6, label=f"{name}{' (used)' if k == 0 else ''}")
+        p50 = stats.get("p50")
+        lines.append(f"{name} median {p50:.2f} mm" if p50 is not None else f"{name}: none")
+    ax.set_xscale("log")
+    ax.set_xlabel("fingertip residual (mm, log)")
+    ax.set_ylabel("share of fingertips (%)")
+    tol = str(summary.get("tolerance", ""))  # "0.1 mm"
+    with contextlib.suppress(ValueError, IndexError):
+        ax.axvline(float(tol.split()[0]), color="k", lw=0.6, ls=":")
+    ax.legend(fontsize=8)
+    cap = (f"{summary['dataset']}: fingertip residuals onto {summary['robot']} over "
+           f"{summary['n_frames']} frames ({'; '.join(lines)}; tolerance {tol}, dotted)")
+    ax.set_title(wrap(cap, 6.4, 8), fontsize=8)
+    save_figure(fig, path, dpi)
+    return cap
 
 
 def joint_map_frame_figure(frame: dict[str, np.ndarray], path: Path, caption: str,

@@ -68,11 +68,14 @@ def error_curve_table(metrics: pd.DataFrame) -> pd.DataFrame:
 
 
 def retarget_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:
-    """One row per retargeted dataset: robot, frames, convergence, residuals, limit hits.
+    """One row per retargeted dataset: robot, frames, convergence, residuals, limit hits, steps.
 
     ``summaries`` are the ``retarget.json`` of the retarget stage.  Hands report fingertip
-    residuals in mm, arms orientation errors in degrees, joint maps (glove angles onto a
-    prosthesis or the SVH motors) how far the robot's limits clipped a channel, in degrees.
+    residuals in mm (median, mean, p95, max), the mapping used and the other mapping's
+    residuals (``alt_*``, solved for the comparison); arms orientation errors in degrees; joint
+    maps (glove angles onto a prosthesis or the SVH motors) how far the robot's limits clipped
+    a channel, in degrees.  ``max_step_rad``: the largest motor change between consecutive
+    frames of any recording.
     """
     rows = []
     for s in sorted(summaries, key=lambda d: d["dataset"]):
@@ -84,16 +87,24 @@ def retarget_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:
             "converged_pct": 100.0 * s["n_converged"] / n,
             "limit_frames_pct": 100.0 * s["n_limit_frames"] / n,
             "invalid_frames": int(s["n_invalid"]),
+            "max_step_rad": s.get("max_step_rad"),
         }
         if s["kind"] == "hand":
             r = s["residual_mm"]
             row.update({"residual_mean_mm": r["mean"], "residual_p95_mm": r["p95"],
-                        "residual_max_mm": r["max"]})
+                        "residual_max_mm": r["max"], "residual_p50_mm": r["p50"],
+                        "mapping": s.get("mapping")})
+            alt = s.get("alternative")
+            if alt:
+                row.update({"alt_mapping": alt["mapping"], "alt_residual_p50_mm": alt["residual_mm"]["p50"],
+                            "alt_residual_p95_mm": alt["residual_mm"]["p95"],
+                            "alt_limit_frames_pct": 100.0 * alt["n_limit_frames"] / n})
         elif s["kind"] == "joint_map":
             row.update({"clip_p95_deg": s["clip_deg"]["p95"], "clip_max_deg": s["clip_deg"]["max"]})
         else:
             for k in ("upper_error_deg", "hand_error_deg", "elbow_error_deg"):
                 row[f"{k.removesuffix('_deg')}_p95_deg"] = s[k]["p95"]
+            row["step_flagged_frames"] = s.get("n_step_flagged")
         rows.append(row)
     return pd.DataFrame(rows, columns=RETARGET_COLUMNS)
 
@@ -103,7 +114,9 @@ def retarget_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:
 RETARGET_COLUMNS = ["dataset", "source", "robot", "recordings", "frames", "tolerance", "converged_pct",
                     "limit_frames_pct", "invalid_frames", "residual_mean_mm", "residual_p95_mm",
                     "residual_max_mm", "upper_error_p95_deg", "hand_error_p95_deg",
-                    "elbow_error_p95_deg", "clip_p95_deg", "clip_max_deg"]
+                    "elbow_error_p95_deg", "clip_p95_deg", "clip_max_deg", "residual_p50_mm",
+                    "max_step_rad", "mapping", "alt_mapping", "alt_residual_p50_mm", "alt_residual_p95_mm",
+                    "alt_limit_frames_pct", "step_flagged_frames"]
 
 
 def align_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:

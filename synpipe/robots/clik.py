@@ -53,6 +53,16 @@ space of the second Jacobian so that the robot's elbow joint follows the human e
 (eq. 9), with the task-priority form of the null-space projection (Siciliano and Slotine
 1991): ``dq = J^+ e + (J_2 N)^+ (k (q_elbow* - q_elbow) - J_2 J^+ e)``, ``N = I - J^+ J``,
 ``J_2 = e_elbow^T``.
+
+Continuity (issue 15): a recording is one trajectory, solved in time order, each frame from
+the previous frame's solution and with a lowest-priority null-space task that keeps the
+redundant roll (A1/A3 at A2 = 0, A5/A7 at A6 = 0, the only places where the solutions are a
+continuum) near the previous frame and away from the limits (:func:`solve_arm`,
+``warm_start="sequential"``).  Apart from that, every frame's exact solutions are finite: the
+twins ``(q1 + pi, -q2, q3 + pi)`` of the spherical shoulder and wrist (and 2 pi shifts);
+:func:`arm_branches` picks the twin of every frame over the whole trajectory (dynamic
+programming: least excess of the steps over 0.2 rad), and :func:`arm_steps` flags each step
+that is still larger, with what forces it: the targets themselves, a singularity, a limit.
 """
 
 from __future__ import annotations
@@ -71,12 +81,18 @@ from synpipe.robots.tree import KinematicTree, RobotModelError
 
 __all__ = [
     "ArmResult",
+    "ArmSteps",
     "ClikResult",
     "ClikStatus",
     "RetargetError",
+    "StepReason",
+    "arm_branch_candidates",
+    "arm_branches",
+    "arm_steps",
     "arm_targets_from_quaternions",
     "solve_arm",
     "solve_fingertips",
+    "solve_from",
 ]
 
 
@@ -121,6 +137,19 @@ class ClikResult:
     iterations: np.ndarray
     at_limit: np.ndarray
     tol: float
+
+    @classmethod
+    def of(cls, tree: KinematicTree, motors: np.ndarray, residual: np.ndarray, status: np.ndarray,
+           iterations: np.ndarray, tol: float) -> ClikResult:
+        """The result of ``motors`` on ``tree``: joints by the coupling, limit hits from the motor
+        bounds (a motor with lower == upper is fixed by design, GraspIt's locked DOFs, not a hit;
+        NaN motors hit nothing)."""
+        m = motors
+        lo, hi = tree.motor_lower, tree.motor_upper
+        span = np.maximum(np.abs(m), 1.0) * 1e-12
+        at_limit = ((np.isfinite(lo) & (m - lo <= span)) | (np.isfinite(hi) & (hi - m <= span))) & (lo < hi)
+        return cls(motors=m, joints=m @ tree.S.T + tree.q0, residual=residual, status=status,
+                   iterations=iterations, at_limit=at_limit & np.isfinite(m), tol=float(tol))
 
     @property
     def converged(self) -> np.ndarray:
@@ -205,7 +234,7 @@ def _eval(tree: KinematicTree, m: np.ndarray, targets: np.ndarray
 
 
 def _lm_dense(tree: KinematicTree, blocks: _Blocks, targets: np.ndarray, m_init: np.ndarray,
-              valid: np.ndarray, tol: float, max_iter: int
+              valid: np.ndarray, tol: float, max_iter: int, weights: np.ndarray | None = None
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Projected LM on all given frames at once, on the whole-hand Jacobian (reference solver).
 
@@ -225,14 +254,16 @@ def _lm_dense(tree: KinematicTree, blocks: _Blocks, targets: np.ndarray, m_init:
     stalled = np.zeros_like(conv)
     mb = blocks.motor_block
     tb = blocks.tip_block
+    w = np.ones(tree.n_tips) if weights is None else weights
+    sw = np.sqrt(w)
     for _ in range(max_iter):
         active = valid & ~conv & ~stalled
         rows = np.nonzero(active.any(axis=1))[0]
         if rows.size == 0:
             break
         act = active[rows]
-        J = jm[rows].reshape(rows.size, 3 * tree.n_tips, tree.n_motors)
-        e = err[rows].reshape(rows.size, 3 * tree.n_tips)
+        J = (jm[rows] * sw[None, :, None, None]).reshape(rows.size, 3 * tree.n_tips, tree.n_motors)
+        e = (err[rows] * sw[None, :, None]).reshape(rows.size, 3 * tree.n_tips)
         JtJ = np.einsum("rki,rkj->rij", J, J)
         g = np.einsum("rki,rk->ri", J, e)
         # active set: a motor on a bound that the gradient pushes further out is held there,
@@ -249,8 +280,8 @@ def _lm_dense(tree: KinematicTree, blocks: _Blocks, targets: np.ndarray, m_init:
         dm = np.where(act[:, mb], dm, 0.0)
         m_c = np.clip(m[rows] + dm, lo, hi)
         err_c, sq_c, jm_c = _eval(tree, m_c, safe_targets[rows])
-        old = sq[rows] @ blocks.tip_onehot
-        new = sq_c @ blocks.tip_onehot
+        old = (sq[rows] * w) @ blocks.tip_onehot
+        new = (sq_c * w) @ blocks.tip_onehot
         accept = act & (new < old)
         # a step that no longer moves anything (clamped at a bound, or converged to a
         # non-zero residual): the block is stalled, further iterations cannot help
@@ -327,6 +358,8 @@ class _Group:
 
 
 _POOL = 4  # the warm-start pool holds _POOL * n_candidates random motor vectors
+_NULL_STEP = 0.1  # largest self-motion step (rad per motor) of the null-space pass
+_RESTART_GAIN = 0.64  # a restart that does not converge replaces a frame below this x its sq. error
 _SMALL = 48  # below this many problems, fewer numpy calls beat cheaper ones
 
 
@@ -633,14 +666,17 @@ def _planar(grp: _Group) -> _Planar:
 
 
 def _lm_group(grp: _Group, x: np.ndarray, m0: np.ndarray, valid: np.ndarray, tol: float,
-              max_iter: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+              max_iter: int, weights: np.ndarray | None = None
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Projected LM on a flat batch of (frame, block) problems of one group.
 
     ``x`` (T, N, 3) targets, ``m0`` (N, K) starts (inside the limits), ``valid`` (N,); problems
     are block-major (``N = G n``).  Internally problems lie on the last, contiguous axis and the
     kinematics are :func:`_planar_eval`'s.  Converged and stalled problems are written out as
     soon as they are done and then only masked; the batch is compacted once a quarter of it is
-    done.  Returns motors (N, K), squared tip errors (T, N), iterations (N,) and converged (N,).
+    done.  ``weights`` (T, N), optional: the tips' weights in the least squares (rows of the error
+    and the Jacobian times their square roots); equal weights by default.  Returns motors
+    (N, K), squared tip errors (T, N), iterations (N,) and converged (N,).
     """
     N, K = m0.shape
     T = grp.T
@@ -658,12 +694,14 @@ def _lm_group(grp: _Group, x: np.ndarray, m0: np.ndarray, valid: np.ndarray, tol
     idx = np.nonzero(valid & ~out_conv)[0]
     if idx.size == 0:
         return out_m, out_sq, out_it, out_conv
+    w = None if weights is None or np.all(weights == weights.flat[0]) else weights[:, idx]
     if idx.size < N:
         m, e, sq, J, xa = m[:, idx], e[..., idx], out_sq[:, idx], J[..., idx], xa[..., idx]
         cst = {k: v[..., idx] for k, v in cst.items()}
         blk = blk[idx]
     else:
         sq = out_sq.copy()
+    sw = None if w is None else np.sqrt(w)
     lo = np.ascontiguousarray(grp.lo[blk].T)  # (K, n)
     hi = np.ascontiguousarray(grp.hi[blk].T)
     lam = np.full(idx.size, 1e-3)
@@ -673,9 +711,14 @@ def _lm_group(grp: _Group, x: np.ndarray, m0: np.ndarray, valid: np.ndarray, tol
     eyeK = np.eye(K, dtype=bool)
     for _ in range(max_iter):
         r = idx.size
-        J3 = J.reshape(3 * T, K, r)
+        if sw is None:
+            J3 = J.reshape(3 * T, K, r)
+            e3 = e.reshape(3 * T, r)
+        else:
+            J3 = (J * sw[None, :, None, :]).reshape(3 * T, K, r)
+            e3 = (e * sw[None]).reshape(3 * T, r)
         A = np.einsum("zin,zjn->ijn", J3, J3)  # (K, K, r)
-        gv = np.einsum("zin,zn->in", J3, e.reshape(3 * T, r))  # (K, r)
+        gv = np.einsum("zin,zn->in", J3, e3)  # (K, r)
         # active set: a motor on a bound that the gradient pushes further out is held there
         held = ((m <= lo) & (gv < 0)) | ((m >= hi) & (gv > 0))  # (K, r)
         if held.any():
@@ -690,7 +733,10 @@ def _lm_group(grp: _Group, x: np.ndarray, m0: np.ndarray, valid: np.ndarray, tol
             dm = _spd_solve(A, gv)
         m_c = np.clip(m + dm, lo, hi)
         e_c, sq_c, J_c = _planar_eval(pl, K, m_c, xa, cst)
-        accept = sq_c.sum(axis=0) < sq.sum(axis=0)
+        if w is None:
+            accept = sq_c.sum(axis=0) < sq.sum(axis=0)
+        else:
+            accept = (w * sq_c).sum(axis=0) < (w * sq).sum(axis=0)
         if n_off:
             accept &= active
         # a step that no longer moves anything: the problem is stalled
@@ -717,6 +763,8 @@ def _lm_group(grp: _Group, x: np.ndarray, m0: np.ndarray, valid: np.ndarray, tol
             k = active
             idx, m, e, sq, J, xa = idx[k], m[:, k], e[..., k], sq[:, k], J[..., k], xa[..., k]
             cst = {name: v[..., k] for name, v in cst.items()}
+            if w is not None and sw is not None:
+                w, sw = w[:, k], sw[:, k]
             lo, hi, lam, it = lo[:, k], hi[:, k], lam[k], it[k]
             active = np.ones(idx.size, dtype=bool)
             n_off = 0
@@ -728,7 +776,7 @@ def _lm_group(grp: _Group, x: np.ndarray, m0: np.ndarray, valid: np.ndarray, tol
 
 
 def _lm_blocks(tree: KinematicTree, blocks: _Blocks, targets: np.ndarray, m_init: np.ndarray,
-               valid: np.ndarray, tol: float, max_iter: int
+               valid: np.ndarray, tol: float, max_iter: int, weights: np.ndarray | None = None
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Projected LM on all given frames at once, block by block as flat (frame, block) batches.
 
@@ -749,7 +797,8 @@ def _lm_blocks(tree: KinematicTree, blocks: _Blocks, targets: np.ndarray, m_init
         m0 = m_out[:, grp.motors].transpose(1, 0, 2).reshape(G * n, K)
         x = safe[:, grp.tips].transpose(2, 1, 0, 3).reshape(T, G * n, 3)
         val = valid[:, grp.ids].T.reshape(G * n)
-        mg, sqg, itg, cg = _lm_group(grp, np.ascontiguousarray(x), m0, val, tol, max_iter)
+        wg = None if weights is None else np.repeat(weights[grp.tips].T, n, axis=1)  # (T, G n)
+        mg, sqg, itg, cg = _lm_group(grp, np.ascontiguousarray(x), m0, val, tol, max_iter, wg)
         m_out[:, grp.motors] = mg.reshape(G, n, K).transpose(1, 0, 2)
         sq_out[:, grp.tips] = sqg.reshape(T, G, n).transpose(2, 1, 0)
         iters[:, grp.ids] = itg.reshape(G, n).T
@@ -757,8 +806,8 @@ def _lm_blocks(tree: KinematicTree, blocks: _Blocks, targets: np.ndarray, m_init
     return m_out, sq_out, iters, conv
 
 
-_LM = Callable[[KinematicTree, _Blocks, np.ndarray, np.ndarray, np.ndarray, float, int],
-               tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+_LM = Callable[[KinematicTree, _Blocks, np.ndarray, np.ndarray, np.ndarray, float, int,
+                np.ndarray | None], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
 
 
 def _levels(n: int, stride: int) -> list[tuple[np.ndarray, np.ndarray | None]]:
@@ -780,7 +829,8 @@ def _levels(n: int, stride: int) -> list[tuple[np.ndarray, np.ndarray | None]]:
 def solve_fingertips(tree: KinematicTree, targets: ArrayLike, *, tol: float = 1e-6,
                      max_iter: int = 100, initial: ArrayLike | None = None, warm_start: bool = True,
                      stride: int = 64, n_restarts: int = 6, n_candidates: int = 32,
-                     seed: int = 0) -> ClikResult:
+                     seed: int = 0, weights: ArrayLike | None = None, rest: ArrayLike | None = None,
+                     null_iter: int = 0) -> ClikResult:
     """Motor (and joint) trajectories whose tips reach the targets, all frames at once.
 
     Parameters
@@ -810,14 +860,120 @@ def solve_fingertips(tree: KinematicTree, targets: ArrayLike, *, tol: float = 1e
         ``4 n_candidates``.
     seed : int
         Seed of the random restarts (the result is deterministic).
+    weights : array_like, shape (n_tips,), optional
+        Weights > 0 of the tips in the least squares of a block: where the tips of a block
+        cannot all be reached (coupled fingers), the heavier ones are reached first.  Each
+        tip still converges on its own tolerance.  Equal by default.
+    rest, null_iter :
+        A redundant hand (more motors than its tips' coordinates, the Shadow's 5-joint thumb)
+        reaches a target with a whole family of postures, and which one the LM lands on depends
+        on where it started, so neighbouring frames can land far apart.  With ``rest`` (motors,
+        shape (n_motors,)) and ``null_iter > 0``, every frame then takes ``null_iter`` steps
+        ``dm = J^+ e + k (I - J^+ J)(rest - m)`` (``J`` the weighted motor Jacobian of the
+        frame's tips; the self-motion term at most 0.1 rad per motor, ``k`` halved for a block
+        after a rejected step), each kept only where it leaves every block's tips no
+        farther than before (or within ``tol``): the self-motion is pulled towards ``rest``
+        (pick ``rest`` away from the limits, e.g. mid-range), so that every frame ends near
+        the same point of its family, whatever its start (Liegeois 1977: gradient projection).
 
     Returns
     -------
     ClikResult
     """
-    return _solve_fingertips(tree, targets, _lm_blocks, tol=tol, max_iter=max_iter, initial=initial,
-                             warm_start=warm_start, stride=stride, n_restarts=n_restarts,
-                             n_candidates=n_candidates, seed=seed)
+    res = _solve_fingertips(tree, targets, _lm_blocks, tol=tol, max_iter=max_iter, initial=initial,
+                            warm_start=warm_start, stride=stride, n_restarts=n_restarts,
+                            n_candidates=n_candidates, seed=seed, weights=weights)
+    if rest is None or null_iter <= 0:
+        return res
+    r = np.asarray(rest, dtype=np.float64)
+    if r.shape != (tree.n_motors,) or not np.all(np.isfinite(r)):
+        raise RetargetError(f"expected a finite rest posture of {tree.n_motors} motors, got shape {r.shape}")
+    w = np.ones(tree.n_tips) if weights is None else np.asarray(weights, dtype=np.float64)
+    return _towards_rest(tree, _check_targets(targets, tree.n_tips), res, r, w, null_iter)
+
+
+def solve_from(tree: KinematicTree, targets: ArrayLike, starts: ArrayLike, *, tol: float = 1e-6,
+               max_iter: int = 100, weights: ArrayLike | None = None) -> ClikResult:
+    """Every frame solved by the LM of :func:`solve_fingertips` from its own start motors.
+
+    No warm start across frames and no restarts: a local solve, e.g. to continue a trajectory
+    from the previous frame's solution.  ``starts`` has shape (n_frames, n_motors).
+    """
+    x = _check_targets(targets, tree.n_tips)
+    m0 = tree.clip_motors(starts)
+    if m0.shape[0] != x.shape[0]:
+        raise RetargetError(f"expected a start for each of the {x.shape[0]} frames, got {m0.shape[0]}")
+    w = None if weights is None else np.asarray(weights, dtype=np.float64)
+    blocks = _Blocks(tree)
+    finite_tip = np.all(np.isfinite(x), axis=2)
+    valid = (~finite_tip).astype(np.float64) @ blocks.tip_onehot == 0
+    m, sq, iters, conv = _lm_blocks(tree, blocks, x, m0, valid, tol, max_iter, w)
+    return _block_result(tree, blocks, m, sq, conv, valid, finite_tip, iters.max(axis=1), tol)
+
+
+def _towards_rest(tree: KinematicTree, x: np.ndarray, res: ClikResult, rest: np.ndarray, w: np.ndarray,
+                  n_iter: int, gain: float = 1.0) -> ClikResult:
+    """The null-space pass of :func:`solve_fingertips` (``rest``, ``null_iter``), all frames at once."""
+    blocks = _Blocks(tree)
+    m = res.motors.copy()
+    ok = np.all(np.isfinite(m), axis=1)
+    if not ok.any():
+        return res
+    rows = np.nonzero(ok)[0]
+    xs = np.where(np.isfinite(x[rows]), x[rows], 0.0)
+    tip_ok = np.all(np.isfinite(x[rows]), axis=2)  # (r, T): tips without a target weigh nothing
+    sw = np.sqrt(w)[None, :] * tip_ok
+    lo, hi = tree.motor_lower, tree.motor_upper
+    mr = m[rows]
+    err, sq, jm = _eval(tree, mr, xs)
+    sq = np.where(tip_ok, sq, 0.0)
+    tol2 = res.tol * res.tol
+    eye = np.eye(tree.n_motors)
+    k = np.full((rows.size, blocks.n), gain)  # per (frame, block): halved on a rejected step
+    for _ in range(n_iter):
+        J = (jm * sw[:, :, None, None]).reshape(rows.size, 3 * tree.n_tips, tree.n_motors)
+        e = (err * sw[:, :, None]).reshape(rows.size, 3 * tree.n_tips)
+        Jp = np.linalg.pinv(J, rcond=1e-6)
+        pull = np.einsum("rij,rj->ri", eye - Jp @ J, rest[None] - mr)
+        # at most _NULL_STEP rad per motor: the first-order self-motion drifts off the target
+        # in second order, and the task term can correct only a small drift per step
+        scale = np.minimum(1.0, _NULL_STEP / np.maximum(np.abs(pull).max(axis=1, keepdims=True), 1e-12))
+        dm = np.einsum("rmk,rk->rm", Jp, e) + k[:, blocks.motor_block] * scale * pull
+        m_c = np.clip(mr + dm, lo, hi)
+        err_c, sq_c, jm_c = _eval(tree, m_c, xs)
+        sq_c = np.where(tip_ok, sq_c, 0.0)
+        # per block: no tip farther than before, or all within the tolerance
+        worse = (sq_c > np.maximum(sq, tol2) * (1.0 + 1e-9)).astype(np.float64) @ blocks.tip_onehot > 0
+        keep = ~worse[:, blocks.motor_block]
+        mr = np.where(keep, m_c, mr)
+        k = np.where(worse, 0.5 * k, np.minimum(2.0 * k, gain))
+        kt = ~worse[:, blocks.tip_block]
+        err = np.where(kt[:, :, None], err_c, err)
+        sq = np.where(kt, sq_c, sq)
+        jm = np.where(kt[:, :, None, None], jm_c, jm)
+    m[rows] = mr
+    residual = res.residual.copy()
+    residual[rows] = np.where(np.isfinite(res.residual[rows]), np.sqrt(sq), np.nan)
+    status = res.status.copy()
+    conv_now = np.all(~np.isfinite(residual[rows]) | (residual[rows] < res.tol), axis=1)
+    upgraded = rows[conv_now & (status[rows] == ClikStatus.NOT_CONVERGED)]
+    status[upgraded] = ClikStatus.CONVERGED
+    return ClikResult.of(tree, m, residual, status, res.iterations + n_iter, res.tol)
+
+
+def _block_result(tree: KinematicTree, blocks: _Blocks, m: np.ndarray, sq: np.ndarray, conv: np.ndarray,
+                  valid: np.ndarray, finite_tip: np.ndarray, iterations: np.ndarray, tol: float
+                  ) -> ClikResult:
+    """A :class:`ClikResult` from per-(frame, block) LM outcomes: NaN motors and
+    ``INVALID_TARGET`` for blocks with an invalid target, ``NOT_CONVERGED`` for the others that
+    missed ``tol``."""
+    invalid_m = ~valid[:, blocks.motor_block]
+    m = np.where(invalid_m, np.nan, m)
+    residual = np.where(finite_tip & valid[:, blocks.tip_block], np.sqrt(sq), np.nan)
+    status = np.full(m.shape[0], ClikStatus.CONVERGED, dtype=np.int8)
+    status[(~conv & valid).any(axis=1)] = ClikStatus.NOT_CONVERGED
+    status[(~valid).any(axis=1)] = ClikStatus.INVALID_TARGET
+    return ClikResult.of(tree, m, residual, status, iterations, tol)
 
 
 def _nearest_start(blocks: _Blocks, x: np.ndarray, cand: np.ndarray, tips: np.ndarray
@@ -848,9 +1004,13 @@ def _nearest_start(blocks: _Blocks, x: np.ndarray, cand: np.ndarray, tips: np.nd
 
 def _solve_fingertips(tree: KinematicTree, targets: ArrayLike, lm: _LM, *, tol: float, max_iter: int,
                       initial: ArrayLike | None, warm_start: bool, stride: int, n_restarts: int,
-                      n_candidates: int, seed: int) -> ClikResult:
+                      n_candidates: int, seed: int, weights: ArrayLike | None = None) -> ClikResult:
     """:func:`solve_fingertips` with the LM solver ``lm`` (:func:`_lm_blocks` or :func:`_lm_dense`)."""
     x = _check_targets(targets, tree.n_tips)
+    w = None if weights is None else np.asarray(weights, dtype=np.float64)
+    if w is not None and (w.shape != (tree.n_tips,) or not np.all(np.isfinite(w) & (w > 0))):
+        raise RetargetError(f"expected {tree.n_tips} tip weights > 0, got {np.asarray(weights).tolist()}")
+    w_tips = np.ones(tree.n_tips) if w is None else w
     if not (np.isfinite(tol) and tol > 0):
         raise RetargetError(f"expected a tolerance > 0 (m), got {tol}")
     if max_iter < 1:
@@ -898,7 +1058,7 @@ def _solve_fingertips(tree: KinematicTree, targets: ArrayLike, lm: _LM, *, tol: 
                 sp, d2p = _nearest_start(blocks, xf[far], pool, pool_tips)
                 nearer = d2p < d2[far]
                 init[far] = np.where(nearer[:, blocks.motor_block], sp, init[far])
-        mf, sqf, itf, cf = lm(tree, blocks, x[frames], init, valid[frames], tol, max_iter)
+        mf, sqf, itf, cf = lm(tree, blocks, x[frames], init, valid[frames], tol, max_iter, w)
         m[frames], sq[frames], iters[frames], conv[frames] = mf, sqf, itf, cf
     retry = valid & ~conv
     rows = np.nonzero(retry.any(axis=1))[0]
@@ -914,37 +1074,31 @@ def _solve_fingertips(tree: KinematicTree, targets: ArrayLike, lm: _LM, *, tol: 
         redo = retry[rows][:, blocks.motor_block]
         init = np.concatenate([np.where(redo, s, m[rows]) for s in starts])
         val = np.tile(valid[rows] & retry[rows], (na, 1))
-        mf, sqf, itf, cf = lm(tree, blocks, np.tile(x[rows], (na, 1, 1)), init, val, tol, max_iter)
+        mf, sqf, itf, cf = lm(tree, blocks, np.tile(x[rows], (na, 1, 1)), init, val, tol, max_iter, w)
         mf = mf.reshape(na, rows.size, tree.n_motors)
         sqf = sqf.reshape(na, rows.size, tree.n_tips)
         cf = cf.reshape(na, rows.size, blocks.n)
         # the best attempt per (frame, block): converged first, then the smaller squared error
-        key = sqf @ blocks.tip_onehot + np.where(cf, 0.0, np.inf)
+        key = (sqf * w_tips) @ blocks.tip_onehot + np.where(cf, 0.0, np.inf)
         key = np.where(np.isnan(key), np.inf, key)
         best = np.argmin(key, axis=0)  # (rows, B)
         k_best = np.take_along_axis(key, best[None], axis=0)[0]
-        sq_best = np.take_along_axis(sqf @ blocks.tip_onehot, best[None], axis=0)[0]
+        sq_best = np.take_along_axis((sqf * w_tips) @ blocks.tip_onehot, best[None], axis=0)[0]
         cf_best = np.take_along_axis(cf, best[None], axis=0)[0]
-        old = np.where(conv[rows], 0.0, np.inf) + sq[rows] @ blocks.tip_onehot
-        old_sq = sq[rows] @ blocks.tip_onehot
-        better = retry[rows] & ((k_best < old) | (np.isinf(k_best) & np.isinf(old) & (sq_best < old_sq)))
+        old_sq = (sq[rows] * w_tips) @ blocks.tip_onehot
+        old = np.where(conv[rows], 0.0, np.inf) + old_sq
+        # a restart that converges is taken; one that does not must lower the squared error by
+        # more than a third (the residual by a fifth): a restart lands on another branch of the
+        # solutions, and a marginal gain is not worth a jump away from the warm-started frames
+        better = retry[rows] & ((k_best < old) | (np.isinf(k_best) & np.isinf(old)
+                                                  & (sq_best < _RESTART_GAIN * old_sq)))
         bm = np.take_along_axis(mf, best[:, blocks.motor_block][None], axis=0)[0]
         bs = np.take_along_axis(sqf, best[:, blocks.tip_block][None], axis=0)[0]
         m[rows] = np.where(better[:, blocks.motor_block], bm, m[rows])
         sq[rows] = np.where(better[:, blocks.tip_block], bs, sq[rows])
         conv[rows] = np.where(better, cf_best, conv[rows])
         iters[rows] += itf.reshape(na, rows.size, blocks.n).sum(axis=0) * retry[rows]
-    invalid_m = ~valid[:, blocks.motor_block]
-    m = np.where(invalid_m, np.nan, m)
-    residual = np.where(finite_tip & valid[:, blocks.tip_block], np.sqrt(sq), np.nan)
-    status = np.full(n, ClikStatus.CONVERGED, dtype=np.int8)
-    status[(~conv & valid).any(axis=1)] = ClikStatus.NOT_CONVERGED
-    status[(~valid).any(axis=1)] = ClikStatus.INVALID_TARGET
-    span = np.maximum(np.abs(m), 1.0) * 1e-12
-    # a motor with lower == upper is fixed by design (GraspIt's locked DOFs), not a limit hit
-    at_limit = ((np.isfinite(lo) & (m - lo <= span)) | (np.isfinite(hi) & (hi - m <= span))) & (lo < hi)
-    return ClikResult(motors=m, joints=m @ tree.S.T + tree.q0, residual=residual, status=status,
-                      iterations=iters.max(axis=1), at_limit=at_limit & ~invalid_m, tol=float(tol))
+    return _block_result(tree, blocks, m, sq, conv, valid, finite_tip, iters.max(axis=1), tol)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -971,6 +1125,162 @@ def _solve_arm_levels(tree: KinematicTree, Ru: np.ndarray, Rh: np.ndarray, el: n
                       **kw)  # type: ignore[arg-type]
         for name, arr in fields.items():
             arr[frames] = getattr(r, name)
+    return ArmResult(**fields)
+
+
+def arm_branch_candidates(joints: ArrayLike, twins: tuple[tuple[int, int, int], ...], lower: ArrayLike,
+                          upper: ArrayLike, ref: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Every joint vector with the same link poses as ``joints``: the twin branches and 2 pi shifts.
+
+    A (roll, pitch, roll) triple of intersecting axes (the KUKA's spherical shoulder A1-A3 and
+    wrist A5-A7) reaches every orientation twice, ``(a, b, c)`` and ``(a + pi, -b, c + pi)``;
+    a revolute joint also reaches ``q + 2 pi k``.  Candidate ``s`` flips the triples of the bits
+    of ``s`` (candidate 0 is ``joints``); each joint is then shifted by the multiple of 2 pi,
+    within ``[lower, upper]``, nearest ``ref`` (the joint's own value by default, so only a
+    value outside the limits moves).  Infinite limits give the unconstrained candidates.
+
+    Parameters
+    ----------
+    joints : ndarray, shape (n, n_joints)
+    twins : tuple of (roll, pitch, roll) joint indices
+    lower, upper : ndarray, shape (n_joints,)
+    ref : ndarray, shape (n, n_joints), optional
+
+    Returns
+    -------
+    candidates : ndarray, shape (n, 2 ** len(twins), n_joints)
+    feasible : ndarray of bool, shape (n, 2 ** len(twins))
+        Every joint of the candidate inside its limits (False for a NaN row).
+    """
+    q = np.asarray(joints, dtype=np.float64)
+    cands = [q]
+    for a, b, c in twins:
+        flipped = []
+        for x in cands:
+            y = x.copy()
+            y[:, a] += np.pi
+            y[:, b] = -y[:, b]
+            y[:, c] += np.pi
+            flipped.append(y)
+        cands += flipped
+    C = np.stack(cands, axis=1)  # (n, S, J)
+    r = C if ref is None else np.asarray(ref, dtype=np.float64)[:, None, :]
+    lo = np.asarray(lower, dtype=np.float64)[:, None]
+    hi = np.asarray(upper, dtype=np.float64)[:, None]
+    V = C[..., None] + 2 * np.pi * np.arange(-2, 3)  # (n, S, J, 5)
+    with np.errstate(invalid="ignore"):
+        d = np.where((V >= lo - 1e-12) & (V <= hi + 1e-12), np.abs(V - r[..., None]), np.inf)
+    d = np.where(np.isnan(d), np.inf, d)
+    k = np.argmin(d, axis=-1)
+    out = np.take_along_axis(V, k[..., None], axis=-1)[..., 0]
+    feasible = np.all(np.isfinite(np.take_along_axis(d, k[..., None], axis=-1)[..., 0]), axis=-1)
+    return out, feasible
+
+
+def _check_twins(tree: KinematicTree, twins: tuple[tuple[int, int, int], ...]) -> None:
+    """Raise unless every twin flip leaves every tip pose unchanged (checked at seeded joints)."""
+    if not twins:
+        return
+    for t in twins:
+        if len(t) != 3 or not all(0 <= j < tree.n_joints for j in t):
+            raise RobotModelError(f"robot {tree.name!r}: expected twin triples of joint indices in "
+                                  f"[0, {tree.n_joints}), got {t}")
+    lo = np.where(np.isfinite(tree.lower), tree.lower, -np.pi)
+    hi = np.where(np.isfinite(tree.upper), tree.upper, np.pi)
+    q = np.random.default_rng(0).uniform(0.8 * lo, 0.8 * hi, (4, tree.n_joints))
+    inf = np.full(tree.n_joints, np.inf)
+    C, _ = arm_branch_candidates(q, twins, -inf, inf)
+    poses = tree.fk_poses(C.reshape(-1, tree.n_joints)).reshape(4, C.shape[1], tree.n_tips, 4, 4)
+    worst = np.max(np.abs(poses - poses[:, :1]), axis=(0, 2, 3, 4))
+    if np.any(worst > 1e-9):
+        s = int(np.argmax(worst > 1e-9))
+        bad = [t for i, t in enumerate(twins) if s >> i & 1]
+        raise RobotModelError(f"robot {tree.name!r}: expected the twin (q1 + pi, -q2, q3 + pi) of joints "
+                              f"{bad} to keep every tip pose, got a change of {worst[s]:.3g}")
+
+
+def _nearest_branch(q: np.ndarray, prev: np.ndarray, twins: tuple[tuple[int, int, int], ...],
+                    lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """Rows of ``q`` moved to their exact twin / 2 pi shift inside the limits nearest ``prev``
+    (squared joint distance: separable, so a flip of one triple does not hide a change of the
+    other, as the largest change would)."""
+    C, feasible = arm_branch_candidates(q, twins, lower, upper, ref=prev)
+    D = C - prev[:, None, :]
+    key = np.sum(D * D, axis=-1)
+    key = np.where(feasible, key, np.inf)
+    s = np.argmin(np.where(np.isnan(key), np.inf, key), axis=1)
+    best = C[np.arange(q.shape[0]), s]
+    return np.where(np.isfinite(key[np.arange(q.shape[0]), s])[:, None], best, q)
+
+
+def _solve_arm_sequential(tree: KinematicTree, Ru: np.ndarray, Rh: np.ndarray, el: np.ndarray,
+                          q_start: np.ndarray, twins: tuple[tuple[int, int, int], ...],
+                          kw: dict[str, object]) -> ArmResult:
+    """:func:`solve_arm` in time order, each frame from (and drawn to) the previous frame's solution.
+
+    A frame is one 7-joint problem (two CLIKs of 3 and 4 joints): the loop is over frames,
+    the restarts of a frame that did not converge from the previous one are one batch.
+    """
+    n, J = Ru.shape[0], tree.n_joints
+    fields: dict[str, np.ndarray] = {
+        "joints": np.full((n, J), np.nan), "upper_error": np.full(n, np.nan),
+        "hand_error": np.full(n, np.nan), "elbow_error": np.full(n, np.nan),
+        "status": np.full(n, ClikStatus.INVALID_TARGET, dtype=np.int8),
+        "iterations": np.zeros(n, dtype=np.intp), "at_limit": np.zeros((n, J), dtype=bool)}
+    tol = float(kw["tol"])  # type: ignore[arg-type]
+    ej = int(kw["elbow_joint"])  # type: ignore[call-overload]
+    sign = float(kw["elbow_sign"])  # type: ignore[arg-type]
+    n_restarts = int(kw["n_restarts"])  # type: ignore[call-overload]
+    one = {**kw, "n_restarts": 0}
+    rng = np.random.default_rng(int(kw["seed"]))  # type: ignore[call-overload]
+    lo = np.where(np.isfinite(tree.lower), tree.lower, -np.pi)
+    hi = np.where(np.isfinite(tree.upper), tree.upper, np.pi)
+    prev = np.clip(np.asarray(q_start, dtype=np.float64), tree.lower, tree.upper)
+    for f in range(n):
+        sl = slice(f, f + 1)
+        r = solve_arm(tree, Ru[sl], Rh[sl], el[sl], initial=prev, rest=prev,
+                      **one)  # type: ignore[arg-type]
+        if r.status[0] == ClikStatus.INVALID_TARGET:
+            fields["status"][f] = r.status[0]
+            continue
+        # the CLIKs' own tasks: the elbow target inside its limits (a human elbow beyond them
+        # is a NOT_CONVERGED frame, but no restart can do better)
+        goal = float(np.clip(sign * el[f], tree.lower[ej], tree.upper[ej]))
+
+        def task(res: ArmResult, goal: float = goal) -> tuple[np.ndarray, np.ndarray]:
+            de = np.abs(res.joints[:, ej] - goal)
+            done = (res.upper_error < tol) & (res.hand_error < tol) & (de < max(tol, 1e-9))
+            return done, res.upper_error + res.hand_error + de
+
+        done, cost = task(r)
+        iters = int(r.iterations[0])
+        if not done[0]:
+            # the continuation from the previous frame is stuck (a limit, a singularity):
+            # start again from the previous frame's twin branches and from random joints
+            starts = np.clip(arm_branch_candidates(prev[None], twins, tree.lower, tree.upper)[0][0, 1:],
+                             tree.lower, tree.upper)
+            starts = np.concatenate([starts, rng.uniform(lo, hi, (n_restarts, J))])
+            m = starts.shape[0]
+            if m:
+                rr = solve_arm(tree, np.repeat(Ru[sl], m, axis=0), np.repeat(Rh[sl], m, axis=0),
+                               np.repeat(el[sl], m), initial=starts, rest=prev, **one)  # type: ignore[arg-type]
+                r = ArmResult(**{name: np.concatenate([getattr(r, name), getattr(rr, name)])
+                                 for name in fields})
+                done, cost = task(r)
+                iters += int(rr.iterations.sum())
+        q_all = _nearest_branch(r.joints, np.broadcast_to(prev, r.joints.shape), twins, tree.lower,
+                                tree.upper)
+        if done.any():
+            dist = np.where(done, np.sum((q_all - prev) ** 2, axis=1), np.inf)
+            k = int(np.argmin(dist))
+        else:
+            k = int(np.argmin(np.where(np.isnan(cost), np.inf, cost)))
+        for name, arr in fields.items():
+            arr[f] = getattr(r, name)[k]
+        fields["joints"][f] = q_all[k]
+        fields["at_limit"][f] = ((q_all[k] - tree.lower <= 1e-12) | (tree.upper - q_all[k] <= 1e-12))
+        fields["iterations"][f] = iters
+        prev = q_all[k]
     return ArmResult(**fields)
 
 
@@ -1079,8 +1389,24 @@ class ArmResult:
 def _orientation_clik(tree: KinematicTree, tip: int, R_target: np.ndarray, q: np.ndarray,
                       free: np.ndarray, tol: float, max_iter: int, rows_ok: np.ndarray,
                       null_joint: int | None = None, null_target: np.ndarray | None = None,
-                      null_gain: float = 0.5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """DLS on the orientation of one tip over the ``free`` joints; others stay as in ``q``."""
+                      null_gain: float = 0.5, rest: np.ndarray | None = None, rest_gain: float = 0.5,
+                      limit_gain: float = 0.01) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """DLS on the orientation of one tip over the ``free`` joints; others stay as in ``q``.
+
+    ``rest`` (n, n_joints), optional: a lowest-priority task in the null space of the
+    orientation task and the elbow task together, ``dq += N_a z`` with ``N_a = I - J_a^T (J_a
+    J_a^T + 1e-12 I)^-1 J_a`` (``J_a`` the two stacked), ``z = rest_gain (rest - q) -
+    limit_gain grad H`` (each joint clipped to +-0.1 rad), ``H = sum range^2 / (4 (q - lo) (hi
+    - q))`` (Liegeois's joint-range criterion).  The two CLIKs have as many task rows as free
+    joints, so the solution is locally unique and ``N_a`` vanishes, except at the
+    straight-wrist (A6 = 0) or stretched-shoulder (A2 = 0) singularity where the solutions
+    are a continuum, the counter-roll of the two aligned axes: there this keeps the roll
+    split near ``rest`` (the previous frame) and away from the limits.  The projector is
+    undamped on purpose: a damped one (the tasks' 1e-6) also moves the nearly singular
+    direction near the singularity and holds the orientation error off zero by about
+    ``lambda z / sigma`` (sigma the smallest singular value), where the solution is unique
+    anyway; with 1e-12 that bias is below 5e-8 rad.
+    """
     n = q.shape[0]
     q = q.copy()
     lo, hi = tree.lower[free], tree.upper[free]
@@ -1119,6 +1445,24 @@ def _orientation_clik(tree: KinematicTree, tip: int, R_target: np.ndarray, q: np
             e2 = null_gain * (null_target[rows] - q[rows, null_joint]) - dq[:, k]
             denom = np.sum(J2N * J2N, axis=1) + lam
             dq += J2N * (e2 / denom)[:, None]
+        if rest is not None:
+            Ja = J
+            if null_joint is not None and null_target is not None:
+                row = np.zeros((rows.size, 1, free.size))
+                row[:, 0, k] = 1.0
+                Ja = np.concatenate([J, row], axis=1)
+            m = Ja.shape[1]
+            Na = np.eye(free.size) - np.swapaxes(Ja, -1, -2) @ np.linalg.solve(
+                Ja @ np.swapaxes(Ja, -1, -2) + 1e-12 * np.eye(m), Ja)
+            qf = q[np.ix_(rows, free)]
+            fin = np.isfinite(lo) & np.isfinite(hi) & (hi > lo)
+            lo_f, hi_f = np.where(fin, lo, -1.0), np.where(fin, hi, 1.0)
+            gap_lo = np.maximum(qf - lo_f, 1e-6)
+            gap_hi = np.maximum(hi_f - qf, 1e-6)
+            grad = fin * (hi_f - lo_f) ** 2 * (2 * qf - lo_f - hi_f) / (4 * gap_lo ** 2 * gap_hi ** 2)
+            # bounded: the criterion's gradient grows without bound at a (clamped) limit
+            z = np.clip(rest_gain * (rest[np.ix_(rows, free)] - qf) - limit_gain * grad, -0.1, 0.1)
+            dq += (Na @ z[:, :, None])[:, :, 0]
         q[np.ix_(rows, free)] = np.clip(q[np.ix_(rows, free)] + dq, lo, hi)
         iters[rows] += 1
     return q, err, iters
@@ -1129,13 +1473,15 @@ def solve_arm(tree: KinematicTree, R_upper: ArrayLike, R_hand: ArrayLike, elbow:
               shoulder_joints: tuple[int, ...] = (0, 1, 2), wrist_joints: tuple[int, ...] = (3, 4, 5, 6),
               elbow_joint: int = 3, elbow_sign: float = 1.0, tol: float = 1e-8, max_iter: int = 200,
               initial: ArrayLike | None = None, null_gain: float = 1.0, n_restarts: int = 6,
-              seed: int = 0, warm_start: bool = False, stride: int = 64) -> ArmResult:
+              seed: int = 0, warm_start: bool | str = False, stride: int = 64,
+              twins: tuple[tuple[int, int, int], ...] = (), rest: ArrayLike | None = None) -> ArmResult:
     """Arm joints from upper-arm and hand orientations with the elbow in the null space.
 
     The first CLIK moves ``shoulder_joints`` so that tip ``upper_tip`` has orientation
     ``R_upper``; the second moves ``wrist_joints`` (shoulder fixed) so that ``hand_tip`` has
     ``R_hand``, with the null-space task ``q[elbow_joint] -> elbow_sign * elbow`` (seed 004,
-    2.4 and eq. 9).  Both are solved for all frames at once.
+    2.4 and eq. 9).  Without a warm start both are solved for all frames at once; with the
+    sequential warm start (the default for a trajectory, see ``warm_start``) frame by frame.
 
     Parameters
     ----------
@@ -1149,12 +1495,30 @@ def solve_arm(tree: KinematicTree, R_upper: ArrayLike, R_hand: ArrayLike, elbow:
         On the orientation errors (rad) and on the elbow null-space task (rad).
     initial : ndarray, shape (n_joints,) or (n_frames, n_joints), optional
         Start for every frame (or per frame); mid-range of the limits by default.
-    warm_start, stride :
-        Start each frame from an earlier frame's converged solution, in the strided levels of
-        :func:`solve_fingertips` (all frames of a level at once).  A redundant arm then stays
-        on one branch of its solutions from frame to frame (a roll-pitch-roll wrist near its
-        straight singularity would otherwise split the roll between its two joints anew in
-        every frame).
+    warm_start : bool or {"sequential", "levels"}
+        ``True`` or ``"sequential"``: the frames are one trajectory, solved in time order, each
+        from the previous frame's solution (``initial`` for the first), with the previous
+        frame as ``rest`` (below); a frame that does not converge from there is retried, in
+        one batch, from the twin branches of the previous frame (``twins``) and from seeded
+        random joints, keeping the converged attempt nearest (squared distance) the previous
+        frame; the kept
+        solution is moved to its exact twin or 2 pi shift (:func:`arm_branch_candidates`)
+        nearest the previous frame, inside the limits.  Each frame then continues the
+        previous one on its branch: the two CLIKs have as many task rows as free joints, so
+        an exact solution near the previous one is the continuation, and a jump is left
+        only where the targets, a singularity or a limit force one (see :func:`arm_steps`).
+        ``"levels"``: the strided levels of :func:`solve_fingertips` (all frames of a level
+        at once, each started from a converged frame of a coarser level, up to ``stride``
+        frames back); kept for comparison, it can land neighbouring frames on different
+        branches (issue 15).  ``False``: every frame from ``initial``, all at once.
+    twins : tuple of (roll, pitch, roll) joint index triples
+        Joint triples with the exact twin solution ``(q1 + pi, -q2, q3 + pi)`` (spherical
+        shoulder and wrist; for the KUKA ``((0, 1, 2), (4, 5, 6))``); used by the sequential
+        warm start, checked on the model (:class:`RobotModelError` when a twin moves a tip).
+    rest : ndarray, shape (n_joints,) or (n_frames, n_joints), optional
+        Lowest-priority null-space task of both CLIKs: joints drawn towards ``rest`` and away
+        from the limits in the directions that move neither the orientation nor the elbow
+        (the counter-roll of A1/A3 at A2 = 0 and of A5/A7 at A6 = 0; nothing elsewhere).
     null_gain : float
         Gain of the elbow task in the null space (1: the full correction per iteration).
     n_restarts, seed : int
@@ -1193,13 +1557,22 @@ def solve_arm(tree: KinematicTree, R_upper: ArrayLike, R_hand: ArrayLike, elbow:
         if q_init.shape not in ((tree.n_joints,), (n, tree.n_joints)):
             raise RetargetError(f"expected an initial joint vector of shape ({tree.n_joints},) or "
                                 f"({n}, {tree.n_joints}), got {q_init.shape}")
+    if warm_start not in (False, True, "sequential", "levels"):
+        raise RetargetError(f"expected warm_start False, True, 'sequential' or 'levels', got {warm_start!r}")
     if warm_start:
         kw = {"upper_tip": upper_tip, "hand_tip": hand_tip, "shoulder_joints": shoulder_joints,
               "wrist_joints": wrist_joints, "elbow_joint": elbow_joint, "elbow_sign": elbow_sign,
               "tol": tol, "max_iter": max_iter, "null_gain": null_gain, "n_restarts": n_restarts,
               "seed": seed}
-        return _solve_arm_levels(tree, Ru, Rh, el, np.broadcast_to(q_init, (n, tree.n_joints)),
-                                 stride, kw)
+        if warm_start == "levels":
+            return _solve_arm_levels(tree, Ru, Rh, el, np.broadcast_to(q_init, (n, tree.n_joints)),
+                                     stride, kw)
+        _check_twins(tree, twins)
+        q_first = q_init if q_init.ndim == 1 else q_init[0]
+        return _solve_arm_sequential(tree, Ru, Rh, el, q_first, twins, kw)
+    q_rest = None
+    if rest is not None:
+        q_rest = np.array(np.broadcast_to(np.asarray(rest, dtype=np.float64), (n, tree.n_joints)))
     q = np.array(np.broadcast_to(q_init, (n, tree.n_joints)))
     Ru_s = np.where(ok[:, None, None], Ru, np.eye(3))
     Rh_s = np.where(ok[:, None, None], Rh, np.eye(3))
@@ -1210,7 +1583,7 @@ def solve_arm(tree: KinematicTree, R_upper: ArrayLike, R_hand: ArrayLike, elbow:
     def clik(tip: int, R: np.ndarray, q: np.ndarray, free: np.ndarray,
              null_joint: int | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         q, e, it = _orientation_clik(tree, tip, R, q, free, tol, max_iter, ok, null_joint=null_joint,
-                                     null_target=target_elbow, null_gain=null_gain)
+                                     null_target=target_elbow, null_gain=null_gain, rest=q_rest)
         lo = np.where(np.isfinite(tree.lower[free]), tree.lower[free], -np.pi)
         hi = np.where(np.isfinite(tree.upper[free]), tree.upper[free], np.pi)
         for _ in range(n_restarts):
@@ -1227,7 +1600,8 @@ def solve_arm(tree: KinematicTree, R_upper: ArrayLike, R_hand: ArrayLike, elbow:
             sub_ok = np.ones(rows.size, dtype=bool)
             q_new, e_new, it_new = _orientation_clik(
                 tree, tip, R[rows], q_try, free, tol, max_iter, sub_ok, null_joint=null_joint,
-                null_target=target_elbow[rows], null_gain=null_gain)
+                null_target=target_elbow[rows], null_gain=null_gain,
+                rest=None if q_rest is None else q_rest[rows])
             cost_new, cost_old = e_new, e[rows]
             if null_joint is not None:
                 cost_new = cost_new + np.abs(q_new[:, null_joint] - target_elbow[rows])
@@ -1250,3 +1624,188 @@ def solve_arm(tree: KinematicTree, R_upper: ArrayLike, R_hand: ArrayLike, elbow:
     return ArmResult(joints=q, upper_error=np.where(ok, e1, np.nan), hand_error=np.where(ok, e2, np.nan),
                      elbow_error=np.where(ok, elbow_err, np.nan), status=status,
                      iterations=it1 + it2, at_limit=at_limit)
+
+
+def arm_branches(joints: ArrayLike, twins: tuple[tuple[int, int, int], ...], lower: ArrayLike,
+                 upper: ArrayLike, *, start: ArrayLike | None = None, max_step: float = 0.2) -> np.ndarray:
+    """The twin branch of every frame chosen over the whole trajectory (dynamic programming).
+
+    Every frame's solution has its exact twins (:func:`arm_branch_candidates`, the same link
+    poses, so the same errors).  Picking, frame by frame, the twin nearest the previous frame
+    is greedy: a branch whose continuation later runs into a joint limit (A1 at +-170 deg) must
+    then jump by ~pi, where the other branch would not have had to.  Here the branch sequence
+    is the Viterbi path over the feasible candidates (inside the limits) that minimises first
+    the total excess of the steps over ``max_step`` (``sum max(0, step - max_step)``, ``step``
+    the largest joint change between consecutive frames), then the sum of squared joint
+    changes (the first frame's from ``start``).  A branch change costs about pi of excess
+    wherever it is made, so the path changes branch only where staying on one would cost
+    more (a limit ahead), and never hides a change inside a step that is large anyway (a count
+    of the large steps would).  Steps across an invalid (NaN) frame add no excess.  Joints with more than
+    2 pi of range are then unwrapped, each frame to the ``q + 2 pi k`` inside the limits nearest
+    the previous frame.
+
+    Parameters
+    ----------
+    joints : ndarray, shape (n_frames, n_joints)
+    twins : tuple of (roll, pitch, roll) joint indices
+    lower, upper : ndarray, shape (n_joints,)
+    start : ndarray, shape (n_joints,), optional
+    max_step : float
+        rad.
+
+    Returns
+    -------
+    ndarray, shape (n_frames, n_joints)
+    """
+    q = np.array(joints, dtype=np.float64)
+    lo, hi = np.asarray(lower, dtype=np.float64), np.asarray(upper, dtype=np.float64)
+    valid = np.all(np.isfinite(q), axis=1)
+    idx = np.nonzero(valid)[0]
+    if idx.size == 0:
+        return q
+    if twins:
+        C, feasible = arm_branch_candidates(q[idx], twins, lo, hi)
+        feasible[:, 0] = True  # the solution itself (inside the limits up to the solver's clipping)
+        S = C.shape[1]
+        d0 = C[0] - (C[0, 0] if start is None else np.asarray(start, dtype=np.float64))
+        cnt = np.where(feasible[0], 0.0, np.inf)
+        ss = np.where(feasible[0], np.sum(d0 * d0, axis=-1), np.inf)
+        back = np.zeros((idx.size, S), dtype=np.intp)
+        cols = np.arange(S)
+        for i in range(1, idx.size):
+            D = C[i][None, :, :] - C[i - 1][:, None, :]  # (previous state, state, joint)
+            excess = np.maximum(np.max(np.abs(D), axis=-1) - max_step, 0.0) * (idx[i] == idx[i - 1] + 1)
+            tot_c = cnt[:, None] + excess
+            tot_s = ss[:, None] + np.sum(D * D, axis=-1)
+            m = tot_c.min(axis=0)
+            s_m = np.where(tot_c <= m[None] + 1e-9, tot_s, np.inf)
+            arg = np.argmin(s_m, axis=0)
+            back[i] = arg
+            cnt = np.where(feasible[i], m, np.inf)
+            ss = np.where(feasible[i], s_m[arg, cols], np.inf)
+        best_c = cnt.min()
+        s = int(np.argmin(np.where(cnt <= best_c + 1e-9, ss, np.inf)))
+        for i in range(idx.size - 1, -1, -1):
+            q[idx[i]] = C[i, s]
+            s = int(back[i, s])
+    wide = np.nonzero(hi - lo > 2 * np.pi)[0]
+    if wide.size:
+        shifts = 2 * np.pi * np.arange(-3, 4)
+        for i in range(1, idx.size):
+            v = q[idx[i], wide][:, None] + shifts
+            ok = (v >= lo[wide, None] - 1e-12) & (v <= hi[wide, None] + 1e-12)
+            d = np.where(ok, np.abs(v - q[idx[i - 1], wide][:, None]), np.inf)
+            q[idx[i], wide] = v[np.arange(wide.size), np.argmin(d, axis=1)]
+    return q
+
+
+class StepReason(IntEnum):
+    """Why a step between consecutive frames is larger than the allowed one (:func:`arm_steps`)."""
+
+    NONE = 0  # not flagged (at most max_step, or not measured)
+    TARGET = 1  # the human segment orientations / elbow angle themselves turned that fast
+    SINGULARITY = 2  # near a singularity: the joints turn more than amplification x the targets
+    LIMIT = 3  # a branch change: the continuous solution branch leaves the joint limits
+
+
+@dataclass(frozen=True, eq=False)
+class ArmSteps:
+    """Per-frame step check of an arm trajectory (:func:`arm_steps`); frame ``f`` is the step
+    from ``f - 1`` to ``f`` (frame 0 and frames next to an invalid one: NaN, not flagged).
+
+    Attributes
+    ----------
+    step : ndarray, shape (n_frames,)
+        Largest joint change (rad).
+    target_step : ndarray, shape (n_frames,)
+        Largest change of the targets: the upper-arm and hand rotation angles and the elbow
+        angle (rad).
+    flag : ndarray of bool, shape (n_frames,)
+        ``step > max_step``.
+    reason : ndarray of int8, shape (n_frames,)
+        :class:`StepReason`.
+    max_step : float
+        The threshold (rad).
+    """
+
+    step: np.ndarray
+    target_step: np.ndarray
+    flag: np.ndarray
+    reason: np.ndarray
+    max_step: float
+
+    @property
+    def largest(self) -> float:
+        """The largest step over joints and frames (0 without any)."""
+        s = self.step[np.isfinite(self.step)]
+        return float(s.max()) if s.size else 0.0
+
+    def counts(self) -> dict[str, int]:
+        """Flagged steps per reason (lower-case :class:`StepReason` names)."""
+        return {r.name.lower(): int(np.sum(self.reason == r)) for r in StepReason if r is not StepReason.NONE}
+
+
+def arm_steps(joints: ArrayLike, R_upper: ArrayLike, R_hand: ArrayLike, elbow: ArrayLike, *,
+              twins: tuple[tuple[int, int, int], ...], lower: ArrayLike, upper: ArrayLike,
+              max_step: float = 0.2, amplification: float = 2.0) -> ArmSteps:
+    """Flag the steps larger than ``max_step`` and say what forces each (issue 15).
+
+    With the sequential solve and :func:`arm_branches` every frame is an exact solution of its
+    targets on the branch chosen over the trajectory; the two CLIKs have as many task rows
+    (orientation, elbow) as joints, so apart from the twins there is no other solution to
+    step to: a step larger than ``max_step`` is what the targets require.  Each is
+    attributed, in this order, to
+
+    - ``LIMIT``: a branch change: among the exact solutions of the frame (the twins and 2 pi
+      shifts, without the joint limits) one is nearer the previous frame than the step taken,
+      so it is the limits that force the step (the continuation of the branch leaves them,
+      here or later, and :func:`arm_branches` found no cheaper place to change; the other
+      branch is about pi away in two joints);
+    - ``SINGULARITY``: the joints turn more than ``amplification`` times the targets do
+      (``step > amplification * target_step``): the minimum-norm joint step for the target's
+      rotation is large because the Jacobian is near-singular (roll-pitch-roll with the pitch
+      A2 or A6 near 0: the rolls turn as ``1 / sin(pitch)``; ``amplification = 2`` is a pitch
+      within about 30 deg of 0);
+    - ``TARGET``: else: the human segment orientation or elbow angle itself turned by more
+      than ``max_step / amplification`` between these frames.
+
+    Parameters
+    ----------
+    joints : ndarray, shape (n_frames, n_joints)
+    R_upper, R_hand : ndarray, shape (n_frames, 3, 3)
+        The targets (:func:`solve_arm`).
+    elbow : ndarray, shape (n_frames,)
+        The human elbow angle (rad).
+    twins, lower, upper :
+        As :func:`arm_branch_candidates`.
+    max_step, amplification : float
+
+    Returns
+    -------
+    ArmSteps
+    """
+    q = np.asarray(joints, dtype=np.float64)
+    Ru = _check_rotations(R_upper, "upper-arm")
+    Rh = _check_rotations(R_hand, "hand")
+    el = np.asarray(elbow, dtype=np.float64)
+    n = q.shape[0]
+    step = np.full(n, np.nan)
+    target = np.full(n, np.nan)
+    reason = np.zeros(n, dtype=np.int8)
+    if n >= 2:
+        with np.errstate(invalid="ignore"):
+            step[1:] = np.max(np.abs(np.diff(q, axis=0)), axis=1)
+            tu = np.linalg.norm(_rotvec_of(np.swapaxes(Ru[:-1], -1, -2) @ Ru[1:]), axis=-1)
+            th = np.linalg.norm(_rotvec_of(np.swapaxes(Rh[:-1], -1, -2) @ Rh[1:]), axis=-1)
+            target[1:] = np.max(np.stack([tu, th, np.abs(np.diff(el))]), axis=0)
+        inf = np.full(q.shape[1], np.inf)
+        C, _ = arm_branch_candidates(q[1:], twins, -inf, inf, ref=q[:-1])
+        free = np.min(np.max(np.abs(C - q[:-1, None, :]), axis=-1), axis=-1)
+        with np.errstate(invalid="ignore"):
+            flag = step[1:] > max_step
+            r = np.where(free < step[1:] - 1e-9, StepReason.LIMIT,
+                         np.where(step[1:] > amplification * target[1:], StepReason.SINGULARITY,
+                                  StepReason.TARGET))
+        reason[1:] = np.where(flag, r, StepReason.NONE)
+    flag_all = reason != StepReason.NONE
+    return ArmSteps(step=step, target_step=target, flag=flag_all, reason=reason, max_step=float(max_step))

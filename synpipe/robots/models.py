@@ -2,26 +2,25 @@
 
 - :func:`ub_hand_iv`: seed 003 (Palli et al.), Table 1, exactly as printed, and the passive
   tendon of section 2.2 (20 joints, 15 independent angles).
-- :func:`schunk_svh`: geometry, limits and mimic couplings read at run time from
-  ``shared/data/real/reference/schunk_svh/svh_joints_derived.json`` (GPL-derived data, never
-  copied here); coupling either seed 004 eq. (1) ``S_m`` (20 joints, 9 motors) or the JSON's
-  mimic multipliers.  :func:`svh_coupling_differences` reports where the two disagree.
+- :func:`schunk_svh`, :func:`shadow_hand`, :func:`allegro_hand`: the whole URDFs of
+  ``shared/data/real/reference/robot_hands`` (:data:`ROBOT_HANDS`, read at run time by
+  :func:`synpipe.robots.urdf.read_urdf`, never copied here); the SVH's coupling either the
+  URDF's mimic multipliers or seed 004 eq. (1) ``S_m`` (20 joints, 9 motors).
+  :func:`svh_coupling_differences` reports where the two disagree.
 - :func:`graspit_hand`: GraspIt! ``HumanHand20DOF.xml`` and ``ShadowHand.xml`` (GPL-3.0), read
   at run time; DH in mm and degrees there, m and rad here.
 - :func:`kuka_lwr4p`: KUKA LWR 4+, standard DH as published (see the function).
 
-Only the readers here touch files (the XML/JSON references); everything else is pure.
+Only the readers here touch files (the XML and URDF references); everything else is pure.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -31,24 +30,27 @@ from synpipe.robots.tree import (
     DHChain,
     DHLink,
     KinematicTree,
-    OriginJoint,
-    Tip,
-    coupling_from_mimic,
     tree_from_dh,
-    tree_from_joint_origins,
 )
+from synpipe.robots.urdf import UrdfModel, read_urdf
 
 __all__ = [
     "CouplingDifference",
+    "ROBOT_HANDS",
     "ReferenceDataMissing",
+    "RobotHand",
     "SVH_EQ1_JOINTS",
     "SVH_EQ1_MOTORS",
     "SVH_EQ1_S",
+    "SVH_EQ1_TO_URDF",
     "UB_HAND_IV_TABLE1",
+    "allegro_hand",
     "default_reference_dir",
     "graspit_hand",
     "kuka_lwr4p",
+    "robot_hand",
     "schunk_svh",
+    "shadow_hand",
     "svh_coupling_differences",
     "ub_hand_iv",
 ]
@@ -191,206 +193,163 @@ for _row, (_col, _val) in _EQ1_ENTRIES.items():
     SVH_EQ1_S[SVH_EQ1_JOINTS.index(_row), _col] = _val
 SVH_EQ1_S.flags.writeable = False
 
-# eq. (1) row -> joint of the SVH URDF as named in svh_joints_derived.json.  q_p_o (the palm
-# "opposition" joint, driven like the thumb opposition) has no joint in the JSON.
-_SVH_JSON_NAME = {
+#: eq. (1) row -> joint of the SVH URDF.  q_p_o, the palm joint
+# that eq. (1) drives like the thumb opposition (0.5 m0 both), is the URDF's j5 (a mimic of
+# Thumb_Opposition with multiplier 1).
+SVH_EQ1_TO_URDF: dict[str, str] = {row: "right_hand_" + joint for row, joint in {
     "q_t_o": "Thumb_Opposition", "q_t_cm": "Thumb_Flexion", "q_t_mcp": "j3", "q_t_dip": "j4",
     "q_i_s": "index_spread", "q_i_mcp": "Index_Finger_Proximal", "q_i_pip": "Index_Finger_Distal",
     "q_i_dip": "j14", "q_m_mcp": "Middle_Finger_Proximal", "q_m_pip": "Middle_Finger_Distal",
-    "q_m_dip": "j15", "q_p_o": None, "q_r_s": "ring_spread", "q_r_mcp": "Ring_Finger",
+    "q_m_dip": "j15", "q_p_o": "j5", "q_r_s": "ring_spread", "q_r_mcp": "Ring_Finger",
     "q_r_pip": "j12", "q_r_dip": "j16", "q_l_s": "Finger_Spread", "q_l_mcp": "Pinky",
     "q_l_pip": "j13", "q_l_dip": "j17",
-}
-# motor column of eq. (1) -> the JSON's actuated joint that drives it
+}.items()}
+# motor column of eq. (1) -> the URDF's actuated joint that drives it
 _SVH_MOTOR_JOINT = ("Thumb_Opposition", "Thumb_Flexion", "Index_Finger_Proximal",
                     "Index_Finger_Distal", "Middle_Finger_Proximal", "Middle_Finger_Distal",
                     "Ring_Finger", "Pinky", "Finger_Spread")
-_SVH_CHAIN = {"t": "thumb", "i": "index", "m": "middle", "p": "palm", "r": "ring", "l": "little"}
-# the URDF's fixed joints are not in the JSON: the link each chain hangs from, where a fixed
-# joint would connect it to a moving link (thumb: z -> virtual_a), is bridged with identity
-_SVH_FIXED_BRIDGES = {"virtual_a": "z"}
-_SIDE = re.compile(r"\$\{side\*\(([^)]*)\)\}")
+_SVH_PREFIX = "right_hand_"
 
 
-def _svh_floats(text: str, side: float, where: str) -> tuple[float, float, float]:
-    vals = _SIDE.sub(lambda mo: repr(side * float(mo.group(1))), text).split()
-    try:
-        out = tuple(float(v) for v in vals)
-    except ValueError:
-        raise FormatError(f"{where}: expected three numbers, got {text!r}") from None
-    if len(out) != 3:
-        raise FormatError(f"{where}: expected three numbers, got {text!r}")
-    return out[0], out[1], out[2]
+@dataclass(frozen=True)
+class RobotHand:
+    """A built-in robot hand read from its URDF in ``reference/robot_hands`` (PROVENANCE 6d).
+
+    ``tips`` maps the human finger that drives a robot tip to the URDF link of that tip; a hand
+    with fewer fingers than the human leaves the others out (the Allegro has no little finger).
+    """
+
+    file: str
+    palm_link: str | None
+    tips: dict[str, str]
+    licence: str
 
 
-def _read_svh_json(path: Path) -> list[dict[str, Any]]:
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-        joints = doc["joints"]
-    except (json.JSONDecodeError, KeyError, TypeError) as exc:
-        raise FormatError(f"{path}: expected JSON with a 'joints' list, got {exc}") from None
-    if not isinstance(joints, list):
-        raise FormatError(f"{path}: expected 'joints' to be a list, got {type(joints).__name__}")
-    return joints
+#: The URDF hands of ``shared/data/real/reference/robot_hands`` (dexsuite/dex-urdf; PROVENANCE
+#: section 6d), read at run time, never copied (the SVH's is GPL-3.0).
+ROBOT_HANDS: dict[str, RobotHand] = {
+    "schunk_svh": RobotHand("robot_hands/schunk_svh/schunk_svh_hand_right.urdf", None,
+                            {"thumb": "thtip", "index": "fftip", "middle": "mftip", "ring": "rftip",
+                             "little": "lftip"}, "GPL-3.0"),
+    # rooted at the palm: WRJ2/WRJ1 (the wrist) move no fingertip in the palm frame
+    "shadow_hand": RobotHand("robot_hands/shadow/shadow_hand_right.urdf", "palm",
+                             {"thumb": "thtip", "index": "fftip", "middle": "mftip", "ring": "rftip",
+                              "little": "lftip"}, "Apache-2.0"),
+    # four fingers: 0-3 index, 4-7 middle, 8-11 ring, 12-15 thumb (SimLab's numbering)
+    "allegro_hand": RobotHand("robot_hands/allegro/allegro_hand_right.urdf", None,
+                              {"thumb": "link_15.0_tip", "index": "link_3.0_tip",
+                               "middle": "link_7.0_tip", "ring": "link_11.0_tip"}, "BSD-style"),
+}
 
 
-def schunk_svh(*, coupling: str = "eq1", side: float = 1.0, tip_offset_m: float = 0.02,
-               reference_dir: Path | str | None = None) -> KinematicTree:
-    """Schunk SVH (S5FH): 20 joints in the order of seed 004 eq. (1), 9 motors.
+def robot_hand(which: str, *, reference_dir: Path | str | None = None) -> UrdfModel:
+    """The built-in hand ``which`` (:data:`ROBOT_HANDS`) read from its URDF, tips named by finger."""
+    spec = ROBOT_HANDS[which]
+    path = _reference_file(reference_dir, spec.file)
+    return read_urdf(path, root_link=spec.palm_link, tips=spec.tips, name=which)
 
-    Geometry, joint axes and limits come from ``schunk_svh/svh_joints_derived.json`` (parsed
-    from ``schunk_svh_description/urdf/svh.urdf.xacro``), read at run time.  What the JSON
-    lacks, and what is assumed instead:
 
-    - the URDF's fixed joints (palm to finger roots, thumb ``z -> virtual_a``): identity, so
-      each finger chain starts at the palm origin with only its first joint's origin;
-    - fingertip frames: a tip ``tip_offset_m`` (m) along the distal link's x axis (the
-      direction the link origins advance along), an assumption, not a source value;
-    - the palm joint ``q_p_o`` of eq. (1): a placeholder joint that moves no tip, limits
-      those of ``Thumb_Opposition`` (eq. 1 drives both with ``0.5 m0``).
+def schunk_svh(*, coupling: str = "urdf", reference_dir: Path | str | None = None) -> KinematicTree:
+    """Schunk SVH (S5FH) from its whole URDF: 20 revolute joints, 9 motors, tips named by finger.
 
-    Consequence, to keep in mind: with the thumb's fixed ``z -> virtual_a`` rotation missing,
-    the Thumb_Opposition axis comes out parallel to the thumb flexion axes, so this thumb
-    moves in a plane.  The model is consistent (FK, Jacobians, CLIK, couplings) but its
-    geometry is not the real SVH until the fixed joints are added to the reference data.
+    Geometry, axes, limits and the palm-to-finger fixed transforms come from
+    ``robot_hands/schunk_svh/schunk_svh_hand_right.urdf`` (GPL-3.0, read at run time).
 
     Parameters
     ----------
-    coupling : {"eq1", "json"}
-        ``"eq1"``: ``S_m`` of seed 004 eq. (1) (motor units of the paper; motor limits from
-        the JSON joint limits).  ``"json"``: the JSON mimic multipliers, motors = the 9
-        actuated joints (rad), ``q_p_o`` unactuated (zero row).
-    side : float
-        +1 right hand, -1 left (the xacro's ``${side}``).
-    tip_offset_m : float
+    coupling : {"urdf", "eq1"}
+        ``"urdf"``: the URDF's ``<mimic>`` multipliers; the motors are its 9 actuated joints
+        (rad).  ``"eq1"``: ``S_m`` of seed 004 eq. (1) over the same 20 joints (motor units
+        of the paper; motor limits from the joint limits);
+        :func:`svh_coupling_differences` lists where the two disagree.
     reference_dir : path, optional
         Defaults to :func:`default_reference_dir`.
     """
-    if coupling not in ("eq1", "json"):
-        raise ConfigError(f"schunk_svh: expected coupling 'eq1' or 'json', got {coupling!r}")
-    path = _reference_file(reference_dir, "schunk_svh/svh_joints_derived.json")
-    raw: dict[str, dict[str, Any]] = {str(j.get("name")): j for j in _read_svh_json(path)
-                                      if isinstance(j, dict)}
-    missing = [n for n in _SVH_JSON_NAME.values() if n is not None and n not in raw]
-    if missing:
-        raise FormatError(f"{path}: expected SVH joints {missing}, got none of that name")
-    child_to_joint = {str(j["child"]): name for name, j in raw.items()}
-    joints: list[OriginJoint] = []
-    by_name: dict[str, str] = {}  # JSON name -> eq. 1 name
-    for eq_name in SVH_EQ1_JOINTS:
-        js = _SVH_JSON_NAME[eq_name]
-        chain = _SVH_CHAIN[eq_name.split("_")[1]]
-        if js is None:  # placeholder palm joint
-            lo, hi = float(raw["Thumb_Opposition"]["lower"]), float(raw["Thumb_Opposition"]["upper"])
-            joints.append(OriginJoint(eq_name, None, chain, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
-                                      (0.0, 0.0, 1.0), lo, hi))
-            continue
-        j = raw[js]
-        where = f"{path}: joint {js}"
-        parent_link = str(j["parent"])
-        parent_link = _SVH_FIXED_BRIDGES.get(parent_link, parent_link)
-        parent_json = child_to_joint.get(parent_link)
-        parent = None if parent_json is None else next(
-            k for k, v in _SVH_JSON_NAME.items() if v == parent_json)
-        joints.append(OriginJoint(
-            eq_name, parent, chain, _svh_floats(str(j["origin_xyz"]), side, where + " origin_xyz"),
-            _svh_floats(str(j["origin_rpy"]), side, where + " origin_rpy"),
-            _svh_floats(str(j["axis"]), side, where + " axis"), float(j["lower"]), float(j["upper"])))
-        by_name[js] = eq_name
-    # parents must precede children: order topologically, keeping eq. (1) order otherwise
-    ordered: list[OriginJoint] = []
-    placed: set[str] = set()
-    pending = list(joints)
-    while pending:
-        nxt = [oj for oj in pending if oj.parent is None or oj.parent in placed]
-        if not nxt:
-            raise FormatError(f"{path}: the SVH joints do not form a tree (cycle among "
-                              f"{[oj.name for oj in pending]})")
-        for oj in nxt:
-            ordered.append(oj)
-            placed.add(oj.name)
-        pending = [oj for oj in pending if oj.name not in placed]
-    tips = [Tip(c, d, (tip_offset_m, 0.0, 0.0)) for c, d in
-            (("thumb", "q_t_dip"), ("index", "q_i_dip"), ("middle", "q_m_dip"),
-             ("ring", "q_r_dip"), ("little", "q_l_dip"))]
-    tree = tree_from_joint_origins(ordered, tips, name=f"schunk_svh_{coupling}",
-                                   source=f"{path.name} (geometry, limits); coupling: "
-                                          + ("seed 004 eq. (1)" if coupling == "eq1" else "JSON mimic"))
+    if coupling not in ("urdf", "eq1"):
+        raise ConfigError(f"schunk_svh: expected coupling 'urdf' or 'eq1', got {coupling!r}")
+    tree = robot_hand("schunk_svh", reference_dir=reference_dir).tree
+    if coupling == "urdf":
+        return tree
     order = list(tree.joint_names)
-    if coupling == "eq1":
-        S = np.zeros((tree.n_joints, 9))
-        for r, eq_name in enumerate(SVH_EQ1_JOINTS):
-            S[order.index(eq_name)] = SVH_EQ1_S[r]
-        return tree.with_coupling(Coupling(S=S, motor_names=SVH_EQ1_MOTORS))
-    mimic = {}
-    for js, j in raw.items():
-        if j.get("mimic_of") and js in by_name:
-            mimic[by_name[js]] = (by_name[str(j["mimic_of"])], float(j["mimic_multiplier"]),
-                                  float(j.get("mimic_offset") or 0.0))
-    actuated = [by_name[n] for n in _SVH_MOTOR_JOINT]
-    cp = coupling_from_mimic(order, actuated, mimic)
-    return tree.with_coupling(Coupling(S=cp.S, q0=cp.q0, motor_names=tuple(_SVH_MOTOR_JOINT)))
+    S = np.zeros((tree.n_joints, 9))
+    for r, eq_name in enumerate(SVH_EQ1_JOINTS):
+        S[order.index(SVH_EQ1_TO_URDF[eq_name])] = SVH_EQ1_S[r]
+    # the URDF's own motor limits are in joint units; eq. (1)'s motors get theirs from the joints
+    plain = dataclasses.replace(tree, S=np.eye(tree.n_joints), q0=np.zeros(tree.n_joints),
+                                motor_names=tree.joint_names, motor_lower=tree.lower,
+                                motor_upper=tree.upper)
+    out = plain.with_coupling(Coupling(S=S, motor_names=SVH_EQ1_MOTORS))
+    return dataclasses.replace(out, name="schunk_svh_eq1", source=f"{tree.source}; coupling seed 004 eq. (1)")
+
+
+def shadow_hand(*, reference_dir: Path | str | None = None) -> KinematicTree:
+    """Shadow Dexterous Hand (E3M5) from its URDF (Apache-2.0), rooted at the palm: 22 joints.
+
+    The file has 24 actuated joints; the two wrist joints sit above the palm and do not move
+    the fingertips in the palm frame.  The URDF has no ``<mimic>``: the real hand's coupled
+    distal joints (J1 follows J2) are independent here, as in the file.
+    """
+    return robot_hand("shadow_hand", reference_dir=reference_dir).tree
+
+
+def allegro_hand(*, reference_dir: Path | str | None = None) -> KinematicTree:
+    """Allegro Hand (right, SimLab) from its URDF: 16 joints, four fingers (no little finger)."""
+    return robot_hand("allegro_hand", reference_dir=reference_dir).tree
 
 
 @dataclass(frozen=True)
 class CouplingDifference:
-    """One disagreement between seed 004 eq. (1) and the SVH JSON.
+    """One disagreement between seed 004 eq. (1) and the SVH URDF's mimic multipliers.
 
-    ``kind`` is ``"missing_joint"`` (a row of eq. 1 with no JSON joint), ``"ratio"`` (the
-    joint's multiple of its motor, relative to the motor's reference joint, differs) or
-    ``"unactuated"``.  Ratios are normalised so that each motor's reference joint (the JSON's
-    actuated joint) is 1; eq. (1)'s motor units and the JSON's (rad of that joint) then agree.
+    Ratios are normalised so that each motor's reference joint (the URDF's actuated joint for
+    that motor) is 1; eq. (1)'s motor units and the URDF's (rad of that joint) then agree.
+    ``kind`` is ``"ratio"`` (the joint's multiple of its motor's reference joint differs) or
+    ``"other_motor"`` (the URDF couples the joint to another actuated joint, or to none).
     """
 
     joint: str
-    json_joint: str | None
+    urdf_joint: str
     motor: str
     kind: str
     eq1: float
-    json: float
+    urdf: float
 
     @property
     def relative(self) -> float:
-        """``json / eq1 - 1`` (NaN where undefined)."""
-        return self.json / self.eq1 - 1.0 if self.eq1 else float("nan")
+        """``urdf / eq1 - 1`` (NaN where undefined)."""
+        return self.urdf / self.eq1 - 1.0 if self.eq1 else float("nan")
 
 
 def svh_coupling_differences(*, rtol: float = 1e-3, reference_dir: Path | str | None = None
                              ) -> list[CouplingDifference]:
-    """Where seed 004 eq. (1) and ``svh_joints_derived.json`` disagree, as data.
+    """Where seed 004 eq. (1) and the SVH URDF's ``<mimic>`` couplings disagree, as data.
 
-    Each eq. (1) entry ``S[j, k]`` is divided by the entry of motor ``k``'s reference joint
-    (the JSON's actuated joint for that motor), giving the joint's multiple of the reference
-    joint; the JSON gives the same as its mimic multiplier (1 for the actuated joint itself).
-    A difference above ``rtol`` (relative) is reported; so is every eq. (1) joint the JSON
-    lacks.
+    Each eq. (1) entry ``S[j, k]`` is divided by the entry of motor ``k``'s reference joint,
+    giving the joint's multiple of the reference joint; the URDF gives the same as its mimic
+    multiplier (1 for the actuated joint itself).  A difference above ``rtol`` (relative) is
+    reported.
     """
-    path = _reference_file(reference_dir, "schunk_svh/svh_joints_derived.json")
-    raw: dict[str, dict[str, Any]] = {str(j.get("name")): j for j in _read_svh_json(path)
-                                      if isinstance(j, dict)}
+    tree = schunk_svh(coupling="urdf", reference_dir=reference_dir)
+    order = list(tree.joint_names)
+    motors = list(tree.motor_names)
     out: list[CouplingDifference] = []
     for k, ref_joint in enumerate(_SVH_MOTOR_JOINT):
-        ref_row = next(r for r, n in enumerate(SVH_EQ1_JOINTS) if _SVH_JSON_NAME[n] == ref_joint)
+        ref_row = next(r for r, n in enumerate(SVH_EQ1_JOINTS)
+                       if SVH_EQ1_TO_URDF[n] == _SVH_PREFIX + ref_joint)
         ref = SVH_EQ1_S[ref_row, k]
+        col = motors.index(_SVH_PREFIX + ref_joint)
         for r, eq_name in enumerate(SVH_EQ1_JOINTS):
             s = SVH_EQ1_S[r, k]
             if s == 0:
                 continue
-            js = _SVH_JSON_NAME[eq_name]
+            js = SVH_EQ1_TO_URDF[eq_name]
             ratio = float(s / ref)
-            if js is None or js not in raw:
-                out.append(CouplingDifference(eq_name, js, SVH_EQ1_MOTORS[k], "missing_joint", ratio,
+            row = tree.S[order.index(js)]
+            if row[col] == 0 or np.count_nonzero(row) != 1:
+                out.append(CouplingDifference(eq_name, js, SVH_EQ1_MOTORS[k], "other_motor", ratio,
                                               float("nan")))
                 continue
-            j = raw[js]
-            if js == ref_joint:
-                jr = 1.0
-            elif j.get("mimic_of") == ref_joint:
-                jr = float(j["mimic_multiplier"])
-            else:
-                out.append(CouplingDifference(eq_name, js, SVH_EQ1_MOTORS[k], "unactuated", ratio,
-                                              float("nan")))
-                continue
+            jr = float(row[col])
             if abs(jr / ratio - 1.0) > rtol:
                 out.append(CouplingDifference(eq_name, js, SVH_EQ1_MOTORS[k], "ratio", ratio, jr))
     return out

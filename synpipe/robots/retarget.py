@@ -31,13 +31,16 @@ to the robot's T-pose posture (:meth:`ArmTarget.tpose_joints`): each robot link 
 world as the human segment turns from the T-pose, ``R_link(t) = B R_seg(t) R_seg(T)^T B^T
 R_link(q_T)`` with ``B`` the robot base in the world (:func:`arm_targets_from_quaternions`
 with these offsets); the elbow angle comes from the segment origins (eq. 9); then
-:func:`~synpipe.robots.clik.solve_arm` (two CLIKs, the elbow in the null space), started from
-the N-pose.
+:func:`~synpipe.robots.clik.solve_arm` (two CLIKs, the elbow in the null space), frame after
+frame from the previous frame's solution, the first from the N-pose; the twin branch of each
+frame is chosen over the recording (:func:`~synpipe.robots.clik.arm_branches`) and the steps
+over 0.2 rad that remain are flagged (:func:`~synpipe.robots.clik.arm_steps`; issue 15).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+import re
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -49,14 +52,27 @@ from synpipe.core.kinematics import angle_between, matrix_from_quaternion
 from synpipe.errors import ConfigError
 from synpipe.recording import Recording, Units
 from synpipe.robots.clik import (
+    ClikResult,
     ClikStatus,
     RetargetError,
+    arm_branches,
+    arm_steps,
     arm_targets_from_quaternions,
     solve_arm,
     solve_fingertips,
+    solve_from,
 )
-from synpipe.robots.models import graspit_hand, kuka_lwr4p, schunk_svh, ub_hand_iv
+from synpipe.robots.models import (
+    SVH_EQ1_TO_URDF,
+    allegro_hand,
+    graspit_hand,
+    kuka_lwr4p,
+    schunk_svh,
+    shadow_hand,
+    ub_hand_iv,
+)
 from synpipe.robots.tree import KinematicTree
+from synpipe.robots.urdf import read_urdf
 
 __all__ = [
     "ArmTarget",
@@ -82,7 +98,9 @@ class HandTarget:
     Attributes
     ----------
     tree : KinematicTree
-        Tips named ``thumb, index, middle, ring, little`` (any order).
+        Tips named by the human fingers that drive them (:data:`FINGERS`, any order): all five,
+        or fewer for a hand with fewer fingers (the Allegro has no little finger), the thumb
+        among them.
     palm_axes : ndarray, shape (3, 3)
         Columns: the human palm axes (x distal, y thumb side, z dorsal) in the robot's root
         frame.  Orthonormal; a determinant of -1 mirrors the hand.
@@ -102,19 +120,25 @@ class HandTarget:
         if A.shape != (3, 3) or not np.allclose(A.T @ A, np.eye(3), atol=1e-9):
             raise ConfigError(f"robot {self.tree.name!r}: expected orthonormal 3x3 palm axes, "
                               f"got {A.tolist()}")
-        missing = [f for f in FINGERS if f not in self.tree.tip_names]
-        if missing:
-            raise ConfigError(f"robot {self.tree.name!r}: expected fingertips {list(FINGERS)}, "
-                              f"got tips {list(self.tree.tip_names)}")
+        driven = [f for f in FINGERS if f in self.tree.tip_names]
+        if "thumb" not in driven or len(driven) < 2:
+            raise ConfigError(f"robot {self.tree.name!r}: expected tips named by the fingers that drive "
+                              f"them, the thumb and at least one of {list(FINGERS[1:])}, got tips "
+                              f"{list(self.tree.tip_names)}")
         m = np.asarray(self.reference_motors, dtype=np.float64)
         self.tree.check_motors(m[None])
         object.__setattr__(self, "palm_axes", A)
         object.__setattr__(self, "reference_motors", np.clip(m, self.tree.motor_lower, self.tree.motor_upper))
 
     @property
+    def fingers(self) -> tuple[str, ...]:
+        """The human fingers that drive a robot tip, in :data:`FINGERS` order."""
+        return tuple(f for f in FINGERS if f in self.tree.tip_names)
+
+    @property
     def tip_of_finger(self) -> np.ndarray:
-        """Tree tip index of every finger of :data:`FINGERS`."""
-        return np.array([self.tree.tip_index(f) for f in FINGERS])
+        """Tree tip index of every finger of :attr:`fingers`."""
+        return np.array([self.tree.tip_index(f) for f in self.fingers])
 
 
 @dataclass(frozen=True, eq=False)
@@ -197,8 +221,6 @@ _UB_WHY = ("UB Hand IV, seed 003 Table 1 with identity finger bases: the fingers
            "+x and positive flexion moves the tips to +z (palmar, so dorsal is -z), and the thumb "
            "sits on the +y side; x distal, +y thumb side, -z dorsal is a left-handed triple, so "
            "a right human hand is mapped through a reflection")
-_SVH_WHY = ("SVH JSON geometry: the middle finger (the only chain whose fixed joints are all "
-            "identity in the URDF) points along +x and flexes to -z, the thumb on the +y side")
 _HUMAN20_WHY = ("GraspIt HumanHand20DOF: the fingers point along -x and flex to -y, the thumb "
                 "on the +z side")
 _SHADOW_WHY = "GraspIt ShadowHand: the fingers point along +x and flex to +z, the thumb on the -y side"
@@ -215,9 +237,64 @@ def _ub(**opts: Any) -> HandTarget:
     return _hand(ub_hand_iv(**opts), _axes((1, 0, 0), (0, 1, 0), (0, 0, -1)), _UB_WHY, ref)
 
 
+def _from_geometry(tree: KinematicTree, reference: Any = None) -> HandTarget:
+    ref = np.zeros(tree.n_motors) if reference is None else np.asarray(reference, dtype=np.float64)
+    ref = np.clip(ref, tree.motor_lower, tree.motor_upper)
+    axes, why = palm_axes_of(tree, ref)
+    return HandTarget(tree=tree, palm_axes=axes, reference_motors=ref, why=why)
+
+
 def _svh(**opts: Any) -> HandTarget:
     ref = opts.pop("reference_motors", None)
-    return _hand(schunk_svh(**opts), _axes((1, 0, 0), (0, 1, 0), (0, 0, 1)), _SVH_WHY, ref)
+    return _from_geometry(schunk_svh(**opts), ref)
+
+
+def _shadow_hand(**opts: Any) -> HandTarget:
+    ref = opts.pop("reference_motors", None)
+    return _from_geometry(shadow_hand(**opts), ref)
+
+
+def _allegro_hand(**opts: Any) -> HandTarget:
+    ref = opts.pop("reference_motors", None)
+    return _from_geometry(allegro_hand(**opts), ref)
+
+
+_TIP_PATTERNS = {"thumb": r"th|thumb", "index": r"ff|index|first", "middle": r"mf|middle",
+                 "ring": r"rf|ring", "little": r"lf|little|pinky|pinkie"}
+
+
+def guess_finger_tips(links: Sequence[str]) -> dict[str, str]:
+    """Human finger -> tip link, by the links' names (``thtip``, ``ff_tip``, ``index_tip``, ...).
+
+    A finger is guessed only where exactly one link matches it (a word or ``_``-separated
+    token starting with the finger's name or its Shadow-style abbreviation).
+    """
+    out: dict[str, str] = {}
+    for f, pat in _TIP_PATTERNS.items():
+        hits = [lk for lk in links if re.search(rf"(^|[^a-z])({pat})", lk.lower())]
+        if len(hits) == 1:
+            out[f] = hits[0]
+    return out if len(set(out.values())) == len(out) else {}
+
+
+def urdf_hand_target(urdf: Path | str, *, palm_link: str | None = None,
+                     tips: Mapping[str, str] | None = None, reference_motors: Any = None) -> HandTarget:
+    """A hand target from any URDF (or xacro): ``target: urdf`` of the retarget config.
+
+    ``tips`` maps the human fingers to the robot's tip links; by default every leaf link a
+    joint moves is a candidate and the fingers are guessed from their names
+    (:func:`guess_finger_tips`).  The palm axes come from the geometry (:func:`palm_axes_of`).
+    """
+    path = Path(urdf)
+    if tips is None:
+        leaves = read_urdf(path, root_link=palm_link).tree.tip_names
+        tips = guess_finger_tips(leaves)
+        if "thumb" not in tips or len(tips) < 2:
+            raise ConfigError(f"{path}: expected tip links named like a thumb and a finger (th/ff/mf/rf/"
+                              f"lf, thumb/index/...), got leaf links {list(leaves)}; set retarget.tips "
+                              f"{{thumb: <link>, index: <link>, ...}}")
+    tree = read_urdf(path, root_link=palm_link, tips=dict(tips)).tree
+    return _from_geometry(tree, reference_motors)
 
 
 def _human20(**opts: Any) -> HandTarget:
@@ -284,9 +361,10 @@ def _kit_prosthesis(**opts: Any) -> JointMapTarget:
                           why="mean thumb flexion and mean long-finger flexion")
 
 
-# CyberGlove sensor -> SVH joint of seed 004 eq. (1), by anatomy (the glove measures the spread
-# between neighbouring fingers: the index spread is MiddleIndexAb, the ring's RingMiddleAb,
-# the little finger's PinkieRingAb; the palm joint follows PalmArch)
+# CyberGlove sensor -> SVH joint (eq. (1) names; SVH_EQ1_TO_URDF gives the URDF's), by anatomy
+# (the glove measures the spread between neighbouring fingers: the index spread is
+# MiddleIndexAb, the ring's RingMiddleAb, the little finger's PinkieRingAb; the palm joint
+# follows PalmArch)
 GLOVE_TO_SVH = {
     "q_t_o": "ThumbRotate", "q_t_cm": "ThumbAb", "q_t_mcp": "ThumbMPJ", "q_t_dip": "ThumbIJ",
     "q_i_s": "MiddleIndexAb", "q_i_mcp": "IndexMPJ", "q_i_pip": "IndexPIJ", "q_i_dip": "IndexDIJ",
@@ -305,9 +383,10 @@ def svh_glove_map(tree: KinematicTree) -> JointMapTarget:
     from synpipe.joints import CYBERGLOVE_SENSORS
 
     sensors = tuple(CYBERGLOVE_SENSORS)
+    eq1_of = {v: k for k, v in SVH_EQ1_TO_URDF.items()}
     P = np.zeros((tree.n_joints, len(sensors)))
     for j, name in enumerate(tree.joint_names):
-        P[j, sensors.index(GLOVE_TO_SVH[name])] = 1.0
+        P[j, sensors.index(GLOVE_TO_SVH[eq1_of[name]])] = 1.0
     Sp = np.linalg.pinv(tree.S)
     if np.any(tree.q0):
         raise ConfigError(f"robot {tree.name!r}: the glove map expects q0 = 0")
@@ -345,8 +424,9 @@ def retarget_joint_map(rec: Recording, target: JointMapTarget
 
 #: Built-in targets by config name.
 ROBOTS: dict[str, Callable[..., HandTarget | ArmTarget | JointMapTarget]] = {
-    "ub_hand_iv": _ub, "schunk_svh": _svh, "graspit_human20": _human20, "graspit_shadow": _shadow,
-    "kuka_lwr4p": _kuka, "kit_prosthesis": _kit_prosthesis}
+    "ub_hand_iv": _ub, "schunk_svh": _svh, "shadow_hand": _shadow_hand, "allegro_hand": _allegro_hand,
+    "graspit_human20": _human20, "graspit_shadow": _shadow, "kuka_lwr4p": _kuka,
+    "kit_prosthesis": _kit_prosthesis, "urdf": urdf_hand_target}
 
 
 def robot_target(name: str, options: Mapping[str, Any] | None = None
@@ -369,28 +449,106 @@ def robot_target(name: str, options: Mapping[str, Any] | None = None
 
 # ------------------------------------------------------------------------------------ hands
 
-def robot_finger_lengths(target: HandTarget) -> dict[str, float]:
-    """Length of every finger at the reference posture: first pivot -> ... -> tip, m."""
-    tree = target.tree
-    q = tree.joints_from_motors(target.reference_motors[None])
+def _finger_points(tree: KinematicTree, motors: np.ndarray, fingers: Sequence[str]
+                   ) -> dict[str, np.ndarray]:
+    """Per finger, the points from its base to its tip at ``motors``, m.
+
+    The base of the thumb is the pivot of the first joint of its own chain (the CMC; a palm
+    joint shared by fingers is not finger); the base of a long finger is the pivot of the first
+    of its distal joints whose axes are parallel to the last one's (the MCP flexion joint: a
+    metacarpal joint before it, like the Shadow's LFJ5, and the abduction joint are not part of
+    the length the human finger length measures, MCP to tip).  Then the pivots of the joints
+    after the base, then the tip.
+    """
+    q = tree.joints_from_motors(np.asarray(motors, dtype=np.float64)[None])
+    frames = tree.joint_frames(q)[0]
     piv = tree.joint_pivots(q)[0]
     tips = tree.fk(q)[0]
+    world_axes = np.einsum("jab,jb->ja", frames[:, :3, :3], tree.axes)  # Rot(axis) keeps its axis
     out = {}
-    for f in FINGERS:
+    for f in fingers:
         t = tree.tip_index(f)
         path = tree.tip_path(t)
-        # only the joints of the tip's own chain (a palm joint shared by fingers is not finger)
         path = path[tree.chain_of_joint[path] == tree.chain_of_joint[tree.tip_parents[t]]]
-        pts = np.vstack([piv[path], tips[t][None]])
-        out[f] = float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+        if f != "thumb":
+            last = world_axes[path[-1]]
+            k = len(path) - 1
+            while k > 0 and abs(float(world_axes[path[k - 1]] @ last)) > 1.0 - 1e-6:
+                k -= 1
+            path = path[k:]
+        out[f] = np.vstack([piv[path], tips[t][None]])
     return out
+
+
+def palm_axes_of(tree: KinematicTree, reference_motors: np.ndarray) -> tuple[np.ndarray, str]:
+    """The human palm axes (x distal, y thumb side, z dorsal) in a robot hand's root frame.
+
+    Read off the geometry at the open posture ``reference_motors``: distal is the mean
+    direction from the long fingers' bases to their tips; palmar (-z) is the mean direction
+    the long fingertips move, across that, when every motor goes from the open posture to
+    the middle of its range (flexion dominates a finger's range); y is the side of the thumb's
+    base.  A left robot hand comes out with determinant -1 (a right human hand mirrored).
+    """
+    fingers = [f for f in FINGERS if f in tree.tip_names]
+    long = [f for f in fingers if f != "thumb"]
+    ref = np.asarray(reference_motors, dtype=np.float64)
+    open_pts = _finger_points(tree, ref, fingers)
+    lo = np.where(np.isfinite(tree.motor_lower), tree.motor_lower, ref - 0.5)
+    hi = np.where(np.isfinite(tree.motor_upper), tree.motor_upper, ref + 0.5)
+    mid_pts = _finger_points(tree, 0.5 * (lo + hi), fingers)
+    x = np.mean([open_pts[f][-1] - open_pts[f][0] for f in long], axis=0)
+    x /= np.linalg.norm(x)
+    flex = np.mean([mid_pts[f][-1] - open_pts[f][-1] for f in long], axis=0)
+    flex -= (flex @ x) * x
+    if np.linalg.norm(flex) < 1e-6:
+        raise ConfigError(f"robot {tree.name!r}: expected the long fingers to flex when their motors "
+                          f"move into their range, got no fingertip motion across the fingers")
+    z = -flex / np.linalg.norm(flex)
+    y = np.cross(z, x)
+    base_long = np.mean([open_pts[f][0] for f in long], axis=0)
+    side = float((open_pts["thumb"][0] - base_long) @ y)
+    mirrored = side < 0
+    if mirrored:
+        y = -y
+    why = (f"{tree.name}: from its geometry at the open posture: distal "
+           f"{np.round(x, 3).tolist()} (long fingers' bases to tips), dorsal {np.round(z, 3).tolist()} "
+           f"(against the flexion), thumb side {np.round(y, 3).tolist()}"
+           + (" (a left hand: the right human hand is mirrored)" if mirrored else ""))
+    return np.stack([x, y, z], axis=1), why
+
+
+def robot_finger_bases(target: HandTarget) -> dict[str, np.ndarray]:
+    """Where every driven finger starts (the pivot of its chain's first joint) at the open posture, m."""
+    return {f: p[0] for f, p in _finger_points(target.tree, target.reference_motors, target.fingers).items()}
+
+
+def robot_finger_lengths(target: HandTarget) -> dict[str, float]:
+    """Length of every driven finger at the reference posture: first pivot -> ... -> tip, m."""
+    pts = _finger_points(target.tree, target.reference_motors, target.fingers)
+    return {f: float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1))) for f, p in pts.items()}
+
+
+def human_finger_bases(human_lengths: Mapping[str, float] | None) -> np.ndarray:
+    """The thumb CMC and the long fingers' MCP joints in the palm frame, (5, 3) m.
+
+    The anthropometric positions of :data:`synpipe.core.hand_model.FINGER_BASES_M` (panel palm
+    frame of :mod:`synpipe.io.kinect`, for a 0.19 m hand), scaled by the subject's hand size:
+    the ratio of the subject's middle finger to the model's (1 without a size).  An estimate:
+    the subject's joints were not measured.
+    """
+    from synpipe.core.hand_model import FINGER_BASES_M, FINGER_SEGMENTS_M
+
+    if human_lengths is None:
+        return np.array(FINGER_BASES_M, dtype=np.float64)
+    ratio = float(human_lengths["middle"]) / float(sum(FINGER_SEGMENTS_M["middle"]))
+    return np.array(FINGER_BASES_M, dtype=np.float64) * ratio
 
 
 def finger_scale_factors(target: HandTarget, human: Mapping[str, float]) -> dict[str, float]:
     """``L_human / L_robot`` per finger chain (seed 004, 2.1)."""
     robot = robot_finger_lengths(target)
     out = {}
-    for f in FINGERS:
+    for f in target.fingers:
         h = human.get(f)
         if h is None or not (np.isfinite(h) and h > 0):
             raise RetargetError(f"expected a finger length > 0 (m) for the {f}, got {h!r}")
@@ -451,9 +609,125 @@ def summary_stats(x: np.ndarray) -> dict[str, float | None]:
             "p95": float(np.percentile(x, 95)), "max": float(x.max())}
 
 
+def hand_goals(x: np.ndarray, target: HandTarget, *, mapping: str,
+               human_lengths: Mapping[str, float] | None, reference: int = 0
+               ) -> tuple[KinematicTree, np.ndarray, dict[str, float] | None]:
+    """Robot fingertip targets of human fingertips in the palm frame, (n, n_driven, 3) m.
+
+    ``mapping="palm"``: the measured palm frame is put on the robot's palm (its axes by
+    :attr:`HandTarget.palm_axes`), and each fingertip, taken relative to its finger's base
+    (:func:`human_finger_bases`), is scaled by ``L_robot / L_human`` and placed on the robot
+    finger's base (:func:`robot_finger_bases`): ``goal_f = b_f^robot + (L_robot / L_human) A
+    (x_f - b_f^human)``.  The robot keeps its own size.
+
+    ``mapping="displacement"``: the robot is scaled to the subject (every finger by ``L_human /
+    L_robot``, seed 004 2.1) and its open-hand tips move by the fingertips' displacement from
+    the open-hand frame ``reference``: ``goal_f = tip_f^robot(open) + A (x_f - x_f(reference))``.
+
+    Returns the tree to solve on (scaled for ``displacement``), the goals in the driven
+    fingers' order (:attr:`HandTarget.fingers`) and the scale factors per chain.
+    """
+    rows = [FINGERS.index(f) for f in target.fingers]
+    A = target.palm_axes
+    if mapping == "palm":
+        b_h = human_finger_bases(human_lengths)[rows]
+        b_r = robot_finger_bases(target)
+        L_r = robot_finger_lengths(target)
+        s = np.array([1.0 if human_lengths is None else L_r[f] / float(human_lengths[f])
+                      for f in target.fingers])
+        base_r = np.stack([b_r[f] for f in target.fingers])
+        goal = base_r[None] + s[None, :, None] * ((x[:, rows] - b_h[None]) @ A.T)
+        factors = {f: round(float(v), 6) for f, v in zip(target.fingers, s, strict=True)}
+        return target.tree, goal, factors
+    if mapping != "displacement":
+        raise ConfigError(f"expected retarget.mapping 'palm' or 'displacement', got {mapping!r}")
+    scale = None if human_lengths is None else finger_scale_factors(target, human_lengths)
+    tree = target.tree if scale is None else target.tree.scaled(scale)
+    q_ref = tree.joints_from_motors(target.reference_motors[None])
+    tip_ref = tree.fk(q_ref)[0][target.tip_of_finger]
+    goal = tip_ref[None] + (x[:, rows] - x[reference][rows][None]) @ A.T
+    return tree, goal, scale
+
+
+def max_step(values: np.ndarray) -> tuple[float, np.ndarray]:
+    """The largest change of any channel between consecutive frames (NaN-free frames), and per frame.
+
+    Returns the maximum (0 for fewer than two frames) and the per-step maxima, shape
+    (n_frames - 1,) (NaN where a frame has a NaN).
+    """
+    v = np.asarray(values, dtype=np.float64)
+    if v.shape[0] < 2:
+        return 0.0, np.zeros(0)
+    d = np.abs(np.diff(v, axis=0))
+    per = np.where(np.isnan(d).any(axis=1), np.nan, np.nanmax(np.where(np.isnan(d), -np.inf, d), axis=1))
+    return (float(np.nanmax(per)) if np.any(np.isfinite(per)) else 0.0), per
+
+
+#: :func:`continue_in_time`: a step above this (rad, any motor) between frames is re-solved from
+#: the previous frame
+STEP_RAD = 0.2
+#: ... and the continued solution is kept where no block's worst tip moves farther from its
+#: target than this (m) beyond the batch solution's (or stays within the tolerance)
+CONTINUITY_SLACK_M = 1e-3
+
+
+def continue_in_time(tree: KinematicTree, goal: np.ndarray, res: ClikResult, *, tol_m: float,
+                     max_iter: int, weights: np.ndarray, step_rad: float = STEP_RAD,
+                     slack_m: float = CONTINUITY_SLACK_M, passes: int = 4) -> tuple[ClikResult, int]:
+    """Frames that jump away from the previous frame, re-solved from it.
+
+    The batched solve starts each frame from an earlier frame of a coarser level (or, where
+    that does not converge, from random restarts); near the edge of a finger's workspace two
+    branches of solutions can then alternate from frame to frame.  Here every frame whose
+    largest motor step from the previous frame exceeds ``step_rad`` is solved again, started
+    from the previous frame's motors, and the result is kept per block where it is nearer the
+    previous frame and no tip of the block ends more than ``slack_m`` farther from its target
+    than the batched solution's worst (or all stay within ``tol_m``).  All such frames of a
+    pass at once; ``passes`` passes, since a replaced frame changes its successor's step.
+
+    Returns the result and the number of frames changed.
+    """
+    m = res.motors.copy()
+    resid = res.residual.copy()
+    blocks = [(t, k) for t, k in tree.motor_blocks() if t.size]
+    changed = np.zeros(m.shape[0], dtype=bool)
+    for _ in range(passes):
+        d = np.abs(m[1:] - m[:-1])
+        jump = np.nonzero(np.isfinite(d).all(axis=1) & (np.nanmax(d, axis=1, initial=0.0) > step_rad))[0] + 1
+        if jump.size == 0:
+            break
+        init = m[jump - 1]
+        one = solve_from(tree, goal[jump], init, tol=tol_m, max_iter=max_iter, weights=weights)
+        any_taken = False
+        for tips, motors in blocks:
+            old_worst = np.nanmax(resid[jump][:, tips], axis=1, initial=0.0)
+            new_worst = np.nanmax(one.residual[:, tips], axis=1, initial=0.0)
+            nearer = (np.abs(one.motors[:, motors] - init[:, motors]).max(axis=1)
+                      < np.abs(m[jump][:, motors] - init[:, motors]).max(axis=1))
+            take = nearer & np.isfinite(one.motors[:, motors]).all(axis=1) & (
+                new_worst <= np.maximum(tol_m, old_worst + slack_m))
+            if take.any():
+                rows = jump[take]
+                m[np.ix_(rows, motors)] = one.motors[np.ix_(np.nonzero(take)[0], motors)]
+                resid[np.ix_(rows, tips)] = one.residual[np.ix_(np.nonzero(take)[0], tips)]
+                changed[rows] = True
+                any_taken = True
+        if not any_taken:
+            break
+    if not changed.any():
+        return res, 0
+    status = res.status.copy()
+    ok = np.all(~np.isfinite(resid) | (resid < tol_m), axis=1)
+    upd = changed & (status != ClikStatus.INVALID_TARGET)
+    status[upd] = np.where(ok[upd], ClikStatus.CONVERGED, ClikStatus.NOT_CONVERGED)
+    return ClikResult.of(tree, m, resid, status, res.iterations, res.tol), int(changed.sum())
+
+
 def retarget_hand(rec: Recording, target: HandTarget, *, human_lengths: Mapping[str, float] | None,
                   reference: int = 0, tol_m: float = 1e-4, max_iter: int = 100,
-                  space: str = "motors") -> tuple[Recording, dict[str, Any], dict[str, np.ndarray]]:
+                  space: str = "motors", mapping: str = "palm",
+                  weights: Mapping[str, float] | None = None, null_iter: int = 30
+                  ) -> tuple[Recording, dict[str, Any], dict[str, np.ndarray]]:
     """Robot trajectories of one Kinect fingertip recording (see the module docstring).
 
     Parameters
@@ -462,25 +736,33 @@ def retarget_hand(rec: Recording, target: HandTarget, *, human_lengths: Mapping[
         Fingertips in the palm frame (m).
     target : HandTarget
     human_lengths : mapping finger -> m, optional
-        The subject's finger lengths; ``None``: the robot is not scaled.
+        The subject's finger lengths; ``None``: no per-subject scaling.
     reference : int
-        Frame of the open-hand posture.
+        Frame of the open-hand posture (``mapping="displacement"``).
     tol_m, max_iter :
         CLIK tolerance on each fingertip (m) and iterations.
     space : {"motors", "joints"}
+    mapping : {"palm", "displacement"}
+        How human fingertips become robot targets (:func:`hand_goals`).
+    weights : mapping finger -> weight, optional
+        Fingertip weights in the CLIK (:func:`~synpipe.robots.clik.solve_fingertips`).
+    null_iter : int
+        Null-space steps towards the motors' mid-range after the solve (``solve_fingertips``'s
+        ``rest``): a redundant finger then takes the same posture in neighbouring frames.
 
     Returns
     -------
     recording : Recording
         Robot motors (or joints), rad, the source's time and scalar metadata; ``meta``
         ``retarget_status`` (n_frames,) :class:`ClikStatus` and ``retarget_residual_m``
-        (n_frames, 5) in finger order.
+        (n_frames, 5) in finger order (NaN for a finger the robot does not have).
     stats : dict
-        Frames, converged, invalid, frames with a motor on a limit, residual (mm) summary.
+        Frames, converged, invalid, frames with a motor on a limit, residual (mm) summary,
+        the largest motor step between frames (rad).
     frame : dict of ndarray
         The most closed frame, for a figure: ``points`` (n_joints + n_tips, 3, robot root
         frame, m: joint pivots then tips), ``parents`` (per point, -1 for a chain start),
-        ``targets`` (5, 3), ``reached`` (5, 3).
+        ``targets`` and ``reached`` (n_driven, 3), ``fingers``.
 
     Raises
     ------
@@ -493,45 +775,55 @@ def retarget_hand(rec: Recording, target: HandTarget, *, human_lengths: Mapping[
     n = x.shape[0]
     if not (isinstance(reference, int) and not isinstance(reference, bool)) or not 0 <= reference < n:
         raise RetargetError(f"{src}: expected the open-hand reference frame in [0, {n}), got {reference!r}")
-    if not np.all(np.isfinite(x[reference])):
+    if mapping == "displacement" and not np.all(np.isfinite(x[reference])):
         bad = [FINGERS[k] for k in np.nonzero(~np.isfinite(x[reference]).all(axis=1))[0]]
         raise RetargetError(f"{src}: frame {reference}: expected every fingertip measured in the "
                             f"open-hand reference frame, got NaN for {bad}")
-    factors = None if human_lengths is None else finger_scale_factors(target, human_lengths)
-    tree = target.tree if factors is None else target.tree.scaled(factors)
+    tree, goal, factors = hand_goals(x, target, mapping=mapping, human_lengths=human_lengths,
+                                     reference=reference)
     tips = target.tip_of_finger
-    q_ref = tree.joints_from_motors(target.reference_motors[None])
-    tip_ref = tree.fk(q_ref)[0][tips]  # (5, 3)
-    goal = tip_ref[None] + (x - x[reference][None]) @ target.palm_axes.T  # (n, 5, 3)
-    tree_goal = np.empty((n, tree.n_tips, 3))
+    tree_goal = np.full((n, tree.n_tips, 3), np.nan)
     tree_goal[:, tips] = goal
+    w = np.ones(tree.n_tips)
+    for k, f in zip(tips, target.fingers, strict=True):
+        w[k] = float((weights or {}).get(f, 1.0))
     # few restarts: most frames that miss the tolerance do so because the robot cannot reach
     # the human fingertip (another kinematics), and restarts do not change their residual
+    # the redundant postures pulled to mid-range: away from the limits, and the same choice in
+    # neighbouring frames (no jumps between equal solutions)
+    lo, hi = tree.motor_lower, tree.motor_upper
+    rest = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), target.reference_motors)
     res = solve_fingertips(tree, tree_goal, tol=tol_m, max_iter=max_iter, initial=target.reference_motors,
-                           n_restarts=2)
+                           n_restarts=2, weights=w, rest=rest, null_iter=null_iter)
+    res, n_cont = continue_in_time(tree, tree_goal, res, tol_m=tol_m, max_iter=max_iter, weights=w)
     values = res.motors if space == "motors" else res.joints
     names = tree.motor_names if space == "motors" else tree.joint_names
-    residual = res.residual[:, tips]
+    residual = np.full((n, len(FINGERS)), np.nan)
+    residual[:, [FINGERS.index(f) for f in target.fingers]] = res.residual[:, tips]
     meta = {**_scalar_meta(rec.meta), "source_recording": rec.id, "robot": tree.name,
             "retarget_status": res.status.astype(np.int8), "retarget_residual_m": residual}
     if factors is not None:
         meta["scale_factors"] = {k: round(v, 6) for k, v in factors.items()}
     out = Recording(id=rec.id, joint_names=tuple(names), time=rec.time, values=values,
                     units=Units.RAD, meta=meta)
+    step, _ = max_step(res.motors)
     stats = {
         "n_frames": int(n), "n_converged": int(res.converged.sum()),
         "n_invalid": int((res.status == ClikStatus.INVALID_TARGET).sum()),
         "n_limit_frames": int((res.n_limit_hits > 0).sum()),
         "residual_mm": summary_stats(residual.ravel() * 1e3),
+        "max_step_rad": step, "n_continued": n_cont,
         "iterations_mean": float(res.iterations.mean()) if n else 0.0,
-        "scale_factors": factors,
+        "scale_factors": factors, "mapping": mapping,
     }
-    disp = np.nansum(np.linalg.norm(x - x[reference][None], axis=2), axis=1)
-    f = int(np.nanargmax(disp)) if np.any(np.isfinite(disp)) else reference
-    q_f = np.where(np.isfinite(res.joints[f]), res.joints[f], q_ref[0])[None]
+    open_x = x[reference] if np.all(np.isfinite(x[reference])) else np.nanmedian(x, axis=0)
+    disp = np.nansum(np.linalg.norm(x - open_x[None], axis=2), axis=1)
+    fr = int(np.nanargmax(disp)) if np.any(np.isfinite(disp)) else reference
+    q_ref = tree.joints_from_motors(target.reference_motors[None])
+    q_f = np.where(np.isfinite(res.joints[fr]), res.joints[fr], q_ref[0])[None]
     frame = {"points": np.vstack([tree.joint_pivots(q_f)[0], tree.fk(q_f)[0]]),
-             "parents": _draw_parents(tree), "targets": goal[f], "reached": tree.fk(q_f)[0][tips],
-             "frame": np.array(f), "recording": np.array(rec.id)}
+             "parents": _draw_parents(tree), "targets": goal[fr], "reached": tree.fk(q_f)[0][tips],
+             "fingers": np.array(target.fingers), "frame": np.array(fr), "recording": np.array(rec.id)}
     return out, stats, frame
 
 
@@ -569,16 +861,29 @@ def _elbow_angle(rec: Recording, segs: tuple[int, int, int], src: str) -> np.nda
 
 
 def retarget_arm(rec: Recording, target: ArmTarget, *, side: str = "right", reference: str = "tpose",
-                 tol_rad: float = 1e-4, max_iter: int = 200
+                 tol_rad: float = 1e-4, max_iter: int = 200, max_step_rad: float = 0.2
                  ) -> tuple[Recording, dict[str, Any], dict[str, np.ndarray]]:
     """Robot arm joints from one MVNX recording (seed 004, 2.4; see the module docstring).
+
+    The frames are solved in time order, each from the previous frame's solution
+    (:func:`solve_arm` with the sequential warm start); the twin branch of every frame is
+    then chosen over the whole recording so that as few steps as possible exceed
+    ``max_step_rad`` (:func:`~synpipe.robots.clik.arm_branches`), and every step that still
+    does is flagged with what forces it (:func:`~synpipe.robots.clik.arm_steps`: the human
+    motion itself, a singularity, a joint limit).
 
     Returns
     -------
     recording, stats, frame
         As :func:`retarget_hand`: joints (rad) with ``meta`` ``retarget_status``,
-        ``retarget_error_rad`` (n_frames, 3: upper arm, hand, elbow); stats with the
-        orientation and elbow errors in degrees; the frame of the largest elbow angle.
+        ``retarget_error_rad`` (n_frames, 3: upper arm, hand, elbow), ``retarget_step_rad``
+        (n_frames: the largest joint change from the previous frame, NaN for the first),
+        ``retarget_step_flag`` (int8 0/1, n_frames: that step exceeds ``max_step_rad``) and
+        ``retarget_step_reason`` (int8, n_frames: :class:`~synpipe.robots.clik.StepReason`);
+        stats with the orientation and elbow errors in degrees, ``max_step_rad`` (the largest
+        joint change between consecutive frames, over joints and frames), ``n_step_flagged``
+        and ``step_flag_reasons`` (flagged steps per reason); the frame of the largest elbow
+        angle.
     """
     src = str(rec.meta.get("source_file", rec.id))
     if side not in _SIDES:
@@ -609,11 +914,15 @@ def retarget_arm(rec: Recording, target: ArmTarget, *, side: str = "right", refe
     q0 = target.start_joints(side)
     res = solve_arm(tree, R_u, R_h, elbow, elbow_joint=target.elbow_joint,
                     elbow_sign=target.elbow_sign(side), tol=tol_rad, max_iter=max_iter, initial=q0,
-                    warm_start=True)
-    joints = continuous_branches(res.joints, target.twins, tree.lower, tree.upper, q0)
+                    warm_start="sequential", twins=target.twins)
+    joints = arm_branches(res.joints, target.twins, tree.lower, tree.upper, start=q0, max_step=max_step_rad)
+    steps = arm_steps(joints, R_u, R_h, elbow, twins=target.twins, lower=tree.lower, upper=tree.upper,
+                      max_step=max_step_rad)
     err = np.stack([res.upper_error, res.hand_error, res.elbow_error], axis=1)
     meta = {**_scalar_meta(rec.meta), "source_recording": rec.id, "robot": tree.name, "side": side,
-            "retarget_status": res.status.astype(np.int8), "retarget_error_rad": err}
+            "retarget_status": res.status.astype(np.int8), "retarget_error_rad": err,
+            "retarget_step_rad": steps.step, "retarget_step_flag": steps.flag.astype(np.int8),
+            "retarget_step_reason": steps.reason}
     out = Recording(id=rec.id, joint_names=tuple(tree.joint_names), time=rec.time, values=joints,
                     units=Units.RAD, meta=meta)
     n = rec.n_frames
@@ -625,6 +934,8 @@ def retarget_arm(rec: Recording, target: ArmTarget, *, side: str = "right", refe
         "hand_error_deg": summary_stats(np.rad2deg(res.hand_error)),
         "elbow_error_deg": summary_stats(np.rad2deg(np.abs(res.elbow_error))),
         "iterations_mean": float(res.iterations.mean()) if n else 0.0,
+        "max_step_rad": steps.largest, "n_step_flagged": int(steps.flag.sum()),
+        "step_flag_reasons": steps.counts(),
     }
     f = int(np.nanargmax(elbow)) if np.any(np.isfinite(elbow)) else 0
     q_f = np.where(np.isfinite(joints[f]), joints[f], q0)[None]

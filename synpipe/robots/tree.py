@@ -508,7 +508,10 @@ class KinematicTree:
         per_joint = f[self.chain_of_joint]
         pre = np.array(self.pre)
         post = np.array(self.post)
-        pre[:, :3, 3] *= per_joint[:, None]
+        # a chain's first joint (its parent the base or a joint of another chain) keeps where
+        # it sits on the palm; only the finger's own links grow
+        first = (self.parents < 0) | (self.chain_of_joint[np.maximum(self.parents, 0)] != self.chain_of_joint)
+        pre[:, :3, 3] *= np.where(first, 1.0, per_joint)[:, None]
         post[:, :3, 3] *= per_joint[:, None]
         tips = np.array(self.tip_offsets)
         tips[:, :3, 3] *= f[self.chain_of_joint[self.tip_parents]][:, None]

@@ -56,13 +56,16 @@ stages:
       recordings: "generate:{source}/{generated}/generated.h5 | calibrate:{source}/recordings.h5"
       quarantine: "calibrate:{source}/quarantine.json"
       subjects: "file:datasets.{dataset}.retarget.subjects"
-    # every retarget key but `subjects`: that file is an input, hashed by its content
+      urdf: "file:datasets.{dataset}.retarget.urdf"
+    # every retarget key but `subjects` and `urdf`: those files are inputs, hashed by content
     params: ["datasets.{dataset}.retarget.source", "datasets.{dataset}.retarget.target",
              "datasets.{dataset}.retarget.generated",
              "datasets.{dataset}.retarget.robot_options", "datasets.{dataset}.retarget.space",
              "datasets.{dataset}.retarget.scaling", "datasets.{dataset}.retarget.reference",
              "datasets.{dataset}.retarget.side", "datasets.{dataset}.retarget.tol_mm",
              "datasets.{dataset}.retarget.tol_deg", "datasets.{dataset}.retarget.max_iter",
+             "datasets.{dataset}.retarget.palm_link", "datasets.{dataset}.retarget.tips",
+             "datasets.{dataset}.retarget.mapping", "datasets.{dataset}.retarget.weights",
              "on_error"]
     outputs: [recordings.h5, quarantine.json, limits.json, retarget.json, frame.npz]
 

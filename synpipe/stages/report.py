@@ -24,6 +24,7 @@ from synpipe.report.figures import (
     joint_map_frame_figure,
     render_figure,
     retarget_frame_figure,
+    retarget_residual_figure,
     shown_note,
     trajectory_figure,
     variance_figure,
@@ -137,6 +138,25 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
     summaries = [read_json(p) for _, p in ctx.inputs["retarget"]]
     retarget = retarget_table(summaries)
     retarget.to_parquet(ctx.out / "retarget.parquet", index=False)
+    coupling = pd.DataFrame(
+        [{"dataset": sm["dataset"], **d} for sm in summaries for d in sm.get("coupling_differences", [])],
+        columns=["dataset", "joint", "urdf_joint", "motor", "kind", "eq1", "urdf", "relative"])
+    downloads = list(DOWNLOADS)
+    if len(coupling):
+        coupling.to_parquet(ctx.out / "coupling.parquet", index=False)
+        downloads.append("coupling.parquet")
+        prim_tables.append((
+            "SVH coupling: seed 004 eq. (1) against the URDF",
+            "Where the multiples of each motor's reference joint in seed 004's eq. (1) differ (by more "
+            "than 0.1 %) from the SVH URDF's mimic multipliers (eq1, urdf; relative = urdf / eq1 - 1). "
+            "A dataset retargets with the URDF's unless robot_options sets coupling: eq1. Rows in",
+            coupling, "coupling.parquet"))
+    for summary in summaries:
+        if "residual_hist_mm" in summary:
+            dataset = str(summary["dataset"])
+            f = f"figures/{dataset}_retarget_residuals.png"
+            cap = retarget_residual_figure(summary, ctx.out / f, colors, dpi)
+            figures.setdefault(dataset, []).append((cap, f))
     for _, p in ctx.inputs["frames"]:
         with np.load(p) as z:
             fr = {k: z[k] for k in z.files}
@@ -234,7 +254,7 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
         aligned=aligned, generated=generated, tables=extra,
         models=sorted(f"models/{m['dataset']}.{m['model']}.json" for m in models.values()),
         quarantine=quarantine, ignored=ignored, quality=quality, thresholds=ctx.param("quality"),
-        dropped=ctx.inputs.get("dropped", []), excluded=excluded, downloads=DOWNLOADS, root=ctx.out))
+        dropped=ctx.inputs.get("dropped", []), excluded=excluded, downloads=downloads, root=ctx.out))
     ctx.note(f"{len(metrics)} metric rows, {sum(len(v) for v in figures.values())} figures")
 
 

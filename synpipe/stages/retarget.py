@@ -9,16 +9,19 @@ frame (``frame.npz``) for its figure.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
+from synpipe.core.anthropometry import FINGERS
 from synpipe.engine.context import StageContext, raise_or_quarantine
 from synpipe.io.store import read_recordings, write_recordings
 from synpipe.recording import Recording, Units
 from synpipe.robots.clik import RetargetError
+from synpipe.robots.models import svh_coupling_differences
 from synpipe.robots.retarget import (
     ArmTarget,
     HandTarget,
@@ -56,6 +59,19 @@ def human_lengths_for(rec: Recording, subjects: Mapping[str, Any], subjects_file
                         f"to retarget onto the unscaled robot")
 
 
+#: Bin edges (mm) of the residual histograms in ``retarget.json`` (the report's distributions):
+#: 0.1 mm (the default tolerance) up to 200 mm, log-spaced, with everything above in the last bin.
+RESIDUAL_BINS_MM = np.concatenate([[0.0], np.logspace(-1, np.log10(200.0), 25)])
+
+
+def residual_histogram(values_mm: np.ndarray) -> dict[str, list[float]]:
+    """Counts of the finite residuals (mm) in :data:`RESIDUAL_BINS_MM` (the last bin open above)."""
+    v = np.asarray(values_mm, dtype=np.float64)
+    v = np.minimum(v[np.isfinite(v)], RESIDUAL_BINS_MM[-1])
+    counts, _ = np.histogram(v, bins=RESIDUAL_BINS_MM)
+    return {"edges": [float(e) for e in RESIDUAL_BINS_MM], "counts": [int(c) for c in counts]}
+
+
 def _is_fingertips(rec: Recording) -> bool:
     return rec.units is Units.M and "thumb.x" in rec.joint_names
 
@@ -81,10 +97,19 @@ def retarget_recording(rec: Recording, *, target: HandTarget | ArmTarget | Joint
         if not isinstance(ref, int):
             raise RetargetError(f"{rec.meta.get('source_file', rec.id)}: expected retarget.reference to "
                                 f"be the open-hand frame number for a hand, got {ref!r}")
-        return retarget_hand(rec, target, human_lengths=human_lengths_for(rec, subjects, subjects_file,
-                                                                          rc["scaling"]),
-                             reference=ref, tol_m=rc["tol_mm"] * 1e-3, max_iter=rc["max_iter"],
-                             space=rc["space"])
+        lengths = human_lengths_for(rec, subjects, subjects_file, rc["scaling"])
+        kw = {"human_lengths": lengths, "reference": ref, "tol_m": rc["tol_mm"] * 1e-3,
+              "max_iter": rc["max_iter"], "space": rc["space"], "weights": rc["weights"]}
+        out, stats, frame = retarget_hand(rec, target, mapping=rc["mapping"], **kw)
+        # the other mapping too, for the report's comparison (its trajectories are not kept)
+        other = "displacement" if rc["mapping"] == "palm" else "palm"
+        try:
+            alt_out, alt, _ = retarget_hand(rec, target, mapping=other, **kw)
+            stats["alternative"] = {"mapping": other, "residual_m": alt_out.meta["retarget_residual_m"],
+                                    **{k: alt[k] for k in ("n_converged", "n_limit_frames", "max_step_rad")}}
+        except RetargetError as exc:
+            stats["alternative"] = {"mapping": other, "error": str(exc)}
+        return out, stats, frame
     ref = "tpose" if rc["reference"] is None else rc["reference"]
     return retarget_arm(rec, target, side=rc["side"], reference=str(ref),
                         tol_rad=float(np.deg2rad(rc["tol_deg"])), max_iter=max(rc["max_iter"], 200))
@@ -93,7 +118,10 @@ def retarget_recording(rec: Recording, *, target: HandTarget | ArmTarget | Joint
 def run(ctx: StageContext) -> None:
     ds = ctx.vars["dataset"]
     rc = section(ctx.params, f"datasets.{ds}.retarget.")
-    target = robot_target(rc["target"], rc["robot_options"])
+    options = dict(rc["robot_options"])
+    if rc["target"] == "urdf":
+        options.update(urdf=ctx.inputs["urdf"], palm_link=rc["palm_link"], tips=rc["tips"])
+    target = robot_target(rc["target"], options)
     subjects_path = ctx.inputs.get("subjects")
     subjects = load_subjects(subjects_path)
     recs = read_recordings(ctx.inputs["recordings"])
@@ -118,17 +146,42 @@ def run(ctx: StageContext) -> None:
                                          "lo": [float(v) for v in lo], "hi": [float(v) for v in hi],
                                          "source": source})
     n_frames = sum(s["n_frames"] for _, s, _ in done)
+    steps = [float(s.get("max_step_rad", 0.0)) for _, s, _ in done]
+    err: dict[str, Any] = {"max_step_rad": max(steps) if steps else 0.0}
     if kind == "hand":
-        err = {"residual_mm": summary_stats(np.concatenate(
-            [r.meta["retarget_residual_m"].ravel() for r in out]) * 1e3)}
+        res = np.concatenate([r.meta["retarget_residual_m"] for r in out]) * 1e3  # (frames, 5)
+        err["residual_mm"] = summary_stats(res.ravel())
+        err["residual_finger_p50_mm"] = {f: summary_stats(res[:, k])["p50"] for k, f in enumerate(FINGERS)}
+        err["residual_hist_mm"] = residual_histogram(res.ravel())
+        err["mapping"] = rc["mapping"]
+        alts = [s["alternative"] for _, s, _ in done if "alternative" in s]
+        ok = [a for a in alts if "residual_m" in a]
+        if alts:
+            alt_res = np.concatenate([a["residual_m"] for a in ok]) * 1e3 if ok else np.zeros((0, 5))
+            err["alternative"] = {
+                "mapping": alts[0]["mapping"], "n_recordings": len(ok),
+                "errors": sorted({a["error"] for a in alts if "error" in a})[:3],
+                "residual_mm": summary_stats(alt_res.ravel()),
+                "residual_hist_mm": residual_histogram(alt_res.ravel()),
+                "n_converged": sum(int(a["n_converged"]) for a in ok),
+                "n_limit_frames": sum(int(a["n_limit_frames"]) for a in ok),
+                "max_step_rad": max((float(a["max_step_rad"]) for a in ok), default=0.0)}
+            for _, s, _ in done:
+                s.pop("alternative", None)
     elif kind == "joint_map":
-        err = {"clip_deg": summary_stats(np.rad2deg(np.concatenate(
-            [r.meta["retarget_clip_rad"].ravel() for r in out])))}
+        err["clip_deg"] = summary_stats(np.rad2deg(np.concatenate(
+            [r.meta["retarget_clip_rad"].ravel() for r in out])))
     else:
         e = np.concatenate([r.meta["retarget_error_rad"] for r in out])
-        err = {"upper_error_deg": summary_stats(np.rad2deg(e[:, 0])),
-               "hand_error_deg": summary_stats(np.rad2deg(e[:, 1])),
-               "elbow_error_deg": summary_stats(np.rad2deg(np.abs(e[:, 2])))}
+        reasons: dict[str, int] = {}
+        for _, st, _ in done:
+            for k, v in st.get("step_flag_reasons", {}).items():
+                reasons[k] = reasons.get(k, 0) + int(v)
+        err.update({"n_step_flagged": sum(int(st.get("n_step_flagged", 0)) for _, st, _ in done),
+                    "step_flag_reasons": reasons})
+        err.update({"upper_error_deg": summary_stats(np.rad2deg(e[:, 0])),
+                    "hand_error_deg": summary_stats(np.rad2deg(e[:, 1])),
+                    "elbow_error_deg": summary_stats(np.rad2deg(np.abs(e[:, 2])))})
     write_json(ctx.out / "retarget.json", {
         "dataset": ds, "source": rc["source"], "target": rc["target"], "robot": names,
         "robot_source": source, "kind": kind, "space": rc["space"],
@@ -140,12 +193,22 @@ def run(ctx: StageContext) -> None:
         "n_limit_frames": sum(s["n_limit_frames"] for _, s, _ in done),
         **err,
         "recordings": {r.id: s for r, s, _ in done},
+        **_svh_coupling(target),
     })
     first = min(done, key=lambda d: d[0].id)
     arrays: dict[str, Any] = {"dataset": np.array(ds), "robot": np.array(names), **first[2]}
     np.savez(ctx.out / "frame.npz", **arrays)
     conv = sum(s["n_converged"] for _, s, _ in done) / max(n_frames, 1)
     ctx.note(f"{len(out)} recording(s), {n_frames} frames onto {names}: {100 * conv:.1f} % converged")
+
+
+def _svh_coupling(target: HandTarget | ArmTarget | JointMapTarget) -> dict[str, Any]:
+    """For an SVH: where seed 004 eq. (1) and the URDF's mimic multipliers disagree (the report's table)."""
+    if not (isinstance(target, HandTarget) and target.tree.name.startswith("schunk_svh")):
+        return {}
+    diffs = svh_coupling_differences()
+    return {"coupling": target.tree.source,
+            "coupling_differences": [{**dataclasses.asdict(d), "relative": d.relative} for d in diffs]}
 
 
 def _kind_and_limits(target: HandTarget | ArmTarget | JointMapTarget, glove_map: JointMapTarget | None,

@@ -15,24 +15,29 @@ from synpipe.robots import (
     KinematicTree,
     RetargetError,
     RobotModelError,
+    allegro_hand,
     arm_targets_from_quaternions,
     graspit_hand,
     kuka_lwr4p,
     schunk_svh,
+    shadow_hand,
     solve_arm,
     solve_fingertips,
     ub_hand_iv,
 )
 
 REAL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real"
-HAVE_SVH = (REAL / "reference" / "schunk_svh" / "svh_joints_derived.json").is_file()
+HAVE_SVH = (REAL / "reference" / "robot_hands" / "schunk_svh" / "schunk_svh_hand_right.urdf").is_file()
+HAVE_HANDS = (REAL / "reference" / "robot_hands").is_dir()
 HAVE_GRASPIT = (REAL / "reference" / "graspit").is_dir()
 
 HANDS: list[tuple[str, Callable[[], KinematicTree], bool, str]] = [
     ("ub_hand_iv", ub_hand_iv, True, ""),
     ("ub_hand_iv_uncoupled", lambda: ub_hand_iv(coupled=False), True, ""),
-    ("svh_eq1", lambda: schunk_svh(coupling="eq1"), HAVE_SVH, "shared/.../schunk_svh is absent"),
-    ("svh_json", lambda: schunk_svh(coupling="json"), HAVE_SVH, "shared/.../schunk_svh is absent"),
+    ("svh_eq1", lambda: schunk_svh(coupling="eq1"), HAVE_SVH, "shared/.../robot_hands is absent"),
+    ("svh_urdf", lambda: schunk_svh(coupling="urdf"), HAVE_SVH, "shared/.../robot_hands is absent"),
+    ("shadow_hand", shadow_hand, HAVE_HANDS, "shared/.../robot_hands is absent"),
+    ("allegro_hand", allegro_hand, HAVE_HANDS, "shared/.../robot_hands is absent"),
     ("graspit_human20", lambda: graspit_hand("human20"), HAVE_GRASPIT, "shared/.../graspit is absent"),
     ("graspit_shadow", lambda: graspit_hand("shadow"), HAVE_GRASPIT, "shared/.../graspit is absent"),
 ]
@@ -63,7 +68,7 @@ def test_round_trip_fk_clik_fk(name: str, make: Callable[[], KinematicTree], ava
     assert np.all(res.motors >= tree.motor_lower - 1e-12) and np.all(res.motors <= tree.motor_upper + 1e-12)
 
 
-@pytest.mark.skipif(not HAVE_SVH, reason="shared/.../schunk_svh is absent")
+@pytest.mark.skipif(not HAVE_SVH, reason="shared/.../robot_hands is absent")
 def test_svh_coupling_round_trip_in_motor_space() -> None:
     tree = schunk_svh()
     rng = np.random.default_rng(1)

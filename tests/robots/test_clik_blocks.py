@@ -11,7 +11,7 @@ import pytest
 from synpipe.robots import Coupling, KinematicTree, clik, schunk_svh, ub_hand_iv
 
 REAL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real"
-HAVE_SVH = (REAL / "reference" / "schunk_svh" / "svh_joints_derived.json").is_file()
+HAVE_SVH = (REAL / "reference" / "robot_hands" / "schunk_svh" / "schunk_svh_hand_right.urdf").is_file()
 
 
 def _uncoupled(tree: KinematicTree) -> KinematicTree:
@@ -21,7 +21,8 @@ def _uncoupled(tree: KinematicTree) -> KinematicTree:
 CASES: list[tuple[str, Callable[[], KinematicTree], bool]] = [
     ("ub_hand_iv", ub_hand_iv, True),
     ("ub_hand_iv_uncoupled", lambda: ub_hand_iv(coupled=False), True),
-    ("svh_eq1", schunk_svh, HAVE_SVH),
+    ("svh_urdf", schunk_svh, HAVE_SVH),
+    ("svh_eq1", lambda: schunk_svh(coupling="eq1"), HAVE_SVH),
     ("svh_uncoupled", lambda: _uncoupled(schunk_svh()), HAVE_SVH),
 ]
 KW = {"tol": 1e-6, "max_iter": 100, "initial": None, "warm_start": True, "stride": 64,
@@ -32,7 +33,7 @@ KW = {"tol": 1e-6, "max_iter": 100, "initial": None, "warm_start": True, "stride
 def test_block_solver_matches_whole_hand_solver(name: str, make: Callable[[], KinematicTree],
                                                 available: bool) -> None:
     if not available:
-        pytest.skip("shared/.../schunk_svh is absent")
+        pytest.skip("shared/.../robot_hands is absent")
     tree = make()
     rng = np.random.default_rng(7)
     m = rng.uniform(tree.motor_lower, tree.motor_upper, (300, tree.n_motors))
@@ -49,6 +50,24 @@ def test_block_solver_matches_whole_hand_solver(name: str, make: Callable[[], Ki
     np.testing.assert_allclose(block.residual[ok], dense.residual[ok], atol=1e-7)
     assert np.abs(block.iterations - dense.iterations).mean() < 0.5
     np.testing.assert_array_equal(block.at_limit[ok], dense.at_limit[ok])
+
+
+@pytest.mark.skipif(not HAVE_SVH, reason="shared/.../robot_hands is absent")
+def test_weighted_block_solver_matches_whole_hand_solver() -> None:
+    """Tip weights in the coupled SVH block: the two solvers agree, and where the block's tips
+    cannot all be reached the heavy tip is reached closer than with equal weights."""
+    tree = schunk_svh()
+    rng = np.random.default_rng(3)
+    m = rng.uniform(tree.motor_lower, tree.motor_upper, (200, tree.n_motors))
+    targets = tree.fk(tree.joints_from_motors(m)) + rng.normal(0.0, 0.004, (200, tree.n_tips, 3))
+    w = np.array([1.0, 4.0, 1.0, 0.25, 0.25])  # tips thumb, index, middle, ring, little
+    kw = {**KW, "tol": 1e-4}
+    dense = clik._solve_fingertips(tree, targets, clik._lm_dense, weights=w, **kw)
+    block = clik._solve_fingertips(tree, targets, clik._lm_blocks, weights=w, **kw)
+    np.testing.assert_allclose(block.residual, dense.residual, atol=1e-6)
+    equal = clik._solve_fingertips(tree, targets, clik._lm_blocks, **kw)
+    index = tree.tip_index("index")
+    assert np.median(block.residual[:, index]) < 0.8 * np.median(equal.residual[:, index])
 
 
 def test_group_kinematics_match_the_tree() -> None:

@@ -13,15 +13,17 @@ from synpipe.robots import (
     graspit_hand,
     kuka_lwr4p,
     schunk_svh,
+    shadow_hand,
     svh_coupling_differences,
     ub_hand_iv,
 )
-from synpipe.robots.models import SVH_EQ1_JOINTS, SVH_EQ1_S, UB_HAND_IV_TABLE1
+from synpipe.robots.models import SVH_EQ1_JOINTS, SVH_EQ1_S, SVH_EQ1_TO_URDF, UB_HAND_IV_TABLE1
 
 REAL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real"
 REFERENCE = REAL / "reference"
-needs_svh = pytest.mark.skipif(not (REFERENCE / "schunk_svh" / "svh_joints_derived.json").is_file(),
-                               reason="shared/data/real/reference/schunk_svh is absent")
+needs_svh = pytest.mark.skipif(
+    not (REFERENCE / "robot_hands" / "schunk_svh" / "schunk_svh_hand_right.urdf").is_file(),
+    reason="shared/data/real/reference/robot_hands is absent")
 needs_graspit = pytest.mark.skipif(not (REFERENCE / "graspit").is_dir(),
                                    reason="shared/data/real/reference/graspit is absent")
 
@@ -67,60 +69,65 @@ def test_svh_eq1_matrix() -> None:
 
 @needs_svh
 def test_svh_models() -> None:
-    for coupling in ("eq1", "json"):
+    """The whole URDF: 20 revolute joints (8 fixed ones folded), 9 motors; eq. (1) on the same joints."""
+    for coupling in ("urdf", "eq1"):
         tree = schunk_svh(coupling=coupling)
         assert (tree.n_joints, tree.n_motors, tree.n_tips) == (20, 9, 5)
-        assert set(tree.joint_names) == set(SVH_EQ1_JOINTS)
-        # the spread motor ties index, ring and little finger into one block
-        blocks = sorted(sorted(t.tolist()) for t, _ in tree.motor_blocks() if t.size)
-        assert blocks == [[0], [1, 3, 4], [2]]
+        assert set(tree.joint_names) == set(SVH_EQ1_TO_URDF.values())
+        assert set(tree.tip_names) == {"thumb", "index", "middle", "ring", "little"}
+        # the spread motor ties index, ring and little; the opposition moves the palm joint j5,
+        # which carries ring and little: one block of four tips, and the middle on its own
+        blocks = sorted(sorted(tree.tip_names[k] for k in t) for t, _ in tree.motor_blocks() if t.size)
+        assert blocks == [["index", "little", "ring", "thumb"], ["middle"]]
         assert np.all(np.isfinite(tree.motor_lower)) and np.all(np.isfinite(tree.motor_upper))
-    eq1 = schunk_svh()
-    rows = [eq1.joint_names.index(n) for n in SVH_EQ1_JOINTS]
+    eq1 = schunk_svh(coupling="eq1")
+    rows = [eq1.joint_names.index(SVH_EQ1_TO_URDF[n]) for n in SVH_EQ1_JOINTS]
     np.testing.assert_allclose(eq1.S[rows], SVH_EQ1_S)
-    left = schunk_svh(side=-1.0)
-    q = np.zeros((1, 20))
-    # mirrored hand: the thumb opposition origin's x changes sign
-    assert not np.allclose(left.fk(q), eq1.fk(q))
+    urdf = schunk_svh()
+    assert "right_hand_Finger_Spread" in urdf.motor_names
+    spread = urdf.motor_names.index("right_hand_Finger_Spread")
+    # index_spread = ring_spread = 0.5 Finger_Spread (the URDF's mimic)
+    assert urdf.S[urdf.joint_names.index("right_hand_index_spread"), spread] == 0.5
+    # both couplings give the same hand at zero motors, and the fingers share one palm frame
+    np.testing.assert_allclose(eq1.fk(eq1.joints_from_motors(np.zeros(9))),
+                               urdf.fk(urdf.joints_from_motors(np.zeros(9))), atol=1e-12)
 
 
 @needs_svh
 def test_svh_coupling_differences_are_reported() -> None:
     diffs = svh_coupling_differences()
-    kinds = {(d.joint, d.kind) for d in diffs}
-    assert ("q_p_o", "missing_joint") in kinds  # the palm joint of eq. (1) is not in the JSON
     by_joint = {d.joint: d for d in diffs}
-    # eq. (1) drives thumb CM and MCP equally (0.29, 0.29); the JSON's j3 is not exactly 1x
+    # eq. (1) drives thumb CM and MCP equally (0.29, 0.29); the URDF's j3 is 1.01511 x
     assert by_joint["q_t_mcp"].kind == "ratio" and by_joint["q_t_mcp"].eq1 == pytest.approx(1.0)
-    assert abs(by_joint["q_t_mcp"].relative) > 1e-3
-    # ring PIP: eq. (1) 0.36 / 0.26
+    assert by_joint["q_t_mcp"].urdf == pytest.approx(1.01511)
+    # ring PIP: eq. (1) 0.36 / 0.26 against the URDF's 1.3588
     assert by_joint["q_r_pip"].eq1 == pytest.approx(0.36 / 0.26)
-    # the spread ratios agree (0.25 : 0.25 : 0.5 and 0.5 : 0.5 : 1)
-    assert "q_i_s" not in by_joint and "q_r_s" not in by_joint
-    for d in diffs:
-        assert d.kind in ("missing_joint", "ratio", "unactuated")
-    loose = svh_coupling_differences(rtol=1.0)
-    assert [(d.joint, d.kind) for d in loose] == [(d.joint, d.kind) for d in diffs if d.kind != "ratio"]
+    assert by_joint["q_r_pip"].relative == pytest.approx(1.3588 / (0.36 / 0.26) - 1.0)
+    # the spread ratios agree (0.25 : 0.25 : 0.5 and 0.5 : 0.5 : 1), and the palm joint j5
+    # follows the opposition 1 : 1 in both
+    assert not {"q_i_s", "q_r_s", "q_p_o"} & set(by_joint)
+    assert {d.kind for d in diffs} == {"ratio"}
+    assert svh_coupling_differences(rtol=1.0) == []
 
 
 def test_missing_reference_data_is_a_clear_error(tmp_path: Path) -> None:
-    with pytest.raises(ReferenceDataMissing, match="svh_joints_derived.json.*got no such file"):
+    with pytest.raises(ReferenceDataMissing, match="schunk_svh_hand_right.urdf.*got no such file"):
         schunk_svh(reference_dir=tmp_path)
+    with pytest.raises(ReferenceDataMissing, match="shadow_hand_right.urdf"):
+        shadow_hand(reference_dir=tmp_path)
     with pytest.raises(ReferenceDataMissing, match="HumanHand20DOF.xml.*got no such file"):
         graspit_hand("human20", reference_dir=tmp_path)
     with pytest.raises(ReferenceDataMissing, match="ShadowHand.xml"):
         graspit_hand("shadow", reference_dir=tmp_path)
-    with pytest.raises(ReferenceDataMissing, match="svh_joints_derived.json"):
+    with pytest.raises(ReferenceDataMissing, match="schunk_svh_hand_right.urdf"):
         svh_coupling_differences(reference_dir=tmp_path)
 
 
 def test_malformed_reference_files_are_format_errors(tmp_path: Path) -> None:
-    (tmp_path / "schunk_svh").mkdir()
-    (tmp_path / "schunk_svh" / "svh_joints_derived.json").write_text("{not json")
-    with pytest.raises(FormatError, match="expected JSON with a 'joints' list"):
-        schunk_svh(reference_dir=tmp_path)
-    (tmp_path / "schunk_svh" / "svh_joints_derived.json").write_text('{"joints": []}')
-    with pytest.raises(FormatError, match="expected SVH joints"):
+    (tmp_path / "robot_hands" / "schunk_svh").mkdir(parents=True)
+    bad = tmp_path / "robot_hands" / "schunk_svh" / "schunk_svh_hand_right.urdf"
+    bad.write_text("<robot name='x'><link name='a'>")
+    with pytest.raises(FormatError, match=r"schunk_svh_hand_right.urdf:1: expected XML"):
         schunk_svh(reference_dir=tmp_path)
     hand = tmp_path / "graspit" / "HumanHand"
     hand.mkdir(parents=True)

@@ -3,6 +3,7 @@ arm mapping (T-pose offsets, elbow from the segment origins)."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -13,15 +14,20 @@ from synpipe.core.hand_model import fingertips_from_glove_angles
 from synpipe.core.kinematics import quaternion_from_matrix
 from synpipe.joints import CYBERGLOVE_SENSORS
 from synpipe.recording import Recording, Units
-from synpipe.robots.clik import ClikStatus, RetargetError
+from synpipe.robots.clik import ClikStatus, RetargetError, solve_fingertips
+from synpipe.robots.models import SVH_EQ1_TO_URDF
 from synpipe.robots.retarget import (
     GLOVE_TO_SVH,
+    STEP_RAD,
     ArmTarget,
     HandTarget,
+    continue_in_time,
     finger_scale_factors,
+    human_finger_bases,
     retarget_arm,
     retarget_hand,
     retarget_joint_map,
+    robot_finger_bases,
     robot_finger_lengths,
     robot_target,
     subject_finger_lengths,
@@ -29,12 +35,12 @@ from synpipe.robots.retarget import (
 )
 
 REAL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real"
-HAVE_SVH = (REAL / "reference" / "schunk_svh" / "svh_joints_derived.json").is_file()
+HAVE_SVH = (REAL / "reference" / "robot_hands" / "schunk_svh" / "schunk_svh_hand_right.urdf").is_file()
 HAVE_GRASPIT = (REAL / "reference" / "graspit").is_dir()
-_NO_SVH = pytest.mark.skipif(not HAVE_SVH, reason="shared/.../schunk_svh is absent")
+_NO_SVH = pytest.mark.skipif(not HAVE_SVH, reason="shared/.../robot_hands is absent")
 _NO_GRASPIT = pytest.mark.skipif(not HAVE_GRASPIT, reason="shared/.../graspit is absent")
-HANDS = [pytest.param("ub_hand_iv"), pytest.param("schunk_svh", marks=_NO_SVH),
-         pytest.param("graspit_human20", marks=_NO_GRASPIT),
+URDF_HANDS = [pytest.param(n, marks=_NO_SVH) for n in ("schunk_svh", "shadow_hand", "allegro_hand")]
+HANDS = [pytest.param("ub_hand_iv"), *URDF_HANDS, pytest.param("graspit_human20", marks=_NO_GRASPIT),
          pytest.param("graspit_shadow", marks=_NO_GRASPIT)]
 NAMES = tuple(f"{f}.{c}" for f in FINGERS for c in "xyz")
 
@@ -66,7 +72,8 @@ def _human_grasp(n: int = 40, seed: int = 0) -> np.ndarray:
 @pytest.mark.parametrize("name", HANDS)
 def test_robot_motion_is_recovered_through_the_mapping(name: str) -> None:
     """Fingertips made by the robot itself, expressed as a human palm-frame recording through
-    the palm axes, retarget back to the same fingertips (unscaled: lengths equal)."""
+    the palm axes as displacements from an open hand, retarget back to the same fingertips
+    (``mapping="displacement"``, unscaled)."""
     t = robot_target(name)
     assert isinstance(t, HandTarget)
     tree = t.tree
@@ -75,13 +82,16 @@ def test_robot_motion_is_recovered_through_the_mapping(name: str) -> None:
     goal = np.clip(t.reference_motors + rng.uniform(-0.4, 0.4, tree.n_motors), lo, hi)
     s = np.linspace(0.0, 1.0, 30)[:, None]
     m = t.reference_motors + s * (goal - t.reference_motors)
+    rows = [FINGERS.index(f) for f in t.fingers]
     tips = tree.fk(tree.joints_from_motors(m))[:, t.tip_of_finger]
     x_open = np.array([[-0.03, 0.05, -0.01], [0.1, 0.03, 0.0], [0.11, 0.01, 0.0], [0.1, -0.01, 0.0],
                        [0.09, -0.03, 0.0]])
     # x_human = x_open + A^-1 (tips - tips_ref): A is orthonormal, so A^-1 = A^T
-    x = x_open[None] + (tips - tips[:1]) @ t.palm_axes
-    out, stats, frame = retarget_hand(_tips_recording(x), t, human_lengths=None, tol_m=1e-5)
-    res = out.meta["retarget_residual_m"]
+    x = np.tile(x_open[None], (30, 1, 1))
+    x[:, rows] = x_open[None, rows] + (tips - tips[:1]) @ t.palm_axes
+    out, stats, frame = retarget_hand(_tips_recording(x), t, human_lengths=None, tol_m=1e-5,
+                                      mapping="displacement")
+    res = out.meta["retarget_residual_m"][:, rows]
     assert np.mean(np.all(res < 1e-4, axis=1)) >= 0.99, np.nanmax(res)
     assert stats["n_converged"] >= 0.99 * stats["n_frames"]
     assert out.joint_names == tree.motor_names and out.units is Units.RAD
@@ -89,17 +99,18 @@ def test_robot_motion_is_recovered_through_the_mapping(name: str) -> None:
     np.testing.assert_allclose(frame["reached"], frame["targets"], atol=1e-4)
 
 
-@pytest.mark.parametrize("name", HANDS)
-def test_declared_palm_axes_beat_their_flips(name: str) -> None:
+@pytest.mark.parametrize(("name", "mapping"), [
+    *[pytest.param(p.values[0], "displacement", marks=p.marks) for p in HANDS],
+    *[pytest.param(p.values[0], "palm", marks=p.marks) for p in URDF_HANDS]])
+def test_declared_palm_axes_beat_their_flips(name: str, mapping: str) -> None:
     """Human grasps land closer to the robot's reach with the declared palm axes than with the
     thumb-side or the dorsal axis reversed (the axes are read off the geometry, not guessed).
 
-    The SVH JSON lacks the URDF's fixed joints, so its fingers do not share one palm frame;
-    its axes are read off the middle finger, and only the middle finger is compared, for the
-    dorsal axis (the middle finger bends in its x-z plane: it cannot tell the thumb side)."""
+    The palm mapping is checked on the URDF hands, whose fingers sit on one palm as built (the
+    UB Hand IV's all start at its palm origin, the GraspIt models' placement is GraspIt's)."""
     t = robot_target(name)
-    fingers = [2] if name == "schunk_svh" else list(range(5))
     assert isinstance(t, HandTarget)
+    fingers = [FINGERS.index(f) for f in t.fingers]
     x = np.concatenate([_human_grasp(seed=k) for k in range(3)])
     lengths = finger_lengths(0.19)
 
@@ -107,14 +118,82 @@ def test_declared_palm_axes_beat_their_flips(name: str) -> None:
         tt = HandTarget(tree=t.tree, palm_axes=axes, reference_motors=t.reference_motors)
         total = 0.0
         for k in range(3):
-            out, _, _ = retarget_hand(_tips_recording(x[40 * k:40 * (k + 1)]), tt, human_lengths=lengths)
+            out, _, _ = retarget_hand(_tips_recording(x[40 * k:40 * (k + 1)]), tt, human_lengths=lengths,
+                                      mapping=mapping)
             total += float(np.nanmean(out.meta["retarget_residual_m"][:, fingers]))
         return total
 
     declared = mean_residual(t.palm_axes)
-    flips = [np.diag([1.0, 1.0, -1.0])] + ([] if name == "schunk_svh" else [np.diag([1.0, -1.0, 1.0])])
+    flips = [np.diag([1.0, 1.0, -1.0]), np.diag([1.0, -1.0, 1.0])]
     for flip in flips:
         assert declared < mean_residual(t.palm_axes @ flip)
+
+
+@pytest.mark.parametrize("name", HANDS)
+def test_palm_mapping_recovers_robot_motion(name: str) -> None:
+    """The palm mapping inverted: robot fingertips placed in the human palm frame relative to the
+    human finger bases, with the robot's finger lengths as the subject's (scale 1), retarget back
+    onto the same fingertips."""
+    t = robot_target(name)
+    assert isinstance(t, HandTarget)
+    tree = t.tree
+    rng = np.random.default_rng(4)
+    lo, hi = tree.motor_lower, tree.motor_upper
+    goal = np.clip(t.reference_motors + rng.uniform(-0.4, 0.4, tree.n_motors), lo, hi)
+    m = t.reference_motors + np.linspace(0.0, 1.0, 25)[:, None] * (goal - t.reference_motors)
+    tips = tree.fk(tree.joints_from_motors(m))[:, t.tip_of_finger]
+    lengths = {**finger_lengths(0.19), **robot_finger_lengths(t)}
+    b_h = human_finger_bases(lengths)
+    b_r = robot_finger_bases(t)
+    rows = [FINGERS.index(f) for f in t.fingers]
+    x = np.tile(b_h[None], (25, 1, 1))
+    x[:, rows] = b_h[None, rows] + (tips - np.stack([b_r[f] for f in t.fingers])[None]) @ t.palm_axes
+    out, stats, _ = retarget_hand(_tips_recording(x), t, human_lengths=lengths, tol_m=1e-5)
+    res = out.meta["retarget_residual_m"][:, rows]
+    assert np.mean(np.all(res < 1e-4, axis=1)) >= 0.96, np.nanmax(res)
+    assert stats["mapping"] == "palm"
+    assert all(v == pytest.approx(1.0) for v in stats["scale_factors"].values())
+    # the little finger of a four-fingered hand drives nothing
+    assert np.all(np.isnan(out.meta["retarget_residual_m"][:, [FINGERS.index(f) for f in FINGERS
+                                                             if f not in t.fingers]]))
+
+
+@pytest.mark.parametrize("name", URDF_HANDS)
+def test_urdf_palm_axes_from_the_geometry(name: str) -> None:
+    """Distal along the long fingers, dorsal against their flexion, the thumb's base on +y."""
+    t = robot_target(name)
+    assert isinstance(t, HandTarget)
+    A = t.palm_axes
+    assert np.linalg.det(A) == pytest.approx(1.0)  # right robot hands: no mirror
+    b = robot_finger_bases(t)
+    long = [f for f in t.fingers if f != "thumb"]
+    assert (b["thumb"] - np.mean([b[f] for f in long], axis=0)) @ A[:, 1] > 0
+    q_open = t.tree.joints_from_motors(t.reference_motors[None])
+    tips = t.tree.fk(q_open)[0]
+    for f in long:
+        assert (tips[t.tree.tip_index(f)] - b[f]) @ A[:, 0] > 0.05  # the fingers point distally
+
+
+def test_continuity_pass_removes_a_branch_jump() -> None:
+    """A frame solved on the other branch of a redundant finger (an equal solution far from its
+    neighbours) is re-solved from the previous frame and lands next to it, at the same residual."""
+    t = robot_target("ub_hand_iv", {"coupled": False})
+    assert isinstance(t, HandTarget)
+    tree = t.tree
+    n = 20
+    m = np.tile(np.clip(t.reference_motors + 0.3, tree.motor_lower, tree.motor_upper), (n, 1))
+    m[:, 1] += np.linspace(0.0, 0.2, n)  # the thumb's second joint moves slowly
+    goal = tree.fk(tree.joints_from_motors(m))
+    res = solve_fingertips(tree, goal, tol=1e-5)
+    jumped = res.motors.copy()
+    jumped[10, :4] = m[10, :4] + np.array([0.0, 0.0, 0.6, -0.6])  # far, and off the target
+    fake = dataclasses.replace(res, motors=jumped, joints=tree.joints_from_motors(jumped))
+    fixed, n_changed = continue_in_time(tree, goal, fake, tol_m=1e-5, max_iter=100, weights=np.ones(5))
+    assert n_changed >= 1
+    around = np.abs(np.diff(fixed.motors[9:12], axis=0)).max()
+    assert around < STEP_RAD, around
+    assert np.abs(np.diff(jumped[9:12], axis=0)).max() > STEP_RAD  # the test's jump was there
+    assert np.nanmax(fixed.residual[10]) < 1e-5
 
 
 def test_scale_factors_follow_the_subject() -> None:
@@ -161,7 +240,10 @@ def test_bad_hand_input_is_an_error_or_a_flagged_frame() -> None:
     assert np.all(np.isfinite(np.delete(out.values, middle, axis=1)[7]))
     x[0, 1] = np.nan
     with pytest.raises(RetargetError, match=r"r.hand.csv: frame 0: expected every .* for \['index'\]"):
-        retarget_hand(_tips_recording(x), t, human_lengths=None)
+        retarget_hand(_tips_recording(x), t, human_lengths=None, mapping="displacement")
+    # the palm mapping needs no open-hand frame: frame 0 is only flagged
+    out, _, _ = retarget_hand(_tips_recording(x), t, human_lengths=None)
+    assert out.meta["retarget_status"][0] == ClikStatus.INVALID_TARGET
     with pytest.raises(RetargetError, match=r"open-hand reference frame in \[0, 40\), got 40"):
         retarget_hand(_tips_recording(_human_grasp()), t, human_lengths=None, reference=40)
     joints = Recording(id="r", joint_names=("a", "b"), time=np.arange(3.0), values=np.zeros((3, 2)),
@@ -284,7 +366,7 @@ def test_kit_prosthesis_is_the_mean_thumb_and_finger_flexion() -> None:
     assert stats["n_limit_frames"] == 1 and out.meta["retarget_clip_rad"][3] == pytest.approx(2.0 - np.pi / 2)
 
 
-@pytest.mark.skipif(not HAVE_SVH, reason="shared/.../schunk_svh is absent")
+@pytest.mark.skipif(not HAVE_SVH, reason="shared/.../robot_hands is absent")
 def test_svh_glove_map_recovers_motors() -> None:
     """Glove angles that are exactly an SVH posture (each sensor = its joint) give its motors."""
     t = robot_target("schunk_svh")
@@ -295,8 +377,9 @@ def test_svh_glove_map_recovers_motors() -> None:
     m = rng.uniform(tree.motor_lower, tree.motor_upper, (15, tree.n_motors))
     qj = tree.joints_from_motors(m)
     q = np.zeros((15, len(CYBERGLOVE_SENSORS)))
+    eq1_of = {v: k for k, v in SVH_EQ1_TO_URDF.items()}
     for j, name in enumerate(tree.joint_names):
-        q[:, CYBERGLOVE_SENSORS.index(GLOVE_TO_SVH[name])] = qj[:, j]
+        q[:, CYBERGLOVE_SENSORS.index(GLOVE_TO_SVH[eq1_of[name]])] = qj[:, j]
     # every glove sensor drives one SVH joint at most
     assert len(set(GLOVE_TO_SVH.values())) == len(GLOVE_TO_SVH)
     out, _, _ = retarget_joint_map(_glove_recording(q), jm)

@@ -61,8 +61,9 @@ datasets:
 
   # Retargeted datasets (issue 4): robot joint trajectories made from another dataset by CLIK;
   # they have no raw folder and go through derive / split / fit / evaluate like the others.
-  kinect_ub:                      # the Kinect grasps on the UB Hand IV (seed 003): 15 joints
-    retarget: {source: kinect, target: ub_hand_iv, subjects: data/raw/demo/subjects.yaml}
+  kinect_ub:                      # the Kinect grasps on the UB Hand IV (seed 003): 15 joints; its
+    retarget: {source: kinect, target: ub_hand_iv, subjects: data/raw/demo/subjects.yaml,
+               mapping: displacement}   # table prints no palm-to-finger transforms (assumed)
     models:
       pca_pos:    {kind: pca, features: posture, n_synergies: 3, generate: {}}  # seed 003
       manip:      {kind: manipulation, n_synergies: 3, n_manipulation: 4, generate: {}}  # seed 003, 3.3

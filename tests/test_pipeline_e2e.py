@@ -296,16 +296,24 @@ def test_latent_spaces_report_table2_sweep_and_smoothness(demo_ws: Path) -> None
 
 
 def test_demo_report_flags_what_does_not_hold(demo_ws: Path) -> None:
-    """Issue 12: the failed retargets and the arm MFPCA that does not generalise are marked fail on
-    the page and in quality.parquet (until the robot issue fixes their causes)."""
+    """Issues 12 and 15: what does not hold is marked fail on the page and in quality.parquet, and
+    each verdict follows the numbers of the retargeting table, not a fixed list.  Since the arm is
+    solved in time order with the branch chosen over the whole recording, the arm MFPCA
+    generalises (no variance-gap fail), while the KUKA keeps the steps its joint limits force."""
     rep = demo_ws / "reports" / "demo"
     q = pd.read_parquet(rep / "quality.parquet")
     fails = q[q.status == "fail"]
-    if "kinect_svh" not in left_out():
-        assert {"retarget_converged", "retarget_residual_p95", "retarget_limit_frames"} <= set(
-            fails[fails.dataset == "kinect_svh"].check)
-    assert {"variance_gap"} <= set(fails[(fails.dataset == "mvnx_kuka") & (fails.model == "mfpca")].check)
-    assert "joint_step" in set(fails[fails.dataset == "mvnx_kuka"].check)  # the ~3 rad branch flips
+    rt = pd.read_parquet(rep / "retarget.parquet").set_index("dataset")
+    from synpipe.config import load_config
+
+    fail_p95 = load_config(Path(CONFIG)).quality.retarget_residual_p95.fail
+    for ds in rt.index[rt.residual_p95_mm.notna()]:
+        flagged = ((fails.dataset == ds) & (fails.check == "retarget_residual_p95")).any()
+        assert flagged == (rt.loc[ds, "residual_p95_mm"] > fail_p95), ds
+    if "kinect_svh" not in left_out():  # 9 coupled motors cannot put 5 tips on the human's
+        assert "retarget_converged" in set(fails[fails.dataset == "kinect_svh"].check)
+    assert "variance_gap" not in set(fails[(fails.dataset == "mvnx_kuka") & (fails.model == "mfpca")].check)
+    assert rt.loc["mvnx_kuka", "step_flagged_frames"] > 0  # every step over 0.2 rad says why
     # the demo's own recordings (glove, MMM) hold: no failed check on them
     assert not len(fails[fails.dataset.isin(["grasps", "bimanual"]) & (fails.check != "variance_gap")])
     html = (rep / "index.html").read_text()

@@ -77,7 +77,14 @@ TABLE_NOTES = {
                  "checks and of its dataset's."),
     "retarget": ("Retargeting", "Closed-loop inverse kinematics per frame: converged = every fingertip "
                  "(hands) or orientation and the elbow (arm) within the tolerance; the residual is what "
-                 "remains where the robot cannot follow the human. Joint maps (glove angles onto a "
+                 "remains where the robot cannot follow the human (p50 the median over all frames and "
+                 "fingertips). mapping: palm (the palm frame on the robot's palm, fingertips from "
+                 "their finger bases scaled robot/subject) or displacement (from the open hand, robot "
+                 "scaled to the subject); alt_*: the other mapping on the same frames, for comparison. "
+                 "max_step_rad: the largest joint change between consecutive frames; "
+                 "step_flagged_frames (arm): steps over 0.2 rad, each forced by the human motion, a "
+                 "singularity or a joint limit. assumptions: what the robot model assumes where its "
+                 "sources print nothing (its numbers rest on them). Joint maps (glove angles onto a "
                  "prosthesis or motors) report how far the robot's limits clipped a channel."),
     "align": ("Time alignment", "Multivariate DTW of each recording onto its group's reference (seed 004, "
               "2.4): the DTW cost to the reference, and the mean per-frame variance across the group "

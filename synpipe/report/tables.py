@@ -75,7 +75,9 @@ def retarget_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:
     residuals (``alt_*``, solved for the comparison); arms orientation errors in degrees; joint
     maps (glove angles onto a prosthesis or the SVH motors) how far the robot's limits clipped
     a channel, in degrees.  ``max_step_rad``: the largest motor change between consecutive
-    frames of any recording.
+    frames of any recording.  ``assumptions``: what the robot model assumes where its sources
+    print nothing (the UB Hand IV's limits, palm-to-finger transforms and tendon ratio), the
+    full text in ``retarget.json``: its numbers rest on them.
     """
     rows = []
     for s in sorted(summaries, key=lambda d: d["dataset"]):
@@ -88,6 +90,7 @@ def retarget_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:
             "limit_frames_pct": 100.0 * s["n_limit_frames"] / n,
             "invalid_frames": int(s["n_invalid"]),
             "max_step_rad": s.get("max_step_rad"),
+            "assumptions": "; ".join(a.split(":")[0] for a in s.get("assumptions", [])) or None,
         }
         if s["kind"] == "hand":
             r = s["residual_mm"]
@@ -116,7 +119,7 @@ RETARGET_COLUMNS = ["dataset", "source", "robot", "recordings", "frames", "toler
                     "residual_max_mm", "upper_error_p95_deg", "hand_error_p95_deg",
                     "elbow_error_p95_deg", "clip_p95_deg", "clip_max_deg", "residual_p50_mm",
                     "max_step_rad", "mapping", "alt_mapping", "alt_residual_p50_mm", "alt_residual_p95_mm",
-                    "alt_limit_frames_pct", "step_flagged_frames"]
+                    "alt_limit_frames_pct", "step_flagged_frames", "assumptions"]
 
 
 def align_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:

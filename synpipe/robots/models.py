@@ -43,6 +43,7 @@ __all__ = [
     "SVH_EQ1_MOTORS",
     "SVH_EQ1_S",
     "SVH_EQ1_TO_URDF",
+    "UB_HAND_IV_ASSUMPTIONS",
     "UB_HAND_IV_TABLE1",
     "allegro_hand",
     "default_reference_dir",
@@ -111,9 +112,44 @@ _UB_ASSUMED_LIMITS_DEG = {
 }
 
 
+#: What the UB Hand IV model assumes where seed 003 prints nothing, each with its source; a
+#: result on this hand rests on these (the retarget stage reports them beside its numbers).
+UB_HAND_IV_ASSUMPTIONS = (
+    "joint limits: not printed in seed 003; assumed thumb (-30, 60) (-45, 45) (-10, 90) (-10, 90) deg, "
+    "long fingers (-20, 20) (-10, 90) (-10, 90) (-10, 90) deg (wide enough for the grasps of its "
+    "Table 2, whose zero offset and synergy ranges stay inside)",
+    "palm-to-finger transforms: not printed in seed 003 and not found in the UB Hand IV publications "
+    "available here; bases='anthropomorphic' (default) spreads the long fingers' bases across the palm "
+    "like the MCP joints of synpipe's human hand model (core.hand_model, Buchholz et al. 1992 "
+    "ratios), scaled by the UB Hand IV's middle finger over the model's and placed relative to the "
+    "middle finger at the table's palm origin, without rotation; the thumb keeps the table's own "
+    "placement (identity base); bases='identity': every chain at the palm origin",
+    "passive tendon: distal = tendon_ratio x medial joint, ratio 1 (not printed)",
+)
+
+
+def _ub_anthropomorphic_bases() -> dict[str, np.ndarray]:
+    """Long-finger bases of :data:`UB_HAND_IV_ASSUMPTIONS`: human MCPs, scaled, about the middle."""
+    from synpipe.core.hand_model import FINGER_BASES_M, FINGER_SEGMENTS_M
+
+    ub_middle = sum(row[2] for row in UB_HAND_IV_TABLE1["middle"][1:]) * 1e-3  # a of links 2-4
+    scale = ub_middle / float(sum(FINGER_SEGMENTS_M["middle"]))
+    # human palm frame (x distal, y thumb side, z dorsal) -> the table's frame (x distal, y
+    # thumb side, z palmar): the reflection of the declared palm axes of the retarget target
+    A = np.diag([1.0, 1.0, -1.0])
+    order = ("thumb", "index", "middle", "ring", "little")
+    b = {f: np.asarray(FINGER_BASES_M[k], dtype=np.float64) for k, f in enumerate(order)}
+    out = {}
+    for f in ("index", "ring", "little"):
+        T = np.eye(4)
+        T[:3, 3] = A @ ((b[f] - b["middle"]) * scale)
+        out[f] = T
+    return out
+
+
 def ub_hand_iv(*, coupled: bool = True, tendon_ratio: float = 1.0,
                limits_deg: dict[str, tuple[tuple[float, float], ...]] | None = None,
-               bases: dict[str, np.ndarray] | None = None) -> KinematicTree:
+               bases: dict[str, np.ndarray] | str | None = "anthropomorphic") -> KinematicTree:
     """The UB Hand IV of seed 003, Table 1 (offsets included) and the section 2.2 tendon.
 
     Seed 003, 2.2: "an internal non-actuated (passive) tendon has been introduced to couple
@@ -129,9 +165,10 @@ def ub_hand_iv(*, coupled: bool = True, tendon_ratio: float = 1.0,
       the thumb (its links 3 and 4), which is what gives 15 = 5 x 3.
     - The theta column has no unit; the offsets are read as degrees like alpha.
     - No joint limits are printed: assumed ranges, see ``_UB_ASSUMED_LIMITS_DEG``.
-    - No palm-to-finger base transforms are printed: every chain starts at the common palm
-      origin (identity) and the fingers differ only by link 1's d (along their own base z).
-      Pass ``bases`` (chain name -> 4x4, m) to place them.
+    - No palm-to-finger base transforms are printed: ``bases="anthropomorphic"`` (default)
+      places the long fingers as :data:`UB_HAND_IV_ASSUMPTIONS` says, ``"identity"`` starts
+      every chain at the common palm origin (the fingers then differ only by link 1's d, along
+      their own base z), or pass chain name -> 4x4 (m).
     - The fingertip is taken as the origin of the last DH frame (the end of link 4's a).
 
     Parameters
@@ -141,7 +178,7 @@ def ub_hand_iv(*, coupled: bool = True, tendon_ratio: float = 1.0,
     tendon_ratio : float
         Distal over medial joint angle.
     limits_deg : mapping chain -> 4 (lower, upper) pairs in degrees, optional
-    bases : mapping chain -> ndarray (4, 4), optional
+    bases : "anthropomorphic", "identity" or mapping chain -> ndarray (4, 4)
 
     Returns
     -------
@@ -149,6 +186,11 @@ def ub_hand_iv(*, coupled: bool = True, tendon_ratio: float = 1.0,
         Chains and tips ``thumb, index, middle, ring, little``; joints ``<chain>_1 .. _4``.
     """
     limits = dict(limits_deg or {})
+    if isinstance(bases, str):
+        if bases not in ("anthropomorphic", "identity"):
+            raise ConfigError(f"ub_hand_iv: expected bases 'anthropomorphic', 'identity' or a mapping, "
+                              f"got {bases!r}")
+        bases = _ub_anthropomorphic_bases() if bases == "anthropomorphic" else None
     chains = []
     for name, rows in UB_HAND_IV_TABLE1.items():
         lim = limits.get(name, _UB_ASSUMED_LIMITS_DEG["thumb" if name == "thumb" else "long"])

@@ -39,6 +39,7 @@ over 0.2 rad that remain are flagged (:func:`~synpipe.robots.clik.arm_steps`; is
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -64,6 +65,7 @@ from synpipe.robots.clik import (
 )
 from synpipe.robots.models import (
     SVH_EQ1_TO_URDF,
+    UB_HAND_IV_ASSUMPTIONS,
     allegro_hand,
     graspit_hand,
     kuka_lwr4p,
@@ -108,12 +110,16 @@ class HandTarget:
         The robot's open-hand posture.
     why : str
         How ``palm_axes`` were found.
+    assumptions : tuple of str
+        What the model assumes where its sources print nothing, each with its source.
     """
 
     tree: KinematicTree
     palm_axes: np.ndarray
     reference_motors: np.ndarray
     why: str = ""
+    #: what the model assumes where its sources print nothing (a result on it rests on these)
+    assumptions: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         A = np.asarray(self.palm_axes, dtype=np.float64)
@@ -217,10 +223,10 @@ def _axes(x: tuple[float, float, float], y: tuple[float, float, float],
 
 # Palm axes of the built-in hands, read off their geometry at the reference posture (fingertip
 # positions, and which way each motor moves its tip; tests/robots/test_retarget.py checks them):
-_UB_WHY = ("UB Hand IV, seed 003 Table 1 with identity finger bases: the fingers point along "
-           "+x and positive flexion moves the tips to +z (palmar, so dorsal is -z), and the thumb "
-           "sits on the +y side; x distal, +y thumb side, -z dorsal is a left-handed triple, so "
-           "a right human hand is mapped through a reflection")
+_UB_WHY = ("UB Hand IV, seed 003 Table 1: the fingers point along +x and positive flexion moves "
+           "the tips to +z (palmar, so dorsal is -z), and the thumb sits on the +y side; x distal, "
+           "+y thumb side, -z dorsal is a left-handed triple, so a right human hand is mapped "
+           "through a reflection")
 _HUMAN20_WHY = ("GraspIt HumanHand20DOF: the fingers point along -x and flex to -y, the thumb "
                 "on the +z side")
 _SHADOW_WHY = "GraspIt ShadowHand: the fingers point along +x and flex to +z, the thumb on the -y side"
@@ -234,7 +240,8 @@ def _hand(tree: KinematicTree, axes: np.ndarray, why: str,
 
 def _ub(**opts: Any) -> HandTarget:
     ref = opts.pop("reference_motors", None)
-    return _hand(ub_hand_iv(**opts), _axes((1, 0, 0), (0, 1, 0), (0, 0, -1)), _UB_WHY, ref)
+    t = _hand(ub_hand_iv(**opts), _axes((1, 0, 0), (0, 1, 0), (0, 0, -1)), _UB_WHY, ref)
+    return dataclasses.replace(t, assumptions=UB_HAND_IV_ASSUMPTIONS)
 
 
 def _from_geometry(tree: KinematicTree, reference: Any = None) -> HandTarget:
@@ -726,7 +733,8 @@ def continue_in_time(tree: KinematicTree, goal: np.ndarray, res: ClikResult, *, 
 def retarget_hand(rec: Recording, target: HandTarget, *, human_lengths: Mapping[str, float] | None,
                   reference: int = 0, tol_m: float = 1e-4, max_iter: int = 100,
                   space: str = "motors", mapping: str = "palm",
-                  weights: Mapping[str, float] | None = None, null_iter: int = 30
+                  weights: Mapping[str, float] | None = None, null_iter: int = 30,
+                  continuity: bool = True
                   ) -> tuple[Recording, dict[str, Any], dict[str, np.ndarray]]:
     """Robot trajectories of one Kinect fingertip recording (see the module docstring).
 
@@ -749,6 +757,8 @@ def retarget_hand(rec: Recording, target: HandTarget, *, human_lengths: Mapping[
     null_iter : int
         Null-space steps towards the motors' mid-range after the solve (``solve_fingertips``'s
         ``rest``): a redundant finger then takes the same posture in neighbouring frames.
+    continuity : bool
+        Re-solve the frames that jump from their predecessor (:func:`continue_in_time`).
 
     Returns
     -------
@@ -795,7 +805,8 @@ def retarget_hand(rec: Recording, target: HandTarget, *, human_lengths: Mapping[
     rest = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), target.reference_motors)
     res = solve_fingertips(tree, tree_goal, tol=tol_m, max_iter=max_iter, initial=target.reference_motors,
                            n_restarts=2, weights=w, rest=rest, null_iter=null_iter)
-    res, n_cont = continue_in_time(tree, tree_goal, res, tol_m=tol_m, max_iter=max_iter, weights=w)
+    res, n_cont = (continue_in_time(tree, tree_goal, res, tol_m=tol_m, max_iter=max_iter, weights=w)
+                   if continuity else (res, 0))
     values = res.motors if space == "motors" else res.joints
     names = tree.motor_names if space == "motors" else tree.joint_names
     residual = np.full((n, len(FINGERS)), np.nan)

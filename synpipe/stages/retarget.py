@@ -101,10 +101,11 @@ def retarget_recording(rec: Recording, *, target: HandTarget | ArmTarget | Joint
         kw = {"human_lengths": lengths, "reference": ref, "tol_m": rc["tol_mm"] * 1e-3,
               "max_iter": rc["max_iter"], "space": rc["space"], "weights": rc["weights"]}
         out, stats, frame = retarget_hand(rec, target, mapping=rc["mapping"], **kw)
-        # the other mapping too, for the report's comparison (its trajectories are not kept)
+        # the other mapping too, for the report's comparison of the residuals (its trajectories
+        # are not kept, so neither is their smoothing: no null-space or continuity pass)
         other = "displacement" if rc["mapping"] == "palm" else "palm"
         try:
-            alt_out, alt, _ = retarget_hand(rec, target, mapping=other, **kw)
+            alt_out, alt, _ = retarget_hand(rec, target, mapping=other, null_iter=0, continuity=False, **kw)
             stats["alternative"] = {"mapping": other, "residual_m": alt_out.meta["retarget_residual_m"],
                                     **{k: alt[k] for k in ("n_converged", "n_limit_frames", "max_step_rad")}}
         except RetargetError as exc:
@@ -187,6 +188,7 @@ def run(ctx: StageContext) -> None:
         "robot_source": source, "kind": kind, "space": rc["space"],
         "mapping": (glove_map or target).why,
         "tolerance": {"hand": f"{rc['tol_mm']} mm", "arm": f"{rc['tol_deg']} deg"}.get(kind, "exact"),
+        "assumptions": list(getattr(target, "assumptions", ())),
         "n_recordings": len(out), "n_failed": len(failures), "n_frames": n_frames,
         "n_converged": sum(s["n_converged"] for _, s, _ in done),
         "n_invalid": sum(s["n_invalid"] for _, s, _ in done),

@@ -92,7 +92,7 @@ class RetargetConfig(_Strict):
         "generate section) instead of the source's recordings, e.g. the synergy primitives' grasps")
     robot_options: dict[str, Any] = Field(
         default_factory=dict, description="keyword options of the robot model, e.g. {coupled: "
-        "false} (UB Hand IV) or {coupling: json} (SVH)")
+        "false} (UB Hand IV) or {coupling: eq1} (SVH)")
     space: Literal["motors", "joints"] = Field(
         "motors", description="write the independent motors (15 for the UB Hand IV, 9 for the "
         "SVH) or every joint")

@@ -7,21 +7,30 @@ back-of-hand panel (:func:`synpipe.io.kinect.read_kinect_hand_csv`; x distal, y 
 side, z dorsal; m).  Seed 004: "the DEXMART hand kinematics, properly scaled according to the
 dimensions of the human hand", "multiplication of the D-H parameters for the ratio between the
 lengths of human and robotic fingers", after each subject "has assumed an open-hand posture".
-So, per recording:
+Two mappings onto the robot (:func:`hand_goals`), per recording:
 
-1. **Scale** every robot finger by ``L_human / L_robot`` (:meth:`KinematicTree.scaled`):
-   ``L_robot`` is the finger's length at the robot's reference (open) posture, the path from
-   its first joint through every joint to the tip; ``L_human`` is the subject's finger length
-   (thumb from the CMC, the others from the MCP), from the subject table or, from the hand
-   length, by Buchholz et al. (1992) (:mod:`synpipe.core.anthropometry`).
-2. **Map** every fingertip by its displacement from the open-hand frame: ``x_robot(t) =
-   tip_robot(reference) + A (x_human(t) - x_human(reference))`` where ``A``'s columns are the
-   human palm axes in the robot's root frame (:attr:`HandTarget.palm_axes`).  The open hand
-   is matched to the robot's open posture finger by finger, so the map needs no palm-to-
-   finger-base geometry the sources do not give (the UB Hand IV table has none, the SVH JSON
-   lacks the URDF's fixed joints).
-3. **Solve** all frames at once with :func:`~synpipe.robots.clik.solve_fingertips` (motor
-   space, limits, per-frame status), cold-started at the open posture.
+- ``palm`` (default): the measured palm frame is put on the robot's palm (its axes ``A``,
+  :attr:`HandTarget.palm_axes`, read off the geometry for the URDF hands,
+  :func:`palm_axes_of`); each fingertip, relative to its finger's base, is scaled by
+  ``L_robot / L_human`` and placed on the robot finger's base: ``goal = b_robot + (L_robot /
+  L_human) A (x - b_human)``.  The robot keeps its size; the human bases are anthropometric
+  (:func:`human_finger_bases`).  Needs the robot's palm-to-finger geometry (the URDFs have it;
+  the UB Hand IV's is assumed, :data:`~synpipe.robots.models.UB_HAND_IV_ASSUMPTIONS`).
+- ``displacement``: every robot finger is **scaled** by ``L_human / L_robot``
+  (:meth:`KinematicTree.scaled`), and every fingertip moves by its displacement from the
+  open-hand frame: ``x_robot(t) = tip_robot(reference) + A (x_human(t) - x_human(reference))``.
+  The open hand is matched to the robot's open posture finger by finger, so it needs no
+  palm-to-finger-base geometry.
+
+``L_robot`` is the finger's length at the robot's open posture, from its base (thumb: its
+chain's first joint; a long finger: its MCP flexion joint) through every joint to the tip;
+``L_human`` the subject's (thumb from the CMC, the others from the MCP), from the subject table
+or, from the hand length, by Buchholz et al. (1992) (:mod:`synpipe.core.anthropometry`).
+Then all frames are **solved** at once with :func:`~synpipe.robots.clik.solve_fingertips`
+(motor space, limits, fingertip weights, per-frame status), the redundant postures pulled
+towards mid-range in the null space, and frames that jump re-solved from their predecessor
+(:func:`continue_in_time`).  A hand with fewer fingers drives its tips with the fingers they
+are named after (:attr:`HandTarget.fingers`).
 
 Arm (seed 004, 2.4)
 -------------------

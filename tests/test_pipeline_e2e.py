@@ -59,6 +59,7 @@ def test_demo_outputs_exist_and_parse(demo_ws: Path) -> None:
     datasets = {k: d for k, d in yaml.safe_load(Path(CONFIG).read_text())["datasets"].items()
                 if k not in left_out()}
     retargeted = sorted(k for k, d in datasets.items() if "retarget" in d)
+    fingertip_hands = [k for k in retargeted if datasets[k]["retarget"]["source"] == "kinect"]
     assert retargeted, "the demo retargets Kinect and MVNX recordings onto robots"
     aligned = sorted(k for k, d in datasets.items() if "align" in d)
     special = [m["kind"] for d in datasets.values() for m in d["models"].values()
@@ -76,7 +77,8 @@ def test_demo_outputs_exist_and_parse(demo_ws: Path) -> None:
     trained = [k for k, ks in kinds_of.items() if ks & {"ae", "vae", "cvae"}]
     gloves = [k for k in datasets if f"{k}_decoded_grid.png" in figures]
     assert {"grasps", "glove_bag", "glove_ros2"} <= set(gloves)  # 22 glove joints: drawn from the hand model
-    assert len(figures) == (4 * len(datasets) + len(retargeted) + len(aligned) + len(special)
+    assert len(figures) == (4 * len(datasets) + len(retargeted) + len(fingertip_hands) + len(aligned)
+                            + len(special)
                             + len(generating) + len(latent_gen) + 4 * len(vmps) + len(swept)
                             + len(trained) + len(gloves))
     # the page: what did not hold first, then the headline table, one section per dataset
@@ -99,10 +101,20 @@ def test_demo_outputs_exist_and_parse(demo_ws: Path) -> None:
     assert list(rt.dataset) == retargeted and "Retargeting" in html
     robots = {"ub_hand_iv", "kuka_lwr4p", "kit_prosthesis"}  # (vmp_*: the primitives' grasps)
     assert rt[rt.dataset == "vmp_prosthesis"].recordings.iloc[0] > 0
-    assert set(rt.robot) == robots | ({"schunk_svh_eq1", "schunk_svh_eq1_glove"} if not left_out() else set())
+    urdf_hands = {"schunk_svh", "schunk_svh_glove", "shadow_hand", "allegro_hand"}
+    assert set(rt.robot) == robots | (urdf_hands if not left_out() else set())
     assert ((rt.converged_pct >= 0) & (rt.converged_pct <= 100)).all() and (rt.frames > 0).all()
     hands = rt[rt.source == "kinect"]
     assert (hands.residual_mean_mm > 0).all() and (hands.residual_max_mm >= hands.residual_p95_mm).all()
+    assert (hands.residual_p95_mm >= hands.residual_p50_mm).all() and hands.alt_mapping.notna().all()
+    assert (rt.max_step_rad >= 0).all()
+    # issue 15: the residual distributions of every hand, and the SVH's two couplings compared
+    assert [f"{d}_retarget_residuals.png" for d in hands.dataset] == [f for f in figures if "residuals" in f]
+    assert rt.set_index("dataset").loc["kinect_ub", "assumptions"].startswith("joint limits")
+    if not left_out():
+        coupling = pd.read_parquet(rep / "coupling.parquet")
+        assert set(coupling.dataset) == {"kinect_svh", "grasps_svh", "vmp_svh"}
+        assert "SVH coupling" in html
     m = pd.read_parquet(rep / "metrics.parquet")
     assert {"dataset", "model", "variant", "split", "metric", "value",
             "n_synergies"} <= set(m.columns)

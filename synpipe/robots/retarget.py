@@ -685,6 +685,7 @@ STEP_RAD = 0.2
 #: ... and the continued solution is kept where no block's worst tip moves farther from its
 #: target than this (m) beyond the batch solution's (or stays within the tolerance)
 CONTINUITY_SLACK_M = 1e-3
+_CONTINUE_ITER = 20  # LM iterations of a frame re-solved from its predecessor
 
 
 def continue_in_time(tree: KinematicTree, goal: np.ndarray, res: ClikResult, *, tol_m: float,
@@ -713,7 +714,9 @@ def continue_in_time(tree: KinematicTree, goal: np.ndarray, res: ClikResult, *, 
         if jump.size == 0:
             break
         init = m[jump - 1]
-        one = solve_from(tree, goal[jump], init, tol=tol_m, max_iter=max_iter, weights=weights)
+        # a start next to the answer converges in a few iterations or not at all: a short cap
+        one = solve_from(tree, goal[jump], init, tol=tol_m, max_iter=min(max_iter, _CONTINUE_ITER),
+                         weights=weights)
         any_taken = False
         for tips, motors in blocks:
             old_worst = np.nanmax(resid[jump][:, tips], axis=1, initial=0.0)

@@ -186,7 +186,7 @@ def run(ctx: StageContext) -> None:
     write_json(ctx.out / "retarget.json", {
         "dataset": ds, "source": rc["source"], "target": rc["target"], "robot": names,
         "robot_source": source, "kind": kind, "space": rc["space"],
-        "mapping": (glove_map or target).why,
+        "how": (glove_map or target).why,
         "tolerance": {"hand": f"{rc['tol_mm']} mm", "arm": f"{rc['tol_deg']} deg"}.get(kind, "exact"),
         "assumptions": list(getattr(target, "assumptions", ())),
         "n_recordings": len(out), "n_failed": len(failures), "n_frames": n_frames,

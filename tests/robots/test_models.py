@@ -191,11 +191,12 @@ def test_kuka_matches_roboticstoolbox() -> None:
 
 def test_ub_hand_matches_roboticstoolbox() -> None:
     rtb = pytest.importorskip("roboticstoolbox", reason="roboticstoolbox-python is an optional test extra")
-    tree = ub_hand_iv(coupled=False)
+    tree = ub_hand_iv(coupled=False)  # the assumed finger bases as the DH robot's base
     q = np.random.default_rng(2).uniform(-1, 1, (10, 20))
     for c, (name, rows) in enumerate(UB_HAND_IV_TABLE1.items()):
         robot = rtb.DHRobot([rtb.RevoluteDH(d=d * 1e-3, a=a * 1e-3, alpha=np.deg2rad(al),
-                                            offset=np.deg2rad(th)) for d, th, a, al in rows])
+                                            offset=np.deg2rad(th)) for d, th, a, al in rows],
+                            base=tree.bases[c])
         for f in range(10):
             np.testing.assert_allclose(tree.fk_poses(q[f])[0, c],
                                        np.asarray(robot.fkine(q[f, 4 * c:4 * c + 4]).A), atol=1e-9)

@@ -87,10 +87,16 @@ def test_ub_hand_fk_matches_table1_product() -> None:
     # seed 003, Table 1, index finger, typed again here (mm, deg) for an independent check
     rows = [(-2.91, 0.0, 18.0, 90.0), (0.0, -20.0, 38.0, 0.0), (0.0, 0.0, 28.0, 0.0),
             (0.0, 0.0, 28.5, 0.0)]
-    tree = ub_hand_iv(coupled=False)
+    tree = ub_hand_iv(coupled=False, bases="identity")
     rng = np.random.default_rng(2)
     q = rng.uniform(-1, 1, (20, tree.n_joints))
     i0 = tree.joint_names.index("index_1")
+    # the assumed anthropomorphic bases only move each long finger's base on the palm
+    placed = ub_hand_iv(coupled=False)
+    k = placed.chain_names.index("index")
+    np.testing.assert_allclose(placed.fk(q)[:, placed.tip_index("index")],
+                               tree.fk(q)[:, tree.tip_index("index")] + placed.bases[k, :3, 3], atol=1e-14)
+    np.testing.assert_allclose(placed.bases[:, :3, :3], np.tile(np.eye(3), (5, 1, 1)))
     for f in range(q.shape[0]):
         T = np.eye(4)
         for k, (d, th, a, al) in enumerate(rows):

@@ -118,8 +118,9 @@ def test_declared_palm_axes_beat_their_flips(name: str, mapping: str) -> None:
         tt = HandTarget(tree=t.tree, palm_axes=axes, reference_motors=t.reference_motors)
         total = 0.0
         for k in range(3):
+            # the axes decide where the targets land; the smoothing passes do not (left out)
             out, _, _ = retarget_hand(_tips_recording(x[40 * k:40 * (k + 1)]), tt, human_lengths=lengths,
-                                      mapping=mapping)
+                                      mapping=mapping, null_iter=0, continuity=False)
             total += float(np.nanmean(out.meta["retarget_residual_m"][:, fingers]))
         return total
 

@@ -107,3 +107,9 @@ def link_or_copy(src: Path | str, dst: Path | str) -> bool:
             raise
     shutil.copyfile(src, dst)
     return False
+
+
+def reference_dir() -> Path:
+    """``<checkout>/../shared/data/real/reference``: the reference files (robot models, tables)
+    some models are built from, read at run time and never copied into the project."""
+    return Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real" / "reference"

@@ -7,6 +7,12 @@ each module contributes the hash of its AST dump, so comments, blank lines and
 formatting do not invalidate a cache while any change to code does.  The versions
 of the third-party distributions those modules import are part of the hash too:
 upgrading numpy or scikit-learn can change results.
+
+Reference data a module reads at run time is part of its code: a module that assigns a
+literal tuple of paths to ``__reference_files__`` (relative to
+:func:`synpipe.fsutil.reference_dir`, ``shared/data/real/reference``) adds each file's
+content hash (``data:<path>``, or ``absent``) to every closure it is in, so a new URDF or
+table in ``../shared`` reruns what was computed from the old one.
 """
 
 from __future__ import annotations
@@ -53,6 +59,20 @@ def _module_file(name: str) -> Path | None:
     return None
 
 
+def _reference_files(tree: ast.Module) -> list[str]:
+    """The literal ``__reference_files__ = ("a/b.urdf", ...)`` of a module, in order."""
+    for node in tree.body:
+        if (isinstance(node, (ast.Assign, ast.AnnAssign))
+                and any(isinstance(t, ast.Name) and t.id == "__reference_files__"
+                        for t in (node.targets if isinstance(node, ast.Assign) else [node.target]))):
+            try:
+                value = ast.literal_eval(node.value) if node.value is not None else ()
+            except ValueError:
+                return []
+            return [str(v) for v in value] if isinstance(value, (tuple, list)) else []
+    return []
+
+
 def _imported_names(tree: ast.Module, module: str, is_pkg: bool) -> list[str]:
     """Every dotted name an import statement of ``tree`` names (``from a import b``: a, a.b)."""
     out: list[str] = []
@@ -93,12 +113,12 @@ def _imports(names: list[str], module: str) -> tuple[set[str], set[str]]:
 #: per run; keyed by the source bytes (with the module's name, which resolves relative imports,
 #: and the interpreter's version), so an edited file is parsed again, nothing is trusted by its
 #: time stamp, and a key is the same whether its parse came from the memo or not
-_MEMO: dict[str, tuple[str, list[str]]] = {}
+_MEMO: dict[str, tuple[str, list[str], list[str]]] = {}
 _USED: set[str] = set()  # the entries this process looked up (only these are saved)
-_MEMO_VERSION = 1
+_MEMO_VERSION = 2
 
 
-def _parsed(name: str, path: Path) -> tuple[str, list[str]]:
+def _parsed(name: str, path: Path) -> tuple[str, list[str], list[str]]:
     src = path.read_bytes()
     is_pkg = path.name == "__init__.py"
     # the interpreter's version too: ``ast.dump`` of the same source differs between versions
@@ -107,7 +127,7 @@ def _parsed(name: str, path: Path) -> tuple[str, list[str]]:
     if hit is None:
         tree = ast.parse(src, filename=str(path))
         hit = (hash_bytes(ast.dump(tree, include_attributes=False).encode()),
-               _imported_names(tree, name, is_pkg))
+               _imported_names(tree, name, is_pkg), _reference_files(tree))
         _MEMO[key] = hit
     _USED.add(key)
     return hit
@@ -119,8 +139,8 @@ def load_memo(path: Path) -> None:
     try:
         data = json.loads(path.read_text())
         if data.get("version") == _MEMO_VERSION:
-            _MEMO.update({k: (str(d), [str(n) for n in names])
-                          for k, (d, names) in data["modules"].items()})
+            _MEMO.update({k: (str(d), [str(n) for n in names], [str(f) for f in files])
+                          for k, (d, names, files) in data["modules"].items()})
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         pass
 
@@ -139,17 +159,27 @@ def save_memo(path: Path) -> None:
 
 
 @functools.cache
-def _module_digest(name: str) -> tuple[str, frozenset[str], frozenset[str]]:
+def _module_digest(name: str) -> tuple[str, frozenset[str], frozenset[str], tuple[str, ...]]:
     path = _module_file(name)
     if path is None:
-        return "", frozenset(), frozenset()
-    digest, names = _parsed(name, path)
+        return "", frozenset(), frozenset(), ()
+    digest, names, files = _parsed(name, path)
     ours, theirs = _imports(names, name)
     # a module's parent packages run on import too
     parts = name.split(".")
     ours |= {".".join(parts[:i]) for i in range(1, len(parts))}
     ours.discard(name)
-    return digest, frozenset(ours), frozenset(theirs)
+    return digest, frozenset(ours), frozenset(theirs), tuple(files)
+
+
+def _data_digest(rel: str) -> str:
+    """Content hash of a reference file (``absent`` where there is none)."""
+    from synpipe.fsutil import reference_dir
+
+    try:
+        return hash_bytes((reference_dir() / rel).read_bytes())
+    except OSError:
+        return "absent"
 
 
 @functools.cache
@@ -175,23 +205,28 @@ def code_closure(module: str) -> dict[str, str]:
     Returns
     -------
     dict
-        ``{"synpipe.x": digest, ..., "dist:numpy": "numpy==2.x", ...}``, sorted.
+        ``{"synpipe.x": digest, ..., "dist:numpy": "numpy==2.x", ..., "data:robot_hands/...":
+        digest}``, sorted.
     """
     seen: dict[str, str] = {}
     third: set[str] = set()
+    data: set[str] = set()
     todo = [module]
     while todo:
         name = todo.pop()
         if name in seen:
             continue
-        digest, ours, theirs = _module_digest(name)
+        digest, ours, theirs, files = _module_digest(name)
         if not digest:
             continue
         seen[name] = digest
         third |= theirs
+        data |= set(files)
         todo.extend(sorted(ours - seen.keys()))
     for top in sorted(third):
         seen[f"dist:{top}"] = _dist_version(top)
+    for rel in sorted(data):
+        seen[f"data:{rel}"] = _data_digest(rel)
     return dict(sorted(seen.items()))
 
 

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from synpipe.errors import ConfigError, FormatError
+from synpipe.fsutil import reference_dir
 from synpipe.robots.tree import (
     Coupling,
     DHChain,
@@ -57,13 +58,25 @@ __all__ = [
 ]
 
 
+#: The reference files the models here read at run time (relative to
+#: :func:`default_reference_dir`): part of the code key of every stage that imports this
+#: module (:mod:`synpipe.engine.codehash`), so a changed file reruns what was made from it.
+__reference_files__ = (
+    "robot_hands/schunk_svh/schunk_svh_hand_right.urdf",
+    "robot_hands/shadow/shadow_hand_right.urdf",
+    "robot_hands/allegro/allegro_hand_right.urdf",
+    "graspit/HumanHand/HumanHand20DOF.xml",
+    "graspit/ShadowHand/ShadowHand.xml",
+)
+
+
 class ReferenceDataMissing(ConfigError):
     """A model that is read from ``shared/data/real/reference`` cannot find its file."""
 
 
 def default_reference_dir() -> Path:
     """``<checkout>/../shared/data/real/reference``: where the GPL reference files live."""
-    return Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real" / "reference"
+    return reference_dir()
 
 
 def _reference_file(reference_dir: Path | str | None, relative: str) -> Path:

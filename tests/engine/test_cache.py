@@ -133,6 +133,38 @@ def test_miss_on_helper_code_change(toy: Path) -> None:
     assert "code changed (toystages.helper)" in out[0].reason
 
 
+def test_miss_on_reference_data_change(toy: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A module's ``__reference_files__`` (read at run time from ../shared) are part of its code:
+    a changed file reruns the stages that import it; a file that appears or goes too."""
+    import synpipe.fsutil
+
+    ref = toy / "reference"
+    (ref / "hands").mkdir(parents=True)
+    monkeypatch.setattr(synpipe.fsutil, "reference_dir", lambda: ref)
+    helper = toy / "code/toystages/helper.py"
+    helper.write_text('__reference_files__ = ("hands/h.urdf",)\n' + HELPER)
+    (ref / "hands" / "h.urdf").write_text("<robot/>")
+    make(toy).run()
+    assert states(make(toy).run())["a:d"] == "skipped"
+    (ref / "hands" / "h.urdf").write_text("<robot name='v2'/>")
+    out = make(toy).run()
+    # a reruns; b does not import the helper, and a's output did not change
+    assert states(out) == {"a:d": "ran", "b:d": "skipped"}
+    assert "code changed (data:hands/h.urdf)" in out[0].reason
+    (ref / "hands" / "h.urdf").unlink()
+    assert states(make(toy).run())["a:d"] == "ran"
+    assert codehash.code_closure("toystages.a")["data:hands/h.urdf"] == "absent"
+
+
+def test_the_robot_models_declare_what_they_read() -> None:
+    from synpipe.robots import models
+
+    used = {h.file for h in models.ROBOT_HANDS.values()} | set(models.GRASPIT_FILES.values())
+    assert set(models.__reference_files__) == used
+    closure = codehash.code_closure("synpipe.stages.retarget")
+    assert {f"data:{f}" for f in used} <= set(closure)
+
+
 def test_corrupt_entry_is_recomputed(toy: Path) -> None:
     p = make(toy)
     p.run()

@@ -82,6 +82,8 @@ TABLE_NOTES = {
                  "their finger bases scaled robot/subject) or displacement (from the open hand, robot "
                  "scaled to the subject); alt_*: the other mapping on the same frames, for comparison. "
                  "max_step_rad: the largest joint change between consecutive frames; "
+                 "limit_motor_frames_pct: the share of (frame, motor) pairs on a bound, "
+                 "limit_motor_top: the motor most often on one. "
                  "step_flagged_frames (arm): steps over 0.2 rad, each forced by the human motion, a "
                  "singularity or a joint limit. assumptions: what the robot model assumes where its "
                  "sources print nothing (its numbers rest on them). Joint maps (glove angles onto a "

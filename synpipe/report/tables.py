@@ -77,7 +77,9 @@ def retarget_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:
     a channel, in degrees.  ``max_step_rad``: the largest motor change between consecutive
     frames of any recording.  ``assumptions``: what the robot model assumes where its sources
     print nothing (the UB Hand IV's limits, palm-to-finger transforms and tendon ratio), the
-    full text in ``retarget.json``: its numbers rest on them.
+    full text in ``retarget.json``: its numbers rest on them.  ``limit_motor_frames_pct``: the
+    share of (frame, motor) pairs on a bound, and ``limit_motor_top`` the motor most often on
+    one (hands): which joints the limit frames come from.
     """
     rows = []
     for s in sorted(summaries, key=lambda d: d["dataset"]):
@@ -97,6 +99,12 @@ def retarget_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:
             row.update({"residual_mean_mm": r["mean"], "residual_p95_mm": r["p95"],
                         "residual_max_mm": r["max"], "residual_p50_mm": r["p50"],
                         "mapping": s.get("mapping")})
+            by_motor = s.get("limit_frames_by_motor") or {}
+            if by_motor:
+                n_motors = len(by_motor)
+                row["limit_motor_frames_pct"] = 100.0 * sum(by_motor.values()) / (n * n_motors)
+                top = max(by_motor, key=lambda k: by_motor[k])
+                row["limit_motor_top"] = f"{top} ({100.0 * by_motor[top] / n:.0f} %)"
             alt = s.get("alternative")
             if alt:
                 row.update({"alt_mapping": alt["mapping"], "alt_residual_p50_mm": alt["residual_mm"]["p50"],
@@ -119,7 +127,8 @@ RETARGET_COLUMNS = ["dataset", "source", "robot", "recordings", "frames", "toler
                     "residual_max_mm", "upper_error_p95_deg", "hand_error_p95_deg",
                     "elbow_error_p95_deg", "clip_p95_deg", "clip_max_deg", "residual_p50_mm",
                     "max_step_rad", "mapping", "alt_mapping", "alt_residual_p50_mm", "alt_residual_p95_mm",
-                    "alt_limit_frames_pct", "step_flagged_frames", "assumptions"]
+                    "alt_limit_frames_pct", "step_flagged_frames", "assumptions", "limit_motor_frames_pct",
+                    "limit_motor_top"]
 
 
 def align_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:

@@ -834,6 +834,9 @@ def retarget_hand(rec: Recording, target: HandTarget, *, human_lengths: Mapping[
         "n_frames": int(n), "n_converged": int(res.converged.sum()),
         "n_invalid": int((res.status == ClikStatus.INVALID_TARGET).sum()),
         "n_limit_frames": int((res.n_limit_hits > 0).sum()),
+        # per motor: frames on a bound (which joints the limit frames come from)
+        "limit_frames_by_motor": {name: int(c) for name, c in
+                                  zip(tree.motor_names, res.at_limit.sum(axis=0), strict=True)},
         "residual_mm": summary_stats(residual.ravel() * 1e3),
         "max_step_rad": step, "n_continued": n_cont,
         "iterations_mean": float(res.iterations.mean()) if n else 0.0,

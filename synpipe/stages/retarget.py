@@ -155,6 +155,11 @@ def run(ctx: StageContext) -> None:
         err["residual_finger_p50_mm"] = {f: summary_stats(res[:, k])["p50"] for k, f in enumerate(FINGERS)}
         err["residual_hist_mm"] = residual_histogram(res.ravel())
         err["mapping"] = rc["mapping"]
+        by_motor: dict[str, int] = {}
+        for _, st, _ in done:
+            for name, c in st.get("limit_frames_by_motor", {}).items():
+                by_motor[name] = by_motor.get(name, 0) + int(c)
+        err["limit_frames_by_motor"] = by_motor
         alts = [s["alternative"] for _, s, _ in done if "alternative" in s]
         ok = [a for a in alts if "residual_m" in a]
         if alts:

@@ -77,7 +77,12 @@ class RetargetConfig(_Strict):
     weights: dict[Finger, PositiveFloat] = Field(
         default_factory=lambda: dict(DEFAULT_FINGER_WEIGHTS),
         description="hands: weight of each fingertip in the CLIK where coupled fingers cannot all be "
-        "reached (thumb and index first, for precision grasps)")
+        "reached (thumb and index first, for precision grasps); a finger not named keeps its default")
+
+    @field_validator("weights")
+    @classmethod
+    def _weights_over_defaults(cls, v: dict[Finger, float]) -> dict[Finger, float]:
+        return {**DEFAULT_FINGER_WEIGHTS, **v}  # a finger not named keeps its default weight
 
     @model_validator(mode="after")
     def _urdf_with_urdf(self) -> RetargetConfig:
@@ -394,8 +399,9 @@ class PipelineConfig(_Strict):
         """Make dataset paths absolute, relative to ``base`` (the workspace)."""
         def resolved(d: DatasetConfig) -> DatasetConfig:
             rt = d.retarget
-            if rt is not None and rt.subjects is not None:
-                rt = rt.model_copy(update={"subjects": (base / rt.subjects).resolve()})
+            if rt is not None:
+                rt = rt.model_copy(update={k: (base / getattr(rt, k)).resolve()
+                                           for k in ("subjects", "urdf") if getattr(rt, k) is not None})
             return d.model_copy(update={"retarget": rt})
 
         ds = {

@@ -189,3 +189,19 @@ def test_jobs_below_one_refused_in_the_file(tmp_path: Path, jobs: int) -> None:
     p.write_text(f"jobs: {jobs}\ndatasets: {{d: {{raw: x}}}}\n")
     with pytest.raises(ConfigError, match=f"jobs: Input should be greater than or equal to 1, got {jobs}"):
         load_config(p)
+
+
+def test_retarget_paths_resolve_against_the_workspace_and_weights_keep_defaults(tmp_path: Path) -> None:
+    """Review of issue 15: `urdf` resolves against the workspace like `subjects`; a partial
+    `weights` keeps the other fingers' defaults."""
+    from synpipe.config import DEFAULT_FINGER_WEIGHTS, RetargetConfig
+
+    cfg = load_config(data={"datasets": {"k": {"raw": "raw/k"}, "h": {"retarget": {
+        "source": "k", "target": "urdf", "urdf": "robots/h.urdf", "subjects": "s.yaml",
+        "weights": {"thumb": 2.0}}}}})
+    rt = cfg.resolve_paths(tmp_path).datasets["h"].retarget
+    assert rt is not None
+    assert rt.urdf == (tmp_path / "robots" / "h.urdf").resolve()
+    assert rt.subjects == (tmp_path / "s.yaml").resolve()
+    assert rt.weights == {**DEFAULT_FINGER_WEIGHTS, "thumb": 2.0}
+    assert RetargetConfig(source="k", target="shadow_hand").weights == DEFAULT_FINGER_WEIGHTS

@@ -916,7 +916,10 @@ def _towards_rest(tree: KinematicTree, x: np.ndarray, res: ClikResult, rest: np.
     """The null-space pass of :func:`solve_fingertips` (``rest``, ``null_iter``), all frames at once."""
     blocks = _Blocks(tree)
     m = res.motors.copy()
-    ok = np.all(np.isfinite(m), axis=1)
+    # a block without a target (NaN motors) stands at rest here and moves nothing: its tips have
+    # no target, so zero rows; the other blocks of its frame are pulled as in any frame
+    finite_m = np.isfinite(m)
+    ok = finite_m.any(axis=1)
     if not ok.any():
         return res
     rows = np.nonzero(ok)[0]
@@ -924,7 +927,7 @@ def _towards_rest(tree: KinematicTree, x: np.ndarray, res: ClikResult, rest: np.
     tip_ok = np.all(np.isfinite(x[rows]), axis=2)  # (r, T): tips without a target weigh nothing
     sw = np.sqrt(w)[None, :] * tip_ok
     lo, hi = tree.motor_lower, tree.motor_upper
-    mr = m[rows]
+    mr = np.where(finite_m[rows], m[rows], rest[None])
     err, sq, jm = _eval(tree, mr, xs)
     sq = np.where(tip_ok, sq, 0.0)
     tol2 = res.tol * res.tol
@@ -951,7 +954,7 @@ def _towards_rest(tree: KinematicTree, x: np.ndarray, res: ClikResult, rest: np.
         err = np.where(kt[:, :, None], err_c, err)
         sq = np.where(kt, sq_c, sq)
         jm = np.where(kt[:, :, None, None], jm_c, jm)
-    m[rows] = mr
+    m[rows] = np.where(finite_m[rows], mr, np.nan)
     residual = res.residual.copy()
     residual[rows] = np.where(np.isfinite(res.residual[rows]), np.sqrt(sq), np.nan)
     status = res.status.copy()

@@ -563,14 +563,19 @@ def human_finger_bases(human_lengths: Mapping[str, float] | None) -> np.ndarray:
 def finger_scale_factors(target: HandTarget, human: Mapping[str, float]) -> dict[str, float]:
     """``L_human / L_robot`` per finger chain (seed 004, 2.1)."""
     robot = robot_finger_lengths(target)
-    out = {}
+    out: dict[str, float] = {}
     for f in target.fingers:
         h = human.get(f)
         if h is None or not (np.isfinite(h) and h > 0):
             raise RetargetError(f"expected a finger length > 0 (m) for the {f}, got {h!r}")
         chain = target.tree.chain_names[target.tree.chain_of_joint[target.tree.tip_parents[
             target.tree.tip_index(f)]]]
-        out[chain] = float(h) / robot[f]
+        value = float(h) / robot[f]
+        if chain in out and not np.isclose(out[chain], value):
+            raise RetargetError(f"robot {target.tree.name!r}: fingers share chain {chain!r} but need "
+                                f"different scale factors ({out[chain]:.4g} and {value:.4g} for the "
+                                f"{f}); use mapping: palm, or scaling: none")
+        out[chain] = value
     return out
 
 
@@ -641,7 +646,8 @@ def hand_goals(x: np.ndarray, target: HandTarget, *, mapping: str,
     the open-hand frame ``reference``: ``goal_f = tip_f^robot(open) + A (x_f - x_f(reference))``.
 
     Returns the tree to solve on (scaled for ``displacement``), the goals in the driven
-    fingers' order (:attr:`HandTarget.fingers`) and the scale factors per chain.
+    fingers' order (:attr:`HandTarget.fingers`) and the scale factors: ``L_robot / L_human``
+    per finger (``palm``) or ``L_human / L_robot`` per chain (``displacement``).
     """
     rows = [FINGERS.index(f) for f in target.fingers]
     A = target.palm_axes
@@ -666,16 +672,18 @@ def hand_goals(x: np.ndarray, target: HandTarget, *, mapping: str,
 
 
 def max_step(values: np.ndarray) -> tuple[float, np.ndarray]:
-    """The largest change of any channel between consecutive frames (NaN-free frames), and per frame.
+    """The largest change of any channel between consecutive frames, and per frame.
 
-    Returns the maximum (0 for fewer than two frames) and the per-step maxima, shape
-    (n_frames - 1,) (NaN where a frame has a NaN).
+    Channels that are NaN in either frame are left out of that step.  Returns the maximum (0
+    for fewer than two frames) and the per-step maxima, shape (n_frames - 1,) (NaN where no
+    channel is finite in both frames).
     """
     v = np.asarray(values, dtype=np.float64)
     if v.shape[0] < 2:
         return 0.0, np.zeros(0)
     d = np.abs(np.diff(v, axis=0))
-    per = np.where(np.isnan(d).any(axis=1), np.nan, np.nanmax(np.where(np.isnan(d), -np.inf, d), axis=1))
+    # a channel missing in either frame (a finger without a target) does not count; the others do
+    per = np.where(np.isnan(d).all(axis=1), np.nan, np.max(np.where(np.isnan(d), -np.inf, d), axis=1))
     return (float(np.nanmax(per)) if np.any(np.isfinite(per)) else 0.0), per
 
 
@@ -709,11 +717,12 @@ def continue_in_time(tree: KinematicTree, goal: np.ndarray, res: ClikResult, *, 
     blocks = [(t, k) for t, k in tree.motor_blocks() if t.size]
     changed = np.zeros(m.shape[0], dtype=bool)
     for _ in range(passes):
-        d = np.abs(m[1:] - m[:-1])
-        jump = np.nonzero(np.isfinite(d).all(axis=1) & (np.nanmax(d, axis=1, initial=0.0) > step_rad))[0] + 1
+        _, per = max_step(m)  # over the motors finite in both frames
+        jump = np.nonzero(np.nan_to_num(per, nan=0.0) > step_rad)[0] + 1
         if jump.size == 0:
             break
-        init = m[jump - 1]
+        # where the previous frame has no value for a block (no target), start from this frame's
+        init = np.where(np.isfinite(m[jump - 1]), m[jump - 1], m[jump])
         # a start next to the answer converges in a few iterations or not at all: a short cap
         one = solve_from(tree, goal[jump], init, tol=tol_m, max_iter=min(max_iter, _CONTINUE_ITER),
                          weights=weights)
@@ -721,8 +730,9 @@ def continue_in_time(tree: KinematicTree, goal: np.ndarray, res: ClikResult, *, 
         for tips, motors in blocks:
             old_worst = np.nanmax(resid[jump][:, tips], axis=1, initial=0.0)
             new_worst = np.nanmax(one.residual[:, tips], axis=1, initial=0.0)
-            nearer = (np.abs(one.motors[:, motors] - init[:, motors]).max(axis=1)
-                      < np.abs(m[jump][:, motors] - init[:, motors]).max(axis=1))
+            with np.errstate(invalid="ignore"):  # NaN (a block without a target) is never nearer
+                nearer = (np.abs(one.motors[:, motors] - init[:, motors]).max(axis=1)
+                          < np.abs(m[jump][:, motors] - init[:, motors]).max(axis=1))
             take = nearer & np.isfinite(one.motors[:, motors]).all(axis=1) & (
                 new_worst <= np.maximum(tol_m, old_worst + slack_m))
             if take.any():
@@ -825,8 +835,10 @@ def retarget_hand(rec: Recording, target: HandTarget, *, human_lengths: Mapping[
     residual[:, [FINGERS.index(f) for f in target.fingers]] = res.residual[:, tips]
     meta = {**_scalar_meta(rec.meta), "source_recording": rec.id, "robot": tree.name,
             "retarget_status": res.status.astype(np.int8), "retarget_residual_m": residual}
+    # palm: fingertips scaled robot / human per finger; displacement: links human / robot per chain
+    scale_key = "tip_scale_robot_over_human" if mapping == "palm" else "link_scale_human_over_robot"
     if factors is not None:
-        meta["scale_factors"] = {k: round(v, 6) for k, v in factors.items()}
+        meta[scale_key] = {k: round(v, 6) for k, v in factors.items()}
     out = Recording(id=rec.id, joint_names=tuple(names), time=rec.time, values=values,
                     units=Units.RAD, meta=meta)
     step, _ = max_step(res.motors)
@@ -840,7 +852,7 @@ def retarget_hand(rec: Recording, target: HandTarget, *, human_lengths: Mapping[
         "residual_mm": summary_stats(residual.ravel() * 1e3),
         "max_step_rad": step, "n_continued": n_cont,
         "iterations_mean": float(res.iterations.mean()) if n else 0.0,
-        "scale_factors": factors, "mapping": mapping,
+        scale_key: factors, "mapping": mapping,
     }
     open_x = x[reference] if np.all(np.isfinite(x[reference])) else np.nanmedian(x, axis=0)
     disp = np.nansum(np.linalg.norm(x - open_x[None], axis=2), axis=1)
@@ -893,7 +905,7 @@ def retarget_arm(rec: Recording, target: ArmTarget, *, side: str = "right", refe
 
     The frames are solved in time order, each from the previous frame's solution
     (:func:`solve_arm` with the sequential warm start); the twin branch of every frame is
-    then chosen over the whole recording so that as few steps as possible exceed
+    then chosen over the whole recording for the least total excess of the steps over
     ``max_step_rad`` (:func:`~synpipe.robots.clik.arm_branches`), and every step that still
     does is flagged with what forces it (:func:`~synpipe.robots.clik.arm_steps`: the human
     motion itself, a singularity, a joint limit).

@@ -155,7 +155,8 @@ def read_urdf(path: Path | str, *, root_link: str | None = None,
     path = Path(path)
     text = _read_text(path)
     robot = _parse(text, path)
-    lines = _lines(text)
+    # the expanded xacro is one line: its line numbers would not be the file's
+    lines = {} if path.suffix == ".xacro" else _lines(text)
 
     def where(tag: str, el_name: str) -> str:
         line = lines.get((tag, el_name))
@@ -332,8 +333,8 @@ def read_urdf(path: Path | str, *, root_link: str | None = None,
             a, b = a * mult, a * off + b
             cur = by_name[master]
         if str(cur.name) not in names:
-            raise UrdfError(f"{where('joint', j.name)}: expected its mimic master {cur.name!r} in the "
-                            f"tree below {root_link!r}, got a joint outside it")
+            raise UrdfError(f"{where('joint', j.name)}: expected its mimic master {cur.name!r} to move a "
+                            f"tip below {root_link!r}, got a joint outside that subtree or moving no tip")
         mimic[str(j.name)] = (str(cur.name), a, b)
     actuated = [n for n in names if n not in mimic]
     coupling = coupling_from_mimic(names, actuated, mimic) if mimic else None

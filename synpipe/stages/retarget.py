@@ -127,7 +127,7 @@ def run(ctx: StageContext) -> None:
     subjects = load_subjects(subjects_path)
     recs = read_recordings(ctx.inputs["recordings"])
     glove_map = None
-    if isinstance(target, HandTarget) and target.tree.name.startswith("schunk_svh") \
+    if isinstance(target, HandTarget) and rc["target"] == "schunk_svh" \
             and not any(_is_fingertips(r) for r in recs):
         glove_map = svh_glove_map(target.tree)
     fn = functools.partial(retarget_recording, target=target, rc=rc, subjects=subjects,
@@ -200,7 +200,7 @@ def run(ctx: StageContext) -> None:
         "n_limit_frames": sum(s["n_limit_frames"] for _, s, _ in done),
         **err,
         "recordings": {r.id: s for r, s, _ in done},
-        **_svh_coupling(target),
+        **(_svh_coupling() if rc["target"] == "schunk_svh" else {}),
     })
     first = min(done, key=lambda d: d[0].id)
     arrays: dict[str, Any] = {"dataset": np.array(ds), "robot": np.array(names), **first[2]}
@@ -209,13 +209,10 @@ def run(ctx: StageContext) -> None:
     ctx.note(f"{len(out)} recording(s), {n_frames} frames onto {names}: {100 * conv:.1f} % converged")
 
 
-def _svh_coupling(target: HandTarget | ArmTarget | JointMapTarget) -> dict[str, Any]:
-    """For an SVH: where seed 004 eq. (1) and the URDF's mimic multipliers disagree (the report's table)."""
-    if not (isinstance(target, HandTarget) and target.tree.name.startswith("schunk_svh")):
-        return {}
+def _svh_coupling() -> dict[str, Any]:
+    """For the SVH: where seed 004 eq. (1) and the URDF's mimic multipliers disagree (the report's table)."""
     diffs = svh_coupling_differences()
-    return {"coupling": target.tree.source,
-            "coupling_differences": [{**dataclasses.asdict(d), "relative": d.relative} for d in diffs]}
+    return {"coupling_differences": [{**dataclasses.asdict(d), "relative": d.relative} for d in diffs]}
 
 
 def _kind_and_limits(target: HandTarget | ArmTarget | JointMapTarget, glove_map: JointMapTarget | None,

@@ -24,6 +24,7 @@ from synpipe.robots.retarget import (
     continue_in_time,
     finger_scale_factors,
     human_finger_bases,
+    max_step,
     retarget_arm,
     retarget_hand,
     retarget_joint_map,
@@ -153,7 +154,7 @@ def test_palm_mapping_recovers_robot_motion(name: str) -> None:
     res = out.meta["retarget_residual_m"][:, rows]
     assert np.mean(np.all(res < 1e-4, axis=1)) >= 0.96, np.nanmax(res)
     assert stats["mapping"] == "palm"
-    assert all(v == pytest.approx(1.0) for v in stats["scale_factors"].values())
+    assert all(v == pytest.approx(1.0) for v in stats["tip_scale_robot_over_human"].values())
     # the little finger of a four-fingered hand drives nothing
     assert np.all(np.isnan(out.meta["retarget_residual_m"][:, [FINGERS.index(f) for f in FINGERS
                                                              if f not in t.fingers]]))
@@ -195,6 +196,30 @@ def test_continuity_pass_removes_a_branch_jump() -> None:
     assert around < STEP_RAD, around
     assert np.abs(np.diff(jumped[9:12], axis=0)).max() > STEP_RAD  # the test's jump was there
     assert np.nanmax(fixed.residual[10]) < 1e-5
+
+
+@_NO_SVH
+def test_a_finger_without_a_target_leaves_the_others_smoothed() -> None:
+    """Review of issue 15: a frame whose little fingertip is lost (NaN) still gets the null-space
+    and continuity passes on its other fingers, and its steps count in max_step_rad."""
+    t = robot_target("shadow_hand")
+    assert isinstance(t, HandTarget)
+    tree = t.tree
+    lo, hi = tree.motor_lower, tree.motor_upper
+    mid = 0.5 * (lo + hi)
+    m = mid + np.linspace(0.0, 0.15, 30)[:, None] * (hi - mid)
+    lengths = {**finger_lengths(0.19), **robot_finger_lengths(t)}
+    tips = tree.fk(tree.joints_from_motors(m))[:, t.tip_of_finger]
+    b_h, b_r = human_finger_bases(lengths), robot_finger_bases(t)
+    x = b_h[None] + (tips - np.stack([b_r[f] for f in t.fingers])[None]) @ t.palm_axes
+    x[15:18, FINGERS.index("little")] = np.nan
+    out, stats, _ = retarget_hand(_tips_recording(x), t, human_lengths=lengths, tol_m=1e-5)
+    thumb = [k for k, n in enumerate(out.joint_names) if n.startswith("TH")]
+    steps = np.abs(np.diff(out.values[:, thumb], axis=0)).max(axis=1)
+    assert steps[13:18].max() < 0.1, steps  # no jump into or out of the frames without the little tip
+    assert np.isnan(out.values[15:18, [k for k, n in enumerate(out.joint_names) if n.startswith("LF")]]).all()
+    assert stats["max_step_rad"] == pytest.approx(max_step(out.values)[0])
+    assert np.isfinite(max_step(out.values)[1]).all()
 
 
 def test_scale_factors_follow_the_subject() -> None:

@@ -70,6 +70,26 @@ def _human_grasp(n: int = 40, seed: int = 0) -> np.ndarray:
 # ------------------------------------------------------------------------- hands
 
 
+def _robot_motion(t: HandTarget, seed: int, n: int) -> np.ndarray:
+    """Motors from the open posture straight to a seeded random posture within the limits, (n, M)."""
+    tree = t.tree
+    rng = np.random.default_rng(seed)
+    goal = np.clip(t.reference_motors + rng.uniform(-0.4, 0.4, tree.n_motors), tree.motor_lower,
+                   tree.motor_upper)
+    return t.reference_motors + np.linspace(0.0, 1.0, n)[:, None] * (goal - t.reference_motors)
+
+
+def _palm_inverse(t: HandTarget, m: np.ndarray, lengths: dict[str, float]) -> np.ndarray:
+    """Human palm-frame fingertips (n, 5, 3) that the palm mapping (scale 1) sends to the robot's
+    fingertips at motors ``m``; a finger the robot lacks sits at its base."""
+    tips = t.tree.fk(t.tree.joints_from_motors(m))[:, t.tip_of_finger]
+    b_h, b_r = human_finger_bases(lengths), robot_finger_bases(t)
+    rows = [FINGERS.index(f) for f in t.fingers]
+    x = np.tile(b_h[None], (m.shape[0], 1, 1))
+    x[:, rows] = b_h[None, rows] + (tips - np.stack([b_r[f] for f in t.fingers])[None]) @ t.palm_axes
+    return x
+
+
 @pytest.mark.parametrize("name", HANDS)
 def test_robot_motion_is_recovered_through_the_mapping(name: str) -> None:
     """Fingertips made by the robot itself, expressed as a human palm-frame recording through
@@ -78,11 +98,7 @@ def test_robot_motion_is_recovered_through_the_mapping(name: str) -> None:
     t = robot_target(name)
     assert isinstance(t, HandTarget)
     tree = t.tree
-    rng = np.random.default_rng(1)
-    lo, hi = tree.motor_lower, tree.motor_upper
-    goal = np.clip(t.reference_motors + rng.uniform(-0.4, 0.4, tree.n_motors), lo, hi)
-    s = np.linspace(0.0, 1.0, 30)[:, None]
-    m = t.reference_motors + s * (goal - t.reference_motors)
+    m = _robot_motion(t, 1, 30)
     rows = [FINGERS.index(f) for f in t.fingers]
     tips = tree.fk(tree.joints_from_motors(m))[:, t.tip_of_finger]
     x_open = np.array([[-0.03, 0.05, -0.01], [0.1, 0.03, 0.0], [0.11, 0.01, 0.0], [0.1, -0.01, 0.0],
@@ -138,18 +154,9 @@ def test_palm_mapping_recovers_robot_motion(name: str) -> None:
     onto the same fingertips."""
     t = robot_target(name)
     assert isinstance(t, HandTarget)
-    tree = t.tree
-    rng = np.random.default_rng(4)
-    lo, hi = tree.motor_lower, tree.motor_upper
-    goal = np.clip(t.reference_motors + rng.uniform(-0.4, 0.4, tree.n_motors), lo, hi)
-    m = t.reference_motors + np.linspace(0.0, 1.0, 25)[:, None] * (goal - t.reference_motors)
-    tips = tree.fk(tree.joints_from_motors(m))[:, t.tip_of_finger]
     lengths = {**finger_lengths(0.19), **robot_finger_lengths(t)}
-    b_h = human_finger_bases(lengths)
-    b_r = robot_finger_bases(t)
+    x = _palm_inverse(t, _robot_motion(t, 4, 25), lengths)
     rows = [FINGERS.index(f) for f in t.fingers]
-    x = np.tile(b_h[None], (25, 1, 1))
-    x[:, rows] = b_h[None, rows] + (tips - np.stack([b_r[f] for f in t.fingers])[None]) @ t.palm_axes
     out, stats, _ = retarget_hand(_tips_recording(x), t, human_lengths=lengths, tol_m=1e-5)
     res = out.meta["retarget_residual_m"][:, rows]
     assert np.mean(np.all(res < 1e-4, axis=1)) >= 0.96, np.nanmax(res)
@@ -209,9 +216,7 @@ def test_a_finger_without_a_target_leaves_the_others_smoothed() -> None:
     mid = 0.5 * (lo + hi)
     m = mid + np.linspace(0.0, 0.15, 30)[:, None] * (hi - mid)
     lengths = {**finger_lengths(0.19), **robot_finger_lengths(t)}
-    tips = tree.fk(tree.joints_from_motors(m))[:, t.tip_of_finger]
-    b_h, b_r = human_finger_bases(lengths), robot_finger_bases(t)
-    x = b_h[None] + (tips - np.stack([b_r[f] for f in t.fingers])[None]) @ t.palm_axes
+    x = _palm_inverse(t, m, lengths)
     x[15:18, FINGERS.index("little")] = np.nan
     out, stats, _ = retarget_hand(_tips_recording(x), t, human_lengths=lengths, tol_m=1e-5)
     thumb = [k for k, n in enumerate(out.joint_names) if n.startswith("TH")]

@@ -73,26 +73,10 @@ class UrdfModel:
     left_out: tuple[str, ...]
 
 
-def _lines(text: str) -> dict[tuple[str, str], int]:
-    """``(tag, name) -> line`` of the file's ``link`` and ``joint`` elements (for messages)."""
-    from lxml import etree
-
-    out: dict[tuple[str, str], int] = {}
-    try:
-        root = etree.fromstring(text.encode("utf-8"))
-    except etree.XMLSyntaxError:
-        return out
-    for el in root.iter("link", "joint"):
-        name = el.get("name")
-        if name is not None and el.sourceline is not None:
-            out.setdefault((str(el.tag), name), int(el.sourceline))
-    return out
-
-
 def _read_text(path: Path) -> str:
     if not path.is_file():
         raise UrdfError(f"{path}: expected a URDF or xacro file, got no such file")
-    if path.suffix == ".xacro" or path.name.endswith(".urdf.xacro"):
+    if path.suffix == ".xacro":
         import xacro
 
         try:
@@ -106,7 +90,9 @@ def _read_text(path: Path) -> str:
         raise UrdfError(f"{path}: expected a readable UTF-8 URDF file, got {exc}") from None
 
 
-def _parse(text: str, path: Path) -> Any:
+def _parse(text: str, path: Path) -> tuple[Any, dict[tuple[str, str], int]]:
+    """The yourdfpy robot, and ``(tag, name) -> line`` of the file's ``link`` and ``joint``
+    elements for messages (none for a xacro: its expansion is one line, not the file's)."""
     from lxml import etree
 
     try:
@@ -115,6 +101,12 @@ def _parse(text: str, path: Path) -> Any:
         raise UrdfError(f"{path}:{exc.lineno}: expected XML, got {exc.msg}") from None
     if root.tag != "robot":
         raise UrdfError(f"{path}:{root.sourceline}: expected a <robot> element, got <{root.tag}>")
+    lines: dict[tuple[str, str], int] = {}
+    if path.suffix != ".xacro":
+        for el in root.iter("link", "joint"):
+            name = el.get("name")
+            if name is not None and el.sourceline is not None:
+                lines.setdefault((str(el.tag), name), int(el.sourceline))
     import yourdfpy
 
     try:
@@ -123,7 +115,7 @@ def _parse(text: str, path: Path) -> Any:
                                   load_collision_meshes=False)
     except Exception as exc:  # yourdfpy raises ValueError, KeyError, AttributeError, ...
         raise UrdfError(f"{path}: expected a URDF robot, got {type(exc).__name__}: {exc}") from None
-    return urdf.robot
+    return urdf.robot, lines
 
 
 def read_urdf(path: Path | str, *, root_link: str | None = None,
@@ -154,9 +146,7 @@ def read_urdf(path: Path | str, *, root_link: str | None = None,
     """
     path = Path(path)
     text = _read_text(path)
-    robot = _parse(text, path)
-    # the expanded xacro is one line: its line numbers would not be the file's
-    lines = {} if path.suffix == ".xacro" else _lines(text)
+    robot, lines = _parse(text, path)
 
     def where(tag: str, el_name: str) -> str:
         line = lines.get((tag, el_name))

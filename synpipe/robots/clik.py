@@ -216,6 +216,11 @@ class _Blocks:
             self.tip_onehot[tips, b] = 1.0
         self.has_tips = self.tip_onehot.sum(axis=0) > 0
 
+    def validity(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Targets (n, T, 3) -> tips with a finite target (n, T), blocks whose tips all have one (n, B)."""
+        finite_tip = np.all(np.isfinite(x), axis=2)
+        return finite_tip, (~finite_tip).astype(np.float64) @ self.tip_onehot == 0
+
     def max_per_block(self, tip_values: np.ndarray) -> np.ndarray:
         """(r, T) -> (r, B): max over the block's tips (0 for blocks without tips)."""
         masked = np.where(self.tip_onehot[None].astype(bool), tip_values[:, :, None], -np.inf)
@@ -905,8 +910,7 @@ def solve_from(tree: KinematicTree, targets: ArrayLike, starts: ArrayLike, *, to
         raise RetargetError(f"expected a start for each of the {x.shape[0]} frames, got {m0.shape[0]}")
     w = None if weights is None else np.asarray(weights, dtype=np.float64)
     blocks = _Blocks(tree)
-    finite_tip = np.all(np.isfinite(x), axis=2)
-    valid = (~finite_tip).astype(np.float64) @ blocks.tip_onehot == 0
+    finite_tip, valid = blocks.validity(x)
     m, sq, iters, conv = _lm_blocks(tree, blocks, x, m0, valid, tol, max_iter, w)
     return _block_result(tree, blocks, m, sq, conv, valid, finite_tip, iters.max(axis=1), tol)
 
@@ -1021,8 +1025,7 @@ def _solve_fingertips(tree: KinematicTree, targets: ArrayLike, lm: _LM, *, tol: 
     n = x.shape[0]
     blocks = _Blocks(tree)
     cold = _cold_start(tree, initial)
-    finite_tip = np.all(np.isfinite(x), axis=2)  # (n, T)
-    valid = (~finite_tip).astype(np.float64) @ blocks.tip_onehot == 0  # (n, B)
+    finite_tip, valid = blocks.validity(x)  # (n, T), (n, B)
     safe = np.where(finite_tip[:, :, None], x, 0.0)
     rng = np.random.default_rng(seed)
     lo, hi = tree.motor_lower, tree.motor_upper

@@ -819,10 +819,10 @@ def retarget_hand(rec: Recording, target: HandTarget, *, human_lengths: Mapping[
     w = np.ones(tree.n_tips)
     for k, f in zip(tips, target.fingers, strict=True):
         w[k] = float((weights or {}).get(f, 1.0))
-    # few restarts: most frames that miss the tolerance do so because the robot cannot reach
-    # the human fingertip (another kinematics), and restarts do not change their residual
     # the redundant postures pulled to mid-range: away from the limits, and the same choice in
-    # neighbouring frames (no jumps between equal solutions)
+    # neighbouring frames (no jumps between equal solutions); few restarts: most frames that
+    # miss the tolerance do so because the robot cannot reach the human fingertip (another
+    # kinematics), and restarts do not change their residual
     lo, hi = tree.motor_lower, tree.motor_upper
     rest = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), target.reference_motors)
     res = solve_fingertips(tree, tree_goal, tol=tol_m, max_iter=max_iter, initial=target.reference_motors,
@@ -981,39 +981,6 @@ def retarget_arm(rec: Recording, target: ArmTarget, *, side: str = "right", refe
              "parents": _draw_parents(tree), "targets": np.zeros((0, 3)), "reached": tree.fk(q_f)[0],
              "frame": np.array(f), "recording": np.array(rec.id)}
     return out, stats, frame
-
-
-def continuous_branches(q: np.ndarray, twins: tuple[tuple[int, int, int], ...], lower: np.ndarray,
-                        upper: np.ndarray, start: np.ndarray) -> np.ndarray:
-    """Joint trajectories with, frame by frame, the solution branch nearest the previous frame.
-
-    Each frame is solved on its own, so where a roll-pitch-roll triple has two solutions of
-    one orientation, ``(a, b, c)`` and ``(a + pi, -b, c + pi)``, neighbouring frames can land
-    on different ones; and a joint with more than 2 pi of range has ``q +- 2 pi``.  Among the
-    candidates inside the limits, each frame takes the one nearest the previous frame (the
-    first frame: nearest ``start``).  The orientations, hence the residuals, are unchanged;
-    only a choice between equal solutions is made, so this is a scan, not a solve.
-    """
-    out = np.array(q, dtype=np.float64)
-    prev = np.asarray(start, dtype=np.float64)
-    shifts = np.array([[0.0, 0.0], [-2 * np.pi, 0.0], [2 * np.pi, 0.0]])
-    for f in range(out.shape[0]):
-        row = out[f]
-        if not np.all(np.isfinite(row)):
-            continue
-        for a, b, c in twins:
-            base = np.array([row[a], row[b], row[c]])
-            cands = [base, np.array([base[0] + np.pi, -base[1], base[2] + np.pi])]
-            cands = [x + np.array([s1, 0.0, s3]) for x in cands for s1, _ in shifts for s3, _ in shifts]
-            C = np.stack(cands)
-            C[:, 0] = np.where(C[:, 0] > upper[a] + 1e-12, C[:, 0] - 2 * np.pi, C[:, 0])
-            ok = ((C >= lower[[a, b, c]] - 1e-12) & (C <= upper[[a, b, c]] + 1e-12)).all(axis=1)
-            if not ok.any():
-                continue
-            d = np.abs(C - prev[[a, b, c]]).sum(axis=1) + np.where(ok, 0.0, np.inf)
-            row[[a, b, c]] = C[int(np.argmin(d))]
-        prev = row
-    return out
 
 
 def load_subjects(path: Path | None) -> dict[str, Any]:

@@ -14,7 +14,6 @@ from synpipe.robots.clik import (
     solve_arm,
 )
 from synpipe.robots.models import kuka_lwr4p
-from synpipe.robots.retarget import continuous_branches
 from synpipe.robots.tree import RobotModelError
 
 TWINS = ((0, 1, 2), (4, 5, 6))
@@ -22,6 +21,41 @@ TOL = 1e-6
 N = 120
 S = np.linspace(0.0, 1.0, N)
 BASE = np.array([0.4, 0.6, -0.3, 1.0, 0.5, 0.6, -0.4])  # away from both singularities
+
+
+# The greedy frame-by-frame branch scan retarget_arm used before issue 15 (the old method the
+# tests show flipping), kept here as the reference.
+def continuous_branches(q: np.ndarray, twins: tuple[tuple[int, int, int], ...], lower: np.ndarray,
+                        upper: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """Joint trajectories with, frame by frame, the solution branch nearest the previous frame.
+
+    Each frame is solved on its own, so where a roll-pitch-roll triple has two solutions of
+    one orientation, ``(a, b, c)`` and ``(a + pi, -b, c + pi)``, neighbouring frames can land
+    on different ones; and a joint with more than 2 pi of range has ``q +- 2 pi``.  Among the
+    candidates inside the limits, each frame takes the one nearest the previous frame (the
+    first frame: nearest ``start``).  The orientations, hence the residuals, are unchanged;
+    only a choice between equal solutions is made, so this is a scan, not a solve.
+    """
+    out = np.array(q, dtype=np.float64)
+    prev = np.asarray(start, dtype=np.float64)
+    shifts = np.array([[0.0, 0.0], [-2 * np.pi, 0.0], [2 * np.pi, 0.0]])
+    for f in range(out.shape[0]):
+        row = out[f]
+        if not np.all(np.isfinite(row)):
+            continue
+        for a, b, c in twins:
+            base = np.array([row[a], row[b], row[c]])
+            cands = [base, np.array([base[0] + np.pi, -base[1], base[2] + np.pi])]
+            cands = [x + np.array([s1, 0.0, s3]) for x in cands for s1, _ in shifts for s3, _ in shifts]
+            C = np.stack(cands)
+            C[:, 0] = np.where(C[:, 0] > upper[a] + 1e-12, C[:, 0] - 2 * np.pi, C[:, 0])
+            ok = ((C >= lower[[a, b, c]] - 1e-12) & (C <= upper[[a, b, c]] + 1e-12)).all(axis=1)
+            if not ok.any():
+                continue
+            d = np.abs(C - prev[[a, b, c]]).sum(axis=1) + np.where(ok, 0.0, np.inf)
+            row[[a, b, c]] = C[int(np.argmin(d))]
+        prev = row
+    return out
 
 
 def _targets(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -346,6 +346,11 @@ def retarget_residual_figure(summary: Mapping[str, Any], path: Path, colors: Seq
     with contextlib.suppress(ValueError, IndexError):
         ax.axvline(float(tol.split()[0]), color="k", lw=0.6, ls=":")
     ax.legend(fontsize=8)
+    if alt and int(alt.get("n_recordings", 0)) < int(summary["n_recordings"]):
+        # the comparison on fewer recordings says on how many, and why not the others
+        why = "; ".join(alt.get("errors", [])) or "not solved"
+        lines.append(f"{alt['mapping']} on {alt.get('n_recordings', 0)} of {summary['n_recordings']} "
+                     f"recordings: {why}")
     cap = (f"{summary['dataset']}: fingertip residuals onto {summary['robot']} over "
            f"{summary['n_frames']} frames ({'; '.join(lines)}; tolerance {tol}, dotted)")
     ax.set_title(wrap(cap, 6.4, 8), fontsize=8)

@@ -205,3 +205,18 @@ def test_sweep_table_is_long_and_keeps_the_mse() -> None:
                                   "pca: MSE (rad²)"]
     assert wide["pca: MSE (rad²)"].tolist() == [0.2, 0.1]
     assert sweep_table([]).empty
+
+
+def test_residual_figure_says_when_the_other_mapping_covers_fewer_recordings(tmp_path: Path) -> None:
+    from synpipe.report.figures import retarget_residual_figure
+
+    hist = {"edges": [0.0, 0.1, 1.0, 10.0], "counts": [5, 3, 1]}
+    summary = {"dataset": "d", "robot": "r", "n_frames": 9, "n_recordings": 3, "tolerance": "0.1 mm",
+               "mapping": "palm", "residual_hist_mm": hist, "residual_mm": {"p50": 0.05},
+               "alternative": {"mapping": "displacement", "n_recordings": 2, "residual_hist_mm": hist,
+                               "residual_mm": {"p50": 0.2}, "errors": ["x.csv: frame 0: no open hand"]}}
+    cap = retarget_residual_figure(summary, tmp_path / "f.png", ["C0", "C1"], 60)
+    assert "palm median 0.05 mm" in cap and "displacement on 2 of 3 recordings: x.csv" in cap
+    assert (tmp_path / "f.png").stat().st_size > 0
+    summary["alternative"]["n_recordings"] = 3
+    assert "of 3 recordings" not in retarget_residual_figure(summary, tmp_path / "g.png", ["C0"], 60)

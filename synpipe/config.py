@@ -126,6 +126,71 @@ class AlignConfig(_Strict):
     length: int = Field(100, ge=2, description="frames N of every aligned motion")
 
 
+class GraspLearningConfig(_Strict):
+    """Seed 004, section 3: a network from object features to synergy coefficients, refined by PI²."""
+
+    model: str = Field(description="the dataset's PCA model whose synergy coefficients are learnt (seed "
+                       "004: 3 hand synergies)")
+    held_out: list[str] | None = Field(
+        None, min_length=1, description="objects the network never sees (default: the last object by name of "
+        "every grasp type that has two or more)")
+    updates: int = Field(5, ge=1, description="PI² updates")
+    samples: int = Field(8, ge=2, description="K: the grasps sampled around θ per update")
+    sigma_init: float = Field(0.25, gt=0, description="Σ_init = (sigma_init × the training coefficients' "
+                              "standard deviation)², diagonal (seed 004 prints no value)")
+    decay: float = Field(0.8, gt=0, le=1, description="γ: Σ is multiplied by it after every update (seed 004: "
+                         "0 < γ ≤ 1, no value printed)")
+    sensitivity: float = Field(10.0, gt=0, description="h of PI²'s weights exp(-h (S - min S) / (max S - min S)) "
+                               "(Theodorou et al. 2010)")
+    epochs: int = Field(600, ge=1, description="the network's training epochs (Adam)")
+    hidden: int = Field(16, ge=1, description="hidden units of the network's one hidden layer")
+    seed: int = 0
+
+
+class GraspConfig(_Strict):
+    """Execute the grasps in MuJoCo (issue 16; seed 002, IV-B): the ``grasp`` stage."""
+
+    hand: Literal["human", "schunk_svh", "shadow_hand", "allegro_hand", "urdf"] | None = Field(
+        None, description="the simulated hand (default: the retarget target's, else the human hand)")
+    urdf: Path | None = Field(None, description="hand urdf: the URDF (with collision meshes)")
+    palm_link: str | None = Field(None, description="hand urdf: the palm link")
+    tips: dict[Finger, str] | None = Field(None, description="hand urdf: finger -> tip link")
+    objects: Path = Field(description="the object catalogue: name -> shape, dimensions, mass_kg, friction "
+                          "(synpipe.grasp.objects)")
+    generated: str | None = Field(None, description="also grasp the motions this model of the dataset generates "
+                                  "(its generate section), e.g. the synergy primitives")
+    recordings: Literal["all", "test"] = Field("all", description="which recorded grasps to execute")
+    hand_length_m: PositiveFloat = Field(0.19, description="human hand: its length (wrist crease to the "
+                                         "middle fingertip)")
+    shakes: int = Field(1, ge=0, description="times through the six shake directions ±x, ±y, ±z")
+    shake_accel: float = Field(9.81, ge=0, description="m/s² of each shake")
+    shake_s: PositiveFloat = Field(0.25, description="seconds per shake direction")
+    closing_fraction: float = Field(0.9, gt=0, le=1, description="seed 002: the closing phase starts at this "
+                                    "fraction of the final closing")
+    kp: PositiveFloat = Field(1.0, description="position servo stiffness, N m / rad")
+    max_torque: PositiveFloat = Field(0.3, description="servo torque limit, N m")
+    squeeze: float = Field(0.1, ge=0, description="rad the servo holds past the touching posture")
+    hand_friction: float = Field(0.5, ge=0, description="the hand geoms' friction (the pair takes the larger)")
+    penetration_tol_mm: PositiveFloat = Field(3.0, description="interpenetration a grasp may have")
+    hold_mm: PositiveFloat = Field(10.0, description="success: the object stays within this distance...")
+    hold_deg: PositiveFloat = Field(10.0, description="... and this rotation of where it was held")
+    cone_edges: int = Field(8, ge=3, description="edges of each linearised friction cone of ε")
+    classes: dict[str, Literal["power", "precision", "lateral"]] = Field(
+        default_factory=dict, description="grasp type -> where the object is held, for types the built-in "
+        "table (synpipe.grasp.objects.GRASP_CLASSES) lacks")
+    pictures: int = Field(1, ge=0, description="example pictures per grasp type and source")
+    learning: GraspLearningConfig | None = Field(None, description="seed 004's network + PI² (grasp_learning stage)")
+
+    @model_validator(mode="after")
+    def _urdf_with_urdf(self) -> GraspConfig:
+        given = [k for k in ("urdf", "palm_link", "tips") if getattr(self, k) is not None]
+        if self.hand == "urdf" and self.urdf is None:
+            raise ValueError("hand urdf: expected the hand's URDF file in `urdf`, got none")
+        if self.hand != "urdf" and given:
+            raise ValueError(f"expected {given} only with hand: urdf, got hand {self.hand}")
+        return self
+
+
 class DatasetConfig(_Strict):
     raw: Path | None = Field(None, description="folder of raw recordings (searched recursively)")
     retarget: RetargetConfig | None = Field(
@@ -152,6 +217,7 @@ class DatasetConfig(_Strict):
         None, description="MMM reference model XML to read joint limits from; else built-in "
         "tables by joint name")
     align: AlignConfig | None = Field(None, description="DTW-align the motions (needed by mfpca models)")
+    grasp: GraspConfig | None = Field(None, description="execute the grasps in MuJoCo (the grasp stage)")
     models: dict[str, ModelConfig] = Field(default_factory=_default_models)
 
     @model_validator(mode="after")
@@ -159,6 +225,17 @@ class DatasetConfig(_Strict):
         if (self.raw is None) == (self.retarget is None):
             raise ValueError("expected either a raw folder or a retarget section, got "
                              + ("both" if self.raw is not None else "neither"))
+        g = self.grasp
+        if g is not None:
+            for what, name in (("generated", g.generated), ("learning.model", g.learning and g.learning.model)):
+                if name is not None and name not in self.models:
+                    raise ValueError(f"grasp.{what}: expected a model of this dataset ({sorted(self.models)}), "
+                                     f"got {name!r}")
+            if g.generated is not None and self.models[g.generated].generate is None:
+                raise ValueError(f"grasp.generated: expected a model with a generate section, got {g.generated!r}")
+            if g.learning is not None and self.models[g.learning.model].kind != "pca":
+                raise ValueError(f"grasp.learning.model: expected a pca model, got {g.learning.model!r} of kind "
+                                 f"{self.models[g.learning.model].kind}")
         functional = [(k, m.kind) for k, m in self.models.items() if "align" in KINDS[m.kind].needs]
         if functional and self.align is None:
             raise ValueError(f"models.{functional[0][0]}: expected an align section for a model of kind "
@@ -402,7 +479,11 @@ class PipelineConfig(_Strict):
             if rt is not None:
                 rt = rt.model_copy(update={k: (base / getattr(rt, k)).resolve()
                                            for k in ("subjects", "urdf") if getattr(rt, k) is not None})
-            return d.model_copy(update={"retarget": rt})
+            gr = d.grasp
+            if gr is not None:
+                gr = gr.model_copy(update={k: (base / getattr(gr, k)).resolve()
+                                           for k in ("objects", "urdf") if getattr(gr, k) is not None})
+            return d.model_copy(update={"retarget": rt, "grasp": gr})
 
         ds = {
             k: resolved(d).model_copy(update={

@@ -157,6 +157,42 @@ GRASP_OBJECTS: dict[str, tuple[tuple[str, float], ...]] = {  # type -> (object, 
     "writing_tripod": (("pencil", 0.007), ("brush", 0.012)),
 }
 
+#: The demo objects' shapes for the grasp simulation (``objects.yaml``; issue 16): dimensions in m
+#: that agree with ``GRASP_OBJECTS``' sizes (a cylinder's or sphere's diameter, a die's edge, the
+#: thickness of the key and the card), everyday masses in kg, and Coulomb friction coefficients
+#: against the skin in the 0.4-1.0 range measured for finger pads on plastics, metal, glass and
+#: paper (Seo & Armstrong 2009, "Friction coefficients in a longitudinal direction between the
+#: finger pad and selected materials", Ergonomics 52(5)).  The key is a thin disc: the lateral
+#: pinch's object held by its faces.
+GRASP_OBJECT_SHAPES: dict[str, dict[str, Any]] = {
+    "can": {"shape": "cylinder", "radius_m": 0.033, "height_m": 0.12, "mass_kg": 0.35, "friction": 0.6},
+    "jar": {"shape": "cylinder", "radius_m": 0.0425, "height_m": 0.11, "mass_kg": 0.40, "friction": 0.6},
+    "rod": {"shape": "cylinder", "radius_m": 0.011, "height_m": 0.25, "mass_kg": 0.10, "friction": 0.5},
+    "marker": {"shape": "cylinder", "radius_m": 0.008, "height_m": 0.13, "mass_kg": 0.015, "friction": 0.6},
+    "apple": {"shape": "sphere", "radius_m": 0.0375, "mass_kg": 0.20, "friction": 0.7},
+    "ball": {"shape": "sphere", "radius_m": 0.0325, "mass_kg": 0.06, "friction": 0.8},
+    "lime": {"shape": "sphere", "radius_m": 0.025, "mass_kg": 0.065, "friction": 0.7},
+    "egg": {"shape": "sphere", "radius_m": 0.0215, "mass_kg": 0.06, "friction": 0.5},
+    "cap": {"shape": "cylinder", "radius_m": 0.015, "height_m": 0.012, "mass_kg": 0.005, "friction": 0.6},
+    "dice": {"shape": "box", "size_m": [0.02, 0.02, 0.02], "mass_kg": 0.008, "friction": 0.6},
+    "key": {"shape": "disc", "radius_m": 0.012, "height_m": 0.003, "mass_kg": 0.006, "friction": 0.4},
+    "card": {"shape": "box", "size_m": [0.085, 0.054, 0.001], "mass_kg": 0.005, "friction": 0.5},
+    "screw": {"shape": "cylinder", "radius_m": 0.003, "height_m": 0.05, "mass_kg": 0.01, "friction": 0.4},
+    "pen": {"shape": "cylinder", "radius_m": 0.005, "height_m": 0.14, "mass_kg": 0.012, "friction": 0.5},
+    "pencil": {"shape": "cylinder", "radius_m": 0.0035, "height_m": 0.175, "mass_kg": 0.006, "friction": 0.5},
+    "brush": {"shape": "cylinder", "radius_m": 0.006, "height_m": 0.2, "mass_kg": 0.02, "friction": 0.5},
+}
+
+
+def objects_yaml() -> str:
+    """``objects.yaml`` of the demo corpus: the catalogue :mod:`synpipe.grasp.objects` reads."""
+    lines = ["# The demo objects for the grasp simulation: shape, dimensions (m), mass (kg), friction.",
+             "# Written by `synpipe demo` (synpipe.demo.corpus.GRASP_OBJECT_SHAPES has the sources)."]
+    for name, spec in GRASP_OBJECT_SHAPES.items():
+        fields = ", ".join(f"{k}: {v}" for k, v in spec.items())
+        lines.append(f"{name}: {{{fields}}}")
+    return "\n".join(lines) + "\n"
+
 
 @dataclass(frozen=True)
 class _Layout:
@@ -718,6 +754,7 @@ def _model_json(seed: int) -> dict[str, Any]:
             "types": {t: {"centroid": list(mu), "size_ref_m": _size_ref(t),
                           "objects": {o: s for o, s in GRASP_OBJECTS[t]}}
                       for t, mu in GRASP_TYPES.items()},
+            "object_shapes": GRASP_OBJECT_SHAPES,
             "decoder": {"L": gm.L.tolist(), "B": gm.B.tolist(), "b": gm.b.tolist(),
                         "A": gm.A.tolist(), "c": gm.c.tolist(), "lo": gm.lo.tolist(),
                         "hi": gm.hi.tolist()},
@@ -771,6 +808,8 @@ synergy models, DTW alignment and movement primitives have real structure to rec
   folders (MCAP), `sensor_msgs/JointState` on `/cyberglove/calibrated/joint_states` (rad).
 - `subjects.yaml`: the hand length of every grasp subject, m; the `retarget` stage scales
   the robot hands to it (seed 004, 2.1).
+- `objects.yaml`: every grasped object's shape, dimensions, mass and friction, for the
+  `grasp` stage's simulation (issue 16).
 - `ground_truth.json`: the model parameters and every recording's attributes
   (latent values, time warp, speeds, dropped frames).  The pipeline does not read it.
 
@@ -879,9 +918,10 @@ def write_demo_corpus(out_dir: Path | str, size: DemoSize, seed: int = 0, *,
                     for s, v in sorted(sensors.hand_lengths(seed).items()))
     atomic_write_text(out / "subjects.yaml", "# Hand length (wrist crease to middle fingertip) of every "
                       "grasp subject, m\n" + sizes)
+    atomic_write_text(out / "objects.yaml", objects_yaml())
     written = sorted({a["file"] for a in bi_attrs} | {a["annotation_file"] for a in bi_attrs}
                      | {a["file"] for a in gr_attrs}
-                     | {f"grasps/{s}_right.cal" for s in subjects} | {"subjects.yaml"}
+                     | {f"grasps/{s}_right.cal" for s in subjects} | {"subjects.yaml", "objects.yaml"}
                      | {f for attrs in views.values() for a in attrs for f in a["files"]}
                      | set(view_cals))
     _remove_stale(out, previous, set(written))

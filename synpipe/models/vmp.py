@@ -153,6 +153,21 @@ def _grasp_type(rec: Recording) -> str:
     return g
 
 
+def _typical_object(info: Mapping[str, Any]) -> tuple[str | None, float | None]:
+    """The object a grasp type's demonstrations grasped most often (ties: by name), and its size:
+    the object a generated grasp of that type is executed on (the grasp stage)."""
+    objs = [o for o in info.get("demonstration_objects", []) if o is not None]
+    if not objs:
+        return None, None
+    counts: dict[str, int] = {}
+    for o in objs:
+        counts[o] = counts.get(o, 0) + 1
+    best = sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))[0][0]
+    sizes = [s for o, s in zip(info["demonstration_objects"], info["demonstration_object_size_m"], strict=True)
+             if o == best and s is not None]
+    return best, (float(sizes[0]) if sizes else None)
+
+
 def _by_type(recs: Sequence[Recording]) -> dict[str, list[Recording]]:
     out: dict[str, list[Recording]] = {}
     for r in recs:
@@ -233,6 +248,8 @@ def fit(ctx: StageContext, mc: dict[str, Any]) -> None:
             "sampling": len(group) >= 2,
             "demonstrations": [r.id for r in group],
             "demonstration_object_size_m": [None if not math.isfinite(s) else s for s in sizes],
+            "demonstration_objects": [None if r.meta.get("object") is None else str(r.meta["object"])
+                                      for r in group],
             "goal_from_object_size": goal_from_size(sizes, np.stack([d[-1] for d in demos])),
             # the most closed final posture of the type's demonstrations, as a goal (issue 7)
             "goal_most_closed": demos[most_closed(np.stack([motions[r.id][1][-1] for r in group]))][-1]
@@ -526,12 +543,14 @@ def generate(ctx: StageContext, z: Any, recs: list[Recording], gc: dict[str, Any
     for gtype, vmp in prims.items():
         info = exported[gtype]
         s0, s1 = vmp.start_mean_, vmp.goal_mean_
-        emit(f"{gtype}_mean", gtype, "vmp_mean", label="mean (τ = 1)")
-        emit(f"{gtype}_tau2", gtype, "vmp_tau", tau=2.0, label="τ = 2 (twice as fast)")
+        obj, obj_size = _typical_object(info)
+        on = {"object": obj} if obj is not None else {}
+        emit(f"{gtype}_mean", gtype, "vmp_mean", label="mean (τ = 1)", meta=on)
+        emit(f"{gtype}_tau2", gtype, "vmp_tau", tau=2.0, label="τ = 2 (twice as fast)", meta=on)
         if info["sampling"]:
             for i, w in enumerate(vmp.sample(N_SAMPLES, seed=0)):
                 emit(f"{gtype}_sample{i + 1}", gtype, "vmp_sample", w=w,
-                     label="sampled weights" if i == 0 else None)
+                     label="sampled weights" if i == 0 else None, meta=on)
         else:
             notes.append(f"{gtype}: one demonstration, no sampled grasps")
         line = info.get("goal_from_object_size")
@@ -539,21 +558,22 @@ def generate(ctx: StageContext, z: Any, recs: list[Recording], gc: dict[str, Any
             sizes = line["object_size_m"]
             for tag, size in (("smaller", 0.75 * min(sizes)), ("larger", 1.25 * max(sizes))):
                 g = np.asarray(line["intercept"]) + np.asarray(line["slope"]) * size
+                scale = {"object_scale": float(size) / obj_size} if obj_size else {}
                 emit(f"{gtype}_goal_{tag}_object", gtype, "vmp_goal_object_size", goal=g,
-                     meta={"object_size_m": float(size)},
+                     meta={"object_size_m": float(size), **on, **scale},
                      label=f"goal: {tag} object ({1000 * size:.0f} mm)")
         else:
             notes.append(f"{gtype}: fewer than two object sizes, no size-adapted goals")
         emit(f"{gtype}_goal_most_closed", gtype, "vmp_goal_most_closed",
-             goal=np.asarray(info["goal_most_closed"]))
+             goal=np.asarray(info["goal_most_closed"]), meta=on)
         flexed = vmp.at([0.5])[0]  # halfway through the mean closing: a partly flexed hand
-        emit(f"{gtype}_open_first", gtype, "vmp_open_first", start=flexed, via=[(OPEN_FIRST_AT, s0)],
+        emit(f"{gtype}_open_first", gtype, "vmp_open_first", start=flexed, via=[(OPEN_FIRST_AT, s0)], meta=on,
              label=f"flexed start, open first (via at {OPEN_FIRST_AT:.0%})")
         if thumb.any() and not thumb.all():
             q0, q1 = space.decode(s0)[0], space.decode(s1)[0]
             for kind, q_mid in (("thumb_first", np.where(thumb, q1, q0)),
                                 ("fingers_first", np.where(thumb, q0, q1))):
-                emit(f"{gtype}_{kind}", gtype, f"vmp_{kind}", via=[(THUMB_FIRST_AT, space.project(q_mid))],
+                emit(f"{gtype}_{kind}", gtype, f"vmp_{kind}", via=[(THUMB_FIRST_AT, space.project(q_mid))], meta=on,
                      label=f"{kind.replace('_', ' ')} (via at {THUMB_FIRST_AT:.0%})" if kind == "thumb_first"
                      else None)
         else:
@@ -564,7 +584,8 @@ def generate(ctx: StageContext, z: Any, recs: list[Recording], gc: dict[str, Any
             dist = np.array([[np.linalg.norm(a - b) for b in finals] for a in finals])
             i, j = (int(x) for x in np.unravel_index(np.argmax(dist), dist.shape))
             emit(f"{gtype}_regrasp", gtype, "vmp_regrasp", via=[(REGRASP_AT, finals[i])], goal=finals[j],
-                 meta={"regrasp_from": demos[i][0].id, "regrasp_to": demos[j][0].id},
+                 meta={**on, **({"object": str(demos[j][0].meta["object"])} if demos[j][0].meta.get("object")
+                                 else {}), "regrasp_from": demos[i][0].id, "regrasp_to": demos[j][0].id},
                  label=f"regrasp (via at {REGRASP_AT:.0%})")
         else:
             notes.append(f"{gtype}: fewer than two test demonstrations, no regrasp")

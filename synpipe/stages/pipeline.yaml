@@ -156,6 +156,25 @@ stages:
     params: ["datasets.{dataset}.models.{model}.generate"]
     outputs: [generated.h5, generate.json, example.npz]
 
+  - name: grasp
+    module: synpipe.stages.grasp
+    help: Execute the grasps in MuJoCo (seed 002's closing onto the object), their ε and a shake test
+    foreach: [dataset]
+    when: "datasets.{dataset}.grasp"
+    vars: {generated: "datasets.{dataset}.grasp.generated"}
+    inputs:
+      recordings: "derive:{dataset}/recordings.h5"
+      split: "split:{dataset}/split.json"
+      generated: "generate:{dataset}/{generated}/generated.h5 | none"
+      objects: "file:datasets.{dataset}.grasp.objects"
+      urdf: "file:datasets.{dataset}.grasp.urdf"
+    # the section but its files (inputs, hashed by content) and `learning` (the grasp_learning stage's)
+    params:
+      - {subtree: "datasets.{dataset}.grasp", except: [objects, urdf, learning]}
+      - "datasets.{dataset}.retarget"   # the hand (its target) and whether the recordings were generated
+      - "on_error"
+    outputs: [grasp.parquet, grasp.json, pictures/]
+
   - name: report
     module: synpipe.stages.report
     plugin: "synpipe.models:datasets.*.models.*.kind"

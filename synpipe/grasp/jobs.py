@@ -1,0 +1,169 @@
+"""Grasps as independent tasks: which object each trajectory grasps, and one grasp's table row.
+
+:func:`grasp_jobs` turns recordings (recorded, retargeted or generated) into :class:`GraspJob`
+items; :func:`run_grasp_job` executes one (a pure function of the job: the grasp stage maps it
+over the executor).  The hand is named by a :class:`HandSpec` and built once per worker process.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections import Counter
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from synpipe.errors import StageError
+from synpipe.grasp.hands import SimHand, sim_hand
+from synpipe.grasp.objects import GraspObject
+from synpipe.grasp.simulate import GraspResult, SimParams, execute_grasp, grasp_class
+from synpipe.recording import Recording
+
+__all__ = ["GraspJob", "HandSpec", "build_hand", "grasp_jobs", "hand_trajectory", "run_grasp_job"]
+
+
+@dataclass(frozen=True)
+class HandSpec:
+    """How to build a hand in any process (:func:`synpipe.grasp.hands.sim_hand`'s arguments)."""
+
+    name: str
+    urdf: str | None = None
+    palm_link: str | None = None
+    tips: tuple[tuple[str, str], ...] | None = None
+    hand_length_m: float = 0.19
+    reference_dir: str | None = None
+
+
+@functools.lru_cache(maxsize=8)
+def build_hand(spec: HandSpec) -> SimHand:
+    """The hand of ``spec``, built once per process."""
+    return sim_hand(spec.name, urdf=spec.urdf, palm_link=spec.palm_link,
+                    tips=dict(spec.tips) if spec.tips else None, hand_length_m=spec.hand_length_m,
+                    reference_dir=spec.reference_dir)
+
+
+@dataclass(frozen=True)
+class GraspJob:
+    """One trajectory to execute on one object."""
+
+    recording: str
+    source: str                 # "recorded", or "generated:<model>"
+    model: str                  # the model that generated it, "" for a recording
+    grasp_type: str
+    object: GraspObject
+    object_scale: float
+    joint_names: tuple[str, ...]
+    values: np.ndarray
+    time: np.ndarray
+    where: str                  # names the trajectory in errors
+
+
+def hand_trajectory(hand: SimHand, joint_names: Sequence[str], values: np.ndarray, where: str) -> np.ndarray:
+    """The trajectory's columns in the hand's order; a column the hand reads must be there, one it
+    ignores (the glove's wrist) is zero when missing."""
+    col = {n: i for i, n in enumerate(joint_names)}
+    used = np.any(hand.ctrl_from_columns != 0, axis=0)
+    missing = [c for c, u in zip(hand.columns, used, strict=True) if u and c not in col]
+    if missing:
+        raise StageError(f"{where}: expected the joints of hand {hand.name} ({len(hand.columns)}: "
+                         f"{', '.join(hand.columns[:4])}, ...), got a trajectory without {missing[:5]}"
+                         + (f" and {len(missing) - 5} more" if len(missing) > 5 else ""))
+    out = np.zeros((values.shape[0], len(hand.columns)))
+    for k, c in enumerate(hand.columns):
+        if c in col:
+            out[:, k] = values[:, col[c]]
+    return out
+
+
+def _size(rec: Recording) -> float | None:
+    v = rec.meta.get("object_size_m")
+    try:
+        f = float(v)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return None
+    return f if np.isfinite(f) and f > 0 else None
+
+
+def grasp_jobs(recorded: Sequence[Recording], generated: Sequence[Recording], catalogue: Mapping[str, GraspObject],
+               *, model: str | None, classes: Mapping[str, str] | None = None,
+               source_of_recorded: str = "recorded") -> list[GraspJob]:
+    """The grasps to execute: every recording on its own object, every generated motion on the object
+    its grasp type was recorded on most often (scaled to the motion's ``object_size_m`` where it
+    has one, as the synergy primitives' size-adapted goals do).
+
+    Raises
+    ------
+    StageError
+        For a recording without a grasp type, or naming an object the catalogue lacks.
+    """
+    jobs: list[GraspJob] = []
+    by_type: dict[str, Counter[str]] = {}
+    size_of: dict[str, float] = {}
+    for r in recorded:
+        where = str(r.meta.get("source_file", r.id))
+        gtype, obj = r.meta.get("task"), r.meta.get("object")
+        if not gtype:
+            raise StageError(f"{where}: expected a grasp type (task) in the recording's metadata, got none")
+        grasp_class(str(gtype), classes)
+        if obj is None or str(obj) not in catalogue:
+            raise StageError(f"{where}: expected an object of the catalogue ({', '.join(sorted(catalogue))}), got "
+                             f"{obj!r}: add it with its shape, dimensions, mass_kg and friction")
+        by_type.setdefault(str(gtype), Counter())[str(obj)] += 1
+        s = _size(r)
+        if s is not None:
+            size_of.setdefault(str(obj), s)
+        jobs.append(GraspJob(recording=r.id, source=source_of_recorded, model="", grasp_type=str(gtype),
+                             object=catalogue[str(obj)], object_scale=1.0, joint_names=r.joint_names,
+                             values=r.values, time=r.time, where=where))
+    for g in generated:
+        where = f"generated:{model}/{g.id}"
+        jobs.append(_generated_job(g, where, str(model), catalogue, by_type, size_of, classes))
+    return jobs
+
+
+def _generated_job(g: Recording, where: str, model: str, catalogue: Mapping[str, GraspObject],
+                   by_type: Mapping[str, Counter[str]], size_of: Mapping[str, float],
+                   classes: Mapping[str, str] | None) -> GraspJob:
+    """A generated motion on the object its metadata names (the synergy primitives name their
+    demonstrations' most frequent one), else on its grasp type's most frequent recorded object;
+    scaled by ``object_scale`` (or ``object_size_m`` against that object's recorded size)."""
+    gtype = g.meta.get("task")
+    if not gtype:
+        raise StageError(f"{where}: expected a grasp type (task) in the motion's metadata, got none")
+    grasp_class(str(gtype), classes)
+    named = g.meta.get("object")
+    if named is not None and str(named) in catalogue:
+        obj_name = str(named)
+    elif str(gtype) in by_type:
+        obj_name = sorted(by_type[str(gtype)].items(), key=lambda kv: (-kv[1], kv[0]))[0][0]
+    else:
+        raise StageError(f"{where}: expected an object of the catalogue ({', '.join(sorted(catalogue))}) in the "
+                         f"motion's metadata or a recording of grasp type {gtype!r}, got object {named!r}")
+    scale = g.meta.get("object_scale")
+    if scale is None:
+        s, ref = _size(g), size_of.get(obj_name)
+        scale = s / ref if s is not None and ref is not None else 1.0
+    scale = float(scale)
+    if not (np.isfinite(scale) and scale > 0):
+        raise StageError(f"{where}: expected a positive object_scale, got {scale!r}")
+    obj = catalogue[obj_name] if scale == 1.0 else catalogue[obj_name].scaled(scale)
+    return GraspJob(recording=g.id, source=f"generated:{model}", model=model, grasp_type=str(gtype), object=obj,
+                    object_scale=scale, joint_names=g.joint_names, values=g.values, time=g.time, where=where)
+
+
+def run_grasp_job(job: GraspJob, *, hand: HandSpec, params: SimParams,
+                  classes: Mapping[str, str] | None = None) -> tuple[dict[str, Any], GraspResult]:
+    """Execute one grasp: its table row and the result (for pictures)."""
+    h = build_hand(hand)
+    x = hand_trajectory(h, job.joint_names, np.asarray(job.values, dtype=np.float64), job.where)
+    res = execute_grasp(h, job.object, x, np.asarray(job.time, dtype=np.float64), grasp_type=job.grasp_type,
+                        params=params, classes=classes, where=job.where)
+    row = {"model": job.model, "source": job.source, "recording": job.recording, "grasp_type": job.grasp_type,
+           "grasp_class": grasp_class(job.grasp_type, classes), "object": job.object.name,
+           "object_scale": job.object_scale, "hand": h.name, "epsilon": res.epsilon, "success": res.success,
+           "n_contacts": res.n_contacts, "max_penetration_mm": res.max_penetration_mm,
+           "moved_mm": res.moved_mm, "turned_deg": res.turned_deg, "touching": ",".join(res.touching),
+           "verdict": res.verdict, "seconds": res.seconds, "step_seconds": res.step_seconds}
+    return row, res

@@ -21,6 +21,9 @@ datasets:
       vae_posvel: {kind: vae, features: posture_velocity, n_synergies: 10, generate: {tasks: [pour, wipe], geodesic_points: 20}}
   grasps:                         # CyberGlove grasps, raw counts + two-point calibrations
     raw: data/raw/demo/grasps
+    # issue 16: the recorded grasps and the synergy primitives' on the simulated human hand (MuJoCo;
+    # seed 002, IV-B), and seed 004's network + PI² on 3 synergies, for held-out objects
+    grasp: {objects: data/raw/demo/objects.yaml, generated: vmp, learning: {model: pca_pos3}}
     models:
       pca_pos:    {kind: pca, features: posture, n_synergies: 6}              # seed 002
       pca_posvel: {kind: pca, features: posture_velocity, n_synergies: 12, standardize: true}
@@ -85,6 +88,7 @@ datasets:
       pca_pos:    {kind: pca, features: posture, n_synergies: 1}
   grasps_svh:                     # ... and on the 9 SVH motors, one glove sensor per joint
     retarget: {source: grasps, target: schunk_svh}
+    grasp: {objects: data/raw/demo/objects.yaml, learning: {model: pca_pos}}   # SVH from its URDF
     models:
       pca_pos:    {kind: pca, features: posture, n_synergies: 3}
   vmp_prosthesis:                 # the grasps the synergy primitives generate, on the prosthesis
@@ -93,6 +97,7 @@ datasets:
       pca_pos:    {kind: pca, features: posture, n_synergies: 1}
   vmp_svh:                        # ... and on the SVH (needs ../shared, like grasps_svh)
     retarget: {source: grasps, generated: vmp, target: schunk_svh}
+    grasp: {objects: data/raw/demo/objects.yaml}
     models:
       pca_pos:    {kind: pca, features: posture, n_synergies: 3}
   mvnx_kuka:                      # the right arm of the MVNX motions on the KUKA LWR 4+ (seed 004)

@@ -175,6 +175,24 @@ stages:
       - "on_error"
     outputs: [grasp.parquet, grasp.json, pictures/]
 
+  - name: grasp_learning
+    module: synpipe.stages.grasp_learning
+    help: Object features -> synergy coefficients (a network), refined by PI² on the simulated hand (seed 004)
+    foreach: [dataset]
+    when: "datasets.{dataset}.grasp.learning"
+    vars: {learnt: "datasets.{dataset}.grasp.learning.model"}
+    inputs:
+      recordings: "derive:{dataset}/recordings.h5"
+      model: "fit:{dataset}/{learnt}/model.npz"
+      limits: "ingest:{dataset}/limits.json | retarget:{dataset}/limits.json"
+      objects: "file:datasets.{dataset}.grasp.objects"
+      urdf: "file:datasets.{dataset}.grasp.urdf"
+    params:
+      - {subtree: "datasets.{dataset}.grasp", except: [objects, urdf, pictures, recordings, generated]}
+      - "datasets.{dataset}.retarget"
+      - "on_error"
+    outputs: [grasp_learning.parquet, learning.json]
+
   - name: report
     module: synpipe.stages.report
     plugin: "synpipe.models:datasets.*.models.*.kind"
@@ -195,7 +213,10 @@ stages:
       generated: "generate:*/generate.json"
       generated_examples: "generate:*/example.npz"
       sweeps: "sweep:*/sweep.json"
+      grasps: "grasp:*/grasp.parquet"
+      grasp_summaries: "grasp:*/grasp.json"
+      learning: "grasp_learning:*/grasp_learning.parquet"
     # quality: the thresholds of the verdicts (judging is cheap: only the report re-runs)
     params: ["name", "quality"]
     outputs: [index.html, metrics.parquet, quality.parquet, retarget.parquet, align.parquet,
-              generate.parquet, sweep.parquet, figures/, models/]
+              generate.parquet, sweep.parquet, grasp.parquet, grasp_learning.parquet, figures/, models/]

@@ -29,6 +29,14 @@ from synpipe.report.figures import (
     trajectory_figure,
     variance_figure,
 )
+from synpipe.report.grasp_figures import (
+    GRASP_COLUMNS,
+    LEARNING_COLUMNS,
+    epsilon_figure,
+    grasp_summary_table,
+    learning_figure,
+    learning_summary_table,
+)
 from synpipe.report.html import render_index
 from synpipe.report.latent_figures import (
     posture_grid_figure,
@@ -51,7 +59,7 @@ from synpipe.stages._quality import assess, status_by_model
 METRIC_COLUMNS = ["dataset", "model", "variant", "units", "split", "metric", "value",
                   "n_synergies", "headline"]
 DOWNLOADS = ["metrics.parquet", "quality.parquet", "retarget.parquet", "align.parquet", "generate.parquet",
-             "sweep.parquet"]
+             "sweep.parquet", "grasp.parquet", "grasp_learning.parquet"]
 
 
 def read_aligned(path: Path) -> dict[str, Any]:
@@ -209,6 +217,7 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
                                   labels=common.get("labels", ("demonstration", "generated")),
                                   xlabel=common.get("xlabel", "time (s)"))
         rc.add(cap + shown_note(shown, [str(n) for n in ex["joint_names"]]), rel)
+    _grasp_section(ctx, figures, prim_tables, colors, dpi)
     # every quarantine row with the dataset it belongs to (derive:<dataset>)
     rows = [{**q, "dataset": inst.partition(":")[2]}
             for inst, p in ctx.inputs["quarantine"] for q in read_json(p)]
@@ -256,6 +265,55 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
         quarantine=quarantine, ignored=ignored, quality=quality, thresholds=ctx.param("quality"),
         dropped=ctx.inputs.get("dropped", []), excluded=excluded, downloads=downloads, root=ctx.out))
     ctx.note(f"{len(metrics)} metric rows, {sum(len(v) for v in figures.values())} figures")
+
+
+def _grasp_section(ctx: StageContext, figures: dict[str, list[tuple[str, str]]],
+                   tables: list[tuple[str, str, pd.DataFrame, str]], colors: list[str], dpi: int) -> None:
+    """grasp.parquet and grasp_learning.parquet (every dataset's rows), the ε and learning figures,
+    the example pictures and the two summary tables (issue 16)."""
+    grasps = pd.concat([pd.read_parquet(p) for _, p in ctx.inputs.get("grasps", [])] or
+                       [pd.DataFrame(columns=GRASP_COLUMNS)], ignore_index=True)
+    grasps.to_parquet(ctx.out / "grasp.parquet", index=False)
+    learning = pd.concat([pd.read_parquet(p) for _, p in ctx.inputs.get("learning", [])] or
+                         [pd.DataFrame(columns=LEARNING_COLUMNS)], ignore_index=True)
+    learning.to_parquet(ctx.out / "grasp_learning.parquet", index=False)
+    if len(grasps):
+        tables.append((
+            "Grasps in simulation (seed 002, IV-B and Fig. 4)",
+            "Every grasp executed in MuJoCo: played to 90 % of its closing, then each joint closed on until "
+            "its links touch the object; ε (Ferrari–Canny L1, 8-edge friction cones, torques over the "
+            "object's largest radius) of the final grasp; held: the object stayed within 1 cm and 10° of "
+            "where it was held under gravity out of the palm and ±1 g shakes along the palm's axes; not ok: "
+            "the grasp's verdict names a problem (no contact, interpenetration over the tolerance, a "
+            "finger that never touched, dropped). Seed 002's ε beside ours. Rows per grasp in",
+            grasp_summary_table(grasps), "grasp.parquet"))
+        for ds in sorted(grasps.dataset.unique()):
+            f = f"figures/{ds}_grasp_epsilon.png"
+            cap = epsilon_figure(grasps, ds, ctx.out / f, colors, dpi)
+            figures.setdefault(ds, []).append((cap, f))
+    for inst, p in ctx.inputs.get("grasp_summaries", []):
+        summary = read_json(p)
+        ds = summary["dataset"]
+        folder = Path(p).parent / "pictures"
+        for pic in summary.get("pictures", []):
+            rel = f"figures/{ds}_grasp_{pic['file']}"
+            shutil.copyfile(folder / pic["file"], ctx.out / rel)
+            held = "held" if pic["success"] else "did not hold"
+            figures.setdefault(ds, []).append((
+                f"{ds}: {pic['source']} {pic['grasp_type'].replace('_', ' ')} grasp {pic['recording']} on the "
+                f"{pic['object']}, simulated on the {summary['hand']} hand: ε = {pic['epsilon']:.3f}, {held} "
+                f"({pic['verdict']}; drawn with {pic['drawn_with']}; the best of its type and source)", rel))
+    if len(learning):
+        tables.append((
+            "Learning in synergy space (seed 004, section 3 and Fig. 7)",
+            "For every held-out object: the synergy coefficients a network predicts from the object's "
+            "features (shape, extents, grasp type), executed (network), and after PI² updates (K samples, "
+            "probability-weighted mean, Σ decayed by γ; cost -ε + 10³ on failure). Rows per update in",
+            learning_summary_table(learning), "grasp_learning.parquet"))
+        for ds in sorted(learning.dataset.unique()):
+            f = f"figures/{ds}_grasp_learning.png"
+            cap = learning_figure(learning, ds, ctx.out / f, colors, dpi)
+            figures.setdefault(ds, []).append((cap, f))
 
 
 def _latent_figures(ctx: StageContext, dataset: str, models: dict[str, Any], arrays: dict[str, Path],

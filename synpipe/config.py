@@ -138,10 +138,10 @@ class GraspLearningConfig(_Strict):
     samples: int = Field(8, ge=2, description="K: the grasps sampled around θ per update")
     sigma_init: float = Field(0.25, gt=0, description="Σ_init = (sigma_init × the training coefficients' "
                               "standard deviation)², diagonal (seed 004 prints no value)")
-    decay: float = Field(0.8, gt=0, le=1, description="γ: Σ is multiplied by it after every update (seed 004: "
-                         "0 < γ ≤ 1, no value printed)")
-    sensitivity: float = Field(10.0, gt=0, description="h of PI²'s weights exp(-h (S - min S) / (max S - min S)) "
-                               "(Theodorou et al. 2010)")
+    decay: float = Field(0.8, gt=0, le=1, description="γ: Σ is multiplied by it after every update "
+                         "(seed 004: 0 < γ ≤ 1, no value printed)")
+    sensitivity: float = Field(10.0, gt=0, description="h of PI²'s weights exp(-h (S - min S) / "
+                               "(max S - min S)) (Theodorou et al. 2010)")
     epochs: int = Field(600, ge=1, description="the network's training epochs (Adam)")
     hidden: int = Field(16, ge=1, description="hidden units of the network's one hidden layer")
     seed: int = 0
@@ -157,8 +157,8 @@ class GraspConfig(_Strict):
     tips: dict[Finger, str] | None = Field(None, description="hand urdf: finger -> tip link")
     objects: Path = Field(description="the object catalogue: name -> shape, dimensions, mass_kg, friction "
                           "(synpipe.grasp.objects)")
-    generated: str | None = Field(None, description="also grasp the motions this model of the dataset generates "
-                                  "(its generate section), e.g. the synergy primitives")
+    generated: str | None = Field(None, description="also grasp the motions this model of the dataset "
+                                  "generates (its generate section), e.g. the synergy primitives")
     recordings: Literal["all", "test"] = Field("all", description="which recorded grasps to execute")
     hand_length_m: PositiveFloat = Field(0.19, description="human hand: its length (wrist crease to the "
                                          "middle fingertip)")
@@ -170,7 +170,8 @@ class GraspConfig(_Strict):
     kp: PositiveFloat = Field(1.0, description="position servo stiffness, N m / rad")
     max_torque: PositiveFloat = Field(0.3, description="servo torque limit, N m")
     squeeze: float = Field(0.1, ge=0, description="rad the servo holds past the touching posture")
-    hand_friction: float = Field(0.5, ge=0, description="the hand geoms' friction (the pair takes the larger)")
+    hand_friction: float = Field(0.5, ge=0, description="the hand geoms' friction (the pair takes the "
+                                 "larger)")
     penetration_tol_mm: PositiveFloat = Field(3.0, description="interpenetration a grasp may have")
     hold_mm: PositiveFloat = Field(10.0, description="success: the object stays within this distance...")
     hold_deg: PositiveFloat = Field(10.0, description="... and this rotation of where it was held")
@@ -179,7 +180,8 @@ class GraspConfig(_Strict):
         default_factory=dict, description="grasp type -> where the object is held, for types the built-in "
         "table (synpipe.grasp.objects.GRASP_CLASSES) lacks")
     pictures: int = Field(1, ge=0, description="example pictures per grasp type and source")
-    learning: GraspLearningConfig | None = Field(None, description="seed 004's network + PI² (grasp_learning stage)")
+    learning: GraspLearningConfig | None = Field(
+        None, description="seed 004's network + PI² (the grasp_learning stage)")
 
     @model_validator(mode="after")
     def _urdf_with_urdf(self) -> GraspConfig:
@@ -227,14 +229,17 @@ class DatasetConfig(_Strict):
                              + ("both" if self.raw is not None else "neither"))
         g = self.grasp
         if g is not None:
-            for what, name in (("generated", g.generated), ("learning.model", g.learning and g.learning.model)):
+            learnt = g.learning.model if g.learning is not None else None
+            for what, name in (("generated", g.generated), ("learning.model", learnt)):
                 if name is not None and name not in self.models:
-                    raise ValueError(f"grasp.{what}: expected a model of this dataset ({sorted(self.models)}), "
-                                     f"got {name!r}")
+                    raise ValueError(f"grasp.{what}: expected a model of this dataset "
+                                     f"({sorted(self.models)}), got {name!r}")
             if g.generated is not None and self.models[g.generated].generate is None:
-                raise ValueError(f"grasp.generated: expected a model with a generate section, got {g.generated!r}")
+                raise ValueError(f"grasp.generated: expected a model with a generate section, got "
+                                 f"{g.generated!r}")
             if g.learning is not None and self.models[g.learning.model].kind != "pca":
-                raise ValueError(f"grasp.learning.model: expected a pca model, got {g.learning.model!r} of kind "
+                raise ValueError(f"grasp.learning.model: expected a pca model, got {g.learning.model!r} of "
+                                 f"kind "
                                  f"{self.models[g.learning.model].kind}")
         functional = [(k, m.kind) for k, m in self.models.items() if "align" in KINDS[m.kind].needs]
         if functional and self.align is None:
@@ -354,6 +359,12 @@ class QualityConfig(_Strict):
     aligned_step: Limits = _limits(1.0, math.pi / 2)
     # a channel that never changes carries no synergy and dilutes every averaged error
     constant_channels: Limits = _limits(0.0, None)
+    # seed 002's prosthesis held 94 % of its generated grasps: past a fifth dropped the grasps are
+    # not the hand's, past half they do not grasp
+    grasp_dropped: Limits = _limits(20.0, 50.0)
+    # a finger pad deforms by about 3 mm under a light grip; 10 mm is inside the object
+    grasp_penetration_p95: Limits = _limits(3.0, 10.0)
+    grasp_learning_dropped: Limits = _limits(20.0, 50.0)
     # interpolated frames are invented data: a few % is fine, a quarter is a different recording
     filled_frames: Limits = _limits(5.0, 25.0)
     # every file not used is listed; any is worth a look

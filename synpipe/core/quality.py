@@ -101,6 +101,15 @@ CHECKS: dict[str, CheckSpec] = {s.name: s for s in (
     CheckSpec("geodesics_not_converged", "generate", "above", "% of geodesics",
               "geodesics whose fixed-point iteration did not converge (polished or replaced)",
               "geodesics not converged"),
+    CheckSpec("grasp_dropped", "grasp", "above", "% of grasps",
+              "simulated grasps whose object did not stay within 1 cm and 10° through the shake test",
+              "grasps that did not hold"),
+    CheckSpec("grasp_penetration_p95", "grasp", "above", "mm",
+              "95th percentile of the deepest hand-object interpenetration of the final grasps",
+              "interpenetration p95"),
+    CheckSpec("grasp_learning_dropped", "grasp_learning", "above", "% of objects",
+              "held-out objects whose grasp still did not hold after the PI² updates",
+              "held-out objects not held after PI²"),
     CheckSpec("dataset_dropped", "pipeline", "above", "datasets",
               "the dataset could not be processed and is missing from the report", "dropped"),
 )}
@@ -277,6 +286,24 @@ class Judge:
             n = len(geo)
             bad = n - int(s.get("geodesics_converged", 0))
             self.add(ds, model, "geodesics_not_converged", 100.0 * bad / n, f"{bad} of {n} geodesics")
+
+    def grasps(self, dataset: str, source: str, df: Any) -> None:
+        """Checks of one dataset's simulated grasps from one source (rows of ``grasp.parquet``)."""
+        model = "" if source == "recorded" else source.partition(":")[2]
+        n = len(df)
+        held = int(df.success.sum())
+        self.add(dataset, model, "grasp_dropped", 100.0 * (n - held) / max(n, 1),
+                 f"{held} of {n} {source} grasps on the {df.hand.iloc[0]} held")
+        self.add(dataset, model, "grasp_penetration_p95", float(np.percentile(df.max_penetration_mm, 95)),
+                 f"max {_fmt(float(df.max_penetration_mm.max()))} mm")
+
+    def grasp_learning(self, dataset: str, df: Any) -> None:
+        """Checks of one dataset's PI² runs (rows of ``grasp_learning.parquet``)."""
+        last = df[df["update"] == df["update"].max()]
+        n = len(last)
+        held = int(last.success.sum())
+        self.add(dataset, "", "grasp_learning_dropped", 100.0 * (n - held) / max(n, 1),
+                 f"{held} of {n} held-out object(s) held after {int(df['update'].max())} update(s)")
 
     def aligned(self, dataset: str, X: np.ndarray, ids: Sequence[str], joint_names: Sequence[str]) -> None:
         """The largest step between consecutive frames of the aligned motions ``X``, shape

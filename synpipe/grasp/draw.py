@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import os
+from typing import Any
 
 import numpy as np
 
@@ -27,7 +28,7 @@ def _camera(hand: SimHand, obj_pose: np.ndarray) -> tuple[np.ndarray, float, flo
     return obj_pose[:3, 3], 0.24, azimuth + 180.0, -elevation
 
 
-def _mujoco_image(model: object, data: object, hand: SimHand, res: GraspResult, size: tuple[int, int]
+def _mujoco_image(model: Any, data: Any, hand: SimHand, res: GraspResult, size: tuple[int, int]
                   ) -> np.ndarray:
     import mujoco
 
@@ -42,18 +43,18 @@ def _mujoco_image(model: object, data: object, hand: SimHand, res: GraspResult, 
         r.close()
 
 
-def _points(model: object, data: object, g: int, n: int = 300) -> np.ndarray:
+def _points(model: Any, data: Any, g: int, n: int = 300) -> np.ndarray:
     """Surface points of geom ``g`` in the world frame."""
     import mujoco
 
     m, d = model, data
-    t = int(m.geom_type[g])  # type: ignore[attr-defined]
-    size = np.asarray(m.geom_size[g])  # type: ignore[attr-defined]
+    t = int(m.geom_type[g])
+    size = np.asarray(m.geom_size[g])
     rng = np.random.default_rng(g)
     if t == mujoco.mjtGeom.mjGEOM_MESH:
-        mid = int(m.geom_dataid[g])  # type: ignore[attr-defined]
-        a, k = int(m.mesh_vertadr[mid]), int(m.mesh_vertnum[mid])  # type: ignore[attr-defined]
-        local = np.asarray(m.mesh_vert[a:a + k])  # type: ignore[attr-defined]
+        mid = int(m.geom_dataid[g])
+        a, k = int(m.mesh_vertadr[mid]), int(m.mesh_vertnum[mid])
+        local = np.asarray(m.mesh_vert[a:a + k])
         local = local[rng.choice(len(local), size=min(n, len(local)), replace=False)]
     else:
         u = rng.normal(size=(n, 3))
@@ -68,11 +69,11 @@ def _points(model: object, data: object, g: int, n: int = 300) -> np.ndarray:
             local = np.column_stack([size[0] * np.cos(ang), size[0] * np.sin(ang), z])
         else:
             return np.zeros((0, 3))
-    R = np.asarray(d.geom_xmat[g]).reshape(3, 3)  # type: ignore[attr-defined]
-    return local @ R.T + np.asarray(d.geom_xpos[g])  # type: ignore[attr-defined]
+    R = np.asarray(d.geom_xmat[g]).reshape(3, 3)
+    return local @ R.T + np.asarray(d.geom_xpos[g])
 
 
-def _matplotlib_image(model: object, data: object, info: dict[str, object], hand: SimHand,
+def _matplotlib_image(model: Any, data: Any, info: dict[str, Any], hand: SimHand,
                       res: GraspResult, size: tuple[int, int]) -> np.ndarray:
     import matplotlib
 
@@ -83,8 +84,8 @@ def _matplotlib_image(model: object, data: object, info: dict[str, object], hand
     c = res.object_pose[:3, 3]
     fig = plt.figure(figsize=(size[0] / 100, size[1] / 100), dpi=100)
     ax = fig.add_subplot(projection="3d")
-    og = int(info["object_geom"])  # type: ignore[call-overload]
-    for g in range(int(model.ngeom)):  # type: ignore[attr-defined]
+    og = int(info["object_geom"])
+    for g in range(int(model.ngeom)):
         p = (_points(model, data, g) - c) @ R  # in the palm frame, centred on the object
         if len(p):
             ax.scatter(p[:, 0], p[:, 1], p[:, 2], s=1.5, c="#d98c33" if g == og else "#6b7b8c",
@@ -97,18 +98,18 @@ def _matplotlib_image(model: object, data: object, info: dict[str, object], hand
     ax.view_init(elev=-35, azim=-60)
     fig.tight_layout(pad=0)
     fig.canvas.draw()
-    img = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+    img = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()  # type: ignore[attr-defined]
     plt.close(fig)
     return img
 
 
-def grasp_picture(hand: SimHand, obj: GraspObject, res: GraspResult, params: SimParams = SimParams(),
+def grasp_picture(hand: SimHand, obj: GraspObject, res: GraspResult, params: SimParams | None = None,
                   size: tuple[int, int] = (320, 240)) -> tuple[np.ndarray, str]:
     """The final grasp of ``res`` as an RGB image (height, width, 3), and ``"mujoco"`` or
     ``"matplotlib"`` (how it was drawn)."""
     import mujoco
 
-    model, info = _compiled(hand, obj, params)
+    model, info = _compiled(hand, obj, params or SimParams())
     data = mujoco.MjData(model)
     data.qpos[:] = res.qpos
     mujoco.mj_forward(model, data)

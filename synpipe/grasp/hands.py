@@ -46,6 +46,7 @@ import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -128,7 +129,7 @@ class SimHand:
 
 # ------------------------------------------------------------------------------ human hand
 
-def _fmt(v: Sequence[float]) -> str:
+def _fmt(v: Sequence[float] | np.ndarray) -> str:
     return " ".join(f"{float(a):.12g}" for a in v)
 
 
@@ -144,8 +145,8 @@ def _range(lo: float, hi: float) -> str:
     return _fmt([min(lo, hi), max(lo, hi)])
 
 
-def _segment(name: str, pos: Sequence[float], joint: str, axis: Sequence[float], rng: tuple[float, float],
-             length: float, radius: float, inner: str, *, quat: Sequence[float] | None = None,
+def _segment(name: str, pos: Sequence[float] | np.ndarray, joint: str, axis: Sequence[float],
+             rng: tuple[float, float], length: float, radius: float, inner: str, *, quat: Sequence[float] | None = None,
              extra_joints: str = "") -> str:
     q = f' quat="{_fmt(quat)}"' if quat is not None else ""
     return (f'<body name="{name}" pos="{_fmt(pos)}"{q}>{extra_joints}'
@@ -169,7 +170,7 @@ def human_hand(hand_length_m: float = HAND_LENGTH_M) -> SimHand:
     k = hand_length_m / HAND_LENGTH_M
     seg = {f: tuple(k * v for v in FINGER_SEGMENTS_M[f]) for f in FINGERS}
     rad = {f: tuple(k * v for v in HUMAN_RADII_M[f]) for f in FINGERS}
-    y_axis, z_axis = (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)
+    y_axis = (0.0, 1.0, 0.0)
     joints: list[tuple[str, dict[str, float]]] = []  # MuJoCo joint -> {sensor: factor}
 
     def finger(f: str, glove: str, base: np.ndarray, spread: dict[str, float]) -> str:
@@ -222,7 +223,8 @@ def human_hand(hand_length_m: float = HAND_LENGTH_M) -> SimHand:
     half = [(x1 - x0) / 2, (y1 - y0) / 2, k * _PALM_HALF_THICKNESS_M]
     palm = (f'<geom name="palm" type="box" pos="{_fmt([(x0 + x1) / 2, (y0 + y1) / 2, 0])}" '
             f'size="{_fmt(half)}" mass="0.4"/>')
-    xml = (f'<mujoco model="human_hand"><compiler angle="radian"/><worldbody><body name="palm" pos="0 0 0">{palm}'
+    xml = ('<mujoco model="human_hand"><compiler angle="radian"/><worldbody>'
+           f'<body name="palm" pos="0 0 0">{palm}'
            f'{"".join(bodies)}{thumb}</body></worldbody></mujoco>')
     actuated = tuple(j for j, _ in joints)
     A = np.zeros((len(actuated), len(CYBERGLOVE_SENSORS)))
@@ -237,6 +239,16 @@ def human_hand(hand_length_m: float = HAND_LENGTH_M) -> SimHand:
                    ctrl_from_columns=A, ctrl_offset=np.zeros(len(actuated)), fingers=fingers,
                    tips={f: f"{f}_tip" for f in FINGERS}, palm=palm_frame,
                    source="synpipe.core.hand_model (Buchholz et al. 1992) with Greiner (1991) radii")
+
+
+def compile_spec(spec: Any) -> Any:
+    """``spec.compile()`` without MuJoCo's notes on mesh texture coordinates (collision meshes have
+    none to use; the Shadow's OBJ files carry broken ones)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="obj_decoder", category=UserWarning)
+        return spec.compile()
 
 
 def _body_names(xml: str) -> list[str]:
@@ -268,7 +280,7 @@ def urdf_sim_hand(path: Path | str, *, name: str, palm_link: str | None = None,
     model = read_urdf(path, root_link=palm_link, tips=dict(tips) if tips else None, name=name)
     xml = _urdf_with_compiler(path)
     spec = mujoco.MjSpec.from_string(xml)
-    m = spec.compile()
+    m = compile_spec(spec)
     mimics = {e.name1 for e in spec.equalities}
     hinges = [m.joint(i).name for i in range(m.njnt) if m.jnt_type[i] == mujoco.mjtJoint.mjJNT_HINGE]
     actuated = tuple(j for j in hinges if j not in mimics)
@@ -304,7 +316,7 @@ def urdf_sim_hand(path: Path | str, *, name: str, palm_link: str | None = None,
                    source=str(path), assumptions=target.assumptions)
 
 
-def _finger_bodies(m: object, tip_body: Mapping[str, str]) -> dict[str, tuple[str, ...]]:
+def _finger_bodies(m: Any, tip_body: Mapping[str, str]) -> dict[str, tuple[str, ...]]:
     """Per finger, the bodies whose subtree holds that finger's tip body and no other tip."""
     import mujoco
 

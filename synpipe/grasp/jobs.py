@@ -78,16 +78,17 @@ def hand_trajectory(hand: SimHand, joint_names: Sequence[str], values: np.ndarra
 
 
 def _size(rec: Recording) -> float | None:
-    v = rec.meta.get("object_size_m")
+    v: Any = rec.meta.get("object_size_m")
     try:
-        f = float(v)  # type: ignore[arg-type]
+        f = float(v)
     except (TypeError, ValueError):
         return None
     return f if np.isfinite(f) and f > 0 else None
 
 
-def grasp_jobs(recorded: Sequence[Recording], generated: Sequence[Recording], catalogue: Mapping[str, GraspObject],
-               *, model: str | None, classes: Mapping[str, str] | None = None,
+def grasp_jobs(recorded: Sequence[Recording], generated: Sequence[Recording],
+               catalogue: Mapping[str, GraspObject], *, model: str | None,
+               classes: Mapping[str, str] | None = None,
                source_of_recorded: str = "recorded") -> list[GraspJob]:
     """The grasps to execute: every recording on its own object, every generated motion on the object
     its grasp type was recorded on most often (scaled to the motion's ``object_size_m`` where it
@@ -108,8 +109,9 @@ def grasp_jobs(recorded: Sequence[Recording], generated: Sequence[Recording], ca
             raise StageError(f"{where}: expected a grasp type (task) in the recording's metadata, got none")
         grasp_class(str(gtype), classes)
         if obj is None or str(obj) not in catalogue:
-            raise StageError(f"{where}: expected an object of the catalogue ({', '.join(sorted(catalogue))}), got "
-                             f"{obj!r}: add it with its shape, dimensions, mass_kg and friction")
+            raise StageError(f"{where}: expected an object of the catalogue "
+                             f"({', '.join(sorted(catalogue))}), "
+                             f"got {obj!r}: add it with its shape, dimensions, mass_kg and friction")
         by_type.setdefault(str(gtype), Counter())[str(obj)] += 1
         s = _size(r)
         if s is not None:
@@ -139,8 +141,9 @@ def _generated_job(g: Recording, where: str, model: str, catalogue: Mapping[str,
     elif str(gtype) in by_type:
         obj_name = sorted(by_type[str(gtype)].items(), key=lambda kv: (-kv[1], kv[0]))[0][0]
     else:
-        raise StageError(f"{where}: expected an object of the catalogue ({', '.join(sorted(catalogue))}) in the "
-                         f"motion's metadata or a recording of grasp type {gtype!r}, got object {named!r}")
+        raise StageError(f"{where}: expected an object of the catalogue ({', '.join(sorted(catalogue))}) "
+                         f"in the motion's metadata or a recording of grasp type {gtype!r}, got object "
+                         f"{named!r}")
     scale = g.meta.get("object_scale")
     if scale is None:
         s, ref = _size(g), size_of.get(obj_name)
@@ -149,8 +152,9 @@ def _generated_job(g: Recording, where: str, model: str, catalogue: Mapping[str,
     if not (np.isfinite(scale) and scale > 0):
         raise StageError(f"{where}: expected a positive object_scale, got {scale!r}")
     obj = catalogue[obj_name] if scale == 1.0 else catalogue[obj_name].scaled(scale)
-    return GraspJob(recording=g.id, source=f"generated:{model}", model=model, grasp_type=str(gtype), object=obj,
-                    object_scale=scale, joint_names=g.joint_names, values=g.values, time=g.time, where=where)
+    return GraspJob(recording=g.id, source=f"generated:{model}", model=model, grasp_type=str(gtype),
+                    object=obj, object_scale=scale, joint_names=g.joint_names, values=g.values, time=g.time,
+                    where=where)
 
 
 def run_grasp_job(job: GraspJob, *, hand: HandSpec, params: SimParams,

@@ -44,7 +44,8 @@ SHAPES = ("cylinder", "sphere", "box", "disc")
 def object_features(obj: GraspObject, grasp_type: str, types: Sequence[str]) -> np.ndarray:
     """The network's input for one object and grasp type (module docstring)."""
     if grasp_type not in types:
-        raise StageError(f"grasp type {grasp_type!r}: expected one the network was trained on ({list(types)})")
+        raise StageError(f"grasp type {grasp_type!r}: expected one the network was trained on "
+                         f"({list(types)})")
     shape = np.array([obj.shape == s for s in SHAPES], dtype=np.float64)
     ext = np.sort(2 * obj.half_extents)[::-1] * 10.0
     gt = np.array([grasp_type == t for t in types], dtype=np.float64)

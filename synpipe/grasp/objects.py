@@ -74,7 +74,8 @@ class GraspObject(BaseModel):
         missing = [k for k in need if getattr(self, k) is None]
         if missing:
             raise ValueError(f"a {self.shape} needs {list(need)}, got no {missing}")
-        extra = [k for k in ("radius_m", "height_m", "size_m") if k not in need and getattr(self, k) is not None]
+        extra = [k for k in ("radius_m", "height_m", "size_m")
+                 if k not in need and getattr(self, k) is not None]
         if extra:
             raise ValueError(f"a {self.shape} takes {list(need)}, got also {extra}")
         return self

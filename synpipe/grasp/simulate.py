@@ -33,17 +33,21 @@ import functools
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from synpipe.errors import StageError
-from synpipe.grasp.hands import SimHand
+from synpipe.grasp.hands import SimHand, compile_spec
 from synpipe.grasp.objects import GRASP_CLASSES, PRECISION_FINGERS, GraspObject
 from synpipe.grasp.quality import DEFAULT_CONE_EDGES, epsilon_quality
 
 __all__ = ["GraspResult", "SimParams", "execute_grasp", "grasp_class", "place_object"]
 
 _G = 9.81
+#: contacts within this distance count (a finger resting on the surface with no penetration is
+#: touching it); they push only once they penetrate (MuJoCo's margin and gap, equal)
+TOUCH_M = 5e-4
 
 
 
@@ -113,7 +117,7 @@ def grasp_class(grasp_type: str, overrides: Mapping[str, str] | None = None) -> 
 # ------------------------------------------------------------------------------ the model
 
 @functools.lru_cache(maxsize=16)
-def _compiled(hand: SimHand, obj: GraspObject, params: SimParams) -> tuple[object, dict[str, object]]:
+def _compiled(hand: SimHand, obj: GraspObject, params: SimParams) -> tuple[Any, dict[str, Any]]:
     import mujoco
 
     spec = (mujoco.MjSpec.from_string(hand.xml))
@@ -144,7 +148,7 @@ def _compiled(hand: SimHand, obj: GraspObject, params: SimParams) -> tuple[objec
     }[obj.shape]
     body.add_geom(name="object", type=geom_type, size=size, mass=obj.mass_kg, contype=0, conaffinity=1,
                   condim=3, friction=[obj.friction, 0.005, 0.0001], rgba=[0.85, 0.55, 0.2, 1],
-                  solref=[params.contact_timeconst, 1.0])
+                  solref=[params.contact_timeconst, 1.0], margin=TOUCH_M, gap=TOUCH_M)
     for jname in hand.actuated:
         j = spec.joint(jname)
         a = spec.add_actuator(name=jname, target=jname, trntype=mujoco.mjtTrn.mjTRN_JOINT)
@@ -154,11 +158,11 @@ def _compiled(hand: SimHand, obj: GraspObject, params: SimParams) -> tuple[objec
         if j.range[0] < j.range[1]:
             a.ctrlrange = list(j.range)
             a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-    model = spec.compile()
+    model = compile_spec(spec)
     body_of = {model.body(i).name: i for i in range(model.nbody)}
     finger_geoms = {f: np.flatnonzero(np.isin(model.geom_bodyid, [body_of[b] for b in bodies]))
                     for f, bodies in hand.fingers.items()}
-    info: dict[str, object] = {
+    info: dict[str, Any] = {
         "object_geom": model.geom("object").id, "object_body": model.body("object").id,
         "object_qpos": int(model.jnt_qposadr[model.joint("object").id]),
         "object_dof": int(model.jnt_dofadr[model.joint("object").id]),
@@ -183,8 +187,8 @@ def _compiled(hand: SimHand, obj: GraspObject, params: SimParams) -> tuple[objec
     return model, info
 
 
-def _subtree(model: object, root: int) -> list[int]:
-    parent = np.asarray(model.body_parentid)  # type: ignore[attr-defined]
+def _subtree(model: Any, root: int) -> list[int]:
+    parent = np.asarray(model.body_parentid)
     out = [root]
     for b in range(root + 1, len(parent)):  # bodies are numbered depth first
         if parent[b] in out:
@@ -192,12 +196,10 @@ def _subtree(model: object, root: int) -> list[int]:
     return out
 
 
-def _set_posture(model: object, data: object, info: Mapping[str, object], ctrl: np.ndarray) -> None:
-    d: object = data
-    act_qpos = np.asarray(info["act_qpos"])
-    d.qpos[act_qpos] = ctrl  # type: ignore[attr-defined]
-    for a1, a2, poly in info["eq"]:  # type: ignore[attr-defined]
-        d.qpos[a1] = poly[0] + poly[1] * d.qpos[a2]  # type: ignore[attr-defined]
+def _set_posture(model: Any, data: Any, info: Mapping[str, Any], ctrl: np.ndarray) -> None:
+    data.qpos[np.asarray(info["act_qpos"])] = ctrl
+    for a1, a2, poly in info["eq"]:  # the mimic joints where their equality puts them
+        data.qpos[a1] = poly[0] + poly[1] * data.qpos[a2]
 
 
 def _pose(pos: np.ndarray, R: np.ndarray) -> np.ndarray:
@@ -224,28 +226,28 @@ def _orthonormal(axis: np.ndarray, hint: np.ndarray) -> np.ndarray:
     return np.column_stack([x, np.cross(z, x), z])
 
 
-def _put(model: object, data: object, info: Mapping[str, object], T: np.ndarray) -> None:
+def _put(model: Any, data: Any, info: Mapping[str, Any], T: np.ndarray) -> None:
     import mujoco
 
-    a = int(info["object_qpos"])  # type: ignore[call-overload]
-    data.qpos[a:a + 3] = T[:3, 3]  # type: ignore[attr-defined]
-    data.qpos[a + 3:a + 7] = _quat_from_matrix(T[:3, :3])  # type: ignore[attr-defined]
+    a = int(info["object_qpos"])
+    data.qpos[a:a + 3] = T[:3, 3]
+    data.qpos[a + 3:a + 7] = _quat_from_matrix(T[:3, :3])
     mujoco.mj_forward(model, data)
 
 
-def _tip(model: object, data: object, body: str) -> np.ndarray:
-    return np.asarray(data.xpos[model.body(body).id]).copy()  # type: ignore[attr-defined]
+def _tip(model: Any, data: Any, body: str) -> np.ndarray:
+    return np.asarray(data.xpos[model.body(body).id]).copy()
 
 
-def _min_distance(model: object, data: object, info: Mapping[str, object], geoms: np.ndarray) -> float:
+def _min_distance(model: Any, data: Any, info: Mapping[str, Any], geoms: np.ndarray) -> float:
     import mujoco
 
-    g = int(info["object_geom"])  # type: ignore[call-overload]
+    g = int(info["object_geom"])
     return min((mujoco.mj_geomDistance(model, data, int(h), g, 0.5, None) for h in geoms), default=np.inf)
 
 
-def place_object(hand: SimHand, obj: GraspObject, gclass: str, grasp_type: str, *, model: object,
-                 data: object, info: Mapping[str, object], open_ctrl: np.ndarray, final_ctrl: np.ndarray,
+def place_object(hand: SimHand, obj: GraspObject, gclass: str, grasp_type: str, *, model: Any,
+                 data: Any, info: Mapping[str, Any], open_ctrl: np.ndarray, final_ctrl: np.ndarray,
                  closing_sign: np.ndarray, params: SimParams) -> tuple[np.ndarray, np.ndarray]:
     """Where the object is held (4x4, the simulation's frame) and the hand's starting posture.
 
@@ -267,8 +269,8 @@ def place_object(hand: SimHand, obj: GraspObject, gclass: str, grasp_type: str, 
     P = hand.palm
     R, o = P[:3, :3], P[:3, 3]
     x, y, z = R[:, 0], R[:, 1], R[:, 2]
-    finger_geoms: Mapping[str, np.ndarray] = info["finger_geoms"]  # type: ignore[assignment]
-    act_of: Mapping[str, np.ndarray] = info["finger_actuators"]  # type: ignore[assignment]
+    finger_geoms: Mapping[str, np.ndarray] = info["finger_geoms"]
+    act_of: Mapping[str, np.ndarray] = info["finger_actuators"]
     hand_geoms = np.asarray(info["hand_geoms"])
     lo, hi = np.asarray(info["ctrl_lo"]), np.asarray(info["ctrl_hi"])
     start = open_ctrl.copy()
@@ -321,7 +323,8 @@ def place_object(hand: SimHand, obj: GraspObject, gclass: str, grasp_type: str, 
     for f, geoms in finger_geoms.items():
         if len(geoms) and _min_distance(model, data, info, geoms) < 0:
             idx = act_of[f]
-            opened = np.where(closing_sign[idx] > 0, lo[idx], np.where(closing_sign[idx] < 0, hi[idx], start[idx]))
+            opened = np.where(closing_sign[idx] > 0, lo[idx],
+                              np.where(closing_sign[idx] < 0, hi[idx], start[idx]))
             start[idx] = np.where(np.isfinite(opened), opened, start[idx])
     _set_posture(model, data, info, start)
     for _ in range(60):  # back away where the opened hand still overlaps
@@ -335,14 +338,14 @@ def place_object(hand: SimHand, obj: GraspObject, gclass: str, grasp_type: str, 
 
 # --------------------------------------------------------------------------- the grasp
 
-def _contacts(model: object, data: object, info: Mapping[str, object]
+def _contacts(model: Any, data: Any, info: Mapping[str, Any]
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Hand-object contacts: points, inward normals, friction, depth (m, > 0 inside), hand geom."""
-    g = int(info["object_geom"])  # type: ignore[call-overload]
-    n = int(data.ncon)  # type: ignore[attr-defined]
+    g = int(info["object_geom"])
+    n = int(data.ncon)
     if n == 0:
         return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros(0, dtype=int)
-    c = data.contact  # type: ignore[attr-defined]
+    c = data.contact
     geom = np.asarray(c.geom).reshape(n, 2)
     keep = (geom == g).any(axis=1)
     first = geom[keep, 0] == g
@@ -401,15 +404,15 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
 
     # 1. place and hold the object
     span = ctrl[-1] - ctrl[0]
-    act_of: Mapping[str, np.ndarray] = info["finger_actuators"]  # type: ignore[assignment]
+    act_of: Mapping[str, np.ndarray] = info["finger_actuators"]
     in_finger = np.zeros(len(hand.actuated), dtype=bool)
     for idx in act_of.values():
         in_finger[idx] = True
     sign = np.where(np.abs(span) >= params.min_closing_rad, np.sign(span), 0.0) * in_finger
     held, start = place_object(hand, obj, gclass, grasp_type, model=model, data=data, info=info,
                                open_ctrl=ctrl[0], final_ctrl=ctrl[-1], closing_sign=sign, params=params)
-    a = int(info["object_qpos"])  # type: ignore[call-overload]
-    dof = int(info["object_dof"])  # type: ignore[call-overload]
+    a = int(info["object_qpos"])
+    dof = int(info["object_dof"])
     held_qpos = np.r_[held[:3, 3], _quat_from_matrix(held[:3, :3])]
     mujoco.mj_resetData(model, data)
     _set_posture(model, data, info, start)
@@ -433,7 +436,7 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
     k90 = int(np.argmax(progress >= params.closing_fraction)) if np.any(progress >= params.closing_fraction) \
         else len(ctrl) - 1
     tick = max(1, int(round(0.01 / params.timestep)))
-    moved_geoms: list[np.ndarray] = info["actuator_geoms"]  # type: ignore[assignment]
+    moved_geoms: list[np.ndarray] = info["actuator_geoms"]
     act_qpos = np.asarray(info["act_qpos"])
     stopped = np.zeros(len(hand.actuated), dtype=bool)
     target = start.copy()
@@ -470,11 +473,11 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
 
     # 4. the final grasp
     pts, nrm, mu, depth, geoms = _contacts(model, data, info)
-    com = np.asarray(data.xipos[int(info["object_body"])]).copy()  # type: ignore[call-overload]
+    com = np.asarray(data.xipos[int(info["object_body"])]).copy()
     eps = epsilon_quality(pts, nrm, mu, center=com, length=obj.characteristic_length,
                           n_edges=params.cone_edges) if len(pts) else 0.0
     pen_mm = float(max(depth.max(), 0.0) * 1000) if len(depth) else 0.0
-    finger_geoms: Mapping[str, np.ndarray] = info["finger_geoms"]  # type: ignore[assignment]
+    finger_geoms: Mapping[str, np.ndarray] = info["finger_geoms"]
     touching = tuple(f for f in hand.fingers if np.isin(geoms, finger_geoms[f]).any())
     qpos_final = data.qpos.copy()
 

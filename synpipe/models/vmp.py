@@ -163,8 +163,8 @@ def _typical_object(info: Mapping[str, Any]) -> tuple[str | None, float | None]:
     for o in objs:
         counts[o] = counts.get(o, 0) + 1
     best = sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))[0][0]
-    sizes = [s for o, s in zip(info["demonstration_objects"], info["demonstration_object_size_m"], strict=True)
-             if o == best and s is not None]
+    sizes = [s for o, s in zip(info["demonstration_objects"], info["demonstration_object_size_m"],
+                               strict=True) if o == best and s is not None]
     return best, (float(sizes[0]) if sizes else None)
 
 
@@ -573,7 +573,8 @@ def generate(ctx: StageContext, z: Any, recs: list[Recording], gc: dict[str, Any
             q0, q1 = space.decode(s0)[0], space.decode(s1)[0]
             for kind, q_mid in (("thumb_first", np.where(thumb, q1, q0)),
                                 ("fingers_first", np.where(thumb, q0, q1))):
-                emit(f"{gtype}_{kind}", gtype, f"vmp_{kind}", via=[(THUMB_FIRST_AT, space.project(q_mid))], meta=on,
+                emit(f"{gtype}_{kind}", gtype, f"vmp_{kind}", meta=on,
+                     via=[(THUMB_FIRST_AT, space.project(q_mid))],
                      label=f"{kind.replace('_', ' ')} (via at {THUMB_FIRST_AT:.0%})" if kind == "thumb_first"
                      else None)
         else:

@@ -13,8 +13,9 @@ from synpipe.report.figures import save_figure, subplots, wrap
 
 #: seed 002, IV-B: ε over all generated grasps on the simulated human hand, and over power grasps
 SEED002_EPSILON = {"all": 0.13, "power": 0.18}
-GRASP_COLUMNS = ["dataset", "model", "source", "recording", "grasp_type", "grasp_class", "object", "object_scale",
-                 "hand", "epsilon", "success", "n_contacts", "max_penetration_mm", "moved_mm", "turned_deg",
+GRASP_COLUMNS = ["dataset", "model", "source", "recording", "grasp_type", "grasp_class", "object",
+                 "object_scale", "hand", "epsilon", "success", "n_contacts", "max_penetration_mm", "moved_mm",
+                 "turned_deg",
                  "touching", "verdict", "seconds", "step_seconds"]
 LEARNING_COLUMNS = ["dataset", "hand", "object", "grasp_type", "update", "cost", "epsilon", "success",
                     "sample_success_rate", "theta", "theta_error"]
@@ -59,7 +60,8 @@ def epsilon_figure(grasps: pd.DataFrame, dataset: str, path: Path, colors: Seque
     width = 0.8 / max(len(sources), 1)
     for k, src in enumerate(sources):
         s = g[g.source == src]
-        means = [float(s[s.grasp_type == t].epsilon.mean()) if (s.grasp_type == t).any() else np.nan for t in types]
+        means = [float(s[s.grasp_type == t].epsilon.mean()) if (s.grasp_type == t).any() else np.nan
+                 for t in types]
         x = np.arange(len(types)) + (k - (len(sources) - 1) / 2) * width
         ax.bar(x, means, width=width * 0.9, color=colors[k % len(colors)], alpha=0.8,
                label=f"{src} ({100 * s.success.mean():.0f} % held)")
@@ -74,8 +76,8 @@ def epsilon_figure(grasps: pd.DataFrame, dataset: str, path: Path, colors: Seque
     hand = ", ".join(sorted(g.hand.unique()))
     cap = (f"{dataset}: ε of the final grasps per grasp type on the simulated {hand} hand (bars: mean, dots: "
            f"each grasp), by source, with the share of grasps that held the shake test; seed 002's "
-           f"ε = {SEED002_EPSILON['all']} over all its generated grasps (dashed) and {SEED002_EPSILON['power']} "
-           f"over power grasps (dotted), on the MMM human hand in Simox")
+           f"ε = {SEED002_EPSILON['all']} over all its generated grasps (dashed) and "
+           f"{SEED002_EPSILON['power']} over power grasps (dotted), on the MMM human hand in Simox")
     ax.set_title(wrap(cap, max(5.0, 1.2 * len(types) + 2), 8), fontsize=8)
     save_figure(fig, path, dpi)
     return cap
@@ -89,7 +91,8 @@ def learning_figure(learning: pd.DataFrame, dataset: str, path: Path, colors: Se
     for k, ((obj, gtype), s) in enumerate(sorted(g.groupby(["object", "grasp_type"]))):
         s = s.sort_values("update")
         c = colors[k % len(colors)]
-        a1.plot(s["update"], s.epsilon, "-o", color=c, ms=3, lw=1.2, label=f"{obj} ({gtype.replace('_', ' ')})")
+        a1.plot(s["update"], s.epsilon, "-o", color=c, ms=3, lw=1.2,
+                label=f"{obj} ({gtype.replace('_', ' ')})")
         held = s[s.success]
         a1.scatter(held["update"], held.epsilon, s=40, facecolors="none", edgecolors=c)
         a2.plot(s["update"][1:], 100 * s.sample_success_rate[1:], "-o", color=c, ms=3, lw=1.2)

@@ -15,7 +15,8 @@ def assess(thresholds: Mapping[str, Mapping[str, float | None]], *, metrics: pd.
            retarget: Sequence[Mapping[str, Any]], derive: Sequence[Mapping[str, Any]],
            quarantine: Mapping[str, Sequence[Mapping[str, Any]]], generated: Sequence[Mapping[str, Any]],
            aligned: Sequence[tuple[str, Mapping[str, Any]]], dropped: Sequence[Mapping[str, str]],
-           excluded: Mapping[str, Mapping[str, str]]) -> pd.DataFrame:
+           excluded: Mapping[str, Mapping[str, str]], grasps: pd.DataFrame | None = None,
+           learning: pd.DataFrame | None = None) -> pd.DataFrame:
     """Every check of one pipeline run, one row each (:data:`QUALITY_COLUMNS`).
 
     ``quarantine`` and ``excluded`` are by dataset (its quarantine list; the recordings the split
@@ -35,6 +36,12 @@ def assess(thresholds: Mapping[str, Mapping[str, float | None]], *, metrics: pd.
         j.model_metrics(str(ds), str(model), df)
     for s in sorted(generated, key=lambda s: (s["dataset"], s["model"])):
         j.generated(s)
+    if grasps is not None and len(grasps):
+        for (ds, src), df in grasps.groupby(["dataset", "source"], sort=True):
+            j.grasps(str(ds), str(src), df)
+    if learning is not None and len(learning):
+        for ds, df in learning.groupby("dataset", sort=True):
+            j.grasp_learning(str(ds), df)
     for ds, ex in sorted(excluded.items()):
         for rid, why in sorted(ex.items()):
             j.note(ds, "", "recordings_quarantined", 0, Status.OK, f"{rid}: {why}")

@@ -84,7 +84,8 @@ def run(ctx: StageContext) -> None:
     summary: dict[str, Any] = {"dataset": ds, "hand": spec.name, "hand_source": build_hand(spec).source,
                                "assumptions": list(build_hand(spec).assumptions),
                                "params": {k: gc[k] for k in SIM_KEYS}, "n_grasps": len(table),
-                               "n_failed": len(failures), "failed": [f"{f.item}: {f.message}" for f in failures],
+                               "n_failed": len(failures),
+                               "failed": [f"{f.item}: {f.message}" for f in failures],
                                "by_source": {}, "pictures": pictures}
     for src, g in table.groupby("source"):
         summary["by_source"][str(src)] = {

@@ -65,11 +65,12 @@ def _learn_one(task: _Task, *, pca: PosturalSynergies, lo: np.ndarray, hi: np.nd
         return r.epsilon, r.success
 
     first, steps = pi2(task.theta0, execute, sigma0=sigma0, samples=int(lc["samples"]),
-                       updates=int(lc["updates"]), decay=float(lc["decay"]), sensitivity=float(lc["sensitivity"]),
-                       seed=int(lc["seed"]))
+                       updates=int(lc["updates"]), decay=float(lc["decay"]),
+                       sensitivity=float(lc["sensitivity"]), seed=int(lc["seed"]))
     rows = [{"object": task.object.name, "grasp_type": task.grasp_type, "update": 0, "cost": first[0],
              "epsilon": first[1], "success": first[2], "sample_success_rate": np.nan,
-             "theta": task.theta0.tolist(), "theta_error": float(np.linalg.norm(task.theta0 - task.recorded_theta))}]
+             "theta": task.theta0.tolist(),
+             "theta_error": float(np.linalg.norm(task.theta0 - task.recorded_theta))}]
     for st in steps:
         rows.append({"object": task.object.name, "grasp_type": task.grasp_type, "update": st.update,
                      "cost": st.cost, "epsilon": st.epsilon, "success": st.success,
@@ -96,8 +97,8 @@ def run(ctx: StageContext) -> None:
     recs = read_recordings(ctx.inputs["recordings"])
     with load_model(ctx.inputs["model"]) as z:
         if z.kind != "pca" or z["features"] != "posture":
-            raise StageError(f"{ds}: grasp.learning.model: expected a pca model of postures, got kind {z.kind} "
-                             f"on {z['features']}")
+            raise StageError(f"{ds}: grasp.learning.model: expected a pca model of postures, got kind "
+                             f"{z.kind} on {z['features']}")
         k = int(z["n_synergies"])
         pca = PosturalSynergies.from_arrays(
             mean=np.asarray(z["mean"]), scale=np.asarray(z["scale"]), components=np.asarray(z["components"]),
@@ -120,7 +121,8 @@ def run(ctx: StageContext) -> None:
     if len(train) < 2 or not test:
         raise StageError(f"{ds}: grasp.learning: expected training recordings and held-out objects, got "
                          f"{len(train)} training and {len(test)} held-out recordings")
-    X = np.stack([object_features(catalogue[str(r.meta["object"])], str(r.meta["task"]), types) for r in train])
+    X = np.stack([object_features(catalogue[str(r.meta["object"])], str(r.meta["task"]), types)
+                  for r in train])
     Y = np.stack([alpha[r.id] for r in train])
     net = SynergyNet(hidden=int(lc["hidden"]), epochs=int(lc["epochs"]), seed=int(lc["seed"])).fit(X, Y)
     sigma0 = float(lc["sigma_init"]) * Y.std(axis=0)
@@ -161,5 +163,6 @@ def run(ctx: StageContext) -> None:
         "network_success_rate": float(first.success.mean()), "network_epsilon": float(first.epsilon.mean()),
         "pi2_success_rate": float(last.success.mean()), "pi2_epsilon": float(last.epsilon.mean()),
         "n_failed": len(failures), "failed": [f"{f.item}: {f.message}" for f in failures]})
-    ctx.note(f"{len(tasks)} held-out object/type pair(s) on {spec.name}: success {100 * first.success.mean():.0f} % "
-             f"(network) -> {100 * last.success.mean():.0f} % after {int(lc['updates'])} PI² updates")
+    ctx.note(f"{len(tasks)} held-out object/type pair(s) on {spec.name}: success "
+             f"{100 * first.success.mean():.0f} % (network) -> {100 * last.success.mean():.0f} % after "
+             f"{int(lc['updates'])} PI² updates")

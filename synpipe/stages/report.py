@@ -217,7 +217,7 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
                                   labels=common.get("labels", ("demonstration", "generated")),
                                   xlabel=common.get("xlabel", "time (s)"))
         rc.add(cap + shown_note(shown, [str(n) for n in ex["joint_names"]]), rel)
-    _grasp_section(ctx, figures, prim_tables, colors, dpi)
+    grasps, learning = _grasp_section(ctx, figures, prim_tables, colors, dpi)
     # every quarantine row with the dataset it belongs to (derive:<dataset>)
     rows = [{**q, "dataset": inst.partition(":")[2]}
             for inst, p in ctx.inputs["quarantine"] for q in read_json(p)]
@@ -231,7 +231,7 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
         generated=gen_summaries,
         aligned=[(s["dataset"], read_aligned(p)) for (_, p), s in zip(ctx.inputs["aligned"], align_summaries,
                                                                       strict=True)],
-        dropped=ctx.inputs.get("dropped", []), excluded=excluded)
+        dropped=ctx.inputs.get("dropped", []), excluded=excluded, grasps=grasps, learning=learning)
     quality.to_parquet(ctx.out / "quality.parquet", index=False)
     head = headline_table(metrics)
     head.insert(2, "status", status_by_model(quality, list(zip(head.dataset, head.model, strict=True))))
@@ -268,9 +268,10 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
 
 
 def _grasp_section(ctx: StageContext, figures: dict[str, list[tuple[str, str]]],
-                   tables: list[tuple[str, str, pd.DataFrame, str]], colors: list[str], dpi: int) -> None:
+                   tables: list[tuple[str, str, pd.DataFrame, str]], colors: list[str], dpi: int
+                   ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """grasp.parquet and grasp_learning.parquet (every dataset's rows), the ε and learning figures,
-    the example pictures and the two summary tables (issue 16)."""
+    the example pictures and the two summary tables (issue 16); returns the two tables."""
     grasps = pd.concat([pd.read_parquet(p) for _, p in ctx.inputs.get("grasps", [])] or
                        [pd.DataFrame(columns=GRASP_COLUMNS)], ignore_index=True)
     grasps.to_parquet(ctx.out / "grasp.parquet", index=False)
@@ -291,7 +292,7 @@ def _grasp_section(ctx: StageContext, figures: dict[str, list[tuple[str, str]]],
             f = f"figures/{ds}_grasp_epsilon.png"
             cap = epsilon_figure(grasps, ds, ctx.out / f, colors, dpi)
             figures.setdefault(ds, []).append((cap, f))
-    for inst, p in ctx.inputs.get("grasp_summaries", []):
+    for _, p in ctx.inputs.get("grasp_summaries", []):
         summary = read_json(p)
         ds = summary["dataset"]
         folder = Path(p).parent / "pictures"
@@ -300,8 +301,9 @@ def _grasp_section(ctx: StageContext, figures: dict[str, list[tuple[str, str]]],
             shutil.copyfile(folder / pic["file"], ctx.out / rel)
             held = "held" if pic["success"] else "did not hold"
             figures.setdefault(ds, []).append((
-                f"{ds}: {pic['source']} {pic['grasp_type'].replace('_', ' ')} grasp {pic['recording']} on the "
-                f"{pic['object']}, simulated on the {summary['hand']} hand: ε = {pic['epsilon']:.3f}, {held} "
+                f"{ds}: {pic['source']} {pic['grasp_type'].replace('_', ' ')} grasp {pic['recording']} on "
+                f"the {pic['object']}, simulated on the {summary['hand']} hand: ε = {pic['epsilon']:.3f}, "
+                f"{held} "
                 f"({pic['verdict']}; drawn with {pic['drawn_with']}; the best of its type and source)", rel))
     if len(learning):
         tables.append((
@@ -314,6 +316,7 @@ def _grasp_section(ctx: StageContext, figures: dict[str, list[tuple[str, str]]],
             f = f"figures/{ds}_grasp_learning.png"
             cap = learning_figure(learning, ds, ctx.out / f, colors, dpi)
             figures.setdefault(ds, []).append((cap, f))
+    return grasps, learning
 
 
 def _latent_figures(ctx: StageContext, dataset: str, models: dict[str, Any], arrays: dict[str, Path],

@@ -1,0 +1,114 @@
+"""The Ferrari-Canny ε: hand-derived cases, the two formulations against each other, invariances."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from synpipe.grasp.quality import contact_wrenches, epsilon_from_wrenches, epsilon_lp, epsilon_quality
+
+
+def _equator(n: int, radius: float = 1.0, phase: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    th = phase + 2 * np.pi * np.arange(n) / n
+    p = radius * np.column_stack([np.cos(th), np.sin(th), np.zeros(n)])
+    return p, -p / radius  # inward normals
+
+
+def test_cross_polytope_ball_is_one_over_sqrt6() -> None:
+    # the hull of ±e_k in 6-D: every facet x·(±1, ..., ±1)/√6 = 1/√6
+    w = np.vstack([np.eye(6), -np.eye(6)])
+    assert epsilon_from_wrenches(w) == pytest.approx(1 / np.sqrt(6), abs=1e-12)
+    assert epsilon_lp(w) == pytest.approx(1 / np.sqrt(6), abs=1e-9)
+
+
+def test_two_antipodal_contacts_resist_no_torque_about_their_axis() -> None:
+    # point contacts on one line: no force can twist the object about that line, ε = 0
+    p, n = _equator(2)
+    for mu in (0.3, 1.0, 2.0):
+        w = contact_wrenches(p, n, mu, center=[0, 0, 0], length=1.0)
+        assert epsilon_from_wrenches(w) == 0.0
+        assert epsilon_lp(w) == 0.0
+
+
+def test_frictionless_contacts_on_a_sphere_resist_no_torque() -> None:
+    rng = np.random.default_rng(0)
+    u = rng.normal(size=(12, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    assert epsilon_quality(0.05 * u, -u, 0.0, center=[0, 0, 0], length=0.05) == 0.0
+
+
+def test_contacts_all_on_one_side_score_zero() -> None:
+    rng = np.random.default_rng(1)
+    u = rng.normal(size=(10, 3))
+    u[:, 2] = np.abs(u[:, 2]) + 2.0  # a cap around the pole only: no cone edge pushes the object up
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    assert epsilon_quality(u, -u, 0.8, center=[0, 0, 0], length=1.0) == 0.0
+
+
+@pytest.mark.parametrize("n", [3, 4, 6])
+@pytest.mark.parametrize("mu", [0.3, 0.5, 1.0])
+def test_equator_contacts_below_the_hand_derived_support_bounds(n: int, mu: float) -> None:
+    # ε = min over unit wrench directions u of max_j w_j·u, so each direction bounds it from above.
+    # Contacts on the equator of a unit sphere (L = 1), 8-edge cones, an edge along the pole: a pure
+    # force along z is resisted at most by the edge along z, |f_z| = μ/√(1+μ²); a pure torque about z
+    # the same (the tangential edge, lever 1).  Four contacts: a torque about the horizontal axis
+    # between two contacts is met at most μ/√2/√(1+μ²) (the z-edges, lever cos 45°).
+    p, nrm = _equator(n)
+    e = epsilon_quality(p, nrm, mu, center=[0, 0, 0], length=1.0)
+    s = np.sqrt(1 + mu * mu)
+    assert 0 < e <= mu / s + 1e-12
+    if n == 4:
+        assert e <= mu / np.sqrt(2) / s + 1e-12
+
+
+def test_formulations_agree_on_random_grasps() -> None:
+    rng = np.random.default_rng(2)
+    seen = 0
+    for _ in range(8):
+        k = int(rng.integers(3, 5))
+        u = rng.normal(size=(k, 3))
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        mu = rng.uniform(0.2, 1.2, k)
+        w = contact_wrenches(0.03 * u, -u, mu, center=[0, 0, 0], length=0.03)
+        a, b = epsilon_from_wrenches(w), epsilon_lp(w)
+        assert a == pytest.approx(b, abs=1e-9)
+        seen += a > 0
+    assert seen >= 3  # the comparison covered grasps with a ball, not only zeros
+
+
+def test_epsilon_is_invariant_to_rotation_and_to_the_objects_scale() -> None:
+    p, nrm = _equator(5)
+    p = p + [0, 0, 0.2]  # off the equator: a less symmetric set
+    nrm = -p / np.linalg.norm(p, axis=1, keepdims=True)
+    base = epsilon_quality(p, nrm, 0.6, center=[0, 0, 0], length=1.0)
+    R = Rotation.from_euler("xyz", [0.3, -0.7, 1.1]).as_matrix()
+    # the cones' edges turn with their normals only up to the choice of tangent: compare with many edges
+    e_rot = epsilon_quality(p @ R.T, nrm @ R.T, 0.6, center=[0, 0, 0], length=1.0, n_edges=24)
+    e_ref = epsilon_quality(p, nrm, 0.6, center=[0, 0, 0], length=1.0, n_edges=24)
+    assert e_rot == pytest.approx(e_ref, rel=2e-2)
+    small = epsilon_quality(0.04 * p, nrm, 0.6, center=[0, 0, 0], length=0.04)
+    assert small == pytest.approx(base, abs=1e-12)
+
+
+def test_more_friction_and_more_contacts_never_lower_epsilon() -> None:
+    p, nrm = _equator(4)
+    es = [epsilon_quality(p, nrm, mu, center=[0, 0, 0], length=1.0) for mu in (0.2, 0.4, 0.8)]
+    assert es[0] < es[1] < es[2]
+    p6, n6 = _equator(6)
+    p3, n3 = _equator(3)
+    assert epsilon_quality(p6, n6, 0.5, center=[0, 0, 0], length=1.0) > \
+        epsilon_quality(p3, n3, 0.5, center=[0, 0, 0], length=1.0)
+
+
+def test_bad_contacts_are_refused() -> None:
+    p, n = _equator(3)
+    with pytest.raises(ValueError, match="friction"):
+        contact_wrenches(p, n, -0.1, center=[0, 0, 0], length=1.0)
+    with pytest.raises(ValueError, match="length"):
+        contact_wrenches(p, n, 0.5, center=[0, 0, 0], length=0.0)
+    with pytest.raises(ValueError, match="shape"):
+        contact_wrenches(p[:, :2], n, 0.5, center=[0, 0, 0], length=1.0)
+    with pytest.raises(ValueError, match="3 friction-cone edges"):
+        contact_wrenches(p, n, 0.5, center=[0, 0, 0], length=1.0, n_edges=2)
+    assert epsilon_quality(np.zeros((0, 3)), np.zeros((0, 3)), 0.5, center=[0, 0, 0], length=1.0) == 0.0

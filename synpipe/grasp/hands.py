@@ -146,8 +146,8 @@ def _range(lo: float, hi: float) -> str:
 
 
 def _segment(name: str, pos: Sequence[float] | np.ndarray, joint: str, axis: Sequence[float],
-             rng: tuple[float, float], length: float, radius: float, inner: str, *, quat: Sequence[float] | None = None,
-             extra_joints: str = "") -> str:
+             rng: tuple[float, float], length: float, radius: float, inner: str, *,
+             quat: Sequence[float] | None = None, extra_joints: str = "") -> str:
     q = f' quat="{_fmt(quat)}"' if quat is not None else ""
     return (f'<body name="{name}" pos="{_fmt(pos)}"{q}>{extra_joints}'
             f'<joint name="{joint}" axis="{_fmt(axis)}" range="{_range(*rng)}"/>'

@@ -88,7 +88,7 @@ datasets:
       pca_pos:    {kind: pca, features: posture, n_synergies: 1}
   grasps_svh:                     # ... and on the 9 SVH motors, one glove sensor per joint
     retarget: {source: grasps, target: schunk_svh}
-    grasp: {objects: data/raw/demo/objects.yaml, learning: {model: pca_pos}}   # SVH from its URDF
+    grasp: {objects: data/raw/demo/objects.yaml}   # the SVH from its URDF, collision meshes and all
     models:
       pca_pos:    {kind: pca, features: posture, n_synergies: 3}
   vmp_prosthesis:                 # the grasps the synergy primitives generate, on the prosthesis

@@ -277,6 +277,32 @@ def test_out_of_core_pca_equals_in_memory_pca_on_every_demo_dataset(demo_ws: Pat
     assert len(checked) >= 8, checked  # every dataset's pca_pos / pca_posvel
 
 
+def test_demo_grasps_in_simulation(demo_ws: Path) -> None:
+    """Issue 16: the recorded and the synergy primitives' grasps executed in MuJoCo on the human
+    hand (and the SVH where its URDF is there), ε per grasp type, the PI² learning curve, pictures."""
+    rep = demo_ws / "reports" / "demo"
+    grasps = pd.read_parquet(rep / "grasp.parquet")
+    assert {"dataset", "model", "source", "recording", "grasp_type", "object", "hand", "epsilon", "success",
+            "n_contacts", "max_penetration_mm", "seconds", "verdict"} <= set(grasps.columns)
+    human = grasps[grasps.hand == "human"]
+    assert {"recorded", "generated:vmp"} == set(human.source)
+    assert len(human[human.source == "recorded"]) == 32  # every demo grasp
+    assert ((grasps.epsilon >= 0) & np.isfinite(grasps.epsilon)).all()
+    assert (grasps.success <= (grasps.n_contacts > 0)).all()  # nothing holds without a contact
+    assert (grasps.verdict == "ok").sum() <= grasps.success.sum()
+    if "grasps_svh" not in left_out():
+        svh = grasps[grasps.hand == "schunk_svh"]
+        assert {"recorded", "generated:vmp"} == set(svh.source)
+    learning = pd.read_parquet(rep / "grasp_learning.parquet")
+    assert set(learning.dataset) == {"grasps"}
+    assert learning["update"].max() == 5 and (learning["update"] == 0).sum() == len(learning.object.unique())
+    html = (rep / "index.html").read_text()
+    assert "Grasps in simulation" in html and "Learning in synergy space" in html
+    figures = {p.name for p in (rep / "figures").glob("*.png")}
+    assert {"grasps_grasp_epsilon.png", "grasps_grasp_learning.png"} <= figures
+    assert sum(1 for f in figures if f.startswith("grasps_grasp_recorded__")) == len(human.grasp_type.unique())
+
+
 def test_latent_spaces_report_table2_sweep_and_smoothness(demo_ws: Path) -> None:
     import numpy as np
 
@@ -326,7 +352,17 @@ def test_demo_report_flags_what_does_not_hold(demo_ws: Path) -> None:
         assert "retarget_converged" in set(fails[fails.dataset == "kinect_svh"].check)
     assert "variance_gap" not in set(fails[(fails.dataset == "mvnx_kuka") & (fails.model == "mfpca")].check)
     assert rt.loc["mvnx_kuka", "step_flagged_frames"] > 0  # every step over 0.2 rad says why
-    # the demo's own recordings (glove, MMM) hold: no failed check on them
-    assert not len(fails[fails.dataset.isin(["grasps", "bimanual"]) & (fails.check != "variance_gap")])
+    # the demo's own recordings (glove, MMM) hold: no failed check on them (but the simulated grasps')
+    own = fails[fails.dataset.isin(["grasps", "bimanual"]) & (fails.check != "variance_gap")]
+    assert not len(own[~own.stage.isin(["grasp", "grasp_learning"])])
+    # issue 16: every grasp check follows the grasp table's numbers
+    grasps = pd.read_parquet(rep / "grasp.parquet")
+    limit = load_config(Path(CONFIG)).quality.grasp_dropped.fail
+    for (ds, src), g in grasps.groupby(["dataset", "source"]):
+        model = "" if src == "recorded" else src.partition(":")[2]
+        row = q[(q.dataset == ds) & (q.model == model) & (q.check == "grasp_dropped")]
+        assert len(row) == 1, (ds, src)
+        assert row.value.iloc[0] == pytest.approx(100 * (1 - g.success.mean()))
+        assert (row.status.iloc[0] == "fail") == (row.value.iloc[0] > limit)
     html = (rep / "index.html").read_text()
     assert "mvnx_kuka" in html.split("Headline numbers")[0]  # listed before the headline table

@@ -169,5 +169,5 @@ def run_grasp_job(job: GraspJob, *, hand: HandSpec, params: SimParams,
            "object_scale": job.object_scale, "hand": h.name, "epsilon": res.epsilon, "success": res.success,
            "n_contacts": res.n_contacts, "max_penetration_mm": res.max_penetration_mm,
            "moved_mm": res.moved_mm, "turned_deg": res.turned_deg, "touching": ",".join(res.touching),
-           "verdict": res.verdict, "seconds": res.seconds, "step_seconds": res.step_seconds}
+           "verdict": res.verdict, "seconds": res.seconds, "step_share": res.step_share}
     return row, res

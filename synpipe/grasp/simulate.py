@@ -45,6 +45,7 @@ from synpipe.grasp.quality import DEFAULT_CONE_EDGES, epsilon_quality
 __all__ = ["GraspResult", "SimParams", "execute_grasp", "grasp_class", "place_object"]
 
 _G = 9.81
+_HOLD_DAMPING = 1e4  # N s/m and N m s/rad on the held object's free joint
 #: contacts within this distance count (a finger resting on the surface with no penetration is
 #: touching it); they push only once they penetrate (MuJoCo's margin and gap, equal)
 TOUCH_M = 5e-4
@@ -98,7 +99,7 @@ class GraspResult:
     touching: tuple[str, ...]
     verdict: str
     seconds: float                 # CPU seconds of the whole grasp
-    step_seconds: float            # of which inside mj_step
+    step_share: float              # the share of its (single-threaded, wall-clock) time inside mj_step
     closing_frame: int
     qpos: np.ndarray = field(repr=False)          # the final grasp, for pictures
     object_pose: np.ndarray = field(repr=False)   # 4x4, where it was held
@@ -169,8 +170,9 @@ def _compiled(hand: SimHand, obj: GraspObject, params: SimParams) -> tuple[Any, 
         "act_qpos": np.array([model.jnt_qposadr[model.joint(j).id] for j in hand.actuated]),
         "finger_geoms": finger_geoms,
         # per actuator, the geoms its joint moves (its body's subtree)
-        "actuator_geoms": [np.flatnonzero(np.isin(model.geom_bodyid, _subtree(model, int(
-            model.jnt_bodyid[model.joint(j).id])))) for j in hand.actuated],
+        "actuator_moves": np.array([np.isin(model.geom_bodyid, _subtree(model, int(
+            model.jnt_bodyid[model.joint(j).id]))) for j in hand.actuated], dtype=bool).reshape(
+                len(hand.actuated), model.ngeom),
         # per finger, the actuators of the joints on its bodies
         "finger_actuators": {f: np.flatnonzero([int(model.jnt_bodyid[model.joint(j).id]) in
                                                 {body_of[b] for b in bodies} for j in hand.actuated])
@@ -380,7 +382,7 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
     """
     import mujoco
 
-    t_start = time.process_time()
+    t_start, w_start = time.process_time(), time.perf_counter()
     x = np.asarray(values, dtype=np.float64)
     t = np.asarray(time_s, dtype=np.float64)
     if x.ndim != 2 or x.shape[1] != len(hand.columns) or x.shape[0] < 2 or t.shape != (x.shape[0],):
@@ -398,9 +400,9 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
 
     def run(n: int) -> None:
         nonlocal step_s
-        t0 = time.process_time()
+        t0 = time.perf_counter()  # the CPU clock is a system call: too slow to read every tick
         mujoco.mj_step(model, data, nstep=max(int(n), 1))
-        step_s += time.process_time() - t0
+        step_s += time.perf_counter() - t0
 
     # 1. place and hold the object
     span = ctrl[-1] - ctrl[0]
@@ -419,14 +421,23 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
     data.qpos[a:a + 7] = held_qpos
     mujoco.mj_forward(model, data)
 
+    tick = max(1, int(round(0.01 / params.timestep)))  # control and contact checks every 10 ms
+
     def hold() -> None:
         data.qpos[a:a + 7] = held_qpos
         data.qvel[dof:dof + 6] = 0.0
 
-    def run_held(n: int) -> None:  # step n steps with the object put back after each
-        for _ in range(n):
-            run(1)
+    # held: the object's six degrees of freedom are damped so hard (implicitly, by the integrator)
+    # that the fingers' pushes move it by microns a tick, as in a vise; it is put back every tick
+    model.dof_damping[dof:dof + 6] = _HOLD_DAMPING
+
+    def run_held(n: int) -> None:  # n steps, in ticks, the object put back after each tick
+        left = n
+        while left > 0:
+            k = min(tick, left)
+            run(k)
             hold()
+            left -= k
 
     # 2. play until 90 % of the final closing, 3. then every joint closes on until a link it moves
     # touches (GraspIt's auto-grasp rule); a joint whose links touch earlier, in the recorded
@@ -435,8 +446,7 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
     progress = ((ctrl - ctrl[0]) @ span) / denom if denom > 1e-12 else np.ones(len(ctrl))
     k90 = int(np.argmax(progress >= params.closing_fraction)) if np.any(progress >= params.closing_fraction) \
         else len(ctrl) - 1
-    tick = max(1, int(round(0.01 / params.timestep)))
-    moved_geoms: list[np.ndarray] = info["actuator_geoms"]
+    moves: np.ndarray = info["actuator_moves"]  # (actuator, geom): the joint moves that geom
     act_qpos = np.asarray(info["act_qpos"])
     stopped = np.zeros(len(hand.actuated), dtype=bool)
     target = start.copy()
@@ -450,10 +460,10 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
         _, _, _, _, geoms = _contacts(model, data, info)
         if not len(geoms):
             return
-        for j in np.flatnonzero(~stopped & (sign != 0)):
-            if np.isin(geoms, moved_geoms[j]).any():
-                stopped[j] = True
-                target[j] = np.clip(data.qpos[act_qpos[j]] + params.squeeze * sign[j], lo[j], hi[j])
+        now = moves[:, geoms].any(axis=1) & ~stopped & (sign != 0)
+        if now.any():
+            stopped[now] = True
+            target[now] = np.clip(data.qpos[act_qpos[now]] + params.squeeze * sign[now], lo[now], hi[now])
 
     for k in range(1, k90 + 1):
         n = max(int(round((t[k] - t[k - 1]) / params.timestep)), 1)
@@ -482,6 +492,7 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
     qpos_final = data.qpos.copy()
 
     # 5. let go, gravity out of the palm, shake
+    model.dof_damping[dof:dof + 6] = 0.0
     R_palm = hand.palm[:3, :3]
     g = -_G * R_palm[:, 2]
     R_held = held[:3, :3]
@@ -512,6 +523,7 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
                 break
     finally:
         model.opt.gravity[:] = 0.0
+        model.dof_damping[dof:dof + 6] = 0.0
     success = bool(moved <= params.hold_mm and turned <= params.hold_deg and len(pts) > 0)
     problems = []
     if not len(pts):
@@ -529,5 +541,6 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
     return GraspResult(epsilon=eps, success=success, n_contacts=len(pts), max_penetration_mm=pen_mm,
                        moved_mm=moved, turned_deg=turned, touching=touching,
                        verdict="ok" if not problems else "; ".join(problems),
-                       seconds=time.process_time() - t_start, step_seconds=step_s, closing_frame=k90,
+                       seconds=time.process_time() - t_start,
+                       step_share=step_s / max(time.perf_counter() - w_start, 1e-12), closing_frame=k90,
                        qpos=qpos_final, object_pose=held, contacts=np.hstack([pts, nrm]))

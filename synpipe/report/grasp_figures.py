@@ -16,7 +16,7 @@ SEED002_EPSILON = {"all": 0.13, "power": 0.18}
 GRASP_COLUMNS = ["dataset", "model", "source", "recording", "grasp_type", "grasp_class", "object",
                  "object_scale", "hand", "epsilon", "success", "n_contacts", "max_penetration_mm", "moved_mm",
                  "turned_deg",
-                 "touching", "verdict", "seconds", "step_seconds"]
+                 "touching", "verdict", "seconds", "step_share"]
 LEARNING_COLUMNS = ["dataset", "hand", "object", "grasp_type", "update", "cost", "epsilon", "success",
                     "sample_success_rate", "theta", "theta_error"]
 

@@ -91,8 +91,9 @@ def run(ctx: StageContext) -> None:
         summary["by_source"][str(src)] = {
             "n": len(g), "success_rate": float(g.success.mean()), "epsilon_mean": float(g.epsilon.mean()),
             "epsilon_by_type": {str(t): float(v) for t, v in g.groupby("grasp_type").epsilon.mean().items()}}
-    mj = float(table.step_seconds.sum()) / max(float(table.seconds.sum()), 1e-12)
-    summary["mj_step_share"] = mj
+    # time-weighted over the grasps: the share of all grasp time spent inside mj_step
+    weights = table.seconds / max(float(table.seconds.sum()), 1e-12)
+    summary["mj_step_share"] = float((table.step_share * weights).sum())
     write_json(ctx.out / "grasp.json", summary)
     ok = float(table.success.mean())
     ctx.note(f"{len(table)} grasp(s) on {spec.name}: {100 * ok:.0f} % held the shake test, "

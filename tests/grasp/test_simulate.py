@@ -53,7 +53,7 @@ def test_a_power_grasp_around_a_cylinder_holds() -> None:
     assert r.epsilon > 0
     assert set(r.touching) == set(FINGERS)
     assert r.moved_mm < 10 and r.turned_deg < 10
-    assert 0 < r.step_seconds < r.seconds
+    assert 0 < r.step_share < 1
 
 
 def test_an_open_hand_drops_the_object() -> None:

@@ -300,7 +300,8 @@ def test_demo_grasps_in_simulation(demo_ws: Path) -> None:
     assert "Grasps in simulation" in html and "Learning in synergy space" in html
     figures = {p.name for p in (rep / "figures").glob("*.png")}
     assert {"grasps_grasp_epsilon.png", "grasps_grasp_learning.png"} <= figures
-    assert sum(1 for f in figures if f.startswith("grasps_grasp_recorded__")) == len(human.grasp_type.unique())
+    pictures = [f for f in figures if f.startswith("grasps_grasp_recorded__")]
+    assert len(pictures) == len(human.grasp_type.unique())  # the best of each type
 
 
 def test_latent_spaces_report_table2_sweep_and_smoothness(demo_ws: Path) -> None:

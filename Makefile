@@ -35,9 +35,10 @@ test: $(STAMP)
 tables: $(STAMP)
 	$(BIN)/python tests/expected_tables.py --write
 
-## bench: reports/bench/{foundation,robots,whole_motions,neural,vae_widths,executor}.json: the full
-## corpus, CLIK, DTW alignment, MFPCA, VAE training / smoothness / geodesics against the peer
-## baselines, the VAE layer-width search, and the Dask executor against the serial one
+## bench: reports/bench/{foundation,robots,whole_motions,neural,vae_widths,executor,grasp}.json: the
+## full corpus, CLIK, DTW alignment, MFPCA, VAE training / smoothness / geodesics against the peer
+## baselines, the VAE layer-width search, the Dask executor against the serial one, and the grasp
+## simulation (grasps per second, the share inside mj_step, ε against a bare scipy hull)
 bench: $(STAMP)
 	$(BIN)/python -m pip install -q -e '.[dev,bench]'
 	$(BIN)/python bench/foundation.py
@@ -46,6 +47,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/neural.py
 	$(BIN)/python bench/vae_widths.py
 	$(BIN)/python bench/executor.py
+	$(BIN)/python bench/grasp.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check synpipe tests bench

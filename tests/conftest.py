@@ -38,6 +38,7 @@ def two_dataset_config(folder: Path) -> Path:
     cfg["datasets"] = {k: cfg["datasets"][k] for k in ("bimanual", "grasps")}
     for d in cfg["datasets"].values():  # PCA only: the neural models train for a minute
         d["models"] = {m: c for m, c in d["models"].items() if c.get("kind", "pca") == "pca"}
+        d.pop("grasp", None)  # the grasp simulation has its own tests (tests/grasp, test_pipeline_e2e)
     path = folder / "demo2.yaml"
     path.write_text(yaml.safe_dump(cfg, sort_keys=False))
     return path

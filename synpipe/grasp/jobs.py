@@ -16,12 +16,13 @@ from typing import Any
 import numpy as np
 
 from synpipe.errors import StageError
-from synpipe.grasp.hands import SimHand, sim_hand
+from synpipe.grasp.hands import SIM_HANDS, SimHand, sim_hand
 from synpipe.grasp.objects import GraspObject
 from synpipe.grasp.simulate import GraspResult, SimParams, execute_grasp, grasp_class
 from synpipe.recording import Recording
 
-__all__ = ["GraspJob", "HandSpec", "build_hand", "grasp_jobs", "hand_trajectory", "run_grasp_job"]
+__all__ = ["SIM_KEYS", "GraspJob", "HandSpec", "build_hand", "grasp_jobs", "hand_spec", "hand_trajectory",
+           "run_grasp_job", "sim_params"]
 
 
 @dataclass(frozen=True)
@@ -34,6 +35,26 @@ class HandSpec:
     tips: tuple[tuple[str, str], ...] | None = None
     hand_length_m: float = 0.19
     reference_dir: str | None = None
+
+
+#: grasp config keys that are simulation parameters (:class:`SimParams`)
+SIM_KEYS = ("shakes", "shake_accel", "shake_s", "closing_fraction", "kp", "max_torque", "squeeze",
+            "hand_friction", "penetration_tol_mm", "hold_mm", "hold_deg", "cone_edges")
+
+
+def hand_spec(grasp: Mapping[str, Any], retarget: Mapping[str, Any] | None, urdf: Any = None) -> HandSpec:
+    """The hand of a dataset's ``grasp`` section: ``hand``, else its retarget target where that is
+    a simulated hand, else the human hand."""
+    target = (retarget or {}).get("target")
+    name = grasp["hand"] or (target if target in SIM_HANDS and target != "urdf" else "human")
+    tips = tuple(sorted(grasp["tips"].items())) if grasp.get("tips") else None
+    return HandSpec(name=name, urdf=None if urdf is None else str(urdf), palm_link=grasp.get("palm_link"),
+                    tips=tips, hand_length_m=float(grasp["hand_length_m"]))
+
+
+def sim_params(grasp: Mapping[str, Any]) -> SimParams:
+    """The simulation parameters of a ``grasp`` section."""
+    return SimParams(**{k: grasp[k] for k in SIM_KEYS})
 
 
 @functools.lru_cache(maxsize=8)

@@ -103,7 +103,7 @@ class GraspResult:
     closing_frame: int
     qpos: np.ndarray = field(repr=False)          # the final grasp, for pictures
     object_pose: np.ndarray = field(repr=False)   # 4x4, where it was held
-    contacts: np.ndarray = field(repr=False)      # (n, 6): points and inward normals
+    contacts: np.ndarray = field(repr=False)      # (n, 7): points, inward normals, friction
 
 
 def grasp_class(grasp_type: str, overrides: Mapping[str, str] | None = None) -> str:
@@ -359,6 +359,17 @@ def _contacts(model: Any, data: Any, info: Mapping[str, Any]
             other.astype(int))
 
 
+def _touching(data: Any, g: int) -> np.ndarray:
+    """The hand geoms in contact with object geom ``g`` (the cheap part of :func:`_contacts`, read
+    every control tick)."""
+    n = int(data.ncon)
+    if n == 0:
+        return np.zeros(0, dtype=int)
+    geom = np.asarray(data.contact.geom).reshape(n, 2)
+    keep = (geom == g).any(axis=1)
+    return np.where(geom[keep, 0] == g, geom[keep, 1], geom[keep, 0])
+
+
 def _rotation_deg(R: np.ndarray) -> float:
     return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1.0, 1.0))))
 
@@ -422,6 +433,7 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
     mujoco.mj_forward(model, data)
 
     tick = max(1, int(round(0.01 / params.timestep)))  # control and contact checks every 10 ms
+    object_geom = int(info["object_geom"])
 
     def hold() -> None:
         data.qpos[a:a + 7] = held_qpos
@@ -457,7 +469,7 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
         target[~stopped] = new_target[~stopped]
         data.ctrl[:] = target
         run_held(n_steps)
-        _, _, _, _, geoms = _contacts(model, data, info)
+        geoms = _touching(data, object_geom)
         if not len(geoms):
             return
         now = moves[:, geoms].any(axis=1) & ~stopped & (sign != 0)
@@ -543,4 +555,4 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
                        verdict="ok" if not problems else "; ".join(problems),
                        seconds=time.process_time() - t_start,
                        step_share=step_s / max(time.perf_counter() - w_start, 1e-12), closing_frame=k90,
-                       qpos=qpos_final, object_pose=held, contacts=np.hstack([pts, nrm]))
+                       qpos=qpos_final, object_pose=held, contacts=np.hstack([pts, nrm, mu[:, None]]))

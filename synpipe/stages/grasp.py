@@ -21,30 +21,20 @@ import pandas as pd
 from synpipe.engine.context import StageContext, raise_or_quarantine
 from synpipe.errors import StageError
 from synpipe.grasp.draw import grasp_picture
-from synpipe.grasp.hands import SIM_HANDS
-from synpipe.grasp.jobs import GraspJob, HandSpec, build_hand, grasp_jobs, run_grasp_job
+from synpipe.grasp.jobs import (
+    SIM_KEYS,
+    GraspJob,
+    HandSpec,
+    build_hand,
+    grasp_jobs,
+    hand_spec,
+    run_grasp_job,
+    sim_params,
+)
 from synpipe.grasp.objects import load_objects
 from synpipe.grasp.simulate import GraspResult, SimParams
 from synpipe.io.store import read_recordings
 from synpipe.stages._common import read_json, section, write_json
-
-#: grasp config keys that are simulation parameters (:class:`SimParams`)
-SIM_KEYS = ("shakes", "shake_accel", "shake_s", "closing_fraction", "kp", "max_torque", "squeeze",
-            "hand_friction", "penetration_tol_mm", "hold_mm", "hold_deg", "cone_edges")
-
-
-def hand_spec(ctx: StageContext, gc: dict[str, Any], ds: str) -> HandSpec:
-    """The simulated hand of a dataset's grasp section (default: its retarget target, else human)."""
-    target = (ctx.params.get(f"datasets.{ds}.retarget") or {}).get("target")
-    name = gc["hand"] or (target if target in SIM_HANDS and target != "urdf" else "human")
-    tips = tuple(sorted(gc["tips"].items())) if gc.get("tips") else None
-    urdf = ctx.inputs.get("urdf")
-    return HandSpec(name=name, urdf=None if urdf is None else str(urdf), palm_link=gc.get("palm_link"),
-                    tips=tips, hand_length_m=float(gc["hand_length_m"]))
-
-
-def sim_params(gc: dict[str, Any]) -> SimParams:
-    return SimParams(**{k: gc[k] for k in SIM_KEYS})
 
 
 def _one(job: GraspJob, *, hand: HandSpec, params: SimParams, classes: dict[str, str]
@@ -63,7 +53,7 @@ def run(ctx: StageContext) -> None:
     gen_path = ctx.inputs.get("generated")
     generated = read_recordings(gen_path) if gen_path is not None else []
     made_by = (ctx.params.get(f"datasets.{ds}.retarget") or {}).get("generated")
-    spec = hand_spec(ctx, gc, ds)
+    spec = hand_spec(gc, ctx.params.get(f"datasets.{ds}.retarget"), ctx.inputs.get("urdf"))
     params = sim_params(gc)
     classes = dict(gc["classes"])
     if made_by:  # a retargeted dataset of generated motions: its recordings are the generated ones

@@ -23,7 +23,7 @@ import pandas as pd
 from synpipe.core.pca import PosturalSynergies
 from synpipe.engine.context import StageContext, raise_or_quarantine
 from synpipe.errors import StageError
-from synpipe.grasp.jobs import HandSpec, build_hand, hand_trajectory
+from synpipe.grasp.jobs import HandSpec, build_hand, hand_spec, hand_trajectory, sim_params
 from synpipe.grasp.learning import SynergyNet, object_features, pi2
 from synpipe.grasp.objects import GraspObject, load_objects
 from synpipe.grasp.simulate import SimParams, execute_grasp
@@ -31,7 +31,6 @@ from synpipe.io.model_store import load_model
 from synpipe.io.store import read_recordings
 from synpipe.recording import Recording
 from synpipe.stages._common import read_limits, section, write_json
-from synpipe.stages.grasp import hand_spec, sim_params
 
 
 @dataclass(frozen=True)
@@ -141,7 +140,7 @@ def run(ctx: StageContext) -> None:
                            open_posture=np.mean([r.values[0] for r in same_type], axis=0),
                            duration_s=float(np.median([r.time[-1] - r.time[0] for r in same_type])),
                            rate_hz=1.0 / rate, joint_names=joints))
-    spec = hand_spec(ctx, gc, ds)
+    spec = hand_spec(gc, ctx.params.get(f"datasets.{ds}.retarget"), ctx.inputs.get("urdf"))
     fn = functools.partial(_learn_one, pca=pca, lo=lo, hi=hi, hand=spec, params=sim_params(gc), lc=lc,
                            sigma0=sigma0, classes=dict(gc["classes"]))
     results, failures = ctx.map(fn, tasks, desc=f"PI² on {spec.name}",

@@ -23,7 +23,8 @@ datasets:
     raw: data/raw/demo/grasps
     # issue 16: the recorded grasps and the synergy primitives' on the simulated human hand (MuJoCo;
     # seed 002, IV-B), and seed 004's network + PI² on 3 synergies, for held-out objects
-    grasp: {objects: data/raw/demo/objects.yaml, generated: vmp, learning: {model: pca_pos3}}
+    grasp: {objects: data/raw/demo/objects.yaml, generated: vmp,
+            learning: {model: pca_pos3, updates: 4, samples: 6}}   # (demo-sized; default 5 x 8)
     models:
       pca_pos:    {kind: pca, features: posture, n_synergies: 6}              # seed 002
       pca_posvel: {kind: pca, features: posture_velocity, n_synergies: 12, standardize: true}

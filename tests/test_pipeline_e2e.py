@@ -77,10 +77,17 @@ def test_demo_outputs_exist_and_parse(demo_ws: Path) -> None:
     trained = [k for k, ks in kinds_of.items() if ks & {"ae", "vae", "cvae"}]
     gloves = [k for k in datasets if f"{k}_decoded_grid.png" in figures]
     assert {"grasps", "glove_bag", "glove_ros2"} <= set(gloves)  # 22 glove joints: drawn from the hand model
+    # issue 16: per grasping dataset ε per grasp type and a picture per grasp type and source;
+    # per learning dataset the PI² curve
+    grasp_table = pd.read_parquet(rep / "grasp.parquet")
+    pictures = len(grasp_table[["dataset", "source", "grasp_type"]].drop_duplicates())
+    learning = [k for k, d in datasets.items() if (d.get("grasp") or {}).get("learning")]
+    grasping = [k for k, d in datasets.items() if d.get("grasp")]
+    assert set(grasp_table.dataset) == set(grasping)
     assert len(figures) == (4 * len(datasets) + len(retargeted) + len(fingertip_hands) + len(aligned)
                             + len(special)
                             + len(generating) + len(latent_gen) + 4 * len(vmps) + len(swept)
-                            + len(trained) + len(gloves))
+                            + len(trained) + len(gloves) + len(grasping) + pictures + len(learning))
     # the page: what did not hold first, then the headline table, one section per dataset
     assert html.index('id="summary"') < html.index('id="headline"') < html.index('id="datasets"')
     for d in datasets:
@@ -295,7 +302,7 @@ def test_demo_grasps_in_simulation(demo_ws: Path) -> None:
         assert {"recorded", "generated:vmp"} == set(svh.source)
     learning = pd.read_parquet(rep / "grasp_learning.parquet")
     assert set(learning.dataset) == {"grasps"}
-    assert learning["update"].max() == 5 and (learning["update"] == 0).sum() == len(learning.object.unique())
+    assert learning["update"].max() == 4 and (learning["update"] == 0).sum() == len(learning.object.unique())
     html = (rep / "index.html").read_text()
     assert "Grasps in simulation" in html and "Learning in synergy space" in html
     figures = {p.name for p in (rep / "figures").glob("*.png")}

@@ -253,10 +253,11 @@ def place_object(hand: SimHand, obj: GraspObject, gclass: str, grasp_type: str, 
                  closing_sign: np.ndarray, params: SimParams) -> tuple[np.ndarray, np.ndarray]:
     """Where the object is held (4x4, the simulation's frame) and the hand's starting posture.
 
-    - ``power``: a cylinder's axis across the palm (its y), centred 30 % of the long fingers'
-      length proximal of their bases; a sphere or box there too; moved along the palm's palmar
-      normal towards the hand (its palm and long fingers at the trajectory's first posture) until
-      ``palm_gap_mm`` from it.
+    - ``power``: a cylinder's axis across the palm (its y), centred (along the palm's x) halfway
+      between the long fingers' bases and their tips with every closing joint at the end of its
+      range, where the fingers can wrap it; a sphere or box there too; moved along the palm's
+      palmar normal towards the hand (its palm and long fingers at the trajectory's first
+      posture) until ``palm_gap_mm`` from it.
     - ``precision``: centred between the tips of the thumb and its opposing fingers at the
       trajectory's final posture; a cylinder's axis across the pinch line, in the palm plane.
     - ``lateral``: the same centre; a disc's axis (a box's thinnest side) along the pinch line.
@@ -280,9 +281,16 @@ def place_object(hand: SimHand, obj: GraspObject, gclass: str, grasp_type: str, 
         _set_posture(model, data, info, start)
         mujoco.mj_forward(model, data)
         long = [f for f in hand.tips if f != "thumb"]
-        lengths = [np.linalg.norm(_tip(model, data, hand.tips[f]) - _tip(model, data, hand.fingers[f][0]))
-                   for f in long]
-        c = o - 0.3 * float(np.mean(lengths)) * x
+        # where the long fingers can wrap: halfway between their bases and their tips with every
+        # closing joint at the end of its range (a human fist curls back under the knuckles, the
+        # SVH's fingers, with 46° of proximal flexion, close in front of them)
+        closed = np.where(closing_sign > 0, hi, np.where(closing_sign < 0, lo, final_ctrl))
+        _set_posture(model, data, info, np.where(np.isfinite(closed), closed, final_ctrl))
+        mujoco.mj_forward(model, data)
+        tips_x = float(np.mean([(_tip(model, data, hand.tips[f]) - o) @ x for f in long]))
+        _set_posture(model, data, info, start)
+        mujoco.mj_forward(model, data)
+        c = o + 0.5 * tips_x * x
         rot = _orthonormal(y, x) if obj.shape in ("cylinder", "disc") else R
         T = _pose(c - (0.3 + float(obj.characteristic_length)) * z, rot)
         against = np.setdiff1d(hand_geoms, finger_geoms.get("thumb", np.zeros(0, dtype=int)))

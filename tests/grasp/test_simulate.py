@@ -33,8 +33,7 @@ def gripper() -> SimHand:
            '<geom type="box" size="0.06 0.05 0.01" mass="0.3"/>'
            + finger.format(n="thumb", x=-0.04, y=0, s=-1) + finger.format(n="index", x=0.04, y=0.03, s=1)
            + finger.format(n="middle", x=0.04, y=-0.03, s=1) + '</body></worldbody></mujoco>')
-    palm = np.eye(4)
-    palm[0, 3] = 0.3 * 0.051  # the object's centre ends up under x = 0 (30 % of a finger proximal of it)
+    palm = np.eye(4)  # the palm frame: x distal (thumb at -x), z dorsal
     return SimHand(name="gripper", columns=FINGERS, xml=xml, kind="mjcf", actuated=FINGERS,
                    ctrl_from_columns=np.eye(3), ctrl_offset=np.zeros(3),
                    fingers={f: (f"{f}_base", f"{f}_tip") for f in FINGERS},

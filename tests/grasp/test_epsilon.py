@@ -62,6 +62,21 @@ def test_equator_contacts_below_the_hand_derived_support_bounds(n: int, mu: floa
         assert e <= mu / np.sqrt(2) / s + 1e-12
 
 
+@pytest.mark.parametrize("mu", [0.3, 0.5, 1.0, 1.5])
+def test_six_face_contacts_on_a_cube_give_the_hand_derived_ball(mu: float) -> None:
+    # Contacts at the face centres of a cube of half-width 1 (L = 1), 4-edge cones along the cube's
+    # axes.  Face +x pushes f = (-1, ±μ, 0)/s or (-1, 0, ±μ)/s, s = √(1+μ²), with torque
+    # p × f = (0, -f_z, f_y): every wrench has one force axis at 1/s, one at μ/s, and one torque
+    # axis at μ/s.  Along a torque direction (1, 1, 1)/√3 the best wrench reaches μ/(s√3); adding
+    # any force component raises one of the two opposite faces' wrenches that reach it, and a pure
+    # force is met at 1/s > μ/(s√3) (μ < √3).  So ε = μ / (√3 √(1+μ²)).
+    p = np.vstack([np.eye(3), -np.eye(3)])
+    w = contact_wrenches(p, -p, mu, center=[0, 0, 0], length=1.0, n_edges=4)
+    expected = mu / np.sqrt(3) / np.sqrt(1 + mu * mu)
+    assert epsilon_from_wrenches(w) == pytest.approx(expected, abs=1e-12)
+    assert epsilon_lp(w) == pytest.approx(expected, abs=1e-9)
+
+
 def test_formulations_agree_on_random_grasps() -> None:
     rng = np.random.default_rng(2)
     seen = 0

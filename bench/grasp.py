@@ -79,7 +79,7 @@ def _epsilon_timing(results: list[tuple[GraspResult, Any]]) -> dict[str, Any]:
 
     def bare(w: np.ndarray) -> float:
         try:
-            return float(max(-ConvexHull(w).equations[:, -1].min(), 0.0))
+            return float(max((-ConvexHull(w).equations[:, -1]).min(), 0.0))  # the nearest facet
         except Exception:  # noqa: BLE001 - qhull refuses a flat set: no ball
             return 0.0
 

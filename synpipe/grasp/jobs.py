@@ -110,40 +110,57 @@ def _size(rec: Recording) -> float | None:
 def grasp_jobs(recorded: Sequence[Recording], generated: Sequence[Recording],
                catalogue: Mapping[str, GraspObject], *, model: str | None,
                classes: Mapping[str, str] | None = None,
-               source_of_recorded: str = "recorded") -> list[GraspJob]:
+               source_of_recorded: str = "recorded") -> tuple[list[GraspJob], list[tuple[str, str]]]:
     """The grasps to execute: every recording on its own object, every generated motion on the object
-    its grasp type was recorded on most often (scaled to the motion's ``object_size_m`` where it
-    has one, as the synergy primitives' size-adapted goals do).
+    its metadata names (the synergy primitives name their demonstrations' most frequent one), else
+    on its grasp type's most frequent recorded object (scaled to the motion's ``object_size_m`` where
+    it has one, as the primitives' size-adapted goals do).
 
-    Raises
-    ------
-    StageError
-        For a recording without a grasp type, or naming an object the catalogue lacks.
+    Returns the jobs and, for every trajectory that cannot be one (no grasp type, an object the
+    catalogue lacks, an unknown grasp type), its label and the one-line reason (the stage fails
+    on the first, or quarantines them with ``on_error: skip``).
     """
     jobs: list[GraspJob] = []
+    bad: list[tuple[str, str]] = []
     by_type: dict[str, Counter[str]] = {}
     size_of: dict[str, float] = {}
     for r in recorded:
         where = str(r.meta.get("source_file", r.id))
-        gtype, obj = r.meta.get("task"), r.meta.get("object")
-        if not gtype:
-            raise StageError(f"{where}: expected a grasp type (task) in the recording's metadata, got none")
-        grasp_class(str(gtype), classes)
-        if obj is None or str(obj) not in catalogue:
-            raise StageError(f"{where}: expected an object of the catalogue "
-                             f"({', '.join(sorted(catalogue))}), "
-                             f"got {obj!r}: add it with its shape, dimensions, mass_kg and friction")
-        by_type.setdefault(str(gtype), Counter())[str(obj)] += 1
+        try:
+            gtype, obj = _grasp_of(r, where, catalogue, classes)
+        except StageError as exc:
+            bad.append((where, str(exc)))
+            continue
+        by_type.setdefault(gtype, Counter())[obj] += 1
         s = _size(r)
         if s is not None:
-            size_of.setdefault(str(obj), s)
-        jobs.append(GraspJob(recording=r.id, source=source_of_recorded, model="", grasp_type=str(gtype),
-                             object=catalogue[str(obj)], object_scale=1.0, joint_names=r.joint_names,
+            size_of.setdefault(obj, s)
+        jobs.append(GraspJob(recording=r.id, source=source_of_recorded, model="", grasp_type=gtype,
+                             object=catalogue[obj], object_scale=1.0, joint_names=r.joint_names,
                              values=r.values, time=r.time, where=where))
     for g in generated:
         where = f"generated:{model}/{g.id}"
-        jobs.append(_generated_job(g, where, str(model), catalogue, by_type, size_of, classes))
-    return jobs
+        try:
+            jobs.append(_generated_job(g, where, str(model), catalogue, by_type, size_of, classes))
+        except StageError as exc:
+            bad.append((where, str(exc)))
+    return jobs, bad
+
+
+def _grasp_of(r: Recording, where: str, catalogue: Mapping[str, GraspObject],
+              classes: Mapping[str, str] | None) -> tuple[str, str]:
+    gtype, obj = r.meta.get("task"), r.meta.get("object")
+    if not gtype:
+        raise StageError(f"{where}: expected a grasp type (task) in the recording's metadata, got none")
+    try:
+        grasp_class(str(gtype), classes)
+    except StageError as exc:
+        raise StageError(f"{where}: {exc}") from None
+    if obj is None or str(obj) not in catalogue:
+        raise StageError(f"{where}: expected an object of the catalogue "
+                         f"({', '.join(sorted(catalogue))}), got {obj!r}: add it with its shape, "
+                         f"dimensions, mass_kg and friction")
+    return str(gtype), str(obj)
 
 
 def _generated_job(g: Recording, where: str, model: str, catalogue: Mapping[str, GraspObject],
@@ -155,7 +172,10 @@ def _generated_job(g: Recording, where: str, model: str, catalogue: Mapping[str,
     gtype = g.meta.get("task")
     if not gtype:
         raise StageError(f"{where}: expected a grasp type (task) in the motion's metadata, got none")
-    grasp_class(str(gtype), classes)
+    try:
+        grasp_class(str(gtype), classes)
+    except StageError as exc:
+        raise StageError(f"{where}: {exc}") from None
     named = g.meta.get("object")
     if named is not None and str(named) in catalogue:
         obj_name = str(named)

@@ -6,18 +6,22 @@ per grasp.
 
 The steps (seed 002, section IV-B; defaults in :class:`SimParams`)
 ------------------------------------------------------------------
-1. **Place the object** in the hand's palm frame (:func:`place_object`), held still (its pose is
-   reset every step: somebody holds it out to the hand).  The simulation's frame is the hand's:
-   the hand does not move, and what a moving hand would feel is applied as a field on the object.
+1. **Place the object** in the hand's palm frame (:func:`place_object`) and hold it still in a
+   vise (its free joint damped by ``_HOLD_DAMPING``, so that the fingers move it by microns, and
+   put back every 10 ms tick: somebody holds it out to the hand).  The simulation's frame is the
+   hand's: the hand does not move, and what a moving hand would feel is applied as a field on
+   the object.
 2. **Play the trajectory** (position targets at the recording's own rate) until the hand reaches
    ``closing_fraction`` (90 %) of its final closing: the first frame whose projection on the
    open-to-final motion, in actuator space, passes 0.9.
-3. **Close onto the surface**: from there each finger moves on along its own direction of the
-   trajectory (final minus first frame of its joints), at ``closing_speed`` rad/s, until one of its
-   links touches the object; its target is then held ``squeeze`` rad further along that
-   direction, so the servo presses (the soft-synergy rule of Bicchi et al. 2011 that seed 002
-   cites).  A finger whose joints hardly move in the trajectory (less than 0.05 rad) just ends its
-   trajectory.  After every finger touched or ``max_closing_s``, the grasp settles.
+3. **Close onto the surface**: from there every joint of a finger moves on along its direction in
+   the trajectory (the sign of final minus first frame), at ``closing_speed`` rad/s, until a link
+   it moves touches the object (GraspIt's auto-grasp rule); its target is then held ``squeeze``
+   rad further, so the servo presses (the soft-synergy closing of Bicchi et al. 2011 that seed
+   002 cites).  A joint whose links touch earlier, during the recorded motion, stops there too;
+   a joint that moves less than ``min_closing_rad`` in the trajectory just ends its trajectory.
+   After every closing joint touched or reached its limit, or ``max_closing_s``, the grasp
+   settles.  Contacts within ``TOUCH_M`` count as touching.
 4. **Score the final grasp**: the contacts between hand and object (MuJoCo's positions, normals and
    the pair's friction) give ε (:mod:`synpipe.grasp.quality`); the deepest contact is the
    interpenetration, judged against ``penetration_tol_mm``.

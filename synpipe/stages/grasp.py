@@ -18,7 +18,7 @@ from typing import Any
 
 import pandas as pd
 
-from synpipe.engine.context import StageContext, raise_or_quarantine
+from synpipe.engine.context import Failure, StageContext, raise_or_quarantine
 from synpipe.errors import StageError
 from synpipe.grasp.draw import grasp_picture
 from synpipe.grasp.jobs import (
@@ -57,14 +57,17 @@ def run(ctx: StageContext) -> None:
     params = sim_params(gc)
     classes = dict(gc["classes"])
     if made_by:  # a retargeted dataset of generated motions: its recordings are the generated ones
-        jobs = grasp_jobs([], recs, catalogue, model=str(made_by), classes=classes)
+        jobs, bad = grasp_jobs([], recs, catalogue, model=str(made_by), classes=classes)
     else:
-        jobs = grasp_jobs(recs, generated, catalogue, model=gc["generated"], classes=classes)
+        jobs, bad = grasp_jobs(recs, generated, catalogue, model=gc["generated"], classes=classes)
+    unusable = [Failure(item, msg) for item, msg in bad]
+    raise_or_quarantine(unusable, ctx.param("on_error"))
     if not jobs:
         raise StageError(f"{ds}: expected grasps to execute, got no recordings")
     fn = functools.partial(_one, hand=spec, params=params, classes=classes)
     results, failures = ctx.map(fn, jobs, desc=f"grasping on {spec.name}", labels=[j.where for j in jobs])
     raise_or_quarantine(failures, ctx.param("on_error"))
+    failures = unusable + failures
     done = [(j, r) for j, r in zip(jobs, results, strict=True) if r is not None]
     if not done:
         raise StageError(f"{ds}: every grasp failed to run")
@@ -75,7 +78,7 @@ def run(ctx: StageContext) -> None:
                                "assumptions": list(build_hand(spec).assumptions),
                                "params": {k: gc[k] for k in SIM_KEYS}, "n_grasps": len(table),
                                "n_failed": len(failures),
-                               "failed": [f"{f.item}: {f.message}" for f in failures],
+                               "failed": [{"item": f.item, "message": f.message} for f in failures],
                                "by_source": {}, "pictures": pictures}
     for src, g in table.groupby("source"):
         summary["by_source"][str(src)] = {

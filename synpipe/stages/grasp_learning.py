@@ -161,7 +161,7 @@ def run(ctx: StageContext) -> None:
         "sigma0": sigma0.tolist(),
         "network_success_rate": float(first.success.mean()), "network_epsilon": float(first.epsilon.mean()),
         "pi2_success_rate": float(last.success.mean()), "pi2_epsilon": float(last.epsilon.mean()),
-        "n_failed": len(failures), "failed": [f"{f.item}: {f.message}" for f in failures]})
+        "n_failed": len(failures), "failed": [{"item": f.item, "message": f.message} for f in failures]})
     ctx.note(f"{len(tasks)} held-out object/type pair(s) on {spec.name}: success "
              f"{100 * first.success.mean():.0f} % (network) -> {100 * last.success.mean():.0f} % after "
              f"{int(lc['updates'])} PI² updates")

@@ -292,9 +292,12 @@ def _grasp_section(ctx: StageContext, figures: dict[str, list[tuple[str, str]]],
             f = f"figures/{ds}_grasp_epsilon.png"
             cap = epsilon_figure(grasps, ds, ctx.out / f, colors, dpi)
             figures.setdefault(ds, []).append((cap, f))
+    not_run = []
     for _, p in ctx.inputs.get("grasp_summaries", []):
         summary = read_json(p)
         ds = summary["dataset"]
+        not_run += [{"dataset": ds, "grasp": f["item"], "why": f["message"]}
+                    for f in summary.get("failed", [])]
         folder = Path(p).parent / "pictures"
         for pic in summary.get("pictures", []):
             rel = f"figures/{ds}_grasp_{pic['file']}"
@@ -305,6 +308,9 @@ def _grasp_section(ctx: StageContext, figures: dict[str, list[tuple[str, str]]],
                 f"the {pic['object']}, simulated on the {summary['hand']} hand: ε = {pic['epsilon']:.3f}, "
                 f"{held} "
                 f"({pic['verdict']}; drawn with {pic['drawn_with']}; the best of its type and source)", rel))
+    if not_run:
+        tables.append(("Grasps not executed", "Trajectories the grasp stage left out under on_error: skip, "
+                       "each with its reason; also in", pd.DataFrame(not_run), "grasp.json"))
     if len(learning):
         tables.append((
             "Learning in synergy space (seed 004, section 3 and Fig. 7)",

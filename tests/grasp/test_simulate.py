@@ -121,8 +121,10 @@ def test_objects_without_dimensions_or_unknown_are_refused(tmp_path) -> None:
         load_objects(f)
     rec = Recording(id="g01_x", joint_names=("a",), time=np.arange(3.0), values=np.zeros((3, 1)),
                     meta={"task": "large_diameter", "object": "teapot", "source_file": "grasps/g01_x.csv"})
-    with pytest.raises(StageError, match="g01_x.csv: expected an object of the catalogue .*got 'teapot'"):
-        grasp_jobs([rec], [], {"rod": CYLINDER}, model=None)
+    jobs, bad = grasp_jobs([rec], [], {"rod": CYLINDER}, model=None)
+    assert jobs == [] and len(bad) == 1
+    assert bad[0][0] == "grasps/g01_x.csv"
+    assert "g01_x.csv: expected an object of the catalogue (rod), got 'teapot'" in bad[0][1]
 
 
 def test_the_simulation_is_deterministic() -> None:

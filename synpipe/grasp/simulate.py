@@ -121,7 +121,7 @@ def grasp_class(grasp_type: str, overrides: Mapping[str, str] | None = None) -> 
 
 # ------------------------------------------------------------------------------ the model
 
-@functools.lru_cache(maxsize=16)
+@functools.lru_cache(maxsize=64)  # a (hand, object) model each: the demo's 16 objects on two hands
 def _compiled(hand: SimHand, obj: GraspObject, params: SimParams) -> tuple[Any, dict[str, Any]]:
     import mujoco
 

@@ -27,9 +27,10 @@ demo: $(STAMP)
 	$(BIN)/synpipe run --config configs/demo.yaml $(DEMO_WITHOUT)
 
 ## test: the whole test suite, on two workers (a test file stays on one worker: the end-to-end
-## demo run of tests/test_pipeline_e2e.py is built once)
+## demo run of tests/test_pipeline_e2e.py is built once).  That file is named first so that it
+## starts at once, the longest job first, while the other worker takes the rest
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n 2 --dist loadfile --durations=15
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile --durations=15 tests/test_pipeline_e2e.py tests
 
 ## tables: regenerate tests/expected/ from the small demo corpus (review the diff)
 tables: $(STAMP)

@@ -71,11 +71,10 @@ def _grasps(hand: SimHand, recs: list[tuple[Recording, dict[str, Any]]], catalog
 
 
 def _epsilon_timing(results: list[tuple[GraspResult, Any]]) -> dict[str, Any]:
-    sets = [(r.contacts, o) for r, o in results if len(r.contacts)]
-    wrenches = [contact_wrenches(c[:, :3], c[:, 3:6], c[:, 6], center=r.object_pose[:3, 3],
-                                 length=o.characteristic_length) for (c, o), (r, _) in
-                zip(sets, [x for x in results if len(x[0].contacts)], strict=True)]
-    centers = [r.object_pose[:3, 3] for r, _ in results if len(r.contacts)]
+    touched = [(r, o) for r, o in results if len(r.contacts)]
+    wrenches = [contact_wrenches(r.contacts[:, :3], r.contacts[:, 3:6], r.contacts[:, 6],
+                                 center=r.object_pose[:3, 3], length=o.characteristic_length)
+                for r, o in touched]
 
     def bare(w: np.ndarray) -> float:
         try:
@@ -94,9 +93,11 @@ def _epsilon_timing(results: list[tuple[GraspResult, Any]]) -> dict[str, Any]:
     t_bare = clock(bare)
     t0 = time.process_time()
     for _ in range(REPEATS):
-        for (c, o), ctr in zip(sets, centers, strict=True):
-            epsilon_quality(c[:, :3], c[:, 3:6], c[:, 6], center=ctr, length=o.characteristic_length)
-    t_full = (time.process_time() - t0) / (REPEATS * max(len(sets), 1))
+        for r, o in touched:
+            c = r.contacts
+            epsilon_quality(c[:, :3], c[:, 3:6], c[:, 6], center=r.object_pose[:3, 3],
+                            length=o.characteristic_length)
+    t_full = (time.process_time() - t0) / (REPEATS * max(len(touched), 1))
     agree = max((abs(epsilon_from_wrenches(w) - bare(w)) for w in wrenches), default=0.0)
     return {"grasps_with_contacts": len(wrenches), "wrenches_mean": float(np.mean([len(w) for w in wrenches]))
             if wrenches else 0.0, "synpipe_hull_ms": 1e3 * t_syn, "scipy_hull_ms": 1e3 * t_bare,

@@ -149,18 +149,24 @@ def grasp_jobs(recorded: Sequence[Recording], generated: Sequence[Recording],
 
 def _grasp_of(r: Recording, where: str, catalogue: Mapping[str, GraspObject],
               classes: Mapping[str, str] | None) -> tuple[str, str]:
-    gtype, obj = r.meta.get("task"), r.meta.get("object")
-    if not gtype:
-        raise StageError(f"{where}: expected a grasp type (task) in the recording's metadata, got none")
-    try:
-        grasp_class(str(gtype), classes)
-    except StageError as exc:
-        raise StageError(f"{where}: {exc}") from None
+    gtype, obj = _checked_type(r, where, "recording", classes), r.meta.get("object")
     if obj is None or str(obj) not in catalogue:
         raise StageError(f"{where}: expected an object of the catalogue "
                          f"({', '.join(sorted(catalogue))}), got {obj!r}: add it with its shape, "
                          f"dimensions, mass_kg and friction")
-    return str(gtype), str(obj)
+    return gtype, str(obj)
+
+
+def _checked_type(r: Recording, where: str, what: str, classes: Mapping[str, str] | None) -> str:
+    """The trajectory's grasp type (``task``), one the placement knows."""
+    gtype = r.meta.get("task")
+    if not gtype:
+        raise StageError(f"{where}: expected a grasp type (task) in the {what}'s metadata, got none")
+    try:
+        grasp_class(str(gtype), classes)
+    except StageError as exc:
+        raise StageError(f"{where}: {exc}") from None
+    return str(gtype)
 
 
 def _generated_job(g: Recording, where: str, model: str, catalogue: Mapping[str, GraspObject],
@@ -169,18 +175,12 @@ def _generated_job(g: Recording, where: str, model: str, catalogue: Mapping[str,
     """A generated motion on the object its metadata names (the synergy primitives name their
     demonstrations' most frequent one), else on its grasp type's most frequent recorded object;
     scaled by ``object_scale`` (or ``object_size_m`` against that object's recorded size)."""
-    gtype = g.meta.get("task")
-    if not gtype:
-        raise StageError(f"{where}: expected a grasp type (task) in the motion's metadata, got none")
-    try:
-        grasp_class(str(gtype), classes)
-    except StageError as exc:
-        raise StageError(f"{where}: {exc}") from None
+    gtype = _checked_type(g, where, "motion", classes)
     named = g.meta.get("object")
     if named is not None and str(named) in catalogue:
         obj_name = str(named)
-    elif str(gtype) in by_type:
-        obj_name = sorted(by_type[str(gtype)].items(), key=lambda kv: (-kv[1], kv[0]))[0][0]
+    elif gtype in by_type:
+        obj_name = sorted(by_type[gtype].items(), key=lambda kv: (-kv[1], kv[0]))[0][0]
     else:
         raise StageError(f"{where}: expected an object of the catalogue ({', '.join(sorted(catalogue))}) "
                          f"in the motion's metadata or a recording of grasp type {gtype!r}, got object "
@@ -193,7 +193,7 @@ def _generated_job(g: Recording, where: str, model: str, catalogue: Mapping[str,
     if not (np.isfinite(scale) and scale > 0):
         raise StageError(f"{where}: expected a positive object_scale, got {scale!r}")
     obj = catalogue[obj_name] if scale == 1.0 else catalogue[obj_name].scaled(scale)
-    return GraspJob(recording=g.id, source=f"generated:{model}", model=model, grasp_type=str(gtype),
+    return GraspJob(recording=g.id, source=f"generated:{model}", model=model, grasp_type=gtype,
                     object=obj, object_scale=scale, joint_names=g.joint_names, values=g.values, time=g.time,
                     where=where)
 

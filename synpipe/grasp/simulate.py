@@ -182,8 +182,6 @@ def _compiled(hand: SimHand, obj: GraspObject, params: SimParams) -> tuple[Any, 
                                                 {body_of[b] for b in bodies} for j in hand.actuated])
                              for f, bodies in hand.fingers.items()},
         "hand_geoms": np.flatnonzero(model.geom_bodyid != model.body("object").id),
-        "palm_geoms": np.flatnonzero(~np.isin(model.geom_bodyid, [model.body("object").id] + [
-            body_of[b] for bodies in hand.fingers.values() for b in bodies])),
         "ctrl_lo": np.where(model.actuator_ctrllimited.astype(bool), model.actuator_ctrlrange[:, 0], -np.inf),
         "ctrl_hi": np.where(model.actuator_ctrllimited.astype(bool), model.actuator_ctrlrange[:, 1], np.inf),
         "eq": [(int(model.jnt_qposadr[model.eq_obj1id[i]]), int(model.jnt_qposadr[model.eq_obj2id[i]]),
@@ -355,31 +353,30 @@ def place_object(hand: SimHand, obj: GraspObject, gclass: str, grasp_type: str, 
 def _contacts(model: Any, data: Any, info: Mapping[str, Any]
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Hand-object contacts: points, inward normals, friction, depth (m, > 0 inside), hand geom."""
-    g = int(info["object_geom"])
     n = int(data.ncon)
-    if n == 0:
-        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros(0, dtype=int)
+    keep, first, other = _object_pairs(data, int(info["object_geom"]))
     c = data.contact
-    geom = np.asarray(c.geom).reshape(n, 2)
-    keep = (geom == g).any(axis=1)
-    first = geom[keep, 0] == g
     normal = np.asarray(c.frame).reshape(n, 9)[keep, :3].copy()  # from geom 1 to geom 2
     normal[first] *= -1.0  # inward: from the hand into the object
-    other = np.where(first, geom[keep, 1], geom[keep, 0])
     return (np.asarray(c.pos).reshape(n, 3)[keep].copy(), normal,
             np.asarray(c.friction).reshape(n, 5)[keep, 0].copy(), -np.asarray(c.dist).reshape(n)[keep],
-            other.astype(int))
+            other)
+
+
+def _object_pairs(data: Any, g: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Which contacts involve object geom ``g`` (mask over ``data.contact``), whether the object is
+    their first geom, and the hand geom of each."""
+    n = int(data.ncon)
+    geom = np.asarray(data.contact.geom).reshape(n, 2)
+    keep = (geom == g).any(axis=1)
+    first = geom[keep, 0] == g
+    return keep, first, np.where(first, geom[keep, 1], geom[keep, 0]).astype(int)
 
 
 def _touching(data: Any, g: int) -> np.ndarray:
     """The hand geoms in contact with object geom ``g`` (the cheap part of :func:`_contacts`, read
     every control tick)."""
-    n = int(data.ncon)
-    if n == 0:
-        return np.zeros(0, dtype=int)
-    geom = np.asarray(data.contact.geom).reshape(n, 2)
-    keep = (geom == g).any(axis=1)
-    return np.where(geom[keep, 0] == g, geom[keep, 1], geom[keep, 0])
+    return _object_pairs(data, g)[2]
 
 
 def _rotation_deg(R: np.ndarray) -> float:

@@ -37,11 +37,6 @@ from synpipe.io.store import read_recordings
 from synpipe.stages._common import read_json, section, write_json
 
 
-def _one(job: GraspJob, *, hand: HandSpec, params: SimParams, classes: dict[str, str]
-         ) -> tuple[dict[str, Any], GraspResult]:
-    return run_grasp_job(job, hand=hand, params=params, classes=classes)
-
-
 def run(ctx: StageContext) -> None:
     ds = ctx.vars["dataset"]
     gc = section(ctx.params, f"datasets.{ds}.grasp.")
@@ -64,7 +59,7 @@ def run(ctx: StageContext) -> None:
     raise_or_quarantine(unusable, ctx.param("on_error"))
     if not jobs:
         raise StageError(f"{ds}: expected grasps to execute, got no recordings")
-    fn = functools.partial(_one, hand=spec, params=params, classes=classes)
+    fn = functools.partial(run_grasp_job, hand=spec, params=params, classes=classes)
     results, failures = ctx.map(fn, jobs, desc=f"grasping on {spec.name}", labels=[j.where for j in jobs])
     raise_or_quarantine(failures, ctx.param("on_error"))
     failures = unusable + failures

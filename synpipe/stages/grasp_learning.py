@@ -24,7 +24,7 @@ from synpipe.core.pca import PosturalSynergies
 from synpipe.engine.context import StageContext, raise_or_quarantine
 from synpipe.errors import StageError
 from synpipe.grasp.jobs import HandSpec, build_hand, hand_spec, hand_trajectory, sim_params
-from synpipe.grasp.learning import SynergyNet, object_features, pi2
+from synpipe.grasp.learning import FAIL_COST, SynergyNet, object_features, pi2
 from synpipe.grasp.objects import GraspObject, load_objects
 from synpipe.grasp.simulate import SimParams, execute_grasp
 from synpipe.io.model_store import load_model
@@ -73,7 +73,7 @@ def _learn_one(task: _Task, *, pca: PosturalSynergies, lo: np.ndarray, hi: np.nd
     for st in steps:
         rows.append({"object": task.object.name, "grasp_type": task.grasp_type, "update": st.update,
                      "cost": st.cost, "epsilon": st.epsilon, "success": st.success,
-                     "sample_success_rate": float(np.mean(st.costs < 0.5 * 1e3)),
+                     "sample_success_rate": float(np.mean(st.costs < FAIL_COST / 2)),
                      "theta": st.new_theta.tolist(),
                      "theta_error": float(np.linalg.norm(st.new_theta - task.recorded_theta))})
     return rows

@@ -288,10 +288,7 @@ def _grasp_section(ctx: StageContext, figures: dict[str, list[tuple[str, str]]],
             "the grasp's verdict names a problem (no contact, interpenetration over the tolerance, a "
             "finger that never touched, dropped). Seed 002's ε beside ours. Rows per grasp in",
             grasp_summary_table(grasps), "grasp.parquet"))
-        for ds in sorted(grasps.dataset.unique()):
-            f = f"figures/{ds}_grasp_epsilon.png"
-            cap = epsilon_figure(grasps, ds, ctx.out / f, colors, dpi)
-            figures.setdefault(ds, []).append((cap, f))
+        _per_dataset(epsilon_figure, grasps, "grasp_epsilon", ctx.out, figures, colors, dpi)
     not_run = []
     for _, p in ctx.inputs.get("grasp_summaries", []):
         summary = read_json(p)
@@ -318,11 +315,17 @@ def _grasp_section(ctx: StageContext, figures: dict[str, list[tuple[str, str]]],
             "features (shape, extents, grasp type), executed (network), and after PI² updates (K samples, "
             "probability-weighted mean, Σ decayed by γ; cost -ε + 10³ on failure). Rows per update in",
             learning_summary_table(learning), "grasp_learning.parquet"))
-        for ds in sorted(learning.dataset.unique()):
-            f = f"figures/{ds}_grasp_learning.png"
-            cap = learning_figure(learning, ds, ctx.out / f, colors, dpi)
-            figures.setdefault(ds, []).append((cap, f))
+        _per_dataset(learning_figure, learning, "grasp_learning", ctx.out, figures, colors, dpi)
     return grasps, learning
+
+
+def _per_dataset(draw: Any, table: pd.DataFrame, name: str, out: Path,
+                 figures: dict[str, list[tuple[str, str]]], colors: list[str], dpi: int) -> None:
+    """``draw(table, dataset, path, colors, dpi) -> caption`` for every dataset of ``table``, as
+    ``figures/<dataset>_<name>.png``."""
+    for ds in sorted(table.dataset.unique()):
+        f = f"figures/{ds}_{name}.png"
+        figures.setdefault(ds, []).append((draw(table, ds, out / f, colors, dpi), f))
 
 
 def _latent_figures(ctx: StageContext, dataset: str, models: dict[str, Any], arrays: dict[str, Path],

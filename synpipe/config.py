@@ -511,9 +511,9 @@ class PipelineConfig(_Strict):
         return self.model_copy(update={"datasets": ds, "execution": ex})
 
 
-def _model_error(err: Any) -> tuple[list[Any], str | None]:
-    """The location of an error inside a model section without the union's kind tag, and, for
-    a key the kind does not have or a kind nobody registered, the message (with a "did you mean")."""
+def _model_error(err: Any) -> tuple[list[Any], str | None, str | None]:
+    """The location of an error inside a model section without the union's kind tag, for a key the
+    kind does not have or a kind nobody registered the message (with a "did you mean"), and the kind."""
     import difflib
 
     loc = list(err["loc"])
@@ -527,10 +527,10 @@ def _model_error(err: Any) -> tuple[list[Any], str | None]:
         from synpipe.models import BROKEN
 
         if tag in BROKEN:
-            return loc + ["kind"], f"kind {tag!r}: its plugin did not load ({BROKEN[tag]})"
+            return loc + ["kind"], f"kind {tag!r}: its plugin did not load ({BROKEN[tag]})", None
         close = difflib.get_close_matches(tag, list(KINDS), n=1)
         return loc + ["kind"], (f"expected one of {', '.join(KINDS)}, got {tag!r}"
-                                + (f" (did you mean {close[0]!r}?)" if close else ""))
+                                + (f" (did you mean {close[0]!r}?)" if close else "")), None
     if err["type"] == "extra_forbidden" and kind is not None and len(loc) >= 3 and loc[-3] == "models":
         key = str(loc[-1])  # a key right under the model (one in its generate / sweep is pydantic's)
         fields = list(KINDS[kind].config.model_fields)
@@ -538,23 +538,165 @@ def _model_error(err: Any) -> tuple[list[Any], str | None]:
         others = [k for k, spec in KINDS.items() if key in spec.config.model_fields]
         hint = (f" (a setting of kind {', '.join(others)})" if others else
                 f" (did you mean {close[0]!r}?)" if close else "")
-        return loc, f"expected a setting of a {kind} model ({', '.join(fields)}), got {key!r}{hint}"
-    return loc, None
+        return loc, f"expected a setting of a {kind} model ({', '.join(fields)}), got {key!r}{hint}", kind
+    return loc, None, kind
 
 
-def _format_errors(source: str, exc: ValidationError) -> str:
+def _unwrap(tp: Any) -> Any:
+    """``X`` of ``X | None`` and of ``Annotated[X, ...]`` (the one config section a field holds)."""
+    from typing import Annotated, get_args, get_origin
+
+    from pydantic import BaseModel
+
+    while True:
+        origin = get_origin(tp)
+        if origin is Annotated:
+            tp = get_args(tp)[0]
+            continue
+        if origin is not None and type(None) in get_args(tp):
+            args = [a for a in get_args(tp) if a is not type(None)]
+            models = [a for a in args if isinstance(a, type) and issubclass(a, BaseModel)]
+            tp = models[0] if len(models) == 1 else args[0] if len(args) == 1 else tp
+            if tp in args:
+                continue
+        return tp
+
+
+def _annotation_at(loc: list[Any], kind: str | None = None) -> Any:
+    """The type the config declares at key path ``loc``, a model section's by its ``kind`` (None
+    where the path leaves the declared sections: an unknown key, a model of no known kind)."""
+    from typing import get_args, get_origin
+
+    from pydantic import BaseModel
+
+    tp: Any = PipelineConfig
+    for i, part in enumerate(loc):
+        tp = _unwrap(tp)
+        if i >= 2 and loc[i - 2] == "models" and kind in KINDS:  # the union of kinds: this one's
+            tp = KINDS[str(kind)].config
+        if isinstance(tp, type) and issubclass(tp, BaseModel):
+            field = tp.model_fields.get(str(part))
+            if field is None:
+                return None
+            tp = field.annotation
+        elif get_origin(tp) is dict:
+            tp = get_args(tp)[1]
+        elif get_origin(tp) in (list, tuple) and get_args(tp):
+            tp = get_args(tp)[0]
+        else:
+            return None
+    return _unwrap(tp)
+
+
+#: pydantic's error types in plain words (the rest: its message with "Input should be" as "expected")
+_PLAIN = {
+    "int_parsing": "expected a whole number", "int_type": "expected a whole number",
+    "int_from_float": "expected a whole number", "float_parsing": "expected a number",
+    "float_type": "expected a number", "finite_number": "expected a finite number",
+    "bool_parsing": "expected true or false", "bool_type": "expected true or false",
+    "string_type": "expected text", "list_type": "expected a list", "tuple_type": "expected a list",
+    "dict_type": "expected a mapping of settings", "model_type": "expected a mapping of settings",
+    "model_attributes_type": "expected a mapping of settings",
+    "greater_than": "expected a number greater than {gt}",
+    "greater_than_equal": "expected a number of at least {ge}",
+    "less_than": "expected a number less than {lt}", "less_than_equal": "expected a number of at most {le}",
+    "too_short": "expected at least {min_length} item(s)",
+    "too_long": "expected at most {max_length} item(s)",
+    "literal_error": "expected {expected}", "enum": "expected {expected}",
+    "path_type": "expected a path", "none_required": "expected nothing (null)",
+}
+
+
+def _plain_error(err: Any, loc: list[Any], kind: str | None) -> tuple[list[Any], str]:
+    """One pydantic error in the config's own words: (key path, ``expected ..., got ...``)."""
+    import difflib
+    from typing import get_args, get_origin
+
+    from pydantic import BaseModel
+
+    etype, got = err["type"], err.get("input")
+    if etype == "extra_forbidden":
+        section = _annotation_at(loc[:-1], kind)
+        key = str(loc[-1])
+        if isinstance(section, type) and issubclass(section, BaseModel):
+            fields = list(section.model_fields)
+            close = difflib.get_close_matches(key, fields, n=1)
+            where = ".".join(str(p) for p in loc[:-1]) or "the top level"
+            return loc, (f"expected a setting of {where} ({', '.join(fields)}), got {key!r}"
+                         + (f" (did you mean {close[0]!r}?)" if close else ""))
+        return loc, f"expected no setting {key!r} here, got one"
+    if etype == "missing":
+        if loc and isinstance(loc[-1], int):  # a tuple one value short
+            tp = _annotation_at(loc[:-1], kind)
+            n = len(get_args(tp)) if get_origin(tp) is tuple else None
+            have = err.get("input")
+            count = f"{len(have)}: {have!r}" if isinstance(have, list | tuple) else repr(have)
+            return loc[:-1], f"expected {n if n else 'more'} values, got {count}"
+        return loc, "expected a value, got none"
+    if etype == "value_error":
+        msg = err["msg"].removeprefix("Value error, ")
+    elif etype in _PLAIN:
+        try:
+            msg = _PLAIN[etype].format(**err.get("ctx", {}))
+        except (KeyError, IndexError):
+            msg = _PLAIN[etype].split(" {")[0]
+    else:
+        msg = err["msg"].replace("Input should be", "expected").replace("Value error, ", "")
+    got_s = "" if isinstance(got, dict) or ", got " in msg else f", got {got!r}"
+    return loc, msg + got_s
+
+
+def _format_errors(source: str, exc: ValidationError, sets: dict[str, str] | None = None) -> str:
+    """One line per error; an error at a key given with ``--set KEY=VALUE`` names that option."""
     lines = []
     for err in exc.errors():
-        where, msg = _model_error(err)
+        where, msg, kind = _model_error(err)
+        if msg is None:
+            where, msg = _plain_error(err, where, kind)
         loc = ".".join(str(p) for p in where) or "(top level)"
-        if msg is not None:
-            lines.append(f"{source}: {loc}: {msg}")
-            continue
-        got = err.get("input")
-        msg = err["msg"].removeprefix("Value error, ")
-        got_s = "" if isinstance(got, dict) or ", got " in msg else f", got {got!r}"
-        lines.append(f"{source}: {loc}: {msg}{got_s}")
+        origin = next((f"--set {k}={v}" for k, v in (sets or {}).items()
+                       if loc == k or loc.startswith(k + ".")), source)
+        lines.append(f"{origin}: {loc}: {msg}")
     return "\n".join(lines)
+
+
+def apply_sets(data: dict[str, Any], sets: list[str]) -> tuple[dict[str, Any], dict[str, str]]:
+    """``data`` with each ``KEY=VALUE`` of ``sets`` applied (dotted keys into nested sections,
+    values parsed as YAML: ``11``, ``true``, ``[0.7, 0.15, 0.15]``, ``posture``); also the keys
+    and their texts, so that validation errors can name the option they came from.
+
+    Raises
+    ------
+    ConfigError
+        A ``--set`` without ``=``, with an empty key, with a value that is not YAML, or whose
+        key path runs through a setting that is not a section.
+    """
+    import copy
+
+    out = copy.deepcopy(data)
+    given: dict[str, str] = {}
+    for item in sets:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        parts = key.split(".")
+        if not sep or not key or not all(parts):
+            raise ConfigError(f"--set: expected KEY=VALUE with a dotted KEY (e.g. derive.window=11), "
+                              f"got {item!r}")
+        try:
+            value = yaml.safe_load(text) if text.strip() else ""
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"--set {item}: expected a YAML value after '=', got "
+                              f"{getattr(exc, 'problem', None) or exc}") from None
+        node = out
+        for i, part in enumerate(parts[:-1]):
+            child = node.setdefault(part, {})
+            if not isinstance(child, dict):
+                raise ConfigError(f"--set {item}: expected {'.'.join(parts[:i + 1])} to be a section of "
+                                  f"settings, got the value {child!r}")
+            node = child
+        node[parts[-1]] = value
+        given[key] = text
+    return out, given
 
 
 class DuplicateKeyError(yaml.constructor.ConstructorError):
@@ -604,7 +746,7 @@ def _utf8_text(raw: bytes, source: str) -> str:
 
 
 def load_config(path: Path | None = None, *, data: dict[str, Any] | None = None,
-                overrides: dict[str, Any] | None = None) -> PipelineConfig:
+                overrides: dict[str, Any] | None = None, sets: list[str] | None = None) -> PipelineConfig:
     """Load and validate a pipeline config.
 
     Parameters
@@ -613,6 +755,8 @@ def load_config(path: Path | None = None, *, data: dict[str, Any] | None = None,
         YAML file; ``data`` is used instead when given.
     overrides : dict, optional
         Top-level values from the command line; they win over the file.
+    sets : list of str, optional
+        ``KEY=VALUE`` items (``--set``, :func:`apply_sets`), applied after ``overrides``.
 
     Raises
     ------
@@ -641,10 +785,13 @@ def load_config(path: Path | None = None, *, data: dict[str, Any] | None = None,
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: expected a mapping of settings, got {type(data).__name__}")
     data = {**data, **(overrides or {})}
+    given: dict[str, str] = {}
+    if sets:
+        data, given = apply_sets(data, sets)
     try:
         return PipelineConfig.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(_format_errors(source, exc)) from None
+        raise ConfigError(_format_errors(source, exc, given)) from None
 
 
 def _dataset_name(folder: str) -> str:
@@ -790,3 +937,13 @@ def refresh_model_kinds() -> None:
     DatasetConfig.model_fields["models"].annotation = dict[str, ModelConfig]
     DatasetConfig.model_rebuild(force=True)
     PipelineConfig.model_rebuild(force=True)
+
+
+def config_json_schema() -> dict[str, Any]:
+    """The JSON schema (draft 2020-12) of a pipeline config, from the pydantic classes above: every
+    section, setting, type, bound, default and description, and the model kinds registered now."""
+    schema = PipelineConfig.model_json_schema()
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema",
+            "title": "synpipe pipeline config",
+            "description": "A synpipe pipeline: datasets of recordings, their synergy models and the "
+                           "stage settings (synpipe schema writes this file).", **schema}

@@ -130,7 +130,7 @@ def test_bad_config_one_line_per_field(ws: Path, tmp_path: Path) -> None:
     assert r.exit_code == 1
     lines = error_lines(r)
     assert len(lines) == 3, lines
-    assert any("jobs" in ln and "greater than or equal to 1" in ln for ln in lines)
+    assert any("jobs" in ln and "expected a number of at least 1, got 0" in ln for ln in lines)
     assert any("derive" in ln and "window: expected an odd number" in ln for ln in lines)
     assert any("datasets.a.colour" in ln for ln in lines)
 

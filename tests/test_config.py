@@ -38,9 +38,11 @@ def test_default_models_when_none_given() -> None:
     ({"datasets": {"d": {"raw": "x", "models": {"m": {"n_synergies": 0}}}}},
      "expected a positive number of synergies"),
     ({"datasets": {"d": {"raw": "x"}}, "split": {"ratios": [1, 1, 0]}}, "train and test > 0"),
-    ({"datasets": {"d": {"raw": "x"}}, "titel": "x"}, "titel: Extra inputs are not permitted"),
+    ({"datasets": {"d": {"raw": "x"}}, "titel": "x"},
+     "titel: expected a setting of the top level .*got 'titel'"),
     ({"datasets": {"d": {"raw": "x"}}, "name": "a b"}, "name: expected a name of letters"),
-    ({"datasets": {"d": {"raw": "x"}}, "on_error": "ignore"}, "on_error: Input should be"),
+    ({"datasets": {"d": {"raw": "x"}}, "on_error": "ignore"},
+     "on_error: expected 'fail' or 'skip', got 'ignore'"),
 ])
 def test_bad_fields(data: dict, match: str) -> None:
     with pytest.raises(ConfigError, match=match):
@@ -187,7 +189,7 @@ def test_merge_keys_may_be_overridden(tmp_path: Path) -> None:
 def test_jobs_below_one_refused_in_the_file(tmp_path: Path, jobs: int) -> None:
     p = tmp_path / "jobs.yaml"
     p.write_text(f"jobs: {jobs}\ndatasets: {{d: {{raw: x}}}}\n")
-    with pytest.raises(ConfigError, match=f"jobs: Input should be greater than or equal to 1, got {jobs}"):
+    with pytest.raises(ConfigError, match=f"jobs: expected a number of at least 1, got {jobs}"):
         load_config(p)
 
 

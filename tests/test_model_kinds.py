@@ -306,7 +306,8 @@ def test_a_key_of_another_kind_is_named_and_a_typo_gets_a_did_you_mean() -> None
     assert "(did you mean 'pca'?)" in _model_error({"kind": "pcaa"})
     # a typo inside a section of the model is that section's, not the model's
     msg = _model_error({"kind": "vae", "n_synergies": 2, "sweep": {"epoch": 3}})
-    assert "datasets.d.models.m.sweep.epoch: Extra inputs are not permitted" in msg, msg
+    assert ("datasets.d.models.m.sweep.epoch: expected a setting of datasets.d.models.m.sweep (dims, "
+            "epochs), got 'epoch' (did you mean 'epochs'?)") in msg, msg
 
 
 def test_a_model_section_written_with_every_old_default_still_loads() -> None:

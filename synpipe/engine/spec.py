@@ -5,12 +5,14 @@ from __future__ import annotations
 import dataclasses
 import importlib.resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
-from synpipe.config import PipelineConfig
 from synpipe.errors import ConfigError
+
+if TYPE_CHECKING:  # the CLI reads the stage specs at start, without the config's pydantic
+    from synpipe.config import PipelineConfig
 
 SPEC_FILE = "pipeline.yaml"
 

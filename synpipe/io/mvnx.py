@@ -522,6 +522,21 @@ def _bulk_numbers(texts: list[str]) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(flat.to_numpy(zero_copy_only=False), dtype=np.float64), counts
 
 
+#: files below this size go to the expat reader unless pyarrow is loaded already: importing it costs
+#: ~0.5 s of CPU, what the expat reader spends on ~20 MB (it reads 0.8 MB in 19 ms), and makes
+#: ``synpipe inspect`` on a small file slow to start
+_ARROW_MIN_BYTES = 16 << 20
+
+
+def _worth_arrow(path: Path) -> bool:
+    import sys
+
+    try:
+        return "pyarrow.compute" in sys.modules or path.stat().st_size >= _ARROW_MIN_BYTES
+    except OSError:
+        return False  # the expat reader says what is wrong with the file
+
+
 def _parsed_fast(path: Path) -> _Parsed:
     """:func:`_parsed_fast_or_unsure`, with any surprise (an exception) left to the expat reader."""
     try:
@@ -796,6 +811,8 @@ def read_mvnx(path: Path | str, *, derive_elbow: bool = False) -> list[Recording
         raise ConfigError(f"{path}: expected true or false for reader option 'derive_elbow', "
                           f"got {derive_elbow!r}")
     try:
+        if not _worth_arrow(path):
+            raise _Unsure
         ps = _parsed_fast(path)
     except _Unsure:
         ps = _parsed_slow(path)

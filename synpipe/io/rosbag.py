@@ -31,24 +31,23 @@ import shutil
 import tempfile
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import yaml
-from rosbags.interfaces import Connection, MessageDefinitionFormat, Nodetype
-from rosbags.rosbag1 import Reader as Reader1
-from rosbags.rosbag1 import Writer as Writer1
-from rosbags.rosbag2 import Reader as Reader2
-from rosbags.rosbag2 import StoragePlugin
-from rosbags.rosbag2 import Writer as Writer2
-from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
-from rosbags.typesys.msg import normalize_msgtype
-from rosbags.typesys.store import Typestore
 
 from synpipe.core.derive import nominal_rate
 from synpipe.errors import ConfigError, FormatError
 from synpipe.io.registry import AuxSpec, ReaderSpec, register, register_aux
 from synpipe.recording import Recording, Units, check_plausible, check_recording
+
+if TYPE_CHECKING:  # rosbags (and its ruamel.yaml) is imported by the functions that read or write a bag:
+    # the reader registry imports this module for its sniffers, and `synpipe inspect` starts fast
+    from rosbags.interfaces import Connection
+    from rosbags.rosbag1 import Reader as Reader1
+    from rosbags.rosbag2 import Reader as Reader2
+    from rosbags.typesys import Stores
+    from rosbags.typesys.store import Typestore
 
 __all__ = [
     "JOINT_STATE",
@@ -175,6 +174,8 @@ def _same_topic(a: str, b: str) -> bool:
 
 
 def _refs(desc: Any, out: set[str]) -> None:
+    from rosbags.interfaces import Nodetype
+
     kind, payload = desc
     if kind == Nodetype.NAME:
         out.add(payload)
@@ -201,6 +202,10 @@ def _typestore(path: Path, conns: Sequence[Connection], base: Stores) -> Typesto
 
 
 def _new_typestore(path: Path, conns: Sequence[Connection], base: Stores) -> Typestore:
+    from rosbags.interfaces import MessageDefinitionFormat
+    from rosbags.typesys import get_types_from_idl, get_types_from_msg, get_typestore
+    from rosbags.typesys.store import Typestore
+
     types: _Typesdict = {}
     without: list[str] = []
     for conn in conns:
@@ -256,6 +261,9 @@ class _Bag:
     """An open bag of either ROS version, with the library's errors turned into FormatError."""
 
     def __init__(self, path: Path, version: Literal[1, 2]) -> None:
+        from rosbags.rosbag1 import Reader as Reader1
+        from rosbags.rosbag2 import Reader as Reader2
+
         self.path = path
         self.version = version
         target = path
@@ -302,6 +310,8 @@ class _Bag:
         return "mcap" if self.target.suffix == ".mcap" else "sqlite3"
 
     def _base_store(self) -> Stores:
+        from rosbags.typesys import Stores
+
         if self.version == 1:
             return Stores.ROS1_NOETIC
         distro = getattr(self.reader, "ros_distro", None)
@@ -413,6 +423,8 @@ def read_rosbag2(path: Path, *, topic: str | None = None, msgtype: str = JOINT_S
 
 
 def _select(bag: _Bag, topic: str | None, msgtype: str) -> dict[str, list[Connection]]:
+    from rosbags.typesys.msg import normalize_msgtype
+
     want = normalize_msgtype(msgtype)
     by_topic: dict[str, list[Connection]] = {}
     for conn in bag.connections:
@@ -437,6 +449,8 @@ def _select(bag: _Bag, topic: str | None, msgtype: str) -> dict[str, list[Connec
 
 def _read(path: Path, version: Literal[1, 2], *, topic: str | None, msgtype: str,
           units: str | None) -> list[Recording]:
+    from rosbags.typesys.msg import normalize_msgtype
+
     forced = _check_units(units)
     with _Bag(path, version) as bag:
         chosen = _select(bag, topic, msgtype)
@@ -747,6 +761,9 @@ def write_jointstate_bag(path: Path | str, rec: Recording, *, topic: str,
 
 def _write1(tmp: Path, rec: Recording, topic: str, stamps: np.ndarray, values: np.ndarray,
             vel: np.ndarray | None, meta: dict[str, Any], frame_id: str) -> None:
+    from rosbags.rosbag1 import Writer as Writer1
+    from rosbags.typesys import Stores, get_typestore
+
     ts = get_typestore(Stores.ROS1_NOETIC)
     JointState, Header, Time = (ts.types[t] for t in (  # noqa: N806 (message classes)
         JOINT_STATE, "std_msgs/msg/Header", "builtin_interfaces/msg/Time"))
@@ -769,6 +786,10 @@ def _write1(tmp: Path, rec: Recording, topic: str, stamps: np.ndarray, values: n
 
 def _write2(tmp: Path, rec: Recording, topic: str, stamps: np.ndarray, values: np.ndarray,
             vel: np.ndarray | None, meta: dict[str, Any], frame_id: str, storage: str) -> None:
+    from rosbags.rosbag2 import StoragePlugin
+    from rosbags.rosbag2 import Writer as Writer2
+    from rosbags.typesys import Stores, get_typestore
+
     ts = get_typestore(Stores.LATEST)
     JointState, Header, Time = (ts.types[t] for t in (  # noqa: N806 (message classes)
         JOINT_STATE, "std_msgs/msg/Header", "builtin_interfaces/msg/Time"))

@@ -98,6 +98,7 @@ def test_verbose_logs_debug_detail_on_stderr(two_runs) -> None:
     r = invoke("-v", "status", "-c", str(cfg), "--name", "a", "-C", str(ws))
     assert r.exit_code == 0, r.output
     assert re.search(r"synpipe DEBUG: config .*pipeline a", r.stderr), r.stderr
+    assert re.search(r"synpipe.engine.store DEBUG: cache hit [0-9a-f]{16}", r.stderr), r.stderr
     plain = invoke("status", "-c", str(cfg), "--name", "a", "-C", str(ws))
     assert "DEBUG" not in plain.stderr  # -v of the invocation before does not stay on
 

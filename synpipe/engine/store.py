@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 import os
 import shutil
 import uuid
@@ -21,6 +22,8 @@ from pathlib import Path
 
 from synpipe.engine.hashing import hash_file
 from synpipe.fsutil import at_path
+
+log = logging.getLogger(__name__)
 
 MANIFEST = "_manifest.json"
 
@@ -64,6 +67,7 @@ class Store:
         """
         path = self.entry_path(key)
         if not path.exists():
+            log.debug("cache miss %s", key[:16])
             return None
         problem = None
         files: dict[str, dict[str, object]] = {}
@@ -96,6 +100,7 @@ class Store:
             if discard:
                 self.discard(key)
             return None
+        log.debug("cache hit %s: %d file(s), hashes checked", key[:16], len(files))
         return Entry(key=key, path=path, files=files, extra_inputs=extra)
 
     def discard(self, key: str) -> None:
@@ -134,6 +139,8 @@ class Store:
         if final.exists():  # an identical result committed meanwhile
             self.discard(key)
         os.replace(tmp, final)
+        log.debug("committed %s: %d file(s), %d bytes", key[:16], len(files),
+                  sum(int(str(f["size"])) for f in files.values()))
         return Entry(key=key, path=final, files=files, extra_inputs=dict(extra_inputs or {}))
 
     def _share(self, tmp: Path, files: dict[str, dict[str, object]]) -> None:

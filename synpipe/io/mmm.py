@@ -33,13 +33,13 @@ from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any, cast
 from xml.parsers import expat
-from xml.sax.saxutils import escape, quoteattr
 
 import numpy as np
 
 from synpipe.core.derive import nominal_rate
 from synpipe.errors import FormatError
 from synpipe.fsutil import atomic_write
+from synpipe.io._xml import escape, quoteattr
 from synpipe.io.registry import ReaderSpec, near_name, register, xml_root
 from synpipe.recording import Recording, Units, check_plausible, check_radians, check_recording
 

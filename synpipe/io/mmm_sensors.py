@@ -52,12 +52,12 @@ import xml.etree.ElementTree as ET
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, cast
-from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
 from synpipe.errors import FormatError
 from synpipe.fsutil import atomic_write
+from synpipe.io._xml import quoteattr
 from synpipe.io.mmm import (
     _at_line,
     _line_of,

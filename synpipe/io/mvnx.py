@@ -49,7 +49,6 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 from xml.parsers import expat
-from xml.sax.saxutils import escape, quoteattr
 
 import numpy as np
 
@@ -61,6 +60,7 @@ from synpipe.core.kinematics import (
 )
 from synpipe.errors import ConfigError, FormatError
 from synpipe.fsutil import atomic_write
+from synpipe.io._xml import escape, quoteattr
 from synpipe.io.registry import ReaderSpec, near_name, register, xml_root
 from synpipe.recording import Recording, Units, check_plausible, check_recording, first_implausible
 

@@ -2,9 +2,9 @@
 
 Two published report folders (``reports/<name>/``) are compared table by table: every row of
 ``metrics.parquet`` is keyed by all its columns except ``value`` and ``headline`` (dataset, model,
-variant, split, metric, ...), so the comparison follows whatever structure the table has; ``quality.parquet`` by
-(dataset, model, check). A metric counts as changed when ``|b - a| > rtol * max(|a|, |b|)`` (with
-``rtol`` 0: any difference at all).
+variant, split, metric, ...), so the comparison follows whatever structure the table has;
+``quality.parquet`` by (dataset, model, check). A metric counts as changed when
+``|b - a| > rtol * max(|a|, |b|)`` (with ``rtol`` 0: any difference at all).
 """
 
 from __future__ import annotations

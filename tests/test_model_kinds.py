@@ -203,8 +203,8 @@ def evaluate(ctx, z):
 
 def test_a_toy_kind_is_two_files_and_a_registry_line(tmp_path: Path, small_demo_corpus: Path,
                                                      monkeypatch: pytest.MonkeyPatch) -> None:
-    """docs/architecture.md's "adding a model kind" (once in the README): its core module, its adapter, one register(...) line;
-    the stages and the config take it as it is (in-process: the serial executor)."""
+    """docs/architecture.md's "adding a model kind": its core module, its adapter, one
+    register(...) line; the stages and the config take it as it is (in-process: the serial executor)."""
     import sys
 
     import pandas as pd

@@ -158,7 +158,7 @@ def walk(tmp_path_factory: pytest.TempPathFactory, small_demo_corpus: Path) -> W
 
 def test_the_readme_has_shell_examples_and_runs_most_of_them(walk: Walk) -> None:
     for cmd, r in walk.ran:
-        assert r.returncode == 0, f"README command failed (exit {r.returncode}): {cmd}\n{r.stdout}\n{r.stderr}"
+        assert r.returncode == 0, f"README command failed (exit {r.returncode}): {cmd}\n{r.stdout}{r.stderr}"
     ran = {c.words for c, _ in walk.ran}
     assert len(walk.ran) + len(walk.skipped) == len(readme_commands())  # none left unrun
     # the newcomer's path really ran: a run of their own folder, a second one, and their diff
@@ -174,8 +174,10 @@ def test_every_not_run_entry_is_a_readme_command() -> None:
             f"NOT_RUN names a command the README no longer has: {' '.join(key)}"
 
 
-@pytest.mark.parametrize("cmd", [c for c in readme_commands() if c.words[0] == "synpipe" and not_run_reason(c)],
-                         ids=lambda c: " ".join(c.words))
+NOT_RUN_SYNPIPE = [c for c in readme_commands() if c.words[0] == "synpipe" and not_run_reason(c)]
+
+
+@pytest.mark.parametrize("cmd", NOT_RUN_SYNPIPE, ids=lambda c: " ".join(c.words))
 def test_a_synpipe_command_not_run_still_parses(cmd: Command, monkeypatch: pytest.MonkeyPatch) -> None:
     """Its subcommand exists and takes these options and values (parsed by click, not run)."""
     from typer.main import get_command
@@ -187,7 +189,7 @@ def test_a_synpipe_command_not_run_still_parses(cmd: Command, monkeypatch: pytes
         pytest.skip(why)
     monkeypatch.chdir(REPO)  # where the README's relative defaults (configs/demo.yaml) are
     group = get_command(app)  # typer's own click Group
-    with group.make_context(  # type: ignore[attr-defined]
+    with group.make_context(
         "synpipe", [], resilient_parsing=True) as parent:  # the group: no args is no help here
         sub = group.get_command(parent, cmd.words[1])  # type: ignore[attr-defined]
         assert sub is not None, f"no such command: {cmd}"

@@ -7,7 +7,7 @@ on the bimanual motions of the demo corpus (``--size``, default small), trained 
 training split for every candidate ``hidden`` pair (the encoder is D -> h1 -> h2 -> latent,
 the decoder its mirror), scored by the reconstruction MSE of the posture joints on the
 validation split (rad²).  The winner is what ``hidden`` defaults to in synpipe.config
-(see the README); the search is re-run here so that a change shows.
+(see docs/neural.md); the search is re-run here so that a change shows.
 """
 
 from __future__ import annotations

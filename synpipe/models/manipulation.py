@@ -114,6 +114,23 @@ def fit(ctx: StageContext, mc: dict[str, Any]) -> None:
              f"and {M.shape[0]} manipulation configurations")
 
 
+def matlab(m: dict[str, Any], z: Any) -> dict[str, Any]:
+    """The MAT-file of the report: ``S = [E W]`` (seed 003 eq. 8, grasp synergies then
+    manipulation synergies, as columns) about the grasp mean ``qm``, and ``E`` and ``W`` apart."""
+    from synpipe.models._export import common_fields
+
+    model = ManipulationSynergies.from_json(json.loads(str(z["model_json"])))
+    return {**common_fields(m, joint_names=[str(j) for j in np.asarray(z["joint_names"]).tolist()],
+                            units=str(z["units"])),
+            "S": np.hstack([model.E, model.W]), "qm": model.mean, "E": model.E, "W": model.W,
+            "n_grasp_synergies": int(model.E.shape[1]), "n_manipulation_synergies": int(model.W.shape[1]),
+            "grasp_variance_ratio": model.grasp_variance_ratio,
+            "manipulation_variance_ratio": model.manip_variance_ratio,
+            "explained_variance_ratio": np.asarray(m.get("explained_variance_ratio", []), dtype=np.float64),
+            "reconstruction": "grasp: q = qm + E * a (eq. 4); manipulation: q = qm + E * a0 + W * b "
+                              "(eq. 9), b = pinv(W) * (q - qm - E * a0) (eq. 10); S = [E W]"}
+
+
 def evaluate(ctx: StageContext, z: Any) -> None:
     ds, model_name = ctx.vars["dataset"], ctx.vars["model"]
     model = ManipulationSynergies.from_json(json.loads(str(z["model_json"])))

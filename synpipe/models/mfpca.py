@@ -83,6 +83,25 @@ def fit(ctx: StageContext, mc: dict[str, Any]) -> None:
              f"of the training variance ({len(train_ids)} aligned motions, {model.method})")
 
 
+def matlab(m: dict[str, Any], z: Any) -> dict[str, Any]:
+    """The MAT-file of the report.  Functional synergies have no posture matrix: a synergy is a
+    motion of every joint over normalised time, so there is no ``S`` (n_joints x k) and no ``qm``;
+    the mean motion and the eigenfunctions are given as arrays over (time, joint[, synergy])."""
+    from synpipe.models._export import common_fields
+
+    model = MFPCA.from_json(json.loads(str(z["mfpca_json"])))
+    return {**common_fields(m, joint_names=[str(j) for j in np.asarray(z["joint_names"]).tolist()],
+                            units=str(z["units"])),
+            "t": model.t_, "mean_motion": model.mean_.T,
+            "eigenfunctions": np.transpose(model.eigenfunctions_, (2, 1, 0)),
+            "eigenvalues": model.eigenvalues_, "explained_variance_ratio": model.explained_variance_ratio_,
+            "joint_weights": model.weights_, "method": model.method,
+            "note": "multivariate functional PCA: no posture synergy matrix S (a synergy is a whole motion); "
+                    "x = mean_motion + sum_k score(k) * eigenfunctions(:, :, k) (n_t x n_joints), "
+                    "score(k) = sum_j joint_weights(j) * trapz(t, (x(:, j) - mean_motion(:, j)) .* "
+                    "eigenfunctions(:, j, k))"}
+
+
 def _weighted_sq(model: MFPCA, R: np.ndarray) -> float:
     q = trapezoid_weights(model.t_)
     return float(np.einsum("nji,j,i->", R * R, model.weights_, q))

@@ -316,6 +316,29 @@ def export(folder: Path, m: dict[str, Any], model_npz: Path) -> None:
         np.asarray(load_model(model_npz)["torch_state"]).tobytes())
 
 
+def matlab(m: dict[str, Any], z: Any) -> dict[str, Any]:
+    """The MAT-file of the report.  The decoder is a network (or a GP), not a matrix: there is no
+    ``S``; what is linear is the input normalisation, whose mean is the mean posture ``qm``."""
+    from synpipe.models._export import common_fields
+
+    nj = int(z["n_joints"])
+    norm = m["normalisation"]
+    mean, scale = (np.asarray(norm[k], dtype=np.float64) for k in ("mean", "scale"))
+    names = [str(j) for j in m["joint_names"]]
+    return {**common_fields(m, joint_names=names, units=str(z["units"])),
+            "qm": mean[:nj], "features": str(z["features"]), "feature_mean": mean, "feature_scale": scale,
+            "latent_dimension": int(z["n_synergies"]),
+            # the CVAE's conditions (one-hot over these, then the size)
+            "grasp_types": ([str(c) for c in np.asarray(z["categories"]).tolist()] or None)
+            if m["kind"] == "cvae" else None,
+            "weights_file": f"{m['dataset']}.{m['model']}.pt",
+            "note": f"nonlinear synergies ({m['kind']}): the decoder from the {int(z['n_synergies'])} latent "
+                    "coordinates to the joints is not a matrix, so there is no S; the trained model is "
+                    f"{m['dataset']}.{m['model']}.pt (synpipe.load_model / "
+                    "synpipe.io.torch_models.load_torch_model); inputs are normalised as "
+                    "(x - feature_mean) ./ feature_scale"}
+
+
 def report(rc: ReportContext, dataset: str, models: list[dict[str, Any]]) -> None:
     """The training losses per epoch of the dataset's AE / VAE / CVAE models, in one figure."""
     from synpipe.io.model_store import load_model

@@ -295,6 +295,13 @@ def sweep(mc: dict[str, Any], Xtr: np.ndarray, Xval: np.ndarray,
     return [pca.reconstruct(Xval, d) for d in dims], None
 
 
+def matlab(m: dict[str, Any], z: Any) -> dict[str, Any]:
+    """The MAT-file of the report (SynGrasp's ``S``, ``qm``): :func:`synpipe.models._export.pca_fields`."""
+    from synpipe.models._export import pca_fields
+
+    return pca_fields(m, z)
+
+
 def report(rc: ReportContext, dataset: str, models: list[dict[str, Any]]) -> None:
     """The report's figures of the dataset's first posture PCA model: a test recording recorded and
     reconstructed, and the first synergies as joint-angle changes."""

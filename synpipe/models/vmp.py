@@ -807,6 +807,20 @@ def write_trajectory(path: Path, rec: Recording) -> str:
         raise
     return "synpipe store (h5)"
 
+def matlab(m: dict[str, Any], z: Any) -> dict[str, Any]:
+    """The MAT-file of the report: the synergy space (SynGrasp's ``S``, ``qm``) and the primitives
+    in it, as the JSON the model export holds (``jsondecode`` in MATLAB): their weights act on the
+    coefficients ``z``, not on joints."""
+    from synpipe.models._export import pca_fields
+
+    prims = json.loads(str(z["primitives_json"]))
+    return {**pca_fields(m, z), "grasp_types": sorted(prims), "n_kernels": int(z["n_kernels"]),
+            "primitives_json": json.dumps(prims, sort_keys=True),
+            "note": "via-point movement primitives in synergy space: q(t) = qm + S * z(t), z(t) from the "
+                    "primitive of its grasp type (primitives_json: s(p) = h(p) + psi(1 - p)' * w, see "
+                    "the model's JSON export)"}
+
+
 def report(rc: ReportContext, dataset: str, models: list[dict[str, Any]]) -> None:
     """Synergy primitives (seed 002): band, kernel sweep and error figures; the error and peer tables."""
     for m in models:

@@ -196,7 +196,7 @@ stages:
   - name: report
     module: synpipe.stages.report
     plugin: "synpipe.models:datasets.*.models.*.kind"
-    help: Write metrics.parquet, figures, index.html and model exports under reports/<name>/
+    help: Write metrics.parquet, figures, index.html, model exports (JSON, MAT) and data/ (HDF5) under reports/<name>/
     foreach: []
     inputs:
       metrics: "evaluate:*/metrics.parquet"
@@ -216,7 +216,11 @@ stages:
       grasps: "grasp:*/grasp.parquet"
       grasp_summaries: "grasp:*/grasp.json"
       learning: "grasp_learning:*/grasp_learning.parquet"
+      # published under data/ (synpipe.io.published)
+      processed: "derive:*/recordings.h5"
+      coefficients: "fit:*/coefficients.h5"
+      generated_motions: "generate:*/generated.h5"
     # quality: the thresholds of the verdicts (judging is cheap: only the report re-runs)
     params: ["name", "quality"]
     outputs: [index.html, metrics.parquet, quality.parquet, retarget.parquet, align.parquet,
-              generate.parquet, sweep.parquet, grasp.parquet, grasp_learning.parquet, figures/, models/]
+              generate.parquet, sweep.parquet, grasp.parquet, grasp_learning.parquet, figures/, models/, data/]

@@ -13,8 +13,13 @@ import pandas as pd
 
 from synpipe.engine.context import StageContext, raise_or_quarantine
 from synpipe.errors import StageError
+from synpipe.io.matlab import write_mat
+from synpipe.io.model_store import load_model
+from synpipe.io.published import read_coefficients, write_published
+from synpipe.io.store import iter_recordings, read_recordings
 from synpipe.joints import CYBERGLOVE_SENSORS
 from synpipe.models import adapter, kind_spec
+from synpipe.models._export import common_fields
 from synpipe.models._metrics import metrics_frame
 from synpipe.models._report import ReportContext
 from synpipe.report.figures import (
@@ -115,6 +120,8 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
         hook = getattr(adapter(m["kind"]), "export", None)  # files beside the JSON (a .pt)
         if hook is not None:
             hook(ctx.out / "models", m, arrays[inst])
+        write_mat(ctx.out / "models" / f"{m['dataset']}.{m['model']}.mat", _mat_fields(m, arrays[inst]))
+    _publish_data(ctx, models)
     examples = {inst.partition(":")[2]: p for inst, p in ctx.inputs["examples"]}
     figures: dict[str, list[tuple[str, str]]] = {}
     sweeps = [read_json(p) for _, p in ctx.inputs["sweeps"]]
@@ -265,6 +272,38 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
         quarantine=quarantine, ignored=ignored, quality=quality, thresholds=ctx.param("quality"),
         dropped=ctx.inputs.get("dropped", []), excluded=excluded, downloads=downloads, root=ctx.out))
     ctx.note(f"{len(metrics)} metric rows, {sum(len(v) for v in figures.values())} figures")
+
+
+def _mat_fields(m: dict[str, Any], model_npz: Path) -> dict[str, Any]:
+    """The MAT-file of one model: its kind's ``matlab`` hook, else what every model has and a note."""
+    hook = getattr(adapter(m["kind"]), "matlab", None)
+    if hook is not None:
+        fields: dict[str, Any] = hook(m, load_model(model_npz))
+        return fields
+    return {**common_fields(m, joint_names=list(m.get("joint_names", [])), units=str(m.get("units", ""))),
+            "note": f"kind {m['kind']} has no MATLAB export of its synergies; see the model's JSON export"}
+
+
+def _publish_data(ctx: StageContext, models: dict[str, dict[str, Any]]) -> None:
+    """``data/<dataset>.h5``: every dataset's processed recordings, the per-recording coefficients of
+    its linear models and its generated motions (:mod:`synpipe.io.published`)."""
+    (ctx.out / "data").mkdir()
+    splits = {inst.partition(":")[2]: read_json(p)["assignment"] for inst, p in ctx.inputs["splits"]}
+    coefs = dict((inst.partition(":")[2], p) for inst, p in ctx.inputs.get("coefficients", []))
+    gen = sorted((inst.partition(":")[2].partition("/"), p)
+                 for inst, p in ctx.inputs.get("generated_motions", []))
+    for inst, p in ctx.inputs.get("processed", []):
+        ds = inst.partition(":")[2]
+        synergies = []
+        for key, m in sorted(models.items()):
+            c = read_coefficients(coefs[key]) if m["dataset"] == ds and key in coefs else None
+            if c is not None:
+                attrs = {"kind": str(m["kind"]), "n_synergies": int(m["n_synergies"]),
+                         "model_file": f"models/{ds}.{m['model']}.mat"}
+                synergies.append((str(m["model"]), attrs, c))
+        write_published(ctx.out / "data" / f"{ds}.h5", dataset=ds, run=str(ctx.param("name")),
+                        recordings=iter_recordings(p), splits=splits.get(ds, {}), synergies=synergies,
+                        generated=[(model, read_recordings(g)) for (d, _, model), g in gen if d == ds])
 
 
 def _grasp_section(ctx: StageContext, figures: dict[str, list[tuple[str, str]]],

@@ -528,6 +528,50 @@ def _inspect_one(path: Path, fmt: str | None) -> None:
             console.print("    " + ", ".join(f"{k}: {rec.meta[k]}" for k in keys))
 
 
+class ExportFormat(enum.StrEnum):
+    rosbag2 = "rosbag2"
+
+
+@app.command()
+def export(fmt: Annotated[ExportFormat, typer.Argument(
+               metavar="FORMAT", help="rosbag2: generated motions as trajectory_msgs/msg/JointTrajectory")],
+           file: Annotated[Path | None, typer.Argument(
+               help="one trajectory file (generate --primitive's .angles.csv or .h5) instead of a "
+                    "report's generated motions")] = None,
+           out: Annotated[Path | None, typer.Option("--out", help="the bag folder to write (must not exist)")]
+           = None,
+           dataset: Annotated[str | None, typer.Option("--dataset", help="only this dataset's motions")]
+           = None,
+           model: Annotated[str | None, typer.Option("--model", help="only this model's motions")] = None,
+           storage: Annotated[str, typer.Option("--storage", metavar="sqlite3|mcap",
+                                                help="the bag's storage")] = "sqlite3",
+           config: ConfigOpt = DEFAULT_CONFIG, name: NameOpt = None,
+           workspace: WorkspaceOpt = Path(".")) -> None:
+    """Write the generated motions of reports/NAME/data/ (or one trajectory FILE) to a ROS 2 bag;
+    runs no stage (docs/exports.md)."""
+    from synpipe.io.ros_export import motions_from_file, motions_from_report, write_trajectory_bag
+
+    with user_errors():
+        notes: list[str] = []
+        if out is None:
+            raise ConfigError("--out: expected the bag folder to write, got none")
+        if file is not None:
+            if dataset or model:
+                raise ConfigError(f"{'--dataset' if dataset else '--model'}: expected no FILE with it, got "
+                                  f"{file}")
+            motions = motions_from_file(file)
+        else:
+            run_name = name or _load(config, None, None, workspace, None, None).name
+            motions, notes = motions_from_report(workspace / "reports" / run_name, dataset=dataset,
+                                                 model=model)
+        got = write_trajectory_bag(out, motions, storage=storage)  # type: ignore[arg-type]
+    for line in notes:
+        console.print(f"[yellow]note:[/] {escape(line)}")
+    lost = f", {got['left_out']} unmeasured frame(s) left out" if got["left_out"] else ""
+    console.print(f"wrote {out}: {got['messages']} JointTrajectory message(s), {got['points']} points on "
+                  f"{len(got['topics'])} topic(s) ({storage}){lost}", markup=False)
+
+
 def main() -> None:
     app()
 

@@ -65,8 +65,8 @@ def flat_meta(meta: Mapping[str, Any], prefix: str = "") -> Iterator[tuple[str, 
             yield key, v
         elif isinstance(v, (list, tuple)) and v and all(isinstance(x, str) for x in v):
             yield key, _strings(v)
-        elif isinstance(v, (list, tuple)) and any(isinstance(x, (Mapping, list, tuple, str)) for x in v):
-            # mixed or nested: element by element
+        elif isinstance(v, (list, tuple)) and not _numeric(v):
+            # mixed or ragged: element by element
             yield from flat_meta({str(i): x for i, x in enumerate(v)}, f"{key}.")
         else:
             arr = np.asarray(v)
@@ -78,6 +78,14 @@ def flat_meta(meta: Mapping[str, Any], prefix: str = "") -> Iterator[tuple[str, 
                 yield key, _strings(arr.ravel().tolist()) if arr.ndim else str(arr)
             else:
                 raise FormatError(f"metadata {key!r}: expected numbers or strings, got {type(v).__name__}")
+
+
+def _numeric(v: Sequence[Any]) -> bool:
+    """Whether a (nested) list is a rectangular array of numbers."""
+    try:
+        return np.asarray(v).dtype.kind in "biuf"
+    except ValueError:  # ragged
+        return False
 
 
 def _write_meta(g: h5py.Group, meta: Mapping[str, Any]) -> None:

@@ -21,7 +21,8 @@ def random_postures(rng: np.random.Generator, n: int = 200, nj: int = 6, k: int 
     return rng.normal(size=(n, k)) @ rng.normal(size=(k, nj)) + 0.01 * rng.normal(size=(n, nj)) + 0.5
 
 
-def _pca_mat(tmp_path: Path, X: np.ndarray, k: int, features: str, standardize: bool) -> tuple[dict, PosturalSynergies]:
+def _pca_mat(tmp_path: Path, X: np.ndarray, k: int, features: str,
+             standardize: bool) -> tuple[dict, PosturalSynergies]:
     from synpipe.models.pca import matlab
 
     model = PosturalSynergies(standardize=standardize).fit(X)
@@ -111,7 +112,8 @@ def test_neural_mat_says_there_is_no_matrix(tmp_path: Path) -> None:
 
     m = {"kind": "vae", "dataset": "hand", "model": "vae", "n_synergies": 2, "joint_names": ["a", "b"],
          "normalisation": {"mean": [0.1, 0.2], "scale": [1.0, 2.0]}}
-    z = {"n_joints": 2, "units": "rad", "features": "posture", "n_synergies": 2, "categories": np.array(["x"])}
+    z = {"n_joints": 2, "units": "rad", "features": "posture", "n_synergies": 2,
+         "categories": np.array(["x"])}
     write_mat(tmp_path / "m.mat", matlab(m, z))
     got = read_mat(tmp_path / "m.mat")
     assert "S" not in got and "no S" in got["note"] and got["weights_file"] == "hand.vae.pt"

@@ -134,9 +134,15 @@ def test_demo_outputs_exist_and_parse(demo_ws: Path) -> None:
     n90 = m[m.metric == "n_synergies_for_90pct"]
     assert not set(n90[n90.split == "train"].model) & neural
     kinds = set()
+    from scipy.io import loadmat
+
     for f in (rep / "models").glob("*.json"):
         model = json.loads(f.read_text())
         kinds.add(model["kind"])
+        mat = loadmat(f.with_suffix(".mat"))  # docs/exports.md: S where the model is linear, else a note
+        assert str(mat["kind"][0]) == model["kind"], f.name
+        assert ("S" in mat) == (model["kind"] in ("pca", "vmp", "manipulation")), f.name
+        assert "S" in mat or "no " in str(mat["note"][0]), f.name
         assert {"joint_names", "mean", "explained_variance_ratio", "units", "n_synergies"} <= set(model)
         if model["kind"] == "pca":
             assert len(model["components"]) == model["n_synergies"]
@@ -164,6 +170,7 @@ def test_demo_outputs_exist_and_parse(demo_ws: Path) -> None:
             net = load_torch_model(rep / model["weights"].split(" ")[0])
             assert net.n_latent == model["n_synergies"] and type(net).__name__.lower().endswith(model["kind"])
     assert kinds == {"pca", "mfpca", "manipulation", "ae", "vae", "cvae", "gplvm", "vmp"}
+    assert sorted(p.stem for p in (rep / "data").glob("*.h5")) == sorted(datasets)
     bim = json.loads((rep / "models" / "bimanual.pca_pos.json").read_text())
     assert bim["joint_names"][0] == "LSx_joint" and len(bim["joint_names"]) == 14
     for s in bim["synergy_ranges"]:  # min/max configurations inside the MMM limits

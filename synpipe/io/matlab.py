@@ -27,6 +27,8 @@ from synpipe.fsutil import atomic_write
 
 #: the ``format`` field of every MAT-file synpipe writes
 MAT_FORMAT = "synpipe-syngrasp/1"
+_HEADER_TEXT = 116  # bytes of descriptive text that open a v5 MAT-file (MathWorks, "MAT-File Format")
+_HEADER = f"MATLAB 5.0 MAT-file, written by synpipe ({MAT_FORMAT})"
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,62}$")  # a MATLAB variable / struct field name
 
 
@@ -85,7 +87,10 @@ def write_mat(path: Path | str, fields: Mapping[str, Any]) -> None:
     values = {k: _matlab(k, v) for k, v in _checked(fields, str(path)).items() if v is not None}
     buf = io.BytesIO()
     savemat(buf, values, do_compression=True, oned_as="column")
-    atomic_write(path, [buf.getbuffer()])
+    data = buf.getbuffer()
+    # scipy's header text holds the time of writing; a fixed one makes equal models equal bytes
+    data[:_HEADER_TEXT] = _HEADER.ljust(_HEADER_TEXT).encode("ascii")
+    atomic_write(path, [data])
 
 
 def read_mat(path: Path | str) -> dict[str, Any]:

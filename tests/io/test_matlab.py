@@ -125,6 +125,10 @@ def test_write_mat_round_trip_and_refusals(tmp_path: Path) -> None:
     write_mat(tmp_path / "x.mat", {"a": np.arange(3.0), "names": ["x", "yy"], "s": {"n": 2, "t": "u"},
                                    "gone": None})
     got = read_mat(tmp_path / "x.mat")
+    # equal content, equal bytes (no time of writing in the header)
+    write_mat(tmp_path / "x2.mat", {"a": np.arange(3.0), "names": ["x", "yy"], "s": {"n": 2, "t": "u"}})
+    assert (tmp_path / "x2.mat").read_bytes() == (tmp_path / "x.mat").read_bytes()
+    assert (tmp_path / "x.mat").read_bytes().startswith(b"MATLAB 5.0 MAT-file, written by synpipe")
     assert got["names"] == ["x", "yy"] and got["s"]["t"] == "u" and "gone" not in got
     assert got["a"].shape == (3, 1)  # a vector is a column
     with pytest.raises(FormatError, match=r"expected MATLAB field names .* got '1bad'"):

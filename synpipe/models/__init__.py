@@ -22,6 +22,10 @@ An adapter module provides, as plain functions of a :class:`~synpipe.engine.cont
 and, for the report stage, optionally:
 
 - ``export(folder, m, model_npz)``: files beside the model's JSON export (a neural model's ``.pt``);
+- ``matlab(m, z)``: the fields of the model's MAT-file (``m`` its ``model.json``, ``z`` its
+  ``model.npz`` as :func:`synpipe.io.model_store.load_model` reads it), in SynGrasp's conventions
+  (``S`` with synergies as columns, ``qm``; ``docs/exports.md``); a kind without it gets the
+  common fields and a note;
 - ``report(rc, dataset, models)``: figures and tables of the dataset's models of this adapter
   (:class:`synpipe.models._report.ReportContext`);
 - ``report_generated(rc, summary, ex)``: figures of the generated motions; returns None where

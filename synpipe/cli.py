@@ -536,13 +536,15 @@ class ExportFormat(enum.StrEnum):
 def export(fmt: Annotated[ExportFormat, typer.Argument(
                metavar="FORMAT", help="rosbag2: generated motions as trajectory_msgs/msg/JointTrajectory")],
            file: Annotated[Path | None, typer.Argument(
-               help="one trajectory file (generate --primitive's .angles.csv or .h5) instead of a "
-                    "report's generated motions")] = None,
-           out: Annotated[Path | None, typer.Option("--out", help="the bag folder to write (must not exist)")]
+               metavar="[FILE]", help="one trajectory file (generate --primitive's .angles.csv or .h5) "
+                                      "instead of a report's generated motions")] = None,
+           out: Annotated[Path | None, typer.Option(
+               "--out", metavar="DIR", help="the bag folder to write (must not exist)")] = None,
+           dataset: Annotated[str | None, typer.Option("--dataset", metavar="DATASET",
+                                                                  help="only this dataset's motions")]
            = None,
-           dataset: Annotated[str | None, typer.Option("--dataset", help="only this dataset's motions")]
-           = None,
-           model: Annotated[str | None, typer.Option("--model", help="only this model's motions")] = None,
+           model: Annotated[str | None, typer.Option("--model", metavar="MODEL",
+                                                                help="only this model's motions")] = None,
            storage: Annotated[str, typer.Option("--storage", metavar="sqlite3|mcap",
                                                 help="the bag's storage")] = "sqlite3",
            config: ConfigOpt = DEFAULT_CONFIG, name: NameOpt = None,

@@ -120,9 +120,8 @@ def read_coefficients(path: Path | str) -> dict[str, np.ndarray] | None:
     (``/recordings/<id>/alpha``); None for a model whose coefficients are not per recording
     (manipulation synergies: per grasp; neural models: the training frames' latent codes)."""
     with h5py.File(path, "r") as f:
-        if "recordings" not in f:
-            return None
-        return {rid: g["alpha"][()] for rid, g in f["recordings"].items()}
+        got = {rid: g["alpha"][()] for rid, g in f.get("recordings", {}).items() if "alpha" in g}
+        return got or None
 
 
 def write_published(path: Path | str, *, dataset: str, run: str, recordings: Iterable[Recording],

@@ -14,7 +14,7 @@ def common_fields(m: dict[str, Any], *, joint_names: list[str], units: str) -> d
     """The fields of every model's MAT-file: what it is and which joints, in which units."""
     return {"format": MAT_FORMAT, "kind": str(m["kind"]), "dataset": str(m["dataset"]),
             "model": str(m["model"]), "joint_names": [str(j) for j in joint_names], "units": units,
-            "n_synergies": int(m["n_synergies"])}
+            "n_synergies": None if m.get("n_synergies") is None else int(m["n_synergies"])}
 
 
 def pca_fields(m: dict[str, Any], z: Any) -> dict[str, Any]:

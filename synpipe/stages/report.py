@@ -298,7 +298,7 @@ def _publish_data(ctx: StageContext, models: dict[str, dict[str, Any]]) -> None:
         for key, m in sorted(models.items()):
             c = read_coefficients(coefs[key]) if m["dataset"] == ds and key in coefs else None
             if c is not None:
-                attrs = {"kind": str(m["kind"]), "n_synergies": int(m["n_synergies"]),
+                attrs = {"kind": str(m["kind"]), "n_synergies": int(next(iter(c.values())).shape[1]),
                          "model_file": f"models/{ds}.{m['model']}.mat"}
                 synergies.append((str(m["model"]), attrs, c))
         write_published(ctx.out / "data" / f"{ds}.h5", dataset=ds, run=str(ctx.param("name")),

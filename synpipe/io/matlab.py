@@ -1,8 +1,8 @@
 """MATLAB MAT-files of synergy models, in SynGrasp's conventions (:func:`write_mat`).
 
-SynGrasp (Malvezzi et al., ``SGdefineSynergies(hand, S, qm)``) holds a hand's postural
-synergies as the matrix ``S`` (n_joints x n_synergies, one synergy per column) about the mean
-posture ``qm`` (a column): ``q = qm + S * z``.  The fields of each kind are the adapters' own
+SynGrasp (Malvezzi et al., ``SGdefineSynergies``) holds a hand's postural synergies as the
+matrix ``S`` (n_joints x n_synergies, one synergy per column) about the mean posture ``qm`` (a
+column): ``q = qm + S * z``.  The fields of each kind are the adapters' own
 (``matlab`` in :mod:`synpipe.models`); this module knows the format only: how Python values
 become MATLAB ones, and writing the file atomically.
 

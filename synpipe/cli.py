@@ -783,7 +783,7 @@ class ExportFormat(enum.StrEnum):
     rosbag2 = "rosbag2"
 
 
-@app.command()
+@app.command(cls=_Command)
 def export(fmt: Annotated[ExportFormat, typer.Argument(
                metavar="FORMAT", help="rosbag2: generated motions as trajectory_msgs/msg/JointTrajectory")],
            file: Annotated[Path | None, typer.Argument(

@@ -298,8 +298,9 @@ class StageContext:
     #: for ``raw:`` inputs: name -> the whole listing (files not read, with their reasons)
     raw_listings: dict[str, Any] = dataclasses.field(default_factory=dict)
     #: how :meth:`map` runs its items when not on the local process pool: a function
-    #: ``(fn, items) -> [(ok, value), ...]`` (the Dask executor sends them to its cluster)
-    mapper: Callable[[Callable[[Any], Any], Sequence[Any]], list[tuple[bool, Any]]] | None = None
+    #: ``(fn, items, progress=None) -> [(ok, value), ...]`` (the Dask executor sends them to its
+    #: cluster), which calls ``progress(n_done)`` as items finish
+    mapper: Callable[..., list[tuple[bool, Any]]] | None = None
     #: per-item results of earlier runs (None: every item is computed)
     item_cache: ItemCache | None = None
     #: the hashes of the declared inputs, as in the cache key (a raw folder: path -> file hash)
@@ -310,6 +311,16 @@ class StageContext:
     reuse_line: str = ""
     #: (item key, result, files it was made from) of the cached maps, for :meth:`flush_items`
     pending_items: list[tuple[str, Any, list[Path]]] = dataclasses.field(default_factory=list)
+    #: where :meth:`report_progress` sends the instance's progress (the run's heartbeat,
+    #: :mod:`synpipe.engine.progress`); None: nowhere
+    on_progress: Callable[[str], None] | None = None
+
+    def report_progress(self, info: str) -> None:
+        """Tell the run how far this instance is (``"training 12/20"``), for its heartbeat.
+        Cheap: the receiver keeps the latest (a worker sends it on once a second)."""
+        if self.on_progress is not None:
+            with contextlib.suppress(Exception):  # noqa: BLE001 - progress must not fail a stage
+                self.on_progress(info)
 
     def flush_items(self, root: Path | None = None, files: Iterable[str] = ()) -> None:
         """Write the per-item results of this instance's cached maps.
@@ -354,9 +365,13 @@ class StageContext:
                       TimeElapsedColumn(), TextColumn("{task.fields[info]}"), console=self.console,
                       transient=True, disable=not self.console.is_terminal) as bar:
             task = bar.add_task(desc, total=total, info="")
+            done = 0
 
             def step(info: str = "") -> None:
+                nonlocal done
+                done += 1
                 bar.update(task, advance=1, info=info)
+                self.report_progress(f"{desc} {done}/{total}" + (f": {info}" if info else ""))
 
             yield step
 
@@ -416,8 +431,14 @@ class StageContext:
         labels = list(labels) if labels is not None else [str(i) for i in range(len(items))]
         results: list[R | None] = [None] * len(items)
         failures: list[Failure] = []
+        n = len(items)
+
+        def advanced(done: int) -> None:
+            self.report_progress(f"{desc or 'items'} {done}/{n}")
+
+        advanced(0)
         if self.mapper is not None:
-            for i, (ok, val) in enumerate(self.mapper(fn, items)):
+            for i, (ok, val) in enumerate(self.mapper(fn, items, progress=advanced)):
                 self._collect(i, ok, val, labels, results, failures)
             return results, failures
         jobs = 1 if light else min(self.jobs, max(1, len(items) // 4))
@@ -442,6 +463,7 @@ class StageContext:
                 for i, (ok, val) in enumerate(outs):
                     self._collect(i, ok, val, labels, results, failures)
                     progress.advance(task)
+                    advanced(i + 1)
         finally:
             if pool is not None:
                 pool.shutdown(cancel_futures=True)

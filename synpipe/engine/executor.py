@@ -24,6 +24,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import datetime as _dt
+import functools
 import importlib
 import io
 import json
@@ -48,6 +49,8 @@ EXECUTORS = ("dask", "serial")
 ITEM_LIST = "_items.json"
 #: the embedded cluster listens here only: a Dask scheduler runs whatever its clients send
 LOCALHOST = "127.0.0.1"
+#: a task on a worker sends its stage's latest progress to the client this often (at most)
+PROGRESS_EVERY_S = 1.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -106,12 +109,14 @@ def timeline_record(res: InstanceResult, run_started: float) -> dict[str, Any]:
 
 
 def run_instance(task: InstanceTask, *, console: Console | None = None,
-                 mapper: Callable[..., Any] | None = None, where: str = "local") -> InstanceResult:
+                 mapper: Callable[..., Any] | None = None, where: str = "local",
+                 report: Callable[[str], None] | None = None) -> InstanceResult:
     """Compute one instance and commit it to the store; runs on a worker or in this process.
 
     ``console``: where the stage prints (None: recorded and returned in the result, as on a
     worker, whose output nobody reads).  ``mapper``: how ``ctx.map`` runs its items (None:
-    the context's own process pool).
+    the context's own process pool).  ``report``: where the stage's progress goes (the run's
+    heartbeat, :mod:`synpipe.engine.progress`).
     """
     from synpipe.engine.context import ITEMS, ItemCache, StageContext
     from synpipe.engine.hashing import hash_file
@@ -132,7 +137,7 @@ def run_instance(task: InstanceTask, *, console: Console | None = None,
                            raw_files={n: (li.root, li.files) for n, li in task.raw_listings.items()},
                            raw_listings=task.raw_listings, params=task.params,
                            cosmetic=task.cosmetic, out=tmp, jobs=task.jobs, console=console,
-                           mapper=mapper, input_hashes=task.input_hashes,
+                           mapper=mapper, input_hashes=task.input_hashes, on_progress=report,
                            item_cache=ItemCache(task.store_root / ITEMS, task.item_salt)
                            if task.item_salt else None)
         module = importlib.import_module(task.module)
@@ -199,9 +204,11 @@ class SerialExecutor(Executor):
 
     name = "serial"
 
-    def __init__(self, console: Console) -> None:
+    def __init__(self, console: Console, report: Callable[[str, str], None] | None = None) -> None:
         self.console = console
         self.queue: list[InstanceTask] = []
+        #: (instance id, progress) of the instance running, for the run's heartbeat
+        self.report = report
 
     def submit(self, task: InstanceTask) -> None:
         self.queue.append(task)
@@ -216,7 +223,8 @@ class SerialExecutor(Executor):
             # BLAS keeps its threads here (one process: they are the parallelism the pool does not
             # give); so its rounding differs from a worker's, by 1e-15 .. 5e-12 relative on the
             # demo's PCA and geodesics; with one thread the suite's demo run took 416 s against 307
-            return [(task.id, run_instance(task, console=self.console,
+            report = None if self.report is None else functools.partial(self.report, task.id)
+            return [(task.id, run_instance(task, console=self.console, report=report,
                                            where=f"{socket.gethostname()} pid {os.getpid()}"))]
         except SynpipeError as exc:
             return [(task.id, exc)]
@@ -242,7 +250,8 @@ def _one_thread() -> Iterator[None]:
 _SECEDED = threading.local()
 
 
-def dask_map(fn: Callable[[Any], Any], items: Sequence[Any]) -> list[tuple[bool, Any]]:
+def dask_map(fn: Callable[[Any], Any], items: Sequence[Any],
+             progress: Callable[[int], None] | None = None) -> list[tuple[bool, Any]]:
     """``ctx.map`` inside a task on a Dask worker: the items as tasks of the same cluster.
 
     The items go in chunks (a few per worker) because a task costs the scheduler about a
@@ -251,9 +260,10 @@ def dask_map(fn: Callable[[Any], Any], items: Sequence[Any]) -> list[tuple[bool,
     secedes from its worker's pool for good (Dask's pattern for a task that waits on others):
     it frees its slot for the chunks, and it does not ``rejoin``, which would wait for the next
     task of that worker to end (a two-minute network fit made a PCA fit wait 40 s).  The
-    worker runs one thread more than its slots until the task ends.
+    worker runs one thread more than its slots until the task ends.  ``progress(n)``: called
+    with the number of items done as chunks finish.
     """
-    from distributed import get_client, secede
+    from distributed import as_completed, get_client, secede
 
     if not items:
         return []
@@ -268,19 +278,45 @@ def dask_map(fn: Callable[[Any], Any], items: Sequence[Any]) -> list[tuple[bool,
     if not getattr(_SECEDED, "done", False):
         secede()
         _SECEDED.done = True
-    out: list[tuple[bool, Any]] = []
-    for part in client.gather(futures):
-        out.extend(part)
-    return out
+    parts: dict[Any, list[tuple[bool, Any]]] = {}
+    done = 0
+    for fut, part in as_completed(futures, with_results=True):
+        parts[fut] = part
+        done += len(part)
+        if progress is not None:
+            progress(done)
+    return [r for fut in futures for r in parts[fut]]
 
 
 def _dask_task(task: InstanceTask) -> InstanceResult:
     """The function a Dask worker runs for one instance."""
     from distributed import get_worker
 
+    from synpipe.engine.progress import TOPIC
+
     _SECEDED.done = False  # a thread of the worker's pool (a seceded one never runs another task)
-    with _one_thread():
-        return run_instance(task, console=None, mapper=dask_map, where=get_worker().address)
+    worker = get_worker()
+    latest = [""]  # what the stage last reported (a list: set from the task's thread)
+    stop = threading.Event()
+
+    def keep(info: str) -> None:
+        latest[0] = info
+
+    def send() -> None:  # the latest progress to the client's heartbeat, as the scheduler's events
+        sent = ""
+        while not stop.wait(PROGRESS_EVERY_S):
+            if latest[0] != sent:
+                sent = latest[0]
+                worker.log_event(TOPIC, {"id": task.id, "info": sent})
+
+    sender = threading.Thread(target=send, name=f"synpipe-progress-{task.id}", daemon=True)
+    sender.start()
+    try:
+        with _one_thread():
+            return run_instance(task, console=None, mapper=dask_map, where=worker.address,
+                                report=keep)
+    finally:
+        stop.set()
 
 
 def _check_worker(paths: list[str], cache: str) -> str | None:
@@ -330,7 +366,8 @@ class DaskExecutor(Executor):
     name = "dask"
 
     def __init__(self, console: Console, *, jobs: int, scheduler: str | None = None,
-                 security: Any = None, check: tuple[list[Path], Path] | None = None) -> None:
+                 security: Any = None, check: tuple[list[Path], Path] | None = None,
+                 report: Callable[[str, str], None] | None = None) -> None:
         import logging
 
         from distributed import Client, LocalCluster
@@ -375,6 +412,15 @@ class DaskExecutor(Executor):
         self.workers = max(1, sum(self.client.nthreads().values()))
         if check is not None and scheduler is not None:
             self._check(*check)
+        if report is not None:  # the instances' progress, sent by their workers (_dask_task)
+            from synpipe.engine.progress import TOPIC
+
+            def received(event: tuple[float, Any]) -> None:
+                msg = event[1]
+                if isinstance(msg, dict):
+                    report(str(msg.get("id", "")), str(msg.get("info", "")))
+
+            self.client.subscribe_topic(TOPIC, received)
 
     def _check(self, raw: list[Path], cache: Path) -> None:
         if not self.client.nthreads():

@@ -36,6 +36,7 @@ from synpipe.engine.executor import (
 )
 from synpipe.engine.hashing import HashMemo, hash_file, hash_json
 from synpipe.engine.lock import WorkspaceLock
+from synpipe.engine.progress import RunProgress
 from synpipe.engine.rawfiles import RawListing, list_raw
 from synpipe.engine.spec import InputRef, Instance, StageSpec, downstream_of, expand, load_specs
 from synpipe.engine.store import Entry, Store
@@ -149,6 +150,8 @@ class Pipeline:
         #: instance id -> (the instance that failed, its error) for every instance not run under
         #: on_error: skip: the one that failed and everything downstream of it
         self.dropped: dict[str, tuple[str, str]] = {}
+        #: the start / end / heartbeat lines of the run in progress
+        self.progress: RunProgress | None = None
 
     # -- lock file --------------------------------------------------------------------
     def _read_lock(self) -> dict[str, Any]:
@@ -320,9 +323,13 @@ class Pipeline:
         n_clean = self.ws.clean_leftovers()
         if n_clean:
             self.console.print(f"[dim]removed {n_clean} leftover(s) of an interrupted run[/]")
+        # N of the [k/N] lines: what a dry run would compute
+        todo = [o.id for o in self._inspect(plan, forced, dry=True) if o.state == "would run"]
+        self.progress = RunProgress(self.console, todo)
         try:
             self._run_plan(plan, forced, entries, outcomes)
         finally:  # the lock file explains the cache: written whatever happened (not after each stage:
+            self.progress.close()
             self._flush_lock(force=True)  # it holds every raw file's hash, a large file to rewrite)
             codehash.save_memo(self.ws.processed / CODE_MEMO)
         if "report" in entries:
@@ -379,10 +386,12 @@ class Pipeline:
     def _start(self, inst: Instance, forced: set[str], entries: dict[str, Entry],
                running: dict[str, Any]) -> Outcome | None:
         """Serve ``inst`` from the cache, drop it, or submit it (then None: it is running)."""
+        progress = self._progress()
         lost = sorted(u for u in inst.upstream if u in self.dropped)
         if lost and not all(r.many for r in inst.inputs if r.upstream):
             root, msg = self.dropped[lost[0]]
             self.dropped[inst.id] = (root, msg)
+            progress.not_run(inst.id)
             return Outcome(inst.id, "dropped", f"not run: {root} failed", vars=dict(inst.vars))
         try:
             inputs = self._input_hashes(inst, entries)
@@ -391,13 +400,14 @@ class Pipeline:
             key, closure = self._key(inst, inputs)
             entry, stale_extra = (None, "") if inst.id in forced else self._get(key)
             if entry is not None:
+                progress.not_run(inst.id)
                 self.console.print(f"[green]skipped[/] {inst.id} [dim](unchanged, {key[:10]})[/]")
                 self._record(inst, key, inputs, closure, entry, entries)
                 return Outcome(inst.id, "skipped", vars=dict(inst.vars))
             why = "forced" if inst.id in forced else (stale_extra or self._why(inst, inputs, closure))
             task = self._task(inst, key, entries, inputs, closure)
             executor = self._executor()
-            self.console.print(f"[cyan]running[/] {inst.id} [dim]({why})[/]")
+            progress.started(inst.id, why)
             executor.submit(task)
         except SynpipeError as exc:
             return self._drop(inst, exc)
@@ -406,6 +416,8 @@ class Pipeline:
 
     def _finish(self, inst: Instance, key: str, inputs: dict[str, Any], closure: dict[str, str],
                 why: str, res: InstanceResult | BaseException, entries: dict[str, Entry]) -> Outcome:
+        if isinstance(res, BaseException):
+            self._progress().failed(inst.id)
         if isinstance(res, OSError):
             raise res
         if isinstance(res, SynpipeError):
@@ -418,7 +430,7 @@ class Pipeline:
                       extra_inputs=res.extra_inputs)
         where = "" if self._exec is None or self._exec.name == "serial" else f" on {res.where}"
         reuse = f" {res.reuse}" if res.reuse else ""
-        self.console.print(f"  [dim]{inst.id} done in {res.seconds:.1f} s{escape(where)}{reuse}[/]")
+        self._progress().done(inst.id, res.seconds, where + reuse)
         self._record(inst, key, inputs, closure, entry, entries,
                      ran=timeline_record(res, self._run_started))
         return Outcome(inst.id, "ran", why, res.seconds, vars=dict(inst.vars))
@@ -467,17 +479,25 @@ class Pipeline:
             # the command line first (--scheduler means dask), then the environment, then the config
             name = resolve_executor(self.executor or ("dask" if self.scheduler else None)
                                     or os.environ.get(ENV_EXECUTOR) or ex.executor)
+            report = self._progress().update
             if name == "serial":
-                self._exec = SerialExecutor(self.console)
+                self._exec = SerialExecutor(self.console, report=report)
             else:
                 scheduler = self.scheduler or os.environ.get(ENV_SCHEDULER) or ex.scheduler
                 raw = sorted({d.raw for d in self.cfg.datasets.values() if d.raw is not None})
                 t0 = time.perf_counter()
                 self._exec = DaskExecutor(self.console, jobs=self.cfg.jobs, scheduler=scheduler,
-                                          security=security_from(ex.tls), check=(raw, self.ws.processed))
+                                          security=security_from(ex.tls), check=(raw, self.ws.processed),
+                                          report=report)
                 self.console.print(f"[dim]dask: {self._exec.workers} worker(s), {self._exec.where} "
                                    f"({time.perf_counter() - t0:.1f} s to start)[/]")
         return self._exec
+
+    def _progress(self) -> RunProgress:
+        """The lines of the run in progress (a plan run without :meth:`run` gets its own)."""
+        if self.progress is None:
+            self.progress = RunProgress(self.console, [])
+        return self.progress
 
     def _get(self, key: str, *, discard: bool = True) -> tuple[Entry | None, str]:
         """The valid entry for ``key`` (or None) and, if it is stale, why."""

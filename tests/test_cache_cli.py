@@ -28,7 +28,8 @@ def run(ws: Path, *extra: str, config: Path | None = None):
 
 
 def ran(result) -> list[str]:
-    return [ln.split()[1] for ln in result.output.splitlines() if ln.startswith("running")]
+    return [ln.split()[1] for ln in result.output.splitlines()
+            if ln.startswith("[") and " started at " in ln]
 
 
 def test_force_report_publishes_cosmetic_change(ws: Path, tmp_path: Path) -> None:

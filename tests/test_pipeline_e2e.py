@@ -191,7 +191,7 @@ def test_compare_detects_a_change(demo_ws: Path) -> None:
 def test_rerun_skips_everything(demo_ws: Path) -> None:
     r = invoke("run", "--config", CONFIG, *WITHOUT, "-C", str(demo_ws))
     assert r.exit_code == 0, r.output
-    assert "running" not in r.output
+    assert " started at " not in r.output
     assert r.output.count("skipped") >= 17
 
 
@@ -216,7 +216,8 @@ def test_model_param_change_reruns_only_that_fit(demo_ws: Path, tmp_path: Path) 
     # drawing its 81 figures again was most of this test's minute
     r = invoke("evaluate", "--config", str(p), *WITHOUT, "-C", str(ws))
     assert r.exit_code == 0, r.output
-    ran = [line.split()[1] for line in r.output.splitlines() if line.startswith("running")]
+    ran = [line.split()[1] for line in r.output.splitlines()
+           if line.startswith("[") and " started at " in line]
     assert ran == ["fit:grasps/pca_pos", "evaluate:grasps/pca_pos"]
 
 

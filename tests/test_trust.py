@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 from pathlib import Path
 
@@ -155,7 +156,8 @@ def test_skip_drops_a_dataset_that_cannot_be_processed_and_reports_the_rest(skip
     # --strict: a failed check is exit status 3; the report is there all the same
     r = invoke(ws, "run", "--config", str(ws / "cfg.yaml"), "--on-error", "skip", "--strict")
     assert r.exit_code == 3 and "--strict" in r.stderr
-    assert "running fit:" not in r.output  # what ran is cached; only what failed is tried again
+    # what ran is cached; only what failed is tried again
+    assert not re.search(r"\] fit:\S+ started", r.output)
 
 
 def test_calibration_sessions_are_left_out_of_the_split(skipped) -> None:
@@ -198,12 +200,12 @@ def test_strict_passes_when_nothing_fails_and_thresholds_rejudge_without_recompu
     assert not (quality(arm_ws).status == "fail").any()
     cfg = arm_config(arm_ws, quality={"test_recordings": {"warn": 50, "fail": 40}})
     r = invoke(arm_ws, "run", "--config", str(cfg), "--strict")
-    assert r.exit_code == 3 and "running report" in r.output and "running fit" not in r.output
+    assert r.exit_code == 3 and "] report started" in r.output and "] fit:" not in r.output
     assert (quality(arm_ws).query("check == 'test_recordings'").status == "fail").all()
     # and a change of .synpipeignore re-runs ingest
     (arm_ws / "raw/arm/.synpipeignore").write_text("s00_*\n")
     r = invoke(arm_ws, "ingest", "--config", str(cfg))
-    assert r.exit_code == 0 and "running ingest:arm" in r.output and ".synpipeignore" in r.output
+    assert r.exit_code == 0 and "] ingest:arm started" in r.output and ".synpipeignore" in r.output
 
 
 def test_a_dataset_of_neural_models_only_reports(arm_ws: Path) -> None:

@@ -153,7 +153,7 @@ def test_gc_frees_what_no_lock_file_refers_to(ws: Path) -> None:
     assert m is not None and float(m.group(1)) > 0, r.output
     # what is left is the current pipeline's, whole: nothing re-runs, nothing is corrupt
     out = run(ws)
-    assert "running" not in out and "corrupt" not in out, out
+    assert " started at " not in out and "corrupt" not in out, out
     again = CliRunner().invoke(app, ["gc", "-C", str(ws)])
     assert again.output.startswith("removed 0 cache entries, 0 per-recording result(s), 0 shared"), \
         again.output

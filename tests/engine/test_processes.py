@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import signal
 import subprocess
 import threading
@@ -57,7 +58,7 @@ def test_second_run_waits_for_the_first(ws: Path) -> None:
     out1, _ = first.communicate(timeout=180)
     assert first.returncode == 0 and second.returncode == 0, out1 + out2
     assert "waiting" in out2
-    assert "running" not in out2  # the first did all the work; the second found it cached
+    assert " started at " not in out2  # the first did all the work; the second found it cached
     refuse = start(ws, "--no-wait")
     assert refuse.wait(timeout=60) == 0  # nobody holds the workspace now
 
@@ -85,7 +86,7 @@ def test_kill_9_leaves_cache_consistent(ws: Path) -> None:
     assert (ws / "reports/k/index.html").is_file()
     final = start(ws)
     out, _ = final.communicate(timeout=180)
-    assert final.returncode == 0 and "running" not in out
+    assert final.returncode == 0 and " started at " not in out
     assert not any((ws / "data/processed/tmp").iterdir())
 
 
@@ -139,10 +140,11 @@ def test_kill_9_with_workers_alive_then_next_run_is_identical(
     assert leftovers(ws) == []
 
 
-# where a run is killed: just after the line starting so appears, plus seconds (inside the
+# where a run is killed: just after a line matching so appears, plus seconds (inside the
 # stage: ingest's and derive's pools, fit, evaluate, the report's figures, publishing it)
-KILL_POINTS = [("running ingest", 0.2), ("running derive", 0.15), ("running fit", 1.0),
-               ("running evaluate", 2.0), ("running report", 3.0), ("  report done", 0.0)]
+KILL_POINTS = [(r"\[\d+/\d+\] ingest:\S+ started", 0.2), (r"\[\d+/\d+\] derive:\S+ started", 0.15),
+               (r"\[\d+/\d+\] fit:\S+ started", 1.0), (r"\[\d+/\d+\] evaluate:\S+ started", 2.0),
+               (r"\[\d+/\d+\] report started", 3.0), (r"\[\d+/\d+\] report done", 0.0)]
 
 
 @needs_proc
@@ -157,7 +159,7 @@ def test_kill_9_at_any_moment(tmp_path: Path, small_demo_corpus: Path, ref: Path
         assert proc.stdout is not None
         try:
             seen = ""
-            while not seen.startswith(prefix):
+            while not re.match(prefix, seen):
                 seen = proc.stdout.readline()
                 assert seen, f"the run ended before {prefix!r}"
             time.sleep(delay)
@@ -218,7 +220,7 @@ def test_scheduler_run_matches_embedded_and_survives_a_killed_worker(
     assert {p.parent.name for p in leftovers(ws)} <= {"tmp"}
     again = start_k(ws, "--scheduler", address)
     out, _ = again.communicate(timeout=120)
-    assert again.returncode == 0 and "running" not in out, out
+    assert again.returncode == 0 and " started at " not in out, out
     assert leftovers(ws) == []
 
 
@@ -235,7 +237,7 @@ def test_kill_9_of_the_client_takes_its_embedded_workers(
     assert proc.stdout is not None
     try:
         seen = ""
-        while not seen.startswith("running evaluate"):
+        while not re.match(r"\[\d+/\d+\] evaluate:\S+ started", seen):
             seen = proc.stdout.readline()
             assert seen, "the run ended before evaluate"
         workers = children(proc.pid)

@@ -116,7 +116,8 @@ def test_an_instance_that_turns_out_cached_leaves_the_count(toy: Path) -> None:
     assert "skipped b:d" in out
 
 
-def test_heartbeat_off_a_terminal_shows_the_stage_progress(toy: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_heartbeat_off_a_terminal_shows_the_stage_progress(toy: Path,
+                                                            monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv(ENV_HEARTBEAT, "0.1")
     out = run_toy(toy, sleep=0.25, n=4)
     lines = out.splitlines()
@@ -134,7 +135,8 @@ def test_heartbeat_off_a_terminal_shows_the_stage_progress(toy: Path, monkeypatc
     assert not [ln for ln in lines if "still running: b:d" in ln]  # b is quick
 
 
-def test_no_heartbeat_in_a_terminal_and_nothing_when_quiet(toy: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_no_heartbeat_in_a_terminal_and_nothing_when_quiet(toy: Path,
+                                                            monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv(ENV_HEARTBEAT, "0.05")
     out = run_toy(toy, sleep=0.1, n=3, terminal=True)
     assert "still running" not in out

@@ -7,10 +7,13 @@ STAMP  := $(VENV)/.installed-stamp
 .PHONY: install demo test tables bench lint clean
 
 $(STAMP): pyproject.toml
+	@echo "installing synpipe and its dependencies (torch, gpytorch, mujoco, dask, ...) into $(VENV):"
+	@echo "about 2 min the first time on 2 cores (pip runs with -q: no output meanwhile)"
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -e '.[dev]'
 	touch $(STAMP)
+	@echo "installed into $(VENV)"
 
 install: $(STAMP)
 

@@ -224,6 +224,8 @@ class SerialExecutor(Executor):
             # give); so its rounding differs from a worker's, by 1e-15 .. 5e-12 relative on the
             # demo's PCA and geodesics; with one thread the suite's demo run took 416 s against 307
             report = None if self.report is None else functools.partial(self.report, task.id)
+            if report is not None:
+                report("")  # it starts now (the run's "started" line)
             return [(task.id, run_instance(task, console=self.console, report=report,
                                            where=f"{socket.gethostname()} pid {os.getpid()}"))]
         except SynpipeError as exc:
@@ -309,6 +311,7 @@ def _dask_task(task: InstanceTask) -> InstanceResult:
                 sent = latest[0]
                 worker.log_event(TOPIC, {"id": task.id, "info": sent})
 
+    worker.log_event(TOPIC, {"id": task.id, "info": ""})  # it starts now (the run's "started" line)
     sender = threading.Thread(target=send, name=f"synpipe-progress-{task.id}", daemon=True)
     sender.start()
     try:

@@ -15,7 +15,9 @@ finished (a ``done`` line).  ``at m:ss`` is the time since the run started.
 The heartbeat is for output that is not a terminal (a terminal has the stages' own progress
 bars): at least every :data:`HEARTBEAT_S` seconds (``SYNPIPE_HEARTBEAT_S``) per running
 instance, with the latest progress its stage reported (a map's items done, a network's epochs;
-:meth:`synpipe.engine.context.StageContext.report`), from whichever process or worker runs it.
+:meth:`synpipe.engine.context.StageContext.report_progress`), from whichever process or worker
+runs it.  An instance's ``started`` line comes when a worker starts it (its first report), not
+when it is handed to the executor, where it may wait for a free worker.
 
 Everything goes through the run's rich console, so ``console.quiet`` silences it.
 """
@@ -89,6 +91,8 @@ class RunProgress:
         self.interval = heartbeat_interval() if heartbeat_s is None else heartbeat_s
         self.beats = self.interval > 0 and not console.is_terminal
         self._running: dict[str, _Running] = {}
+        self._why: dict[str, str] = {}  # queued, not started: why it runs
+        self._seen: set[str] = set()  # started
         self._cond = threading.Condition()
         self._thread: threading.Thread | None = None
         self._closed = False
@@ -102,8 +106,19 @@ class RunProgress:
         return clock(time.monotonic() - self.t0)
 
     # -- the runner's events --------------------------------------------------------------
-    def started(self, inst: str, why: str = "") -> None:
+    def queued(self, inst: str, why: str = "") -> None:
+        """``inst`` went to the executor, ``why`` (its ``started`` line comes when a worker
+        starts it: :meth:`started`)."""
         with self._cond:
+            self._why[inst] = why
+
+    def started(self, inst: str, why: str | None = None) -> None:
+        """A worker (or this process) started ``inst``; a second call is a no-op."""
+        with self._cond:
+            if inst in self._seen:
+                return
+            self._seen.add(inst)
+            why = self._why.pop(inst, "") if why is None else why
             self.planned.discard(inst)
             self.n_started += 1
             now = time.monotonic()
@@ -126,6 +141,7 @@ class RunProgress:
         self._end(inst, f"failed{took}", "", "red")
 
     def _end(self, inst: str, what: str, detail: str, colour: str) -> None:
+        self.started(inst)  # its start event may come after its result (or never: a failed start)
         with self._cond:
             self.planned.discard(inst)
             self._running.pop(inst, None)
@@ -134,7 +150,9 @@ class RunProgress:
         self.console.print(f"[{colour}]{escape(line)}[/]" + (f"[dim]{escape(detail)}[/]" if detail else ""))
 
     def update(self, inst: str, info: str) -> None:
-        """The latest progress of a running instance (shown by its next heartbeat)."""
+        """The latest progress of a running instance (shown by its next heartbeat); the first
+        report of a queued instance starts it."""
+        self.started(inst)
         with self._cond:
             run = self._running.get(inst)
             if run is not None:

@@ -407,7 +407,7 @@ class Pipeline:
             why = "forced" if inst.id in forced else (stale_extra or self._why(inst, inputs, closure))
             task = self._task(inst, key, entries, inputs, closure)
             executor = self._executor()
-            progress.started(inst.id, why)
+            progress.queued(inst.id, why)
             executor.submit(task)
         except SynpipeError as exc:
             return self._drop(inst, exc)

@@ -164,10 +164,19 @@ def test_run_progress_counts_and_clock() -> None:
     p.started("w", "forced")  # not planned: N grows
     p.done("w", 1.25, " on here")
     p.failed("x")
+    p.queued("y", "never run")  # handed to the executor: no line until a worker starts it
+    p.queued("v", "forced")
+    p.update("y", "")  # its first report: it started
+    p.update("y", "reading 1/2")
+    p.done("v", 0.5)  # its result came before its start event: the start line first
+    p.update("v", "late")  # ... which is then a no-op
     p.close()
     assert [ln.split(" at ")[0] for ln in out.getvalue().splitlines()] == [
-        "[1/3] x started", "[2/3] w started", "[1/3] w done in 1.2 s", "[2/3] x failed"]
-    assert out.getvalue().splitlines()[2].endswith(" on here")
+        "[1/3] x started", "[2/3] w started", "[1/3] w done in 1.2 s", "[2/3] x failed",
+        "[3/3] y started", "[4/4] v started", "[3/4] v done in 0.5 s"]
+    lines = out.getvalue().splitlines()
+    assert lines[2].endswith(" on here") and lines[4].endswith(" (never run)") and \
+        lines[5].endswith(" (forced)")
     assert [clock(s) for s in (0, 59.9, 61, 3600 + 62)] == ["0:00", "0:59", "1:01", "1:01:02"]
 
 

@@ -145,6 +145,7 @@ class Pipeline:
         codehash.load_memo(self.ws.processed / CODE_MEMO)
         self.lock: dict[str, Any] = self._read_lock()
         self._listings: dict[str, RawListing] = {}
+        self._trees: dict[str, dict[str, str]] = {}
         self._lock_dirty = False
         self._lock_written = time.monotonic()
         #: instance id -> (the instance that failed, its error) for every instance not run under
@@ -215,14 +216,7 @@ class Pipeline:
         out: dict[str, Any] = {}
         for ref in inst.inputs:
             if ref.raw_dataset is not None:
-                listing = self.listing(ref.raw_dataset)
-                tree = self.memo.hash_tree(listing.root, listing.files)
-                # what is not read is part of the key too: a new broken link is reported by a re-run
-                if listing.ignore_file is not None:
-                    tree[listing.ignore_file.name] = self.memo.file_hash(listing.ignore_file)
-                tree.update({rel: "ignored" for rel in listing.ignored})
-                tree.update({rel: kind for rel, kind, _ in listing.problems})
-                out[ref.name] = dict(sorted(tree.items()))
+                out[ref.name] = self._raw_tree(ref.raw_dataset)
                 continue
             if ref.file_key is not None:
                 out[ref.name] = {} if ref.file_path is None else {
@@ -244,6 +238,20 @@ class Pipeline:
         if dropped:
             out["dropped"] = dropped
         return out
+
+    def _raw_tree(self, dataset: str) -> dict[str, str]:
+        """The hashes of a raw folder's files (and of what it does not read), once per run like its
+        listing (the run's count of what it computes has hashed them before its first instance)."""
+        if dataset not in self._trees:
+            listing = self.listing(dataset)
+            tree = self.memo.hash_tree(listing.root, listing.files)
+            # what is not read is part of the key too: a new broken link is reported by a re-run
+            if listing.ignore_file is not None:
+                tree[listing.ignore_file.name] = self.memo.file_hash(listing.ignore_file)
+            tree.update({rel: "ignored" for rel in listing.ignored})
+            tree.update({rel: kind for rel, kind, _ in listing.problems})
+            self._trees[dataset] = dict(sorted(tree.items()))
+        return dict(self._trees[dataset])
 
     def _dropped_upstream(self, inst: Instance) -> dict[str, list[str]]:
         """The dropped instances whose outputs ``inst`` would have taken (its ``*`` inputs), each

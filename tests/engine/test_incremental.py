@@ -22,7 +22,7 @@ def run(ws: Path, *extra: str) -> str:
 
 
 def done(out: str, instance: str) -> str:
-    line = next(ln for ln in out.splitlines() if ln.strip().startswith(f"{instance} done"))
+    line = next(ln for ln in out.splitlines() if re.match(rf"\[\d+/\d+\] {re.escape(instance)} done", ln))
     m = re.search(r"\((\d+) computed, (\d+) reused\)", line)
     return m.group(0) if m else line
 

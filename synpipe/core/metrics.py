@@ -20,13 +20,3 @@ def error_percent_of_max_angle(x: np.ndarray, x_hat: np.ndarray) -> float:
     """
     peak = float(np.max(np.abs(x)))
     return float(100.0 * np.sqrt(mse(x, x_hat)) / peak) if peak > 0 else float("nan")
-
-
-def metric_names(units: str) -> dict[str, str]:
-    """Names of the error metrics for values in ``units`` ("rad" or "m")."""
-    return {
-        "mse": f"mse_{units}2",
-        "error_pct": "error_pct_max_angle" if units == "rad" else "error_pct_max_abs",
-        "mse_velocity": f"mse_velocity_{units}2_s2",
-        "cumulative_explained_variance": "cumulative_explained_variance",
-    }

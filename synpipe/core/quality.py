@@ -269,9 +269,8 @@ class Judge:
             self.add(dataset, model, "variance_gap", 100.0 * (tr - te),
                      f"{100 * tr:.1f} % on the training split, {100 * te:.1f} % on the test split, "
                      f"{k} synergies")
-        mse = [m for m in set(df["metric"]) if m.startswith("mse_") and not m.startswith("mse_velocity")]
-        if len(mse) == 1:
-            tr_m, te_m = _value(df, "train", mse[0], k), _value(df, "test", mse[0], k)
+        if (df["metric"] == "mse").any():
+            tr_m, te_m = _value(df, "train", "mse", k), _value(df, "test", "mse", k)
             if math.isfinite(tr_m) and math.isfinite(te_m) and tr_m > 0:
                 self.add(dataset, model, "test_error_ratio", te_m / tr_m,
                          f"test MSE {te_m:.3g}, training MSE {tr_m:.3g}")

@@ -21,14 +21,13 @@ import numpy as np
 
 from synpipe.core.generate import clip_to_limits, piecewise_linear
 from synpipe.core.manipulation import ManipulationSynergies, error_curves, fit_manipulation_synergies
-from synpipe.core.metrics import metric_names
 from synpipe.core.pca import PosturalSynergies, n_for_variance
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
 from synpipe.io.model_store import save_model
 from synpipe.io.store import create_h5, read_recordings
 from synpipe.models._generated import Generated, generated_recording
-from synpipe.models._metrics import metrics_frame
+from synpipe.models._metrics import Row, metrics_frame
 from synpipe.models._report import ReportContext
 from synpipe.recording import Recording
 from synpipe.stages._common import read_json, write_json
@@ -119,13 +118,12 @@ def evaluate(ctx: StageContext, z: Any) -> None:
     model = ManipulationSynergies.from_json(json.loads(str(z["model_json"])))
     curves = {k: np.asarray(v) for k, v in json.loads(str(z["curves_json"])).items()}
     k_head, n_grasp, units = int(z["n_synergies"]), int(z["n_grasp"]), str(z["units"])
-    names = metric_names(units)
-    rows: list[tuple[str, str, float, float]] = []
+    rows: list[Row] = []
     ks = curves["n_synergies"].astype(int)
     for key in CURVES:
         for k, a, nrm in zip(ks, curves[key], curves[f"{key}_normalised"], strict=True):
-            rows.append(("train", f"sq_error_{key}", float(a), int(k)))
-            rows.append(("train", f"sq_error_{key}_normalised", float(nrm), int(k)))
+            rows.append(("train", "sq_error", float(a), int(k), {"method": key}))
+            rows.append(("train", "sq_error_normalised", float(nrm), int(k), {"method": key}))
     # the extended basis as the model's synergies: explained variance of the training sets
     ext = 1.0 - curves["extended_normalised"]
     for k, v in zip(ks, ext, strict=True):
@@ -146,7 +144,7 @@ def evaluate(ctx: StageContext, z: Any) -> None:
         for k in range(1, model.E_ext.shape[1] + 1):
             R = X - model.project(X, k)
             m = float(np.mean(R ** 2))
-            rows += [(split, names["mse"], m, k), (split, names["error_pct"], 100 * np.sqrt(m) / peak, k),
+            rows += [(split, "mse", m, k), (split, "error_pct", 100 * np.sqrt(m) / peak, k),
                      (split, "cumulative_explained_variance", 1.0 - float(np.sum(R ** 2)) / sst, k)]
         rows.append((split, "n_recordings", len(recs), np.nan))
         if split == "test":
@@ -164,7 +162,7 @@ def evaluate(ctx: StageContext, z: Any) -> None:
                        k_head=k_head)
     df.to_parquet(ctx.out / "metrics.parquet", index=False)
     np.savez(ctx.out / "example.npz", **example)  # type: ignore[arg-type]
-    test = df[(df.split == "test") & (df.n_synergies == k_head) & (df.metric == names["error_pct"])]
+    test = df[(df.split == "test") & (df.n_synergies == k_head) & (df.metric == "error_pct")]
     ctx.note(f"test: extended basis of {k_head} synergies, {float(test.value.iloc[0]):.2f} % of the "
              "largest absolute value")
 

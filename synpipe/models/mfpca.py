@@ -14,7 +14,6 @@ import h5py
 import numpy as np
 
 from synpipe.core.generate import clip_to_limits
-from synpipe.core.metrics import metric_names
 from synpipe.core.mfpca import MFPCA, trapezoid_weights
 from synpipe.core.pca import n_for_variance
 from synpipe.engine.context import StageContext
@@ -94,7 +93,6 @@ def evaluate(ctx: StageContext, z: Any) -> None:
     k_head, units = int(z["n_synergies"]), "rad"
     X, ids, joints = read_tensor(ctx.inputs.get("aligned"), ds)
     assign = read_json(ctx.inputs["split"])["assignment"]
-    names = metric_names(units)
     ratio = model.explained_variance_ratio_
     k_all = ratio.shape[0]
     rows: list[tuple[str, str, float, float]] = []
@@ -118,7 +116,7 @@ def evaluate(ctx: StageContext, z: Any) -> None:
             R = Xs - model.inverse_transform(model.transform(Xs, k))
             m = float(np.mean(R ** 2))
             cev = 1.0 - _weighted_sq(model, R) / sst if sst > 0 else np.nan
-            rows += [(split, names["mse"], m, k), (split, names["error_pct"], 100 * np.sqrt(m) / peak, k),
+            rows += [(split, "mse", m, k), (split, "error_pct", 100 * np.sqrt(m) / peak, k),
                      (split, "cumulative_explained_variance", cev, k),
                      (split, "explained_variance_ratio", cev - prev, k)]
             prev = cev
@@ -141,7 +139,7 @@ def evaluate(ctx: StageContext, z: Any) -> None:
     df.to_parquet(ctx.out / "metrics.parquet", index=False)
     np.savez(ctx.out / "example.npz", **example)
     test = df[(df.split == "test") & (df.n_synergies == k_head)]
-    err = test.loc[test.metric == names["error_pct"], "value"].iloc[0]
+    err = test.loc[test.metric == "error_pct", "value"].iloc[0]
     ctx.note(f"test: {k_head} functional components, {err:.2f} % of the largest absolute value")
 
 

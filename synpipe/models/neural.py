@@ -24,7 +24,6 @@ import numpy as np
 from synpipe.core.anthropometry import HAND_LENGTH_M
 from synpipe.core.features import POSTURE, frames_from_recording, grasp_posture
 from synpipe.core.hand_model import fingertips_from_glove_angles
-from synpipe.core.metrics import metric_names
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
 from synpipe.io.model_store import save_model
@@ -230,7 +229,6 @@ def evaluate(ctx: StageContext, z: Any) -> None:
     features, units = str(z["features"]), str(z["units"])
     categories = [str(x) for x in z["categories"]]
     assign = read_json(ctx.inputs["split"])["assignment"]
-    names = metric_names(units)
     rows: list[tuple[str, str, float, float]] = []
     example: dict[str, Any] | None = None
     for split in ("train", "val", "test"):
@@ -254,8 +252,8 @@ def evaluate(ctx: StageContext, z: Any) -> None:
         if split == "train":
             train_frames = (Xo, c)
         if split != "train":
-            rows += [(split, names["mse"], m, k_head),
-                     (split, names["error_pct"], 100 * np.sqrt(m) / peak, k_head),
+            rows += [(split, "mse", m, k_head),
+                     (split, "error_pct", 100 * np.sqrt(m) / peak, k_head),
                      (split, "n_frames", int(ok.sum()), np.nan)]
         if split == "test":
             rec = recs[0]
@@ -276,7 +274,7 @@ def evaluate(ctx: StageContext, z: Any) -> None:
     df = metrics_frame(rows, dataset=ds, model=model_name, variant=features, units=units, k_head=k_head)
     df.to_parquet(ctx.out / "metrics.parquet", index=False)
     np.savez(ctx.out / "example.npz", **example)
-    test = df[(df.split == "test") & (df.metric == names["error_pct"])]
+    test = df[(df.split == "test") & (df.metric == "error_pct")]
     ctx.note(f"test: {kind} with {k_head} latent dimensions, {float(test.value.iloc[0]):.2f} % of the "
              "largest absolute value")
 

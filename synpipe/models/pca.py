@@ -23,7 +23,6 @@ from synpipe.core.features import (
     stack_frames,
 )
 from synpipe.core.generate import clip_to_limits, piecewise_linear
-from synpipe.core.metrics import metric_names
 from synpipe.core.pca import (
     EXPORT_FORMAT,
     CurveSums,
@@ -153,11 +152,11 @@ def model_from_npz(z: Any) -> PosturalSynergies:
         explained_variance_ratio=z["explained_variance_ratio"])
 
 
-def error_rows(model: PosturalSynergies, curve: dict[str, np.ndarray], split: str,
-               units: str) -> list[tuple[str, str, float, int]]:
-    """(split, metric, value, k) for reconstructions with k = 1..n synergies."""
-    names = metric_names(units)
-    return [(split, names[key], float(values[k]), k + 1)
+def error_rows(model: PosturalSynergies, curve: dict[str, np.ndarray],
+               split: str) -> list[tuple[str, str, float, int]]:
+    """(split, metric, value, k) for reconstructions with k = 1..n synergies (the curve's keys are
+    the metrics' names)."""
+    return [(split, key, float(values[k]), k + 1)
             for k in range(model.components_.shape[0]) for key, values in curve.items()]
 
 
@@ -220,7 +219,7 @@ def evaluate(ctx: StageContext, z: Any) -> None:
         total = sums[0]
         for p in sums[1:]:
             total = total + p
-        ev_rows = error_rows(model, total.curve(), split, units)
+        ev_rows = error_rows(model, total.curve(), split)
         rows.extend(ev_rows)
         cum_split = np.array([v for s, m, v, _ in ev_rows if m == "cumulative_explained_variance"])
         per = np.diff(np.concatenate([[0.0], cum_split]))
@@ -247,9 +246,8 @@ def evaluate(ctx: StageContext, z: Any) -> None:
     df.to_parquet(ctx.out / "metrics.parquet", index=False)
     np.savez(ctx.out / "example.npz", **example)  # type: ignore[arg-type]
     test = df[(df.split == "test") & (df.n_synergies == k_head)]
-    names = metric_names(units)
-    err = test.loc[test.metric == names["error_pct"], "value"].iloc[0]
-    m2 = test.loc[test.metric == names["mse"], "value"].iloc[0]
+    err = test.loc[test.metric == "error_pct", "value"].iloc[0]
+    m2 = test.loc[test.metric == "mse", "value"].iloc[0]
     ctx.note(f"test: {k_head} synergies, MSE {m2:.5g} {units}², {err:.2f} % of the largest "
              "absolute value")
 

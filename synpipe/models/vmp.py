@@ -25,19 +25,20 @@ evaluate
 
     - ``pca_error_pct``: the PCA synergy representation alone, ``decode(s)`` against the
       recorded joints ``q``;
-    - ``vmp_error_pct``: the primitive alone, ``decode(VMP(s))`` against ``decode(s)`` (the
-      primitive's error on the synergy trajectory it represents, mapped to the joints);
-    - ``combined_error_pct``: both in sequence, ``decode(VMP(s))`` against ``q``.
+    - ``primitive_error_pct`` (``method`` vmp): the primitive alone, ``decode(VMP(s))`` against
+      ``decode(s)`` (the primitive's error on the synergy trajectory it represents, mapped to the joints);
+    - ``combined_error_pct`` (``method`` vmp): both in sequence, ``decode(VMP(s))`` against ``q``.
 
     Each is :func:`~synpipe.core.vmp.error_pct`, 100 RMSE / peak, pooled over all time steps and
-    joints of the recordings of one grasp type (metric suffix ``.<type>``) or of all of them.
+    joints of the recordings of one grasp type (column ``task``) or of all of them (``task``
+    empty); the conditioning (``start_goal``, ``via3``) is in the column ``condition``.
     ``peak`` is the largest absolute joint angle over all 22 joints and all frames of the
     evaluated split's recordings ("the maximum finger joint angle"; the wrist is included, as
     in every other error of the project).  ``train`` rows are in-sample ("reproduction error on
     learned demonstrations", as seed 002 measures it), ``val`` / ``test`` rows held out.
 
     The kernel sweep (seed 002, Fig. 2) refits the primitives with K = 1..40 kernels and gives
-    the error of the primitive alone (``vmp_sweep_error_pct.<cond>.K<nn>``) with start and goal
+    the error of the primitive alone (``kernel_sweep_error_pct``, K in ``n_kernels``) with start and goal
     only and with three via-points, on the training split (in-sample, the seed's measure) and
     on the test split.
 
@@ -45,12 +46,13 @@ evaluate
     :mod:`synpipe.core.primitive_peers`): one ProMP and one DMP per grasp type from the *same*
     training trajectories, conditioned the same way on every evaluated recording (DMP: start
     and goal only; it has no via-points) and scored with the same three-part error in joint
-    space (``promp_error_pct``, ``promp_combined_error_pct``, ``dmp_...``).  ``fit_time_s.<name>``
-    (train rows) is the time spent fitting, summed over the grasp types (VMP: ``VMP.fit``;
-    ProMP: ``ProMP.imitate`` on the trajectories resampled to the VMP's 100 phase points;
-    DMP: ``DMP.imitate``).  The peer rows are left out when ``movement_primitives`` is absent.
+    space (``primitive_error_pct`` and ``combined_error_pct`` with ``method`` promp or dmp).  The
+    time spent fitting the peers (ProMP: ``ProMP.imitate`` on the trajectories resampled to the
+    VMP's 100 phase points; DMP: ``DMP.imitate``), summed over the grasp types, is a note of the
+    stage, not a metric (a re-run would write another number); ``bench/`` measures speed.  The
+    peer rows are left out when ``movement_primitives`` is absent.
 
-    The headline error of the model (``error_pct_max_angle`` / ``mse_rad2`` at k synergies, the
+    The headline error of the model (``error_pct`` / ``mse`` at k synergies, the
     report's main table) is the combined error with three via-points, the condition of seed
     002's "combined reproduction error ... 5.9 %".
 
@@ -76,7 +78,6 @@ import json
 import math
 import os
 import tempfile
-import time as _time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -85,14 +86,13 @@ import numpy as np
 
 from synpipe.core.features import most_closed
 from synpipe.core.generate import clip_to_limits
-from synpipe.core.metrics import metric_names
 from synpipe.core.pca import PosturalSynergies, n_for_variance, reconstruction_curve
 from synpipe.core.vmp import VMP, error_pct, goal_from_size, trajectory_band, via_point_from_joints
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
 from synpipe.io.model_store import save_model
 from synpipe.io.store import read_recordings, write_recordings
-from synpipe.models._metrics import metrics_frame
+from synpipe.models._metrics import Row, metrics_frame
 from synpipe.models._report import ReportContext
 from synpipe.recording import Recording, Units, group_of
 from synpipe.stages._common import read_json, read_limits, write_json
@@ -112,7 +112,6 @@ PEER_WEIGHTS = 20
 OPEN_FIRST_AT, THUMB_FIRST_AT, REGRASP_AT = 0.65, 0.5, 0.7
 N_SAMPLES = 3
 
-Row = tuple[str, str, float, float]
 Generated = tuple[Recording, np.ndarray | None, int]  # (recording, demonstration or None, clipped frames)
 Item = tuple[str, np.ndarray, np.ndarray]  # (split, synergy trajectory, joint angles) of one recording
 ViaList = Sequence[tuple[float, np.ndarray]]
@@ -300,18 +299,28 @@ def _pool(parts: Sequence[tuple[np.ndarray, np.ndarray]], peak: float) -> float:
     return error_pct(np.vstack([a for a, _ in parts]), np.vstack([b for _, b in parts]), peak)
 
 
+_Key = tuple[str, str, tuple[tuple[str, str], ...]]  # (split, metric, sorted qualifiers)
+
+
+def _key(split: str, metric: str, **quals: str) -> _Key:
+    return split, metric, tuple(sorted(quals.items()))
+
+
 class _Scores:
-    """Error parts by (split, metric name), turned into pooled percentages."""
+    """Error parts by (split, metric, qualifiers), turned into pooled percentages: every part
+    counts for all the split's recordings and for its grasp type (qualifier ``task``)."""
 
     def __init__(self) -> None:
-        self.parts: dict[tuple[str, str], list[tuple[np.ndarray, np.ndarray]]] = {}
+        self.parts: dict[_Key, list[tuple[np.ndarray, np.ndarray]]] = {}
 
-    def add(self, split: str, metric: str, gtype: str, y_hat: np.ndarray, y: np.ndarray) -> None:
-        for name in (metric, f"{metric}.{gtype}"):
-            self.parts.setdefault((split, name), []).append((y_hat, y))
+    def add(self, split: str, metric: str, gtype: str, y_hat: np.ndarray, y: np.ndarray,
+            **quals: str) -> None:
+        for key in (_key(split, metric, **quals), _key(split, metric, **quals, task=gtype)):
+            self.parts.setdefault(key, []).append((y_hat, y))
 
     def rows(self, peaks: Mapping[str, float], k: int) -> list[Row]:
-        return [(split, name, _pool(parts, peaks[split]), k) for (split, name), parts in self.parts.items()]
+        return [(split, name, _pool(parts, peaks[split]), k, dict(quals))
+                for (split, name, quals), parts in self.parts.items()]
 
 
 def _peer_rows(train: dict[str, list[np.ndarray]], targets: dict[str, list[Item]], space: _Space,
@@ -342,8 +351,8 @@ def _score_reproductions(name: str, cond: str, gtype: str, targets: Sequence[Ite
                          reps: Sequence[np.ndarray], space: _Space, scores: _Scores) -> None:
     for (split, s, q), r in zip(targets, reps, strict=True):
         rd = space.decode(r)
-        scores.add(split, f"{name}_error_pct.{cond}", gtype, rd, space.decode(s))
-        scores.add(split, f"{name}_combined_error_pct.{cond}", gtype, rd, q)
+        scores.add(split, "primitive_error_pct", gtype, rd, space.decode(s), method=name, condition=cond)
+        scores.add(split, "combined_error_pct", gtype, rd, q, method=name, condition=cond)
 
 
 def evaluate(ctx: StageContext, z: Any) -> None:
@@ -366,7 +375,6 @@ def _evaluate_vmp(ctx: StageContext, z: Any) -> None:
     n_kernels = int(z["n_kernels"])
     prims = {t: VMP.from_json(v) for t, v in json.loads(str(z["primitives_json"])).items()}
     space = _Space(pca, k)
-    names = metric_names(units)
     ids = _split_ids(ctx)
     data: dict[str, dict[str, list[tuple[Recording, np.ndarray, np.ndarray]]]] = {}
     peaks: dict[str, float] = {}
@@ -417,8 +425,8 @@ def _evaluate_vmp(ctx: StageContext, z: Any) -> None:
                 scores.add(split, "pca_error_pct", gtype, sd, q)
                 for cond, n_via in CONDITIONS.items():
                     rd = space.decode(vmp.reproduce(s, n_via=n_via))
-                    scores.add(split, f"vmp_error_pct.{cond}", gtype, rd, sd)
-                    scores.add(split, f"combined_error_pct.{cond}", gtype, rd, q)
+                    scores.add(split, "primitive_error_pct", gtype, rd, sd, method="vmp", condition=cond)
+                    scores.add(split, "combined_error_pct", gtype, rd, q, method="vmp", condition=cond)
                     if split == "test" and n_via == 3 and example is None:
                         example = {"id": rec.id, "time": _motion(rec)[0], "recorded": q, "reconstructed": rd,
                                    "joint_names": np.array(rec.joint_names), "n_synergies": k, "units": units}
@@ -427,17 +435,13 @@ def _evaluate_vmp(ctx: StageContext, z: Any) -> None:
     for split in data:
         if split == "train":
             continue
-        parts = scores.parts[(split, "combined_error_pct.via3")]
+        parts = scores.parts[_key(split, "combined_error_pct", method="vmp", condition="via3")]
         m = float(np.mean(np.vstack([(a - b) ** 2 for a, b in parts])))
-        rows += [(split, names["mse"], m, k), (split, names["error_pct"], 100 * np.sqrt(m) / peaks[split], k)]
+        rows += [(split, "mse", m, k), (split, "error_pct", 100 * np.sqrt(m) / peaks[split], k)]
 
-    # fit times and the kernel sweep, from the training trajectories
+    # the kernel sweep, from the training trajectories
     train = {g: [s for _, s, _ in v] for g, v in traj["train"].items()} if "train" in traj else {}
     durations = {g: [float(_motion(r)[0][-1]) for r, _, _ in data["train"][g]] for g in train}
-    t0 = _time.perf_counter()
-    for g, demos in train.items():
-        VMP(n_kernels=n_kernels).fit(demos, durations[g])
-    rows.append(("train", "fit_time_s.vmp", _time.perf_counter() - t0, k))
     sweep: dict[str, np.ndarray] = {f"sweep_{split}_{cond}": np.empty(len(SWEEP_KERNELS))
                                     for split in ("train", "test") if split in traj for cond in CONDITIONS}
     for i, K in enumerate(SWEEP_KERNELS):
@@ -447,7 +451,8 @@ def _evaluate_vmp(ctx: StageContext, z: Any) -> None:
             parts = [(space.decode(vm.reproduce(s, n_via=CONDITIONS[cond])), space.decode(s))
                      for g, vm in fitted.items() for _, s, _ in traj[split].get(g, [])]
             errs[i] = _pool(parts, peaks[split])
-            rows.append((split, f"vmp_sweep_error_pct.{cond}.K{K:02d}", float(errs[i]), k))
+            rows.append((split, "kernel_sweep_error_pct", float(errs[i]), k,
+                         {"method": "vmp", "condition": cond, "n_kernels": K}))
 
     from synpipe.core.primitive_peers import peers_available
 
@@ -459,7 +464,9 @@ def _evaluate_vmp(ctx: StageContext, z: Any) -> None:
         peer_scores = _Scores()
         fit = _peer_rows(train, targets, space, peer_scores)
         rows += peer_scores.rows(peaks, k)
-        rows += [("train", f"fit_time_s.{name}", t, k) for name, t in fit.items()]
+        # wall-clock times are no metrics (a re-run would differ byte for byte): said, not written
+        ctx.note("peer fit times (summed over the grasp types): "
+                 + ", ".join(f"{name} {t:.2f} s" for name, t in fit.items()))
     else:
         ctx.note("movement_primitives not installed: no ProMP / DMP peer rows (pip install 'synpipe[bench]')")
 
@@ -472,10 +479,12 @@ def _evaluate_vmp(ctx: StageContext, z: Any) -> None:
     example.update({"sweep_kernels": np.array(SWEEP_KERNELS), **sweep})
     np.savez(ctx.out / "example.npz", **example)
     test = df[df.split == "test"]
-    v = dict(zip(test.metric, test.value, strict=True))
-    ctx.note(f"test: PCA {v['pca_error_pct']:.2f} %, VMP {v['vmp_error_pct.start_goal']:.2f} % (start/goal) "
-             f"/ {v['vmp_error_pct.via3']:.2f} % (3 via-points), combined "
-             f"{v['combined_error_pct.start_goal']:.2f} / {v['combined_error_pct.via3']:.2f} % of the "
+    test = test[test.task.isna() & (test.method.isna() | (test.method == "vmp"))]
+    v = {(m, c if isinstance(c, str) else ""): x for m, c, x in zip(test.metric, test.condition, test.value,
+                                                                      strict=True)}
+    ctx.note(f"test: PCA {v['pca_error_pct', '']:.2f} %, VMP {v['primitive_error_pct', 'start_goal']:.2f} % "
+             f"(start/goal) / {v['primitive_error_pct', 'via3']:.2f} % (3 via-points), combined "
+             f"{v['combined_error_pct', 'start_goal']:.2f} / {v['combined_error_pct', 'via3']:.2f} % of the "
              "largest joint angle")
 
 
@@ -845,7 +854,9 @@ def _report_one(rc: ReportContext, m: dict[str, Any]) -> None:
              "of it. Rows in", prim["errors"], "metrics.parquet"),
             (f"Synergy primitives against ProMP and DMP ({dataset}/{model})",
              "The same training demonstrations and the same conditioning, scored the same way on the test "
-             "split (DMPs have no via-points); fit time summed over the grasp types. Rows in", prim["peers"],
+             "split (DMPs have no via-points); the peers' fit times are a note of the evaluate stage. "
+             "Rows in",
+             prim["peers"],
              "metrics.parquet")]
 
 

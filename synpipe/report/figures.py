@@ -26,8 +26,6 @@ from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.colors import to_hex  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
-from synpipe.core.metrics import metric_names  # noqa: E402
-
 #: The most panels of one channel each that a figure draws; beyond, the channels that vary most.
 MAX_PANELS = 16
 #: A log axis shows values down to this fraction of its largest value: below are numerical
@@ -181,18 +179,15 @@ def error_figure(metrics: pd.DataFrame, dataset: str, path: Path, colors: Sequen
     df = metrics[(metrics.dataset == dataset) & (metrics.split == "test")]
     models = sorted(df.model.unique())
     fig, axes = subplots(1, 2, figsize=(10, 3.6))
-    all_units = sorted({str(u) for u in df.units})
-    mse_names = {metric_names(u)["mse"] for u in all_units}
-    floor = log_floor(df[df.metric.isin(mse_names)].value)
+    all_units = sorted({str(u) for u in df.joint_units})
+    floor = log_floor(df[df.metric == "mse"].value)
     pct = "error (% of max |q|)" if all_units == ["rad"] else "error (% of max |value|)"
     lowest = np.inf
     for (col, ls), model in zip(styles(colors, len(models)), models, strict=True):
         d = df[df.model == model]
-        units = str(d.units.iloc[0])
-        names = metric_names(units)
-        for ax, metric in ((axes[0], names["error_pct"]), (axes[1], names["mse"])):
+        for ax, metric in ((axes[0], "error_pct"), (axes[1], "mse")):
             s = d[d.metric == metric].sort_values("n_synergies")
-            if metric == names["mse"]:  # every synergy kept reconstructs exactly: off the log axis
+            if metric == "mse":  # every synergy kept reconstructs exactly: off the log axis
                 s = s[s.value >= floor]
                 lowest = min(lowest, float(s.value.min())) if len(s) else lowest
             ax.plot(s.n_synergies, s.value, marker="o", ls=ls, ms=3, color=col,
@@ -477,13 +472,13 @@ def manipulation_figure(metrics: pd.DataFrame, dataset: str, model: str, path: P
     labels = {"grasp_on_grasps": "grasp synergies, grasp set",
               "grasp_on_manipulation": "grasp synergies, manipulation set",
               "recomputed": "synergies recomputed on both sets", "extended": "extended basis [E W]"}
-    units = str(df.units.iloc[0]) if len(df) else "rad"
+    units = str(df.joint_units.iloc[0]) if len(df) else "rad"
     fig, axes = subplots(1, 2, figsize=(10, 3.8))
     floor = 1e-4  # normalised error: below, numerical zeros once the basis spans the set
     for ax, suffix, ylab in ((axes[0], "", f"square error ({units}²)"),
                              (axes[1], "_normalised", "normalised square error (ratio)")):
         for i, (key, lab) in enumerate(labels.items()):
-            d = df[df.metric == f"sq_error_{key}{suffix}"].sort_values("n_synergies")
+            d = df[(df.metric == f"sq_error{suffix}") & (df.method == key)].sort_values("n_synergies")
             if suffix:  # a log axis: the numerical zeros off it, not a line diving out of the box
                 d = d[d.value >= floor]
             ax.plot(d.n_synergies, d.value, "o-" if key != "extended" else "s-", ms=3,

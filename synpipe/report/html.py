@@ -54,7 +54,7 @@ COLUMNS = {
     "pca_pct": "PCA (% of max |q|)", "vmp_start_goal_pct": "primitive, start and goal (%)",
     "vmp_via3_pct": "primitive, 3 via-points (%)", "combined_start_goal_pct": "combined, start and goal (%)",
     "combined_via3_pct": "combined, 3 via-points (%)", "start_goal_pct": "primitive, start and goal (%)",
-    "via3_pct": "primitive, 3 via-points (%)", "fit_time_s": "fit time (s)",
+    "via3_pct": "primitive, 3 via-points (%)",
 }
 
 #: How each status is shown: a symbol and a word, so that a row reads without colour.

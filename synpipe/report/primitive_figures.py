@@ -6,8 +6,8 @@ Inputs are what the ``vmp`` stages write (:mod:`synpipe.models.vmp`):
   trajectories on a common progress grid, the primitive's mean and standard deviation) and
   ``sweep_*`` (error against the number of kernels);
 - ``evaluate:<dataset>/<model>/metrics.parquet`` (or the report's concatenated table): the
-  ``pca_error_pct``, ``vmp_error_pct.<cond>``, ``combined_error_pct.<cond>`` rows, per grasp type
-  with the suffix ``.<type>``, the peers' ``promp_*`` / ``dmp_*`` rows and ``fit_time_s.<name>``;
+  ``pca_error_pct``, ``primitive_error_pct`` and ``combined_error_pct`` rows (``method`` vmp, promp
+  or dmp; ``condition`` start_goal or via3; ``task`` a grasp type, empty for all of them);
 - ``generate:<dataset>/<model>/example.npz``: ``adapt_*`` (one grasp type's primitive under
   start, goal, via-point and tau adaptations).
 """
@@ -160,8 +160,12 @@ def kernel_sweep_figure(example: Mapping[str, Any], path: Path, colors: Sequence
     save_figure(fig, path, dpi)
 
 
-def _value(df: pd.DataFrame, metric: str) -> float:
+def _value(df: pd.DataFrame, metric: str, task: str | None = None, **quals: str) -> float:
+    """The value of ``metric`` with these qualifiers (``task`` None: all grasp types), NaN if absent."""
     sel = df[df.metric == metric]
+    sel = sel[sel.task.isna()] if task is None else sel[sel.task == task]
+    for col in ("method", "condition"):
+        sel = sel[sel[col] == quals[col]] if col in quals else sel[sel[col].isna()]
     return float(sel.value.iloc[0]) if len(sel) else math.nan
 
 
@@ -170,7 +174,7 @@ def _select(metrics: pd.DataFrame, dataset: str, model: str, split: str) -> pd.D
 
 
 def _types(df: pd.DataFrame) -> list[str]:
-    return sorted(m.removeprefix("pca_error_pct.") for m in df.metric if m.startswith("pca_error_pct."))
+    return sorted(str(t) for t in df[df.metric == "pca_error_pct"].task.dropna().unique())
 
 
 def primitive_error_figure(metrics: pd.DataFrame, dataset: str, model: str, path: Path,
@@ -178,14 +182,15 @@ def primitive_error_figure(metrics: pd.DataFrame, dataset: str, model: str, path
     """Seed 002, Fig. 3: per grasp type the error of the PCA representation, of the primitive and
     of both combined, with start and goal only (left) and with three via-points (right)."""
     df = _select(metrics, dataset, model, split)
-    types = [*_types(df), ""]
+    types: list[str | None] = [*_types(df), None]
     x = np.arange(len(types))
     fig, axes = subplots(1, 2, figsize=(11, 3.8), sharey=True)
     for ax, (cond, lab) in zip(axes, CONDITION_LABELS.items(), strict=True):
-        for i, (metric, name) in enumerate((("pca_error_pct", "PCA synergies"),
-                                            (f"vmp_error_pct.{cond}", "primitive (VMP)"),
-                                            (f"combined_error_pct.{cond}", "combined"))):
-            v = [_value(df, f"{metric}.{t}" if t else metric) for t in types]
+        vmp = {"method": "vmp", "condition": cond}
+        for i, (metric, quals, name) in enumerate((("pca_error_pct", {}, "PCA synergies"),
+                                                   ("primitive_error_pct", vmp, "primitive (VMP)"),
+                                                   ("combined_error_pct", vmp, "combined"))):
+            v = [_value(df, metric, t, **quals) for t in types]
             ax.bar(x + (i - 1) * 0.27, v, width=0.27, color=colors[i % len(colors)], label=name)
         ax.set_xticks(x, [t or "all" for t in types], rotation=30, ha="right", fontsize=8)
         ax.set_xlabel("grasp type")
@@ -206,20 +211,18 @@ def primitive_tables(metrics: pd.DataFrame, dataset: str, model: str,
         ``"errors"``: one row per grasp type, then ``all`` and seed 002's own numbers: the error of
         the PCA representation, of the primitive (start and goal; three via-points) and of both
         combined, % of the largest joint angle.  ``"peers"``: VMP, ProMP and DMP on the same
-        demonstrations and conditioning: the primitive's error, the combined error and the fit time
-        (NaN where it does not apply: a DMP has no via-points; no peer rows without
-        movement_primitives).
+        demonstrations and conditioning: the primitive's error and the combined error (NaN where it
+        does not apply: a DMP has no via-points; no peer rows without movement_primitives).  Their
+        fit times are not metrics (a note of the evaluate stage).
     """
     df = _select(metrics, dataset, model, split)
-    fit = _select(metrics, dataset, model, "train")
     rows: list[dict[str, Any]] = []
     for t in [*_types(df), None]:
-        sfx = f".{t}" if t else ""
         row = {"dataset": dataset, "model": model, "grasp_type": t or "all",
-               "pca_pct": _value(df, f"pca_error_pct{sfx}")}
+               "pca_pct": _value(df, "pca_error_pct", t)}
         for c in CONDITION_LABELS:
-            row[f"vmp_{c}_pct"] = _value(df, f"vmp_error_pct.{c}{sfx}")
-            row[f"combined_{c}_pct"] = _value(df, f"combined_error_pct.{c}{sfx}")
+            row[f"vmp_{c}_pct"] = _value(df, "primitive_error_pct", t, method="vmp", condition=c)
+            row[f"combined_{c}_pct"] = _value(df, "combined_error_pct", t, method="vmp", condition=c)
         rows.append(row)
     rows.append({"dataset": dataset, "model": model, "grasp_type": "seed 002 (its own data)",
                  "combined_start_goal_pct": math.nan, **SEED_002})
@@ -227,15 +230,13 @@ def primitive_tables(metrics: pd.DataFrame, dataset: str, model: str,
                                          "vmp_via3_pct", "combined_start_goal_pct", "combined_via3_pct"])
     peer_rows = []
     for name, label in (("vmp", "VMP"), ("promp", "ProMP"), ("dmp", "DMP")):
-        if name != "vmp" and not df.metric.str.startswith(f"{name}_").any():
+        if name != "vmp" and not (df.method == name).any():
             continue
         prow: dict[str, Any] = {"dataset": dataset, "model": model, "primitive": label}
         for c in CONDITION_LABELS:
-            prow[f"{c}_pct"] = _value(df, f"{name}_error_pct.{c}")
-            prow[f"combined_{c}_pct"] = _value(df, f"combined_error_pct.{c}" if name == "vmp"
-                                              else f"{name}_combined_error_pct.{c}")
-        prow["fit_time_s"] = _value(fit, f"fit_time_s.{name}")
+            prow[f"{c}_pct"] = _value(df, "primitive_error_pct", method=name, condition=c)
+            prow[f"combined_{c}_pct"] = _value(df, "combined_error_pct", method=name, condition=c)
         peer_rows.append(prow)
     peers = pd.DataFrame(peer_rows, columns=["dataset", "model", "primitive", "start_goal_pct", "via3_pct",
-                                             "combined_start_goal_pct", "combined_via3_pct", "fit_time_s"])
+                                             "combined_start_goal_pct", "combined_via3_pct"])
     return {"errors": errors, "peers": peers}

@@ -11,7 +11,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from synpipe.core.metrics import metric_names
+from synpipe.core.metric_names import units_of
+from synpipe.models._metrics import normalise_metrics
 
 
 def _pick(df: pd.DataFrame, split: str, metric: str, k: int | None) -> float:
@@ -26,8 +27,7 @@ def headline_table(metrics: pd.DataFrame) -> pd.DataFrame:
     for (dataset, model), df in metrics.groupby(["dataset", "model"], sort=True):
         head = df[df.headline & df.n_synergies.notna()]
         k = int(head.n_synergies.iloc[0])
-        units = str(df.units.iloc[0]) if "units" in df else "rad"
-        names = metric_names(units)
+        units = str(df.joint_units.iloc[0])
         rows.append({
             "dataset": dataset,
             "model": model,
@@ -37,8 +37,8 @@ def headline_table(metrics: pd.DataFrame) -> pd.DataFrame:
             "test_explained_variance_pct":
                 100 * _pick(df, "test", "cumulative_explained_variance", k),
             "units": units,
-            "test_mse": _pick(df, "test", names["mse"], k),
-            "test_error_pct": _pick(df, "test", names["error_pct"], k),
+            "test_mse": _pick(df, "test", "mse", k),
+            "test_error_pct": _pick(df, "test", "error_pct", k),
             # NaN where undefined (a neural model has one latent size): written empty
             "n_synergies_85pct": _pick(df, "train", "n_synergies_for_85pct", None),
             "n_synergies_90pct": _pick(df, "train", "n_synergies_for_90pct", None),
@@ -59,10 +59,8 @@ HEADLINE_COLUMNS = ["dataset", "model", "variant", "n_synergies", "explained_var
 
 def error_curve_table(metrics: pd.DataFrame) -> pd.DataFrame:
     """Test error against the number of synergies (the data of the error figure)."""
-    sel = metrics[(metrics.split == "test") & metrics.metric.str.match(r"(mse|error_pct)_")
-                  & ~metrics.metric.str.startswith("mse_velocity")].copy()
-    sel["metric"] = sel.metric.str.replace(r"^mse_.*", "test_mse", regex=True) \
-        .str.replace(r"^error_pct_.*", "test_error_pct", regex=True)
+    sel = metrics[(metrics.split == "test") & metrics.metric.isin(["mse", "error_pct"])].copy()
+    sel["metric"] = "test_" + sel.metric.astype(str)
     return (sel.pivot_table(index=["dataset", "model", "n_synergies"], columns="metric",
                             values="value").reset_index())
 
@@ -165,39 +163,43 @@ def motion_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:
 
 
 def motion_metric_rows(table: pd.DataFrame, units: dict[tuple[str, str], str]) -> pd.DataFrame:
-    """Table II as rows of metrics.parquet (metric ``motion_mse.<task>.<method>.vs_<reference>``)."""
+    """Table II as rows of metrics.parquet: metric ``motion_mse``, the motion's method (reconstruction,
+    euclidean, riemannian) in ``method``, its reference (ground_truth, reconstruction) in
+    ``condition``, the example action in ``task``; ``units``: the datasets' joint units by
+    (dataset, model)."""
     rows = []
     for r in table.itertuples():
         for ref in ("ground_truth", "reconstruction"):
             value = getattr(r, f"mse_{ref}")
             if value is None or pd.isna(value):
                 continue
-            rows.append({"dataset": r.dataset, "model": r.model, "variant": r.features,
-                         "units": units.get((r.dataset, r.model), "rad"), "split": "test",
-                         "metric": f"motion_mse.{r.task}.{r.method}.vs_{ref}", "value": float(value),
-                         "n_synergies": pd.NA, "headline": False})
-    return pd.DataFrame(rows)
+            ju = units.get((r.dataset, r.model), "rad")
+            rows.append({"dataset": r.dataset, "model": r.model, "variant": r.features, "joint_units": ju,
+                         "split": "test", "metric": "motion_mse", "method": r.method, "condition": ref,
+                         "task": r.task, "value": float(value), "units": units_of("motion_mse", ju),
+                         "headline": False})
+    return normalise_metrics(pd.DataFrame(rows))
 
 
-SWEEP_COLUMNS = ["dataset", "model", "kind", "features", "split", "dim", "metric", "value"]
+SWEEP_COLUMNS = ["dataset", "model", "kind", "features", "split", "dim", "metric", "value", "units"]
 
 
 def sweep_table(sweeps: list[dict[str, Any]]) -> pd.DataFrame:
     """The latent-dimension sweeps in long form (seed 000, Fig. 2): one row per (dataset, model,
-    latent dimension, metric), the metrics named as in ``metrics.parquet``: the validation MSE
-    (``mse_rad2``, data units²) and the error in % of the maximum joint angle
-    (``error_pct_max_angle``; ``error_pct_max_abs`` for positions)."""
+    latent dimension, metric), the metrics named and their units written as in ``metrics.parquet``:
+    the validation MSE (``mse``, data units²) and the error in % of the maximum joint angle
+    (``error_pct``; of the largest absolute value for positions)."""
     rows = []
     for s in sorted(sweeps, key=lambda d: (d["dataset"], d["model"])):
-        names = metric_names(str(s.get("data_units", str(s["units"]).removesuffix("^2"))))
-        series = [(names["mse"], s["mse"])]
+        ju = str(s.get("data_units", str(s["units"]).removesuffix("^2")))
+        series = [("mse", s["mse"])]
         if "error_pct" in s:
-            series.append((names["error_pct"], s["error_pct"]))
+            series.append(("error_pct", s["error_pct"]))
         for metric, values in series:
             for d, v in zip(s["dims"], values, strict=True):
                 rows.append({"dataset": s["dataset"], "model": s["model"], "kind": s["kind"],
                              "features": s["features"], "split": s.get("split", "val"), "dim": int(d),
-                             "metric": metric, "value": float(v)})
+                             "metric": metric, "value": float(v), "units": units_of(metric, ju)})
     out = pd.DataFrame(rows, columns=SWEEP_COLUMNS)
     return out.astype({"dim": "int64", "value": "float64"}) if len(out) else out
 
@@ -208,12 +210,9 @@ def sweep_display_table(sweep: pd.DataFrame) -> pd.DataFrame:
     ``<model>: MSE``)."""
     if not len(sweep):
         return pd.DataFrame(columns=["dataset", "dim"])
-    def column(metric: str) -> str:
-        if metric.startswith("error_pct"):
-            return ": error %"
-        return f": MSE ({metric.removeprefix('mse_').replace('2', '²')})"  # mse_rad2: rad²
-
-    short = sweep.assign(column=sweep.model + sweep.metric.map(column))
+    column = [": error %" if m == "error_pct" else f": MSE ({u})"
+              for m, u in zip(sweep.metric, sweep.units, strict=True)]
+    short = sweep.assign(column=sweep.model + pd.Series(column, index=sweep.index))
     wide = short.pivot_table(index=["dataset", "dim"], columns="column", values="value", aggfunc="first")
     order = sorted(wide.columns, key=lambda c: (c.split(": ")[0], not c.endswith("error %")))
     return wide[order].reset_index().rename_axis(columns=None)

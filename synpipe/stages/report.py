@@ -10,12 +10,15 @@ from typing import Any
 import h5py
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 
+from synpipe.core.metric_names import schema_metadata
 from synpipe.engine.context import StageContext, raise_or_quarantine
 from synpipe.errors import StageError
 from synpipe.joints import CYBERGLOVE_SENSORS
 from synpipe.models import adapter, kind_spec
-from synpipe.models._metrics import metrics_frame
+from synpipe.models._metrics import METRIC_COLUMNS, metrics_frame, normalise_metrics
 from synpipe.models._report import ReportContext
 from synpipe.report.figures import (
     alignment_figure,
@@ -56,10 +59,24 @@ from synpipe.report.tables import (
 from synpipe.stages._common import read_json
 from synpipe.stages._quality import assess, status_by_model
 
-METRIC_COLUMNS = ["dataset", "model", "variant", "units", "split", "metric", "value",
-                  "n_synergies", "headline"]
+__all__ = ["DOWNLOADS", "METRIC_COLUMNS", "read_aligned", "run", "write_table"]
+
+#: The report's tables in the order its downloads list them; each only where it has rows.
 DOWNLOADS = ["metrics.parquet", "quality.parquet", "retarget.parquet", "align.parquet", "generate.parquet",
-             "sweep.parquet", "grasp.parquet", "grasp_learning.parquet"]
+             "sweep.parquet", "grasp.parquet", "grasp_learning.parquet", "coupling.parquet"]
+
+
+def write_table(df: pd.DataFrame, path: Path, downloads: list[str],
+                metadata: dict[bytes, bytes] | None = None) -> None:
+    """``df`` as Parquet at ``path`` and listed among the report's downloads, unless it has no rows
+    (then neither: no empty tables); ``metadata`` joins the schema's (a glossary)."""
+    if not len(df):
+        return
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    if metadata:
+        table = table.replace_schema_metadata({**(table.schema.metadata or {}), **metadata})
+    pq.write_table(table, path)
+    downloads.append(path.name)
 
 
 def read_aligned(path: Path) -> dict[str, Any]:
@@ -91,18 +108,20 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
     if not parts and not ctx.inputs.get("dropped"):
         raise StageError("report: expected results of at least one model, got none")
     # every model dropped (on_error: skip): the report still says what was dropped, and why
-    metrics = (pd.concat(parts, ignore_index=True)[METRIC_COLUMNS] if parts else
-               metrics_frame([], dataset="", model="", variant="", units="rad", k_head=0)[METRIC_COLUMNS])
+    metrics = (normalise_metrics(pd.concat(parts, ignore_index=True)) if parts else
+               metrics_frame([], dataset="", model="", variant="", units="rad", k_head=0))
     gen_summaries = [read_json(p) for _, p in ctx.inputs["generated"]]
     motions = motion_table(gen_summaries)
-    units = {(m, n): u for m, n, u in metrics[["dataset", "model", "units"]].drop_duplicates().itertuples(
-        index=False)}
+    units = {(m, n): u for m, n, u in metrics[["dataset", "model", "joint_units"]].drop_duplicates()
+             .itertuples(index=False)}
     if len(motions):
         metrics = pd.concat([metrics, motion_metric_rows(motions, units)], ignore_index=True)
+    downloads: list[str] = []
     # no NaN or inf in the published table: an undefined number (no count of synergies reaches 90 %)
-    # is a missing row; one that came out non-finite fails its quality check (non_finite)
-    metrics[np.isfinite(metrics.value.to_numpy(dtype=np.float64))].reset_index(drop=True).to_parquet(
-        ctx.out / "metrics.parquet", index=False)
+    # is a missing row; one that came out non-finite fails its quality check (non_finite); the
+    # glossary of its metrics in the schema metadata (synpipe.core.metric_names, docs/metrics.md)
+    write_table(metrics[np.isfinite(metrics.value.to_numpy(dtype=np.float64))][METRIC_COLUMNS]
+                .reset_index(drop=True), ctx.out / "metrics.parquet", downloads, schema_metadata())
     figdir = ctx.out / "figures"
     figdir.mkdir()
     (ctx.out / "models").mkdir()
@@ -145,14 +164,12 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
                 hook(rc, dataset, ms)
     summaries = [read_json(p) for _, p in ctx.inputs["retarget"]]
     retarget = retarget_table(summaries)
-    retarget.to_parquet(ctx.out / "retarget.parquet", index=False)
     coupling = pd.DataFrame(
         [{"dataset": sm["dataset"], **d} for sm in summaries for d in sm.get("coupling_differences", [])],
         columns=["dataset", "joint", "urdf_joint", "motor", "kind", "eq1", "urdf", "relative"])
-    downloads = list(DOWNLOADS)
+    write_table(retarget, ctx.out / "retarget.parquet", downloads)
+    write_table(coupling, ctx.out / "coupling.parquet", downloads)
     if len(coupling):
-        coupling.to_parquet(ctx.out / "coupling.parquet", index=False)
-        downloads.append("coupling.parquet")
         prim_tables.append((
             "SVH coupling: seed 004 eq. (1) against the URDF",
             "Where the multiples of each motor's reference joint in seed 004's eq. (1) differ (by more "
@@ -182,7 +199,7 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
         figures.setdefault(dataset, []).append((cap, f))
     align_summaries = [read_json(p) for _, p in ctx.inputs["align"]]
     aligned = align_table(align_summaries)
-    aligned.to_parquet(ctx.out / "align.parquet", index=False)
+    write_table(aligned, ctx.out / "align.parquet", downloads)
     for (_, p), summary in zip(ctx.inputs["aligned"], align_summaries, strict=True):
         dataset = summary["dataset"]
         data = read_aligned(p)
@@ -196,7 +213,7 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
              "warping paths and costs" + shown_note(shown, data["joint_names"], "joints",
                                                      "that vary most across the group"), f))
     generated = generate_table(gen_summaries)
-    generated.to_parquet(ctx.out / "generate.parquet", index=False)
+    write_table(generated, ctx.out / "generate.parquet", downloads)
     for (_, p), summary in zip(ctx.inputs["generated_examples"], gen_summaries, strict=True):
         with np.load(p) as z:
             ex = {k: z[k] for k in z.files}
@@ -217,7 +234,7 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
                                   labels=common.get("labels", ("demonstration", "generated")),
                                   xlabel=common.get("xlabel", "time (s)"))
         rc.add(cap + shown_note(shown, [str(n) for n in ex["joint_names"]]), rel)
-    grasps, learning = _grasp_section(ctx, figures, prim_tables, colors, dpi)
+    grasps, learning = _grasp_section(ctx, figures, prim_tables, colors, dpi, downloads)
     # every quarantine row with the dataset it belongs to (derive:<dataset>)
     rows = [{**q, "dataset": inst.partition(":")[2]}
             for inst, p in ctx.inputs["quarantine"] for q in read_json(p)]
@@ -232,11 +249,11 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
         aligned=[(s["dataset"], read_aligned(p)) for (_, p), s in zip(ctx.inputs["aligned"], align_summaries,
                                                                       strict=True)],
         dropped=ctx.inputs.get("dropped", []), excluded=excluded, grasps=grasps, learning=learning)
-    quality.to_parquet(ctx.out / "quality.parquet", index=False)
+    write_table(quality, ctx.out / "quality.parquet", downloads)
     head = headline_table(metrics)
     head.insert(2, "status", status_by_model(quality, list(zip(head.dataset, head.model, strict=True))))
     sweep = sweep_table(sweeps)
-    sweep.to_parquet(ctx.out / "sweep.parquet", index=False)  # long: dataset, model, dim, metric, value
+    write_table(sweep, ctx.out / "sweep.parquet", downloads)  # long: dataset, model, dim, metric, value
     smooth = smoothness_table(metrics)
     extra = [
         ("Motions between key configurations (seed 000, Table II)",
@@ -263,21 +280,22 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
         aligned=aligned, generated=generated, tables=extra,
         models=sorted(f"models/{m['dataset']}.{m['model']}.json" for m in models.values()),
         quarantine=quarantine, ignored=ignored, quality=quality, thresholds=ctx.param("quality"),
-        dropped=ctx.inputs.get("dropped", []), excluded=excluded, downloads=downloads, root=ctx.out))
+        dropped=ctx.inputs.get("dropped", []), excluded=excluded,
+        downloads=[d for d in DOWNLOADS if d in downloads], root=ctx.out))
     ctx.note(f"{len(metrics)} metric rows, {sum(len(v) for v in figures.values())} figures")
 
 
 def _grasp_section(ctx: StageContext, figures: dict[str, list[tuple[str, str]]],
-                   tables: list[tuple[str, str, pd.DataFrame, str]], colors: list[str], dpi: int
-                   ) -> tuple[pd.DataFrame, pd.DataFrame]:
+                   tables: list[tuple[str, str, pd.DataFrame, str]], colors: list[str], dpi: int,
+                   downloads: list[str]) -> tuple[pd.DataFrame, pd.DataFrame]:
     """grasp.parquet and grasp_learning.parquet (every dataset's rows), the ε and learning figures,
     the example pictures and the two summary tables (issue 16); returns the two tables."""
     grasps = pd.concat([pd.read_parquet(p) for _, p in ctx.inputs.get("grasps", [])] or
                        [pd.DataFrame(columns=GRASP_COLUMNS)], ignore_index=True)
-    grasps.to_parquet(ctx.out / "grasp.parquet", index=False)
+    write_table(grasps, ctx.out / "grasp.parquet", downloads)
     learning = pd.concat([pd.read_parquet(p) for _, p in ctx.inputs.get("learning", [])] or
                          [pd.DataFrame(columns=LEARNING_COLUMNS)], ignore_index=True)
-    learning.to_parquet(ctx.out / "grasp_learning.parquet", index=False)
+    write_table(learning, ctx.out / "grasp_learning.parquet", downloads)
     if len(grasps):
         tables.append((
             "Grasps in simulation (seed 002, IV-B and Fig. 4)",

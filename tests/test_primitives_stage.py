@@ -65,9 +65,12 @@ def metrics(ws: Path) -> pd.DataFrame:
     return df[(df.dataset == "grasps") & (df.model == "vmp")]
 
 
-def value(df: pd.DataFrame, split: str, metric: str) -> float:
+def value(df: pd.DataFrame, split: str, metric: str, **quals: object) -> float:
+    """The one value of ``metric`` with exactly these qualifiers (the others empty)."""
     sel = df[(df.split == split) & (df.metric == metric)]
-    assert len(sel) == 1, (split, metric)
+    for col in ("method", "condition", "task", "n_kernels"):
+        sel = sel[sel[col] == quals[col]] if col in quals else sel[sel[col].isna()]
+    assert len(sel) == 1, (split, metric, quals)
     return float(sel.value.iloc[0])
 
 
@@ -107,37 +110,46 @@ def test_export_has_a_primitive_per_grasp_type(export: dict) -> None:
 
 
 def test_metrics_rows_and_via_points(metrics: pd.DataFrame) -> None:
+    vmp = [("pca_error_pct", {})] + [(m, {"method": "vmp", "condition": c})
+                                     for m in ("primitive_error_pct", "combined_error_pct")
+                                     for c in ("start_goal", "via3")]
     for split in ("train", "val", "test"):
-        for name in ("pca_error_pct", *(f"{q}.{c}" for q in ("vmp_error_pct", "combined_error_pct")
-                                         for c in ("start_goal", "via3"))):
-            for t in ("", *(f".{t}" for t in TYPES)):
-                v = value(metrics, split, name + t)
+        for name, quals in vmp:
+            for t in (None, *TYPES):
+                v = value(metrics, split, name, **quals, **({"task": t} if t else {}))
                 assert np.isfinite(v) and 0 < v < 50
     # via-points from the demonstration bring the primitive closer to it (seed 002: 7.0 -> 3.9 %);
     # on the demo corpus this holds for the primitive alone on every type and for the combined error
-    def test(name: str) -> float:
-        return value(metrics, "test", name)
+    def test(name: str, method: str = "vmp", **quals: object) -> float:
+        return value(metrics, "test", name, method=method, **quals)
 
-    assert test("vmp_error_pct.via3") < test("vmp_error_pct.start_goal")
-    assert test("combined_error_pct.via3") < test("combined_error_pct.start_goal")
+    assert test("primitive_error_pct", condition="via3") < test("primitive_error_pct", condition="start_goal")
+    assert test("combined_error_pct", condition="via3") < test("combined_error_pct", condition="start_goal")
     for t in TYPES:
-        assert test(f"vmp_error_pct.via3.{t}") < test(f"vmp_error_pct.start_goal.{t}")
+        assert (test("primitive_error_pct", condition="via3", task=t)
+                < test("primitive_error_pct", condition="start_goal", task=t))
     # headline: the combined error with three via-points, at the model's synergies
-    assert test("error_pct_max_angle") == pytest.approx(test("combined_error_pct.via3"))
+    assert value(metrics, "test", "error_pct") == pytest.approx(test("combined_error_pct", condition="via3"))
     # the kernel sweep 1..40: few kernels are worse than the configured 20, beyond 20 it is flat
-    sweep = [value(metrics, "train", f"vmp_sweep_error_pct.start_goal.K{K:02d}") for K in range(1, 41)]
+    sweep = [value(metrics, "train", "kernel_sweep_error_pct", method="vmp", condition="start_goal",
+                   n_kernels=K) for K in range(1, 41)]
     assert sweep[0] > sweep[19] and abs(sweep[39] - sweep[19]) < 0.1 * sweep[19]
-    assert sweep[19] == pytest.approx(value(metrics, "train", "vmp_error_pct.start_goal"), rel=1e-9)
-    assert value(metrics, "train", "fit_time_s.vmp") > 0
+    assert sweep[19] == pytest.approx(value(metrics, "train", "primitive_error_pct", method="vmp",
+                                            condition="start_goal"), rel=1e-9)
+    # wall-clock fit times are no metrics (a re-run would write another file)
+    assert not metrics.metric.str.contains("time").any()
+    assert set(metrics.units) == {"%", "1", "count", "rad", "rad²"}
     from synpipe.core.primitive_peers import peers_available
 
     if peers_available():
-        for name in ("promp_error_pct.start_goal", "promp_error_pct.via3", "dmp_error_pct.start_goal",
-                     "promp_combined_error_pct.via3", "dmp_combined_error_pct.start_goal"):
-            assert np.isfinite(test(name))
-        assert not (metrics.metric == "dmp_error_pct.via3").any()  # a DMP has no via-points
-        assert value(metrics, "train", "fit_time_s.promp") > 0
-        assert value(metrics, "train", "fit_time_s.dmp") > 0
+        for name, method, cond in (("primitive_error_pct", "promp", "start_goal"),
+                                   ("primitive_error_pct", "promp", "via3"),
+                                   ("primitive_error_pct", "dmp", "start_goal"),
+                                   ("combined_error_pct", "promp", "via3"),
+                                   ("combined_error_pct", "dmp", "start_goal")):
+            assert np.isfinite(test(name, method, condition=cond))
+        # a DMP has no via-points
+        assert not ((metrics.method == "dmp") & (metrics.condition == "via3")).any()
 
 
 def test_report_tables(metrics: pd.DataFrame) -> None:
@@ -152,7 +164,7 @@ def test_report_tables(metrics: pd.DataFrame) -> None:
     assert np.isfinite(err.iloc[:-1, 3:].to_numpy(dtype=float)).all()
     peers = tables["peers"]
     assert peers.primitive.iloc[0] == "VMP" and peers.start_goal_pct.iloc[0] == pytest.approx(
-        value(metrics, "test", "vmp_error_pct.start_goal"))
+        value(metrics, "test", "primitive_error_pct", method="vmp", condition="start_goal"))
 
 
 def test_trajectory_band_matches_samples() -> None:

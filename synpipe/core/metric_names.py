@@ -87,7 +87,7 @@ _METRICS = [
            "{q}", "001"),
     Metric("latent_smoothness_V", "seed 001's V: variance over the grid of that per-vertex distance",
            "{q}²", "001"),
-    Metric("posture_variation_step_0.1", "mean joint-space distance between postures decoded 0.1 latent "
+    Metric("posture_variation", "mean joint-space distance between postures decoded 0.1 latent "
            "units apart (10 000 random points of the training codes' box)", "{q}", "000"),
     Metric("regrasp_step_ratio", "straight latent lines between the final postures of two grasp types, "
            "decoded: largest step over mean step (1: uniform)", "1", "001"),

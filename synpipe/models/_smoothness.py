@@ -8,7 +8,7 @@ restricted to the posture joints, over the region the training codes cover:
   3^d − 1 neighbourhood is :func:`synpipe.core.smoothness.grid_smoothness`'s ``"full"`` option,
   offered for d <= 4); the grid has as many vertices per axis (3 to 20) as keep it near
   :data:`GRID_VERTICES` in all, and is left out above :data:`MAX_GRID_DIM` dimensions;
-- ``posture_variation_step_0.1``: seed 000's mean posture variation between latent neighbours
+- ``posture_variation``: seed 000's mean posture variation between latent neighbours
   one step of 0.1 apart (10 000 random points of the box).  The step is in latent units, so
   the number compares models of one kind (or one latent scaling): a PCA's coefficients are
   joint-space lengths (an orthonormal basis: exactly 0.1 unstandardised), a VAE's latent is
@@ -63,7 +63,7 @@ def smoothness_rows(decode: Decode, Z_train: np.ndarray, nj: int,
             S.append(g.S)
             V.append(g.V)
         P.append(mean_posture_variation(dec, Z_train, step=0.1))
-    rows = [("train", "posture_variation_step_0.1", float(np.mean(P)), d)]
+    rows = [("train", "posture_variation", float(np.mean(P)), d)]
     if S:
         rows += [("train", "latent_smoothness_S", float(np.mean(S)), d),
                  ("train", "latent_smoothness_V", float(np.mean(V)), d)]

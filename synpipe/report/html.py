@@ -49,7 +49,7 @@ COLUMNS = {
     "mse_reconstruction": "MSE vs reconstruction (units²)",
     "error_pct_ground_truth": "error vs demonstration (% of max |value|)",
     "latent_smoothness_S": "smoothness S", "latent_smoothness_V": "smoothness V",
-    "posture_variation_step_0.1": "posture variation, step 0.1", "regrasp_step_ratio": "regrasp step ratio",
+    "posture_variation": "posture variation, step 0.1", "regrasp_step_ratio": "regrasp step ratio",
     "regrasp_path_ratio": "regrasp path ratio", "grasp_type": "grasp type",
     "pca_pct": "PCA (% of max |q|)", "vmp_start_goal_pct": "primitive, start and goal (%)",
     "vmp_via3_pct": "primitive, 3 via-points (%)", "combined_start_goal_pct": "combined, start and goal (%)",

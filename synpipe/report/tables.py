@@ -218,7 +218,7 @@ def sweep_display_table(sweep: pd.DataFrame) -> pd.DataFrame:
     return wide[order].reset_index().rename_axis(columns=None)
 
 
-SMOOTHNESS_METRICS = ("latent_smoothness_S", "latent_smoothness_V", "posture_variation_step_0.1",
+SMOOTHNESS_METRICS = ("latent_smoothness_S", "latent_smoothness_V", "posture_variation",
                       "regrasp_step_ratio", "regrasp_path_ratio")
 
 

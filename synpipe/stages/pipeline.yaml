@@ -218,5 +218,6 @@ stages:
       learning: "grasp_learning:*/grasp_learning.parquet"
     # quality: the thresholds of the verdicts (judging is cheap: only the report re-runs)
     params: ["name", "quality"]
-    outputs: [index.html, metrics.parquet, quality.parquet, retarget.parquet, align.parquet,
-              generate.parquet, sweep.parquet, grasp.parquet, grasp_learning.parquet, figures/, models/]
+    # and each of metrics, quality, retarget, align, generate, sweep, grasp, grasp_learning and
+    # coupling .parquet where it has rows (no empty tables; index.html lists those written)
+    outputs: [index.html, figures/, models/]

@@ -65,7 +65,7 @@ def test_a_retarget_that_misses_fails_and_one_that_follows_is_ok() -> None:
 def metrics_for(train_var: float, test_var: float, n_test: int, extra: float = 0.01) -> pd.DataFrame:
     rows = [("train", "cumulative_explained_variance", train_var, 3),
             ("test", "cumulative_explained_variance", test_var, 3), ("test", "n_recordings", n_test, None),
-            ("train", "n_synergies_for_90pct", np.nan, None), ("test", "mse_rad2", extra, 3)]
+            ("train", "n_synergies_for_90pct", np.nan, None), ("test", "mse", extra, 3)]
     df = pd.DataFrame(rows, columns=["split", "metric", "value", "n_synergies"])
     df["n_synergies"] = df["n_synergies"].astype("Int64")
     df["headline"] = df["n_synergies"].isna() | (df["n_synergies"] == 3)
@@ -86,7 +86,7 @@ def test_non_finite_metrics_fail() -> None:
     j = Judge(DEFAULTS)
     j.model_metrics("d", "m", metrics_for(0.9, 0.88, 10, extra=math.inf))
     row = j.frame().set_index("check").loc["non_finite"]
-    assert row.status == "fail" and row.value == 1 and "mse_rad2" in row.message
+    assert row.status == "fail" and row.value == 1 and "mse" in row.message
 
 
 def test_max_step_finds_a_branch_flip_and_ignores_unmeasured_values() -> None:

@@ -83,11 +83,11 @@ def _metrics(n_models: int = 7, n_joints: int = 14) -> pd.DataFrame:
     for i in range(n_models):
         for k in range(1, n_joints + 1):
             mse = 0.2 * 0.5 ** k if k < n_joints else 1e-31  # every synergy kept: a numerical zero
-            for split, metric, value in (("test", "mse_rad2", mse * (1 + i / 10)),
-                                         ("test", "error_pct_max_angle", 20 * 0.7 ** k),
+            for split, metric, value in (("test", "mse", mse * (1 + i / 10)),
+                                         ("test", "error_pct", 20 * 0.7 ** k),
                                          ("train", "explained_variance_ratio", 0.5 ** k),
                                          ("train", "cumulative_explained_variance", 1 - 0.5 ** k)):
-                rows.append({"dataset": "d", "model": f"m{i}", "variant": "posture", "units": "rad",
+                rows.append({"dataset": "d", "model": f"m{i}", "variant": "posture", "joint_units": "rad",
                              "split": split, "metric": metric, "value": value, "n_synergies": k,
                              "headline": k == 3})
     return pd.DataFrame(rows)
@@ -196,9 +196,11 @@ def test_sweep_table_is_long_and_keeps_the_mse() -> None:
                "mse": mse, "error_pct": pct, "units": "rad^2", "data_units": "rad", "split": "val"}
               for model, mse, pct in (("pca", [0.2, 0.1], [9.0, 4.0]), ("ae", [0.3, 0.2], [10.0, 8.0]))]
     long = sweep_table(sweeps)
-    assert list(long.columns) == ["dataset", "model", "kind", "features", "split", "dim", "metric", "value"]
-    assert len(long) == 8 and set(long.metric) == {"mse_rad2", "error_pct_max_angle"}
-    pca = long[(long.model == "pca") & (long.metric == "error_pct_max_angle")]
+    assert list(long.columns) == ["dataset", "model", "kind", "features", "split", "dim", "metric", "value",
+                                  "units"]
+    assert len(long) == 8 and set(long.metric) == {"mse", "error_pct"}
+    assert set(zip(long.metric, long.units, strict=True)) == {("mse", "rad²"), ("error_pct", "%")}
+    pca = long[(long.model == "pca") & (long.metric == "error_pct")]
     assert pca.dim.tolist() == [1, 2] and pca.value.tolist() == [9.0, 4.0]
     wide = sweep_display_table(long)
     assert list(wide.columns) == ["dataset", "dim", "ae: error %", "ae: MSE (rad²)", "pca: error %",

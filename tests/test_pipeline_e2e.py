@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
 import pytest
 import yaml
 from expected_tables import (
@@ -123,9 +124,23 @@ def test_demo_outputs_exist_and_parse(demo_ws: Path) -> None:
         assert set(coupling.dataset) == {"kinect_svh", "grasps_svh", "vmp_svh"}
         assert "SVH coupling" in html
     m = pd.read_parquet(rep / "metrics.parquet")
-    assert {"dataset", "model", "variant", "split", "metric", "value",
-            "n_synergies"} <= set(m.columns)
+    from synpipe.core.metric_names import METRICS, unregistered
+    from synpipe.models._metrics import METRIC_COLUMNS
+
+    assert list(m.columns) == METRIC_COLUMNS
     assert set(m.dataset) == set(datasets)
+    # every metric of the demo is in the glossary, with its units; the glossary is in the file
+    assert unregistered(m.metric) == []
+    ju = dict(zip(m.dataset, m.joint_units, strict=True))
+    assert all(u == METRICS[n].units_for(ju[d]) for d, n, u in zip(m.dataset, m.metric, m.units, strict=True))
+    glossary = json.loads(pq.read_schema(rep / "metrics.parquet").metadata[b"synpipe.glossary"])
+    assert {g["metric"] for g in glossary} == set(METRICS)
+    assert not m.metric.str.contains("time").any()  # wall-clock times are in the lock file
+    # no empty tables: each table written has rows, and the page lists exactly those written
+    tables = sorted(p.name for p in rep.glob("*.parquet"))
+    assert all(len(pd.read_parquet(rep / t)) for t in tables)
+    assert "sweep.parquet" in tables and "metrics.parquet" in tables
+    assert sorted(set(re.findall(r'href="([a-z_]+\.parquet)"', html))) == tables
     # never NaN or inf: an undefined number ("synergies needed for 90 %" on a split where no count
     # reaches it, or of a neural model, which has one latent size) has no row
     assert np.isfinite(m.value.to_numpy(dtype=float)).all()
@@ -316,12 +331,14 @@ def test_latent_spaces_report_table2_sweep_and_smoothness(demo_ws: Path) -> None
 
     rep = demo_ws / "reports" / "demo"
     metrics = pd.read_parquet(rep / "metrics.parquet")
-    motions = metrics[metrics.metric.str.startswith("motion_mse.")]
+    motions = metrics[metrics.metric == "motion_mse"]
     # Table II: two example actions x (reconstruction, euclidean, riemannian) x two references
     # (the reconstruction has none against itself), for the posture and posture+velocity VAEs
     for model in ("vae_pos", "vae_posvel"):
         m = motions[(motions.dataset == "bimanual") & (motions.model == model)]
         assert len(m) == 2 * (2 + 2 + 1), m
+        assert m.task.nunique() == 2 and set(m.condition) == {"ground_truth", "reconstruction"}
+        assert set(m.method) == {"reconstruction", "euclidean", "riemannian"} and set(m.units) == {"rad²"}
         assert np.isfinite(m.value).all() and (m.value >= 0).all()
     lock = yaml.safe_load((demo_ws / "data/processed/locks/demo.lock.yaml").read_text())
     key = lock["stages"]["generate:bimanual/vae_pos"]["key"]
@@ -329,7 +346,8 @@ def test_latent_spaces_report_table2_sweep_and_smoothness(demo_ws: Path) -> None
     assert gen["geodesics"] and gen["geodesics_not_longer"] == len(gen["geodesics"])
     sweep = pd.read_parquet(rep / "sweep.parquet")  # long: dataset, model, dim, metric, value
     pca = sweep[(sweep.dataset == "bimanual") & (sweep.model == "pca_pos")]
-    mse, pct = (pca[pca.metric == m].set_index("dim").value for m in ("mse_rad2", "error_pct_max_angle"))
+    mse, pct = (pca[pca.metric == m].set_index("dim").value for m in ("mse", "error_pct"))
+    assert set(zip(pca.metric, pca.units, strict=True)) == {("mse", "rad²"), ("error_pct", "%")}
     assert mse.index.tolist() == pct.index.tolist() == list(range(1, 15))
     # PCA with every component reconstructs exactly; seed 000's Fig. 2 is in % of the max angle
     assert mse[14] < 1e-20 and pct[14] < 1e-8 and 1 < pct[1] < 100 and pct.is_monotonic_decreasing

@@ -35,10 +35,9 @@ def invoke(ws: Path, *args: str):
     return CliRunner().invoke(app, [*args, "-C", str(ws)])
 
 
-@pytest.fixture(scope="module")
-def ws(tmp_path_factory: pytest.TempPathFactory, small_demo_corpus: Path) -> Path:
-    root = tmp_path_factory.mktemp("vmp_ws")
-    shutil.copytree(small_demo_corpus, root / "data" / "raw" / "demo")
+def run_vmp(root: Path, corpus: Path) -> Path:
+    """The grasps dataset and one vmp model, run through the CLI in a fresh workspace ``root``."""
+    shutil.copytree(corpus, root / "data" / "raw" / "demo")
     cfg = yaml.safe_load((REPO / "configs" / "demo.yaml").read_text())
     cfg["name"] = NAME
     cfg["datasets"] = {"grasps": {"raw": cfg["datasets"]["grasps"]["raw"],
@@ -47,6 +46,11 @@ def ws(tmp_path_factory: pytest.TempPathFactory, small_demo_corpus: Path) -> Pat
     r = invoke(root, "run", "-c", str(root / "vmp.yaml"))
     assert r.exit_code == 0, r.output
     return root
+
+
+@pytest.fixture(scope="module")
+def ws(tmp_path_factory: pytest.TempPathFactory, small_demo_corpus: Path) -> Path:
+    return run_vmp(tmp_path_factory.mktemp("vmp_ws"), small_demo_corpus)
 
 
 def entry(ws: Path, instance: str) -> Path:
@@ -150,6 +154,15 @@ def test_metrics_rows_and_via_points(metrics: pd.DataFrame) -> None:
             assert np.isfinite(test(name, method, condition=cond))
         # a DMP has no via-points
         assert not ((metrics.method == "dmp") & (metrics.condition == "via3")).any()
+
+
+def test_a_rerun_writes_the_same_metrics_byte_for_byte(ws: Path, tmp_path: Path,
+                                                       small_demo_corpus: Path) -> None:
+    """The same pipeline in a fresh workspace (empty cache) writes an identical metrics.parquet: no
+    wall-clock time in it (the primitives' fit times were, issue 17), its glossary included."""
+    again = run_vmp(tmp_path, small_demo_corpus)
+    first, second = (w / "reports" / NAME / "metrics.parquet" for w in (ws, again))
+    assert first.read_bytes() == second.read_bytes()
 
 
 def test_report_tables(metrics: pd.DataFrame) -> None:

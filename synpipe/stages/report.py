@@ -261,11 +261,11 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
          "(Euclidean) and of geodesics (Riemannian) between the key configurations of a segmented test "
          "demonstration, both re-timed by the same minimum-jerk law, against the demonstration (ground "
          "truth) and against the reconstruction. Also in", motions, "metrics.parquet"),
-        ("Latent dimension (seed 000, Fig. 2)", "Reconstruction error on the validation split of one "
-         "model per latent dimension: in % of the maximum joint angle (100·RMSE / max|q|, as seed 000 "
-         "plots it) and as MSE (posture joints, data units²). Long format (dataset, model, dim, metric, "
-         "value) in",
-         sweep_display_table(sweep), "sweep.parquet"),
+        *([("Latent dimension (seed 000, Fig. 2)", "Reconstruction error on the validation split of one "
+            "model per latent dimension: in % of the maximum joint angle (100·RMSE / max|q|, as seed 000 "
+            "plots it) and as MSE (posture joints, data units²). Long format (dataset, model, dim, metric, "
+            "value, units) in",
+            sweep_display_table(sweep), "sweep.parquet")] if len(sweep) else []),
         ("Latent smoothness and regrasps (seeds 000, 001)",
          "S and V: mean and variance over a grid of the training codes' bounding box of s_i, the mean "
          "joint-space distance between D(z_i) and its 2·d axis neighbours; posture variation: mean "

@@ -344,7 +344,9 @@ def test_latent_spaces_report_table2_sweep_and_smoothness(demo_ws: Path) -> None
     key = lock["stages"]["generate:bimanual/vae_pos"]["key"]
     gen = json.loads((demo_ws / "data/processed/objects" / key[:2] / key / "generate.json").read_text())
     assert gen["geodesics"] and gen["geodesics_not_longer"] == len(gen["geodesics"])
-    sweep = pd.read_parquet(rep / "sweep.parquet")  # long: dataset, model, dim, metric, value
+    sweep = pd.read_parquet(rep / "sweep.parquet")  # long: dataset, model, dim, metric, value, units
+    assert list(json.loads(pq.read_schema(rep / "sweep.parquet").metadata[b"synpipe.columns"])) == list(
+        sweep.columns)
     pca = sweep[(sweep.dataset == "bimanual") & (sweep.model == "pca_pos")]
     mse, pct = (pca[pca.metric == m].set_index("dim").value for m in ("mse", "error_pct"))
     assert set(zip(pca.metric, pca.units, strict=True)) == {("mse", "rad²"), ("error_pct", "%")}

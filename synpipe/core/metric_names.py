@@ -36,6 +36,15 @@ COLUMNS: dict[str, str] = {
     "headline": "the row is at the model's configured number of synergies, or has none",
 }
 
+#: The columns of ``sweep.parquet`` (seed 000, Fig. 2: one model per latent dimension), in order.
+SWEEP_COLUMNS: dict[str, str] = {
+    "dataset": COLUMNS["dataset"], "model": COLUMNS["model"],
+    "kind": "the model's kind (pca, ae, vae, ...)", "features": "what the models were fitted on",
+    "split": "the split the error is measured on (`val`)", "dim": "the latent dimension of the model",
+    "metric": "`mse` or `error_pct`, as in `metrics.parquet`", "value": COLUMNS["value"],
+    "units": COLUMNS["units"],
+}
+
 #: The qualifier columns: the parameters a metric's rows vary over, out of the name.
 QUALIFIERS = ("method", "condition", "task", "n_kernels")
 
@@ -140,9 +149,11 @@ def glossary_rows() -> list[dict[str, str]]:
              "seed": m.seed, "qualifiers": ", ".join(m.qualifiers)} for m in _METRICS]
 
 
-def schema_metadata() -> dict[bytes, bytes]:
-    """The Parquet schema metadata of ``metrics.parquet``: the columns and the glossary, as JSON."""
-    return {b"synpipe.columns": json.dumps(COLUMNS, ensure_ascii=False).encode(),
+def schema_metadata(columns: dict[str, str] | None = None) -> dict[bytes, bytes]:
+    """Parquet schema metadata, as JSON: the meanings of ``columns`` (those of ``metrics.parquet``
+    by default) and the glossary of the metrics."""
+    return {b"synpipe.columns": json.dumps(COLUMNS if columns is None else columns,
+                                           ensure_ascii=False).encode(),
             b"synpipe.glossary": json.dumps(glossary_rows(), ensure_ascii=False).encode()}
 
 
@@ -176,6 +187,13 @@ def glossary_markdown() -> str:
         "| column | meaning |",
         "|---|---|",
         *(f"| `{c}` | {cell(v)} |" for c, v in COLUMNS.items()),
+        "",
+        "`sweep.parquet` (one model per latent dimension, seed 000 Fig. 2) is long too, its metrics",
+        "named as here; its columns are in its metadata as well:",
+        "",
+        "| column | meaning |",
+        "|---|---|",
+        *(f"| `{c}` | {cell(v)} |" for c, v in SWEEP_COLUMNS.items()),
         "",
         "## Metrics",
         "",

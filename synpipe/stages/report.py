@@ -13,7 +13,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from synpipe.core.metric_names import schema_metadata
+from synpipe.core.metric_names import SWEEP_COLUMNS, schema_metadata
 from synpipe.engine.context import StageContext, raise_or_quarantine
 from synpipe.errors import StageError
 from synpipe.joints import CYBERGLOVE_SENSORS
@@ -253,7 +253,8 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
     head = headline_table(metrics)
     head.insert(2, "status", status_by_model(quality, list(zip(head.dataset, head.model, strict=True))))
     sweep = sweep_table(sweeps)
-    write_table(sweep, ctx.out / "sweep.parquet", downloads)  # long: dataset, model, dim, metric, value
+    # long: dataset, model, dim, metric, value, units
+    write_table(sweep, ctx.out / "sweep.parquet", downloads, schema_metadata(SWEEP_COLUMNS))
     smooth = smoothness_table(metrics)
     extra = [
         ("Motions between key configurations (seed 000, Table II)",

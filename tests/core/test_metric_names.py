@@ -11,7 +11,14 @@ import pyarrow.parquet as pq
 import pytest
 from conftest import REPO
 
-from synpipe.core.metric_names import COLUMNS, METRICS, QUALIFIERS, glossary_markdown, schema_metadata
+from synpipe.core.metric_names import (
+    COLUMNS,
+    METRICS,
+    QUALIFIERS,
+    SWEEP_COLUMNS,
+    glossary_markdown,
+    schema_metadata,
+)
 from synpipe.models._metrics import METRIC_COLUMNS, metrics_frame
 
 SEEDS = {p.name[:3] for p in (REPO.parent / "shared" / "seeds").glob("00?_*.txt")} or {
@@ -30,6 +37,9 @@ def test_every_metric_has_a_meaning_units_and_a_seed() -> None:
         assert set(m.qualifiers) <= set(QUALIFIERS), name
         assert m.units_for("rad") and ("{q}" not in m.units or m.units_for("m") != m.units_for("rad"))
     assert list(COLUMNS) == METRIC_COLUMNS and set(QUALIFIERS) <= set(COLUMNS)
+    from synpipe.report.tables import SWEEP_COLUMNS as SWEEP
+
+    assert list(SWEEP_COLUMNS) == SWEEP
 
 
 def test_names_carry_no_units_or_parameters() -> None:

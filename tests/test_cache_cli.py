@@ -44,6 +44,16 @@ def test_force_report_publishes_cosmetic_change(ws: Path, tmp_path: Path) -> Non
 
 def test_damaged_published_report_is_repaired(ws: Path) -> None:
     run(ws)
+    # no empty tables: the config simulates no grasps, so neither grasp table is written or listed
+    import pandas as pd
+
+    rep = ws / "reports/demo"
+    tables = sorted(p.name for p in rep.glob("*.parquet"))
+    assert "metrics.parquet" in tables and "grasp.parquet" not in tables
+    assert "grasp_learning.parquet" not in tables
+    assert all(len(pd.read_parquet(rep / t)) for t in tables)
+    html = (rep / "index.html").read_text()
+    assert 'href="grasp.parquet"' not in html and all(f'href="{t}"' in html for t in tables)
     fig = next((ws / "reports/demo/figures").glob("*.png"))
     good = fig.read_bytes()
     fig.unlink()

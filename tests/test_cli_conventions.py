@@ -163,7 +163,7 @@ def test_diff_of_two_runs(two_runs) -> None:
     doc = json.loads(r.stdout)
     assert doc["schema"] == JSON_SCHEMAS["diff"] and not doc["identical"]
     changed = {(c["split"], c["metric"]) for c in doc["changed"]}
-    assert ("test", "mse_rad2") in changed and ("train", "explained_variance_ratio") in changed, changed
+    assert ("test", "mse") in changed and ("train", "explained_variance_ratio") in changed, changed
     assert all(c["b"] - c["a"] == pytest.approx(c["delta"]) for c in doc["changed"])
     assert "metric" in doc["keys"] and "value" not in doc["keys"] and "headline" not in doc["keys"]
     text = invoke("diff", "a", "b", "-C", str(ws)).stdout

@@ -39,10 +39,11 @@ test: $(STAMP)
 tables: $(STAMP)
 	$(BIN)/python tests/expected_tables.py --write
 
-## bench: reports/bench/{foundation,robots,whole_motions,neural,vae_widths,executor,grasp}.json: the
+## bench: reports/bench/{foundation,robots,whole_motions,neural,vae_widths,executor,grasp,startup}.json: the
 ## full corpus, CLIK, DTW alignment, MFPCA, VAE training / smoothness / geodesics against the peer
 ## baselines, the VAE layer-width search, the Dask executor against the serial one, and the grasp
-## simulation (grasps per second, the share inside mj_step, ε against a bare scipy hull)
+## simulation (grasps per second, the share inside mj_step, ε against a bare scipy hull), and the
+## command line's start-up (CPU s of --version, --help, inspect FILE beside a bare python)
 bench: $(STAMP)
 	$(BIN)/python -m pip install -q -e '.[dev,bench]'
 	$(BIN)/python bench/foundation.py
@@ -52,6 +53,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/vae_widths.py
 	$(BIN)/python bench/executor.py
 	$(BIN)/python bench/grasp.py
+	$(BIN)/python bench/startup.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check synpipe tests bench

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import subprocess
 import sys
@@ -54,11 +55,13 @@ def test_version() -> None:
 
 
 def test_shell_completion_script_and_completions() -> None:
-    r = CliRunner().invoke(app, ["--show-completion", "bash"], prog_name="synpipe")
-    assert r.exit_code == 0, r.output
-    assert "complete -o default -F _synpipe_completion synpipe" in r.stdout, r.stdout
-    # what bash asks the installed command for, after `synpipe ru<TAB>` and `synpipe run --dr<TAB>`
     exe = Path(sys.executable).parent / "synpipe"
+    # typer detects the user's shell from the process tree (a test worker has none): name it
+    script = subprocess.run([str(exe), "--show-completion", "bash"], capture_output=True, text=True,
+                            env={**os.environ, "_TYPER_COMPLETE_TEST_DISABLE_SHELL_DETECTION": "1"})
+    assert script.returncode == 0, script.stderr
+    assert "complete -o default -F _synpipe_completion synpipe" in script.stdout, script.stdout
+    # what bash asks the installed command for, after `synpipe ru<TAB>` and `synpipe run --dr<TAB>`
     for words, cword, want in (("synpipe ru", "1", "run"), ("synpipe run --dr", "2", "--dry-run")):
         got = subprocess.run([str(exe)], capture_output=True, text=True, env={
             "_SYNPIPE_COMPLETE": "complete_bash", "COMP_WORDS": words, "COMP_CWORD": cword,

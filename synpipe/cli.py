@@ -105,8 +105,10 @@ def _load(config: Path, raw: Path | None, name: str | None, workspace: Path,
     else:
         if name:
             overrides["name"] = name
-        if config == DEFAULT_CONFIG and not config.exists():
-            config = workspace / DEFAULT_CONFIG  # -C DIR: DIR's default config
+        if config == DEFAULT_CONFIG and not config.exists():  # -C DIR: DIR's default config, else
+            from synpipe.demo.config import default_config  # the one `synpipe demo` wrote
+
+            config = default_config(workspace)
         cfg = load_config(config, overrides=overrides)
     if without:
         cfg = _without(cfg, without)
@@ -226,14 +228,17 @@ def demo(size: Annotated[DemoSizeOpt, typer.Option(help="small: seconds; full: t
          = Path("data/raw/demo"),
          seed: Annotated[int, typer.Option(help="random seed")] = 0) -> None:
     """Write the embedded demo corpus (MMM XML arm motions, raw glove grasps + calibrations)."""
+    from synpipe.demo.config import write_demo_config
     from synpipe.demo.corpus import DemoSize, write_demo_corpus
 
     t0 = time.perf_counter()
     with user_errors():
         summary = write_demo_corpus(out, DemoSize(size.value), seed=seed)
+        config = write_demo_config(out, Path("."))
     console.print(f"demo corpus ({size.value}, seed {seed}) in {out}: "
                   f"{summary['n_bimanual']} bimanual MMM motions, {summary['n_grasps']} glove "
                   f"grasps, {summary['bytes'] / 1e6:.1f} MB, {time.perf_counter() - t0:.1f} s")
+    console.print(f"its pipeline: {config} (synpipe run --config {config})", markup=False)
 
 
 @app.command()

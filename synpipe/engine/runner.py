@@ -40,6 +40,7 @@ from synpipe.engine.rawfiles import RawListing, list_raw
 from synpipe.engine.spec import InputRef, Instance, StageSpec, downstream_of, expand, load_specs
 from synpipe.engine.store import Entry, Store
 from synpipe.errors import ConfigError, LockError, StageError, SynpipeError
+from synpipe.extras import check_plan
 from synpipe.fsutil import STORAGE_ERRNOS, at_path, atomic_write_text, is_atomic_leftover
 
 # libyaml when present: the lock file holds every raw file's hash
@@ -311,6 +312,7 @@ class Pipeline:
     def run(self, *, target: str | None = None, force: list[str] | None = None,
             dry_run: bool = False) -> list[Outcome]:
         plan = self.select(target)
+        check_plan(self.cfg, plan)  # a missing extra (torch, mujoco): one error line, before anything runs
         forced = downstream_of(self.instances, set().union(*(self.match(f) for f in force or [])))
         entries: dict[str, Entry] = {}
         outcomes: list[Outcome] = []

@@ -24,8 +24,9 @@ def save_torch_model(model: Any, path: Path | str) -> None:
     atomic_write(Path(path), [buf.getbuffer()])
 
 
-def load_torch_model(path: Path | str, device: str | None = None) -> Any:
-    """The estimator a ``.pt`` file of :func:`save_torch_model` (or the report's export) holds:
+def load_torch_model(path: Path | str | bytes, device: str | None = None) -> Any:
+    """The estimator a ``.pt`` file of :func:`save_torch_model` (or the report's export; or its
+    bytes, as a fit's ``model.npz`` holds them in ``torch_state``) holds:
     a :class:`~synpipe.core.vae.SynergyAE` (AE, VAE, CVAE) or a
     :class:`~synpipe.core.gplvm.SynergyGPLVM`, by the state's format
     (``torch.load(weights_only=True)``: no code runs from the file)."""
@@ -34,10 +35,12 @@ def load_torch_model(path: Path | str, device: str | None = None) -> Any:
     import torch
 
     try:
-        state = torch.load(Path(path), map_location="cpu", weights_only=True)
+        source = io.BytesIO(path) if isinstance(path, bytes) else Path(path)
+        state = torch.load(source, map_location="cpu", weights_only=True)
     except (OSError, RuntimeError, EOFError, ValueError, pickle.UnpicklingError) as exc:
         # not a torch file, truncated, or holding types weights_only refuses
-        raise FormatError(f"{path}: expected a synpipe torch model (.pt), got an unreadable file "
+        where = "<bytes>" if isinstance(path, bytes) else path
+        raise FormatError(f"{where}: expected a synpipe torch model (.pt), got an unreadable file "
                           f"({type(exc).__name__})") from None
     from synpipe.core.gplvm import STATE_FORMAT as GPLVM_FORMAT
 

@@ -70,6 +70,9 @@ class KindSpec:
         Whether the adapter has ``generate`` / ``sweep`` (a kind that sweeps has ``features``).
     needs : tuple of str
         Dataset sections the kind needs (``align``: the aligned motions).
+    extras : tuple of str
+        The optional dependencies its adapter imports (:data:`synpipe.extras.EXTRAS`: ``neural``);
+        a config naming the kind without them is refused before anything runs.
     description : str
         One line for the README and ``synpipe inspect``.
     """
@@ -81,6 +84,7 @@ class KindSpec:
     sweeps: bool = False
     needs: tuple[str, ...] = ()
     description: str = ""
+    extras: tuple[str, ...] = ()
 
 
 KINDS: dict[str, KindSpec] = {}
@@ -140,7 +144,8 @@ for _kind, _what in (("ae", "autoencoder synergy space (seed 000)"),
                      ("cvae", "conditional VAE on grasp type and size (seed 001)"),
                      ("gplvm", "Bayesian GP-LVM baseline (seed 001)")):
     register(KindSpec(_kind, "synpipe.models.neural", GPLVMConfig if _kind == "gplvm" else NeuralConfig,
-                      generates=True, sweeps=_kind in ("ae", "vae"), description=_what))
+                      generates=True, sweeps=_kind in ("ae", "vae"), description=_what,
+                      extras=("neural",)))
 
 
 #: entry point group a package outside synpipe registers its kinds under:

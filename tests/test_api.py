@@ -12,10 +12,10 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from conftest import REPO
 
 import synpipe
 from synpipe.errors import ConfigError, FormatError, SynpipeError
-from conftest import REPO
 
 DOC = REPO / "docs" / "python-api.md"
 
@@ -25,7 +25,8 @@ DOC = REPO / "docs" / "python-api.md"
 
 def test_import_synpipe_is_cheap_and_the_api_loads_on_first_use() -> None:
     code = ("import sys, synpipe; heavy = [m for m in ('numpy', 'pandas', 'synpipe.api', 'synpipe.engine') "
-            "if m in sys.modules]; assert not heavy, heavy; synpipe.run; assert 'synpipe.api' in sys.modules; "
+            "if m in sys.modules]; assert not heavy, heavy; synpipe.run; "
+            "assert 'synpipe.api' in sys.modules; "
             "print(sorted(n for n in synpipe.__all__ if not n.startswith('_')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO)
     assert out.returncode == 0, out.stderr

@@ -20,8 +20,17 @@ from synpipe.engine.spec import expand, load_specs
 #: a CLI run in a subprocess in which the named modules cannot be imported (as if not installed)
 BLOCKED = """
 import sys
-for name in {blocked!r}:
-    sys.modules[name] = None
+
+
+class NotInstalled:  # first on the meta path: these modules cannot be found, as if not installed
+    # (not sys.modules[name] = None: scipy's array-API helpers take a name in sys.modules as loaded)
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in {blocked!r}:
+            raise ModuleNotFoundError(f"No module named {{name!r}}", name=name)
+        return None
+
+
+sys.meta_path.insert(0, NotInstalled())
 from synpipe.cli import main
 sys.argv = ["synpipe", *{args!r}]
 try:
@@ -96,7 +105,7 @@ def test_a_neural_model_without_torch_is_refused_by_load_model(tmp_path: Path) -
     pt.write_bytes(b"not read")
     (tmp_path / "grasps.vae_pos.json").write_text(json.dumps({"format": "synpipe-neural-synergies/1",
                                                               "kind": "vae"}))
-    code = ("import sys; sys.modules['torch'] = None\nimport synpipe\n"
+    code = (BLOCKED.split("from synpipe.cli")[0].replace("{blocked!r}", "('torch',)") + "import synpipe\n"
             "from synpipe.extras import MissingExtraError\n"
             f"for p in {[str(pt), str(pt.with_suffix('.json'))]!r}:\n"
             "    try:\n        synpipe.load_model(p)\n    except MissingExtraError as e:\n        print(e)\n")

@@ -50,6 +50,12 @@ bench: $(STAMP)
 	$(BIN)/python bench/executor.py
 	$(BIN)/python bench/grasp.py
 
+## check-install: pip install . into a clean venv under /tmp with no extras, then, outside the
+## clone, the demo corpus and a PCA-only `synpipe run --raw` (needs the package index; not in `make test`)
+.PHONY: check-install
+check-install:
+	.ci/check_install.sh
+
 lint: $(STAMP)
 	$(BIN)/ruff check synpipe tests bench
 	$(BIN)/mypy synpipe

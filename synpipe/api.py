@@ -14,7 +14,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from synpipe.errors import ConfigError, FormatError
+from synpipe.errors import ConfigError, FormatError, StageError
 
 if TYPE_CHECKING:
     import numpy as np
@@ -368,6 +368,10 @@ def run(config: Path | str | Mapping[str, Any] | None = None, *, raw: Path | str
     with ws.exclusive(wait=True):
         outcomes = Pipeline(cfg, ws, executor=executor).run(force=list(force))
     report = ws.root / "reports" / cfg.name
+    if not any(o.id == "report" and o.state in ("ran", "skipped") for o in outcomes):
+        dropped = [f"{o.id}: {o.reason}" for o in outcomes if o.state == "dropped"]
+        raise StageError(f"run: expected the report in {report}, got none written (dropped: "
+                         f"{'; '.join(dropped) or 'none'})")
     return Result(name=cfg.name, report_dir=report,
                   metrics=pd.read_parquet(report / "metrics.parquet"),
                   quality=pd.read_parquet(report / "quality.parquet"),

@@ -144,15 +144,16 @@ def test_load_model_refuses_what_is_not_a_model(tmp_path: Path) -> None:
         synpipe.load_model(tmp_path / "none.json")
 
 
-#: one model of every kind, sized to train in seconds
+#: one model of every kind, sized to train in seconds, on recorded datasets (retargeting a dataset
+#: for the manipulation synergies costs a minute: kinect_ub's are loaded from the demo's report in
+#: tests/test_pipeline_e2e.py, with every other export)
 EVERY_KIND = {
     "grasps": {"pca_pos": {"kind": "pca", "features": "posture", "n_synergies": 3},
                "vmp": {"kind": "vmp", "n_synergies": 3, "n_kernels": 8},
                "vae_pos": {"kind": "vae", "features": "posture", "n_synergies": 2, "epochs": 4},
                "cvae_pos": {"kind": "cvae", "features": "posture", "n_synergies": 2, "epochs": 4},
                "gplvm_pos": {"kind": "gplvm", "features": "posture", "n_synergies": 2, "epochs": 4}},
-    "kinect_ub": {"manip": {"kind": "manipulation", "n_synergies": 3, "n_manipulation": 2}},
-    "mvnx_kuka": {"mfpca": {"kind": "mfpca", "n_synergies": "auto", "variance_threshold": 0.9}},
+    "mvnx": {"mfpca": {"kind": "mfpca", "n_synergies": "auto", "variance_threshold": 0.9}},
 }
 
 
@@ -161,22 +162,20 @@ def every_kind(tmp_path_factory: pytest.TempPathFactory, small_demo_corpus: Path
     ws = tmp_path_factory.mktemp("kinds_ws")
     shutil.copytree(small_demo_corpus, ws / "data" / "raw" / "demo")
     cfg = yaml.safe_load((REPO / "configs" / "demo.yaml").read_text())
-    keep = {"grasps", "kinect", "kinect_ub", "mvnx", "mvnx_kuka"}
-    cfg["datasets"] = {k: v for k, v in cfg["datasets"].items() if k in keep}
+    cfg["datasets"] = {k: cfg["datasets"][k] for k in EVERY_KIND}
     cfg["datasets"]["grasps"].pop("grasp")
-    cfg["datasets"]["kinect"]["models"] = {"pca_pos": {"kind": "pca", "n_synergies": 3}}
-    cfg["datasets"]["mvnx"]["models"] = {"pca_pos": {"kind": "pca", "n_synergies": 3}}
+    cfg["datasets"]["mvnx"]["align"] = {"by": "task", "reference": "medoid", "band": 0.1, "length": 50}
     for ds, models in EVERY_KIND.items():
         cfg["datasets"][ds]["models"] = models
     cfg["name"] = "kinds"
+    cfg["report"]["dpi"] = 40  # cosmetic: smaller figures draw faster
     return synpipe.run(cfg, workspace=ws)
 
 
 @pytest.mark.parametrize("ds,model,cls", [
     ("grasps", "pca_pos", "PosturalSynergies"), ("grasps", "vmp", "SynergyPrimitives"),
     ("grasps", "vae_pos", "SynergyVAE"), ("grasps", "cvae_pos", "SynergyCVAE"),
-    ("grasps", "gplvm_pos", "SynergyGPLVM"), ("kinect_ub", "manip", "ManipulationSynergies"),
-    ("mvnx_kuka", "mfpca", "MFPCA")])
+    ("grasps", "gplvm_pos", "SynergyGPLVM"), ("mvnx", "mfpca", "MFPCA")])
 def test_every_exported_kind_loads_as_its_fitted_estimator(every_kind: synpipe.Result, ds: str, model: str,
                                                           cls: str) -> None:
     path = every_kind.report_dir / "models" / f"{ds}.{model}.json"
@@ -188,8 +187,6 @@ def test_every_exported_kind_loads_as_its_fitted_estimator(every_kind: synpipe.R
     if cls == "MFPCA":
         X = np.asarray(est.mean_)[None]
         assert est.inverse_transform(est.transform(X)).shape == X.shape
-    elif cls == "ManipulationSynergies":
-        assert est.alpha(np.asarray(doc["mean"])[None]).shape[-1] == doc["n_grasp_synergies"]
     else:
         X = np.tile(np.asarray(doc["mean"], dtype=np.float64)[:nj], (3, 1))
         c = np.zeros((3, est.n_conditions_in_)) if cls == "SynergyCVAE" else None  # grasp type, size
@@ -209,7 +206,7 @@ def test_a_fits_own_model_npz_loads_too(every_kind: synpipe.Result) -> None:
     lock = yaml.safe_load(every_kind.lock_file.read_text())
     store = Store(every_kind.report_dir.parents[1] / "data" / "processed")
     for inst, cls in (("fit:grasps/pca_pos", "PosturalSynergies"), ("fit:grasps/vae_pos", "SynergyVAE"),
-                      ("fit:mvnx_kuka/mfpca", "MFPCA"), ("fit:grasps/vmp", "SynergyPrimitives")):
+                      ("fit:mvnx/mfpca", "MFPCA"), ("fit:grasps/vmp", "SynergyPrimitives")):
         entry = store.entry_path(lock["stages"][inst]["key"])
         assert type(synpipe.load_model(entry / "model.npz")).__name__ == cls
         assert type(synpipe.load_model(entry / "model.json")).__name__ == cls

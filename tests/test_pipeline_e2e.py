@@ -374,3 +374,22 @@ def test_demo_report_flags_what_does_not_hold(demo_ws: Path) -> None:
         assert (row.status.iloc[0] == "fail") == (row.value.iloc[0] > limit)
     html = (rep / "index.html").read_text()
     assert "mvnx_kuka" in html.split("Headline numbers")[0]  # listed before the headline table
+
+
+#: the estimator synpipe.load_model gives for an export of each model kind (docs/python-api.md)
+ESTIMATORS = {"pca": "PosturalSynergies", "mfpca": "MFPCA", "manipulation": "ManipulationSynergies",
+              "vmp": "SynergyPrimitives", "ae": "SynergyAE", "vae": "SynergyVAE", "cvae": "SynergyCVAE",
+              "gplvm": "SynergyGPLVM"}
+
+
+def test_every_export_of_the_demo_loads_with_the_python_api(demo_ws: Path) -> None:
+    import synpipe
+
+    exports = sorted((demo_ws / "reports" / "demo" / "models").glob("*.json"))
+    kinds = {p: json.loads(p.read_text())["kind"] for p in exports}
+    assert set(kinds.values()) == set(ESTIMATORS)  # the demo has a model of every kind
+    for p, kind in kinds.items():
+        assert type(synpipe.load_model(p)).__name__ == ESTIMATORS[kind], p.name
+    manip = synpipe.load_model(demo_ws / "reports" / "demo" / "models" / "kinect_ub.manip.json")
+    doc = json.loads((demo_ws / "reports" / "demo" / "models" / "kinect_ub.manip.json").read_text())
+    assert manip.alpha(np.asarray(doc["mean"])[None]).shape[-1] == doc["n_grasp_synergies"]

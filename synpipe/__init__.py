@@ -7,7 +7,8 @@ model, :func:`run` a pipeline (a :class:`Result`).  They are loaded on first use
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+import importlib
+from typing import Any
 
 __version__ = "0.1.0"
 
@@ -15,15 +16,12 @@ __version__ = "0.1.0"
 _API = ("Result", "SynergyPrimitives", "load_model", "read", "read_all", "run")
 __all__ = ["Result", "SynergyPrimitives", "__version__", "load_model", "read", "read_all", "run"]
 
-if TYPE_CHECKING:
-    from synpipe.api import Result, SynergyPrimitives, load_model, read, read_all, run
-
 
 def __getattr__(name: str) -> Any:
+    # importlib, not an import statement: the code key of every stage covers this package's
+    # imports (synpipe.engine.codehash reads them from the source), and the API is no stage's code
     if name in _API:
-        from synpipe import api
-
-        return getattr(api, name)
+        return getattr(importlib.import_module("synpipe.api"), name)
     raise AttributeError(f"module 'synpipe' has no attribute {name!r}")
 
 

@@ -35,6 +35,16 @@ def test_import_synpipe_is_cheap_and_the_api_loads_on_first_use() -> None:
         synpipe.nope  # noqa: B018
 
 
+def test_no_stage_covers_the_api() -> None:
+    """The package's __init__ is code of every stage (its imports run first): it must not import
+    the API, or every cache key would cover the readers, the models and the runner."""
+    from synpipe.engine import codehash
+
+    codehash.clear_caches()
+    code = codehash.code_hash("synpipe.stages.fit", "synpipe.models.pca")[1]
+    assert "synpipe" in code and "synpipe.api" not in code and "synpipe.extras" not in code
+
+
 # ----------------------------------------------------------------------------- read
 
 

@@ -13,8 +13,12 @@ tmp=$(mktemp -d "${TMPDIR:-/tmp}/synpipe-check-install.XXXXXX")
 [ "${KEEP:-0}" = 1 ] && echo "folder: $tmp" || trap 'rm -rf "$tmp"' EXIT
 py=${PYTHON:-python3}
 
-echo "== building the wheel"
-"$py" -m pip wheel -q --no-deps -v -w "$tmp/wheel" "$repo" > "$tmp/build.log" 2>&1 \
+echo "== building the wheel (from a copy of the tracked and new files: no stale build/ of the clone)"
+mkdir "$tmp/src"
+(cd "$repo" && git ls-files -z --cached --others --exclude-standard \
+  | while IFS= read -r -d '' f; do if [ -e "$f" ] || [ -L "$f" ]; then printf '%s\0' "$f"; fi; done \
+  | tar --null -cf - -T -) | tar -xf - -C "$tmp/src"
+"$py" -m pip wheel -q --no-deps -v -w "$tmp/wheel" "$tmp/src" > "$tmp/build.log" 2>&1 \
   || { cat "$tmp/build.log"; exit 1; }
 if grep -i "deprecat" "$tmp/build.log"; then echo "check-install: the build warns (above)"; exit 1; fi
 

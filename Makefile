@@ -11,7 +11,7 @@ $(STAMP): pyproject.toml
 	@echo "about 2 min the first time on 2 cores (pip runs with -q: no output meanwhile)"
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[dev]'
+	$(BIN)/python -m pip install -q -e '.[dev,all]'
 	touch $(STAMP)
 	@echo "installed into $(VENV)"
 
@@ -54,6 +54,12 @@ bench: $(STAMP)
 	$(BIN)/python bench/executor.py
 	$(BIN)/python bench/grasp.py
 	$(BIN)/python bench/startup.py
+
+## check-install: pip install . into a clean venv under /tmp with no extras, then, outside the
+## clone, the demo corpus and a PCA-only `synpipe run --raw` (needs the package index; not in `make test`)
+.PHONY: check-install
+check-install:
+	.ci/check_install.sh
 
 lint: $(STAMP)
 	$(BIN)/ruff check synpipe tests bench

@@ -291,7 +291,8 @@ class Result:
 
 
 def _config(config: Path | str | Mapping[str, Any] | None, raw: Path | str | None, name: str | None,
-            workspace: Path, overrides: dict[str, Any]) -> tuple[PipelineConfig, list[str]]:
+            workspace: Path, overrides: dict[str, Any],
+            sets: list[str]) -> tuple[PipelineConfig, list[str]]:
     from synpipe.config import default_config_for, load_config
 
     if config is not None and raw is not None:
@@ -300,21 +301,21 @@ def _config(config: Path | str | Mapping[str, Any] | None, raw: Path | str | Non
         if not name:
             raise ConfigError("run: raw= expected name= for the outputs (reports/NAME/), got none")
         data, notes = default_config_for(Path(raw), name, workspace)
-        return load_config(data=data, overrides=overrides), notes
+        return load_config(data=data, overrides=overrides, sets=sets), notes
     if name:
         overrides = {**overrides, "name": name}
     if isinstance(config, Mapping):
-        return load_config(data=dict(config), overrides=overrides), []
+        return load_config(data=dict(config), overrides=overrides, sets=sets), []
     if config is None:
         from synpipe.demo.config import default_config
 
         config = default_config(workspace)
-    return load_config(Path(config), overrides=overrides), []
+    return load_config(Path(config), overrides=overrides, sets=sets), []
 
 
 def run(config: Path | str | Mapping[str, Any] | None = None, *, raw: Path | str | None = None,
         name: str | None = None, workspace: Path | str = ".", force: Sequence[str] = (),
-        on_error: str | None = None, jobs: int | None = None,
+        on_error: str | None = None, jobs: int | None = None, sets: Sequence[str] = (),
         executor: str | None = None, verbose: bool = False) -> Result:
     """Run a pipeline (every stage whose inputs, params or code changed) and read its report.
 
@@ -331,9 +332,10 @@ def run(config: Path | str | Mapping[str, Any] | None = None, *, raw: Path | str
     workspace : path
         The project folder holding ``data/`` and ``reports/`` (relative paths of the config are
         relative to it; ``raw`` is relative to the current folder).
-    force, on_error, jobs, executor
-        As the command line's ``--force``, ``--on-error``, ``--jobs``, ``--executor``
-        (``"serial"``: one stage at a time in this process).
+    force, on_error, jobs, sets, executor
+        As the command line's ``--force``, ``--on-error``, ``--jobs``, ``--set`` (``KEY=VALUE``
+        items, e.g. ``["split.seed=1"]``), ``--executor`` (``"serial"``: one stage at a time in
+        this process).
     verbose : bool
         Print the run's progress (the command line's output); default silent.
 
@@ -359,7 +361,7 @@ def run(config: Path | str | Mapping[str, Any] | None = None, *, raw: Path | str
         overrides["on_error"] = on_error
     if jobs is not None:
         overrides["jobs"] = jobs
-    cfg, notes = _config(config, raw, name, ws_root, overrides)
+    cfg, notes = _config(config, raw, name, ws_root, overrides, list(sets))
     cfg = cfg.resolve_paths(ws_root)
     if executor is not None:
         resolve_executor(executor)

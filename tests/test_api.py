@@ -237,3 +237,13 @@ def test_the_worked_example_of_the_docs_runs(tmp_path: Path, small_demo_corpus: 
     for block in blocks:
         exec(compile(block, str(DOC), "exec"), scope)  # noqa: S102 - our own documentation
     assert (tmp_path / "reports" / "my_gloves" / "index.html").is_file()
+
+
+def test_run_with_sets_overrides_one_setting(pca_run: tuple[synpipe.Result, Path]) -> None:
+    res, ws = pca_run
+    other = synpipe.run(raw=ws / "gloves", name="gloves_seed1", workspace=ws, sets=["split.seed=1"])
+    assert other.config.split.seed == 1 and res.config.split.seed == 0
+    states = {o.id.partition(":")[0]: o.state for o in other.outcomes}
+    assert states["ingest"] == "skipped" and states["split"] == "ran", states
+    with pytest.raises(synpipe.errors.ConfigError, match="--set split.sede=1: split.sede: .*'seed'"):
+        synpipe.run(raw=ws / "gloves", name="x", workspace=ws, sets=["split.sede=1"])

@@ -41,19 +41,6 @@ NOT_RUN: dict[tuple[str, ...], str] = {
         "needs the demo's generated motions, from the whole demo pipeline",
 }
 
-#: README commands of subcommands that other branches are adding to the CLI at the time of writing:
-#: while a subcommand is absent its commands are skipped with this reason (once it exists they run or
-#: are parsed like every other; then remove it here)
-PENDING_COMMANDS = {"export": "`synpipe export` comes with the exports work (issue 17)"}
-
-#: pages linked from the README and docs/index.md that other branches are writing (issue 17): a
-#: missing one is allowed; once it exists its links and headings are checked like the others'
-PENDING_DOCS = {"docs/cli.md", "docs/exports.md", "docs/metrics.md", "docs/python-api.md"}
-
-#: file names in the README that only the pending work writes (the report's MAT-files and data files)
-PENDING_FILES = {"reports/mine/models/grasps.pca_pos.mat": PENDING_COMMANDS["export"],
-                 "reports/mine/data/": PENDING_COMMANDS["export"]}
-
 #: words in backticks that look like paths but are not files of the repo or the workspace
 NOT_FILES = {
     "trajectory_msgs/msg/JointTrajectory": "a ROS message type",
@@ -104,17 +91,6 @@ def not_run_reason(cmd: Command) -> str | None:
     return next((why for key, why in NOT_RUN.items() if matches(key, cmd)), None)
 
 
-def pending_reason(cmd: Command) -> str | None:
-    from typer.main import get_command
-
-    from synpipe.cli import app
-
-    if cmd.words[0] != "synpipe" or len(cmd.words) < 2 or cmd.words[1] not in PENDING_COMMANDS:
-        return None
-    group = get_command(app)
-    return None if cmd.words[1] in group.commands else PENDING_COMMANDS[cmd.words[1]]  # type: ignore[attr-defined]
-
-
 def shims(folder: Path) -> dict[str, str]:
     """An environment whose `synpipe` and `python` are this checkout's, on this interpreter."""
     folder.mkdir()
@@ -137,14 +113,14 @@ class Walk:
 
 @pytest.fixture(scope="module")
 def walk(tmp_path_factory: pytest.TempPathFactory, small_demo_corpus: Path) -> Walk:
-    """Every README command that is not in NOT_RUN (nor pending), run in order in one workspace."""
+    """Every README command that is not in NOT_RUN, run in order in one workspace."""
     root = tmp_path_factory.mktemp("readme")
     ws = root / "ws"
     shutil.copytree(small_demo_corpus, ws / "data" / "raw" / "demo")
     env = shims(root / "bin")
     w = Walk(ws, env, [], [])
     for cmd in readme_commands():
-        why = not_run_reason(cmd) or pending_reason(cmd)
+        why = not_run_reason(cmd)
         if why:
             w.skipped.append((cmd, why))
             continue
@@ -184,9 +160,6 @@ def test_a_synpipe_command_not_run_still_parses(cmd: Command, monkeypatch: pytes
 
     from synpipe.cli import app
 
-    why = pending_reason(cmd)
-    if why:
-        pytest.skip(why)
     monkeypatch.chdir(REPO)  # where the README's relative defaults (configs/demo.yaml) are
     group = get_command(app)  # typer's own click Group
     with group.make_context(
@@ -197,10 +170,6 @@ def test_a_synpipe_command_not_run_still_parses(cmd: Command, monkeypatch: pytes
 
 
 def test_the_readme_python_example_runs(walk: Walk) -> None:
-    import synpipe
-
-    if not hasattr(synpipe, "read"):
-        pytest.skip("the Python API (synpipe.read, run, load_model) comes with the packaging work (issue 17)")
     blocks = fences(README, ("python",))
     assert blocks
     for code in blocks:
@@ -227,8 +196,6 @@ def test_every_file_the_readme_names_exists(walk: Walk) -> None:
     missing = []
     for word in inline_code(README):
         if not looks_like_a_path(word) or word in NOT_FILES:
-            continue
-        if word in PENDING_FILES and not (walk.ws / word).exists():
             continue
         rel = OWN_REPORT + word[len(DEMO_REPORT):] if word.startswith(DEMO_REPORT) else word
         pattern = re.sub(r"<[^>]+>", "*", rel.rstrip("/"))
@@ -270,8 +237,7 @@ def test_every_relative_link_points_at_a_file_and_heading_that_exist(page: Path)
         dest = (page.parent / target).resolve() if target else page
         rel = dest.relative_to(REPO).as_posix() if dest.is_relative_to(REPO) else str(dest)
         if not dest.exists():
-            if rel not in PENDING_DOCS:
-                bad.append(f"{href}: no file {rel}")
+            bad.append(f"{href}: no file {rel}")
             continue
         if anchor and dest.suffix == ".md" and anchor not in anchors(dest):
             bad.append(f"{href}: no heading #{anchor} in {rel}")

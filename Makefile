@@ -11,7 +11,9 @@ $(STAMP): pyproject.toml
 	@echo "about 2 min the first time on 2 cores (pip runs with -q: no output meanwhile)"
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[dev,all]'
+	@# PYTHONWARNINGS: setuptools' editable build prints a banner about same-named folders (the
+	@# checkout is that folder, on purpose); warnings of an install without -e are not hidden
+	PYTHONWARNINGS=ignore $(BIN)/python -m pip install -q -e '.[dev,all]'
 	touch $(STAMP)
 	@echo "installed into $(VENV)"
 
@@ -45,7 +47,7 @@ tables: $(STAMP)
 ## simulation (grasps per second, the share inside mj_step, ε against a bare scipy hull), and the
 ## command line's start-up (CPU s of --version, --help, inspect FILE beside a bare python)
 bench: $(STAMP)
-	$(BIN)/python -m pip install -q -e '.[dev,bench]'
+	PYTHONWARNINGS=ignore $(BIN)/python -m pip install -q -e '.[dev,bench]'
 	$(BIN)/python bench/foundation.py
 	$(BIN)/python bench/robots.py
 	$(BIN)/python bench/whole_motions.py

@@ -161,7 +161,7 @@ def test_raw_folder_runs_default_pipeline(ws: Path) -> None:
     # calibration file is taken as its calibration
     folders = {p.name for p in (ws / "data/raw/demo").iterdir() if p.is_dir()}
     assert {p.name for p in (ws / "reports/mine/models").iterdir()} == {
-        f"{d}.{m}.json" for d in folders for m in ("pca_pos", "pca_posvel")}
+        f"{d}.{m}.{ext}" for d in folders for m in ("pca_pos", "pca_posvel") for ext in ("json", "mat")}
 
 
 def test_user_files_are_not_modified(ws: Path) -> None:

@@ -255,7 +255,8 @@ class Result:
     report_dir : Path
         ``reports/<name>/`` in the workspace.
     metrics : DataFrame
-        ``metrics.parquet``: one row per (dataset, model, split, metric, k), long format.
+        ``metrics.parquet``: one row per (dataset, model, split, metric, n_synergies, ...), long
+        format (docs/metrics.md); empty where the report wrote none (every model dropped).
     quality : DataFrame
         ``quality.parquet``: one verdict per check (``status`` ok / warn / fail, ``message``).
     paths : list of Path
@@ -313,6 +314,13 @@ def _config(config: Path | str | Mapping[str, Any] | None, raw: Path | str | Non
     return load_config(Path(config), overrides=overrides, sets=sets), []
 
 
+def _table(path: Path) -> Any:
+    """A report's table, or an empty one where the report wrote none (no rows: every model dropped)."""
+    import pandas as pd
+
+    return pd.read_parquet(path) if path.is_file() else pd.DataFrame()
+
+
 def run(config: Path | str | Mapping[str, Any] | None = None, *, raw: Path | str | None = None,
         name: str | None = None, workspace: Path | str = ".", force: Sequence[str] = (),
         on_error: str | None = None, jobs: int | None = None, sets: Sequence[str] = (),
@@ -349,7 +357,6 @@ def run(config: Path | str | Mapping[str, Any] | None = None, *, raw: Path | str
         A bad config, an unreadable recording, a stage that cannot run (with ``on_error="fail"``),
         a missing extra (:class:`synpipe.extras.MissingExtraError`).
     """
-    import pandas as pd
     from rich.console import Console
 
     from synpipe.engine.executor import resolve_executor
@@ -375,7 +382,6 @@ def run(config: Path | str | Mapping[str, Any] | None = None, *, raw: Path | str
         raise StageError(f"run: expected the report in {report}, got none written (dropped: "
                          f"{'; '.join(dropped) or 'none'})")
     return Result(name=cfg.name, report_dir=report,
-                  metrics=pd.read_parquet(report / "metrics.parquet"),
-                  quality=pd.read_parquet(report / "quality.parquet"),
+                  metrics=_table(report / "metrics.parquet"), quality=_table(report / "quality.parquet"),
                   paths=sorted(p for p in report.rglob("*") if p.is_file()),
                   outcomes=outcomes, config=cfg, lock_file=ws.lock_path(cfg.name), notes=notes)

@@ -32,13 +32,24 @@ if TYPE_CHECKING:  # the config module (pydantic) is imported by the commands th
 
 class _Command(TyperCommand):
     """A command whose help names each argument by its metavar only: typer prints the annotation's
-    type beside it (``FILE... <list[Path]>``), which says nothing to a user."""
+    type beside it (``FILE... <list[Path]>``) and braces around a required one in the usage line
+    (``{FILE}...``), which say nothing to a user; here ``FILE...``, ``[FILE]``, as click writes them."""
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         for p in self.params:
             if isinstance(p, TyperArgument):
                 p.display_type_rich = lambda ctx: None  # type: ignore[method-assign]
+
+    def collect_usage_pieces(self, ctx: Any) -> list[str]:
+        pieces = [self.options_metavar] if self.options_metavar else []
+        for p in self.get_params(ctx):
+            if isinstance(p, TyperArgument):
+                name = p.display_name_raw + ("..." if p.nargs != 1 else "")
+                pieces.append(name if p.required else f"[{name}]")
+            else:
+                pieces.extend(p.get_usage_pieces(ctx))
+        return pieces
 
 
 # plain click-style help (no type placeholders; the metavars below say what a value is)
@@ -62,6 +73,13 @@ JSON_SCHEMAS = {"run": "synpipe-run/1", "status": "synpipe-status/1", "timeline"
 class DemoSizeOpt(enum.StrEnum):
     small = "small"
     full = "full"
+
+
+class BagStorage(enum.StrEnum):
+    """The storage plugins of a ROS 2 bag that ``synpipe export`` writes (rosbags)."""
+
+    sqlite3 = "sqlite3"
+    mcap = "mcap"
 
 
 class OnErrorChoice(enum.StrEnum):
@@ -116,6 +134,7 @@ VerboseOpt = Annotated[int, typer.Option(
 
 
 _log_handler: logging.Handler | None = None
+_root_level = logging.getLogger().level
 
 
 def _set_verbosity(quiet: bool, verbose: int, *, reset: bool = False) -> None:
@@ -124,23 +143,32 @@ def _set_verbosity(quiet: bool, verbose: int, *, reset: bool = False) -> None:
     The top-level options (``synpipe -q run``) reset both (``reset``: one process may run several
     commands, a test's CliRunner does); a command's own ``-q``/``-v`` only add to them."""
     global _log_handler
+    root = logging.getLogger()
     if reset:
         console.quiet = False
         if _log_handler is not None:
-            for lg in (logging.getLogger(), log):
-                lg.removeHandler(_log_handler)
+            root.removeHandler(_log_handler)
+            log.removeHandler(_log_handler)
             _log_handler = None
+        root.setLevel(_root_level)
         log.setLevel(logging.NOTSET)
+        log.propagate = True
     if quiet:
         console.quiet = True
-    if verbose and _log_handler is None:
+    if not verbose:
+        return
+    if _log_handler is None:
         _log_handler = logging.StreamHandler(sys.stderr)
         _log_handler.setFormatter(logging.Formatter("%(asctime)s %(name)s %(levelname)s: %(message)s"))
-    if verbose:
-        target = logging.getLogger() if verbose > 1 else log
-        target.addHandler(_log_handler)  # type: ignore[arg-type]
-        target.setLevel(logging.DEBUG)
-        log.setLevel(logging.DEBUG)
+    log.setLevel(logging.DEBUG)
+    if verbose > 1:  # every logger: the handler on the root, synpipe's records reach it there
+        log.removeHandler(_log_handler)
+        log.propagate = True
+        root.addHandler(_log_handler)
+        root.setLevel(logging.DEBUG)
+    elif _log_handler not in root.handlers:
+        log.addHandler(_log_handler)
+        log.propagate = False  # once, even where the application has a root handler of its own
 
 
 def _version(value: bool) -> None:
@@ -160,16 +188,26 @@ def _main(version: Annotated[bool, typer.Option("--version", callback=_version, 
     _set_verbosity(quiet, verbose, reset=True)
 
 
-def _json_out(doc: dict[str, Any]) -> None:
-    """``doc`` on stdout as JSON (numpy scalars as numbers, paths as strings)."""
-    def plain(v: Any) -> Any:
-        if hasattr(v, "item"):
-            return v.item()
-        if hasattr(v, "tolist"):
-            return v.tolist()
-        return str(v)
+def _json_ready(v: Any) -> Any:
+    """``v`` as plain JSON: numpy scalars and arrays as numbers and lists, a non-finite number (a
+    quality row without a threshold, a metric that came out NaN) as ``null``, anything else
+    (a path) as its text."""
+    if isinstance(v, dict):
+        return {str(k): _json_ready(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_json_ready(x) for x in v]
+    if hasattr(v, "tolist"):  # numpy scalar or array
+        return _json_ready(v.tolist())
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if v is None or isinstance(v, bool | int | str):
+        return v
+    return str(v)
 
-    sys.stdout.write(json.dumps(doc, indent=2, default=plain, allow_nan=False) + "\n")
+
+def _json_out(doc: dict[str, Any]) -> None:
+    """``doc`` on stdout as JSON (:func:`_json_ready`)."""
+    sys.stdout.write(json.dumps(_json_ready(doc), indent=2, allow_nan=False) + "\n")
     sys.stdout.flush()
 
 
@@ -609,8 +647,17 @@ def schema(out: Annotated[Path | None, typer.Option(
         sys.stdout.write(text)
         return
     with user_errors():
+        _output_path(out, "--out")
         atomic_write_text(out, text)
     summary.print(f"wrote {out}: the JSON schema of synpipe's pipeline config", markup=False)
+
+
+def _output_path(path: Path, option: str) -> None:
+    """A ConfigError unless the folder ``path`` is to be written into exists."""
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise ConfigError(f"{option} {path}: expected an existing folder to write into, got "
+                          f"{'a file' if parent.exists() else 'no folder'} {parent}")
 
 
 @app.command(cls=_Command)
@@ -692,7 +739,7 @@ def gc(dry_run: Annotated[bool, typer.Option("--dry-run", help="count what would
 
 
 @app.command(cls=_Command)
-def inspect(files: Annotated[list[Path], typer.Argument(metavar="FILE...", help="recordings, calibration "
+def inspect(files: Annotated[list[Path], typer.Argument(metavar="FILE", help="recordings, calibration "
                                                        "or model files, or ROS 2 bag folders")],
             fmt: Annotated[str | None, typer.Option("--format", metavar="FORMAT", help="reader to use "
                                                     "instead of sniffing")] = None,
@@ -792,7 +839,7 @@ class ExportFormat(enum.StrEnum):
 def export(fmt: Annotated[ExportFormat, typer.Argument(
                metavar="FORMAT", help="rosbag2: generated motions as trajectory_msgs/msg/JointTrajectory")],
            file: Annotated[Path | None, typer.Argument(
-               metavar="[FILE]", help="one trajectory file (generate --primitive's .angles.csv or .h5) "
+               metavar="FILE", help="one trajectory file (generate --primitive's .angles.csv or .h5) "
                                       "instead of a report's generated motions")] = None,
            out: Annotated[Path | None, typer.Option(
                "--out", metavar="DIR", help="the bag folder to write (must not exist)")] = None,
@@ -801,8 +848,8 @@ def export(fmt: Annotated[ExportFormat, typer.Argument(
            = None,
            model: Annotated[str | None, typer.Option("--model", metavar="MODEL",
                                                                 help="only this model's motions")] = None,
-           storage: Annotated[str, typer.Option("--storage", metavar="sqlite3|mcap",
-                                                help="the bag's storage")] = "sqlite3",
+           storage: Annotated[BagStorage, typer.Option("--storage", metavar="sqlite3|mcap",
+                                                       help="the bag's storage")] = BagStorage.sqlite3,
            config: ConfigOpt = DEFAULT_CONFIG, name: NameOpt = None,
            workspace: WorkspaceOpt = Path(".")) -> None:
     """Write the generated motions of reports/NAME/data/ (or one trajectory FILE) to a ROS 2 bag;
@@ -813,6 +860,7 @@ def export(fmt: Annotated[ExportFormat, typer.Argument(
         notes: list[str] = []
         if out is None:
             raise ConfigError("--out: expected the bag folder to write, got none")
+        _output_path(out, "--out")
         if file is not None:
             if dataset or model:
                 raise ConfigError(f"{'--dataset' if dataset else '--model'}: expected no FILE with it, got "
@@ -822,12 +870,12 @@ def export(fmt: Annotated[ExportFormat, typer.Argument(
             run_name = name or _load(config, None, None, workspace, None, None).name
             motions, notes = motions_from_report(workspace / "reports" / run_name, dataset=dataset,
                                                  model=model)
-        got = write_trajectory_bag(out, motions, storage=storage)  # type: ignore[arg-type]
+        got = write_trajectory_bag(out, motions, storage="mcap" if storage is BagStorage.mcap else "sqlite3")
     for line in notes:
-        console.print(f"[yellow]note:[/] {escape(line)}")
+        summary.print(f"[yellow]note:[/] {escape(line)}")
     lost = f", {got['left_out']} unmeasured frame(s) left out" if got["left_out"] else ""
-    console.print(f"wrote {out}: {got['messages']} JointTrajectory message(s), {got['points']} points on "
-                  f"{len(got['topics'])} topic(s) ({storage}){lost}", markup=False)
+    summary.print(f"wrote {out}: {got['messages']} JointTrajectory message(s), {got['points']} points on "
+                  f"{len(got['topics'])} topic(s) ({storage.value}){lost}", markup=False)
 
 
 def main() -> None:

@@ -654,8 +654,9 @@ def _format_errors(source: str, exc: ValidationError, sets: dict[str, str] | Non
         if msg is None:
             where, msg = _plain_error(err, where, kind)
         loc = ".".join(str(p) for p in where) or "(top level)"
+        # the --set whose key path the error lies on (or under: a misspelt section of its key)
         origin = next((f"--set {k}={v}" for k, v in (sets or {}).items()
-                       if loc == k or loc.startswith(k + ".")), source)
+                       if loc == k or loc.startswith(k + ".") or k.startswith(loc + ".")), source)
         lines.append(f"{origin}: {loc}: {msg}")
     return "\n".join(lines)
 
@@ -943,7 +944,7 @@ def config_json_schema() -> dict[str, Any]:
     """The JSON schema (draft 2020-12) of a pipeline config, from the pydantic classes above: every
     section, setting, type, bound, default and description, and the model kinds registered now."""
     schema = PipelineConfig.model_json_schema()
-    return {"$schema": "https://json-schema.org/draft/2020-12/schema",
+    return {**schema, "$schema": "https://json-schema.org/draft/2020-12/schema",
             "title": "synpipe pipeline config",
             "description": "A synpipe pipeline: datasets of recordings, their synergy models and the "
-                           "stage settings (synpipe schema writes this file).", **schema}
+                           "stage settings (synpipe schema writes this file)."}

@@ -84,6 +84,8 @@ def test_help_has_no_type_placeholders(command: str | None) -> None:
                        r.stdout)
     assert not found, f"{command}: {found}\n{r.stdout}"
     assert "Usage: " in r.stdout and "Options:" in r.stdout
+    usage = r.stdout.split("Usage: ")[1].splitlines()[0]
+    assert not re.search(r"[{}]|\[\[|\.\.\.\.", usage), usage  # typer's {ARG} and click's doubled marks
 
 
 def test_quiet_run_prints_errors_and_the_final_summary_only(two_runs) -> None:
@@ -154,6 +156,55 @@ def test_set_errors_name_the_option(two_runs) -> None:
     assert r.exit_code == 1 and "expected name to be a section of settings" in r.stderr, r.stderr
 
 
+def test_a_set_with_a_misspelt_section_is_blamed_on_the_option(two_runs) -> None:
+    ws, cfg, _ = two_runs
+    r = invoke("run", "-c", str(cfg), "--dry-run", "--set", "derivee.window=11", "-C", str(ws))
+    assert r.exit_code == 1
+    assert r.stderr.startswith("error: --set derivee.window=11: derivee: expected a setting of the top "
+                               "level"), r.stderr
+    assert "(did you mean 'derive'?)" in r.stderr
+
+
+def test_quiet_and_verbose_do_not_carry_into_the_next_command(two_runs) -> None:
+    ws, cfg, _ = two_runs
+    args = ("status", "-c", str(cfg), "--name", "a", "-C", str(ws))
+    assert invoke("-q", "-vv", *args).exit_code == 0
+    r = invoke(*args)
+    assert "fit:grasps/pca_pos" in r.stdout and "DEBUG" not in r.stderr, (r.stdout, r.stderr)
+    r = invoke("-v", "run", "-vv", "--dry-run", *args[1:])  # -v before the command and -vv after it
+    assert r.exit_code == 0, r.output
+    debug = [ln for ln in r.stderr.splitlines() if "cache hit" in ln]
+    assert debug and len(debug) == len(set(debug)), "each log line once"
+
+
+def test_a_real_run_json_is_one_document_with_the_quality_rows(two_runs) -> None:
+    ws, cfg, _ = two_runs
+    r = invoke("run", "-c", str(cfg), "--name", "a", "--json", "-C", str(ws))
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.stdout)
+    assert doc["dry_run"] is False and {i["state"] for i in doc["instances"]} == {"skipped"}
+    assert doc["report"].endswith("index.html") and doc["quality_failed"] == sum(
+        q["status"] == "fail" for q in doc["quality"])
+
+
+def test_json_has_no_nan() -> None:
+    """A quality row without a threshold (a dropped dataset's) carries NaN: null in JSON."""
+    import numpy as np
+
+    from synpipe.cli import _json_ready
+
+    row = {"threshold": float("nan"), "value": np.float64("inf"), "n": np.int64(3), "p": Path("x"),
+           "xs": np.array([1.0, np.nan])}
+    assert json.loads(json.dumps(_json_ready(row), allow_nan=False)) == {
+        "threshold": None, "value": None, "n": 3, "p": "x", "xs": [1.0, None]}
+
+
+def test_an_output_into_a_missing_folder_is_one_error_line(tmp_path: Path) -> None:
+    r = invoke("schema", "--out", str(tmp_path / "nosuch" / "s.json"))
+    assert r.exit_code == 1 and r.stderr.startswith("error: --out "), r.output
+    assert "expected an existing folder to write into" in r.stderr and "Traceback" not in r.output
+
+
 def test_set_does_not_touch_the_yaml(two_runs) -> None:
     _, cfg, _ = two_runs
     assert "n_synergies: 6" in Path(cfg).read_text()
@@ -198,6 +249,7 @@ def test_schema_validates_the_repo_configs_and_refuses_a_typo(tmp_path: Path) ->
     with pytest.raises(jsonschema.ValidationError, match="windw"):
         jsonschema.validate(bad, schema)
     assert json.loads(invoke("schema").stdout) == schema  # stdout: the same document
+    assert schema["title"] == "synpipe pipeline config"
 
 
 @needs_real

@@ -12,6 +12,7 @@ in message order, comma-separated.  Layout and a reading recipe: ``docs/exports.
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -131,7 +132,7 @@ def write_trajectory_bag(path: Path | str, motions: Sequence[tuple[str, Recordin
                 left_out += lost
                 stamp += int(ns[-1]) + int(GAP_S * 1e9)
             for topic, names in ids.items():
-                w.set_custom_data(f"synpipe.{topic}", ",".join(names))
+                w.set_custom_data(f"synpipe.{topic}", json.dumps(names))  # ids may hold commas
         if path.exists():  # appeared while writing: still not replaced
             raise ConfigError(f"{path}: expected a new bag folder, got one written meanwhile")
         os.rename(tmp, path)
@@ -169,7 +170,7 @@ def read_trajectory_bag(path: Path | str) -> list[tuple[str, str, Recording]]:
                 msg: Any = reader.deserialize(raw, conn.msgtype)
                 n = seen.get(conn.topic, 0)
                 seen[conn.topic] = n + 1
-                names = str(custom.get(f"synpipe.{conn.topic}", "")).split(",")
+                names = _ids(custom.get(f"synpipe.{conn.topic}"))
                 rid = names[n] if n < len(names) and names[n] else f"{conn.topic}#{n}"
                 pts = msg.points
                 t = np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in pts])
@@ -249,3 +250,12 @@ def motions_from_file(path: Path | str) -> list[tuple[str, Recording]]:
     if not recs:
         raise FormatError(f"{path}: expected at least one trajectory, got none")
     return [(topic_name("synpipe", "joint_trajectory"), r) for r in recs]
+
+
+def _ids(text: object) -> list[str]:
+    """The motion ids a bag's ``custom_data`` entry lists (a JSON list; none for a bag not ours)."""
+    try:
+        ids = json.loads(str(text)) if text is not None else []
+    except ValueError:
+        return []
+    return [str(i) for i in ids] if isinstance(ids, list) else []

@@ -860,7 +860,6 @@ def export(fmt: Annotated[ExportFormat, typer.Argument(
         notes: list[str] = []
         if out is None:
             raise ConfigError("--out: expected the bag folder to write, got none")
-        _output_path(out, "--out")
         if file is not None:
             if dataset or model:
                 raise ConfigError(f"{'--dataset' if dataset else '--model'}: expected no FILE with it, got "

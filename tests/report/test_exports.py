@@ -93,12 +93,15 @@ def test_export_rosbag2_of_the_report(exported: Path) -> None:
              "--dataset: expected one of bimanual, grasps, got 'nope'"),
             (["--name", "demo", "--model", "pca_pos3"], "--model: expected a model that generated motions"),
             (["--name", "absent"], "expected the report's data files"),
-            (["--name", "demo", "--storage", "zip"], "--storage: expected sqlite3 or mcap, got 'zip'"),
             (["--name", "demo"], "--out: expected the bag folder to write, got none")):
         extra = [] if "--out" in message else ["--out", str(exported / "bags" / "x")]
         r = invoke(exported, "export", "rosbag2", *args, *extra)
         assert r.exit_code == 1 and message in r.output, (args, r.output)
         assert "Traceback" not in r.output
+    # a storage nobody writes is a usage error (exit 2), like every bad option value, before any reading
+    r = invoke(exported, "export", "rosbag2", "--name", "absent", "--storage", "zip", "--out",
+               str(exported / "bags" / "x"))
+    assert r.exit_code == 2 and "Invalid value for '--storage'" in r.output, r.output
 
 
 def test_export_rosbag2_of_a_trajectory_file(tmp_path: Path) -> None:

@@ -97,6 +97,11 @@ class SimHand:
         hand's rest (every joint at 0).
     source : str
     assumptions : tuple of str
+    files : tuple of Path
+        The files the model was made from besides the URDF itself: the files a xacro includes
+        and the collision meshes MuJoCo reads (what a stage declares it depends on).
+    warnings : tuple of str
+        What the caller should show the user (a palm link the rule could not confirm).
     """
 
     name: str
@@ -111,6 +116,8 @@ class SimHand:
     palm: np.ndarray
     source: str = ""
     assumptions: tuple[str, ...] = field(default=())
+    files: tuple[Path, ...] = field(default=())
+    warnings: tuple[str, ...] = field(default=())
 
     def _key(self) -> tuple[str, str, tuple[str, ...]]:
         return (self.name, self.xml, self.actuated)
@@ -258,7 +265,11 @@ def _body_names(xml: str) -> list[str]:
 # ------------------------------------------------------------------------------ URDF hands
 
 def _urdf_with_compiler(path: Path) -> str:
-    text = path.read_text(encoding="utf-8")
+    """The URDF of ``path`` (a xacro expanded) with MuJoCo's compiler options: meshes relative
+    to the file's folder, visual geometry left out."""
+    from synpipe.robots.urdf import urdf_text
+
+    text = urdf_text(path)
     m = re.search(r"<robot\b[^>]*>", text)
     if m is None:
         raise ConfigError(f"{path}: expected a <robot> element")
@@ -272,14 +283,24 @@ def urdf_sim_hand(path: Path | str, *, name: str, palm_link: str | None = None,
     """A URDF hand (with its collision meshes) as a :class:`SimHand` (module docstring)."""
     import mujoco
 
-    from synpipe.robots.retarget import palm_axes_of, robot_finger_bases, urdf_hand_target
-    from synpipe.robots.urdf import read_urdf
+    from synpipe.robots.retarget import (
+        guess_finger_tips,
+        palm_axes_of,
+        robot_finger_bases,
+        urdf_hand_target,
+    )
+    from synpipe.robots.urdf import read_urdf, urdf_files
 
     path = Path(path)
-    target = urdf_hand_target(path, palm_link=palm_link, tips=tips)
-    model = read_urdf(path, root_link=palm_link, tips=dict(tips) if tips else None, name=name)
+    if tips is None:  # guessed from the leaf links' names, as the retarget target guesses them
+        tips = guess_finger_tips(read_urdf(path, root_link=palm_link).tree.tip_names)
+    target = urdf_hand_target(path, palm_link=palm_link, tips=tips or None)
+    model = read_urdf(path, root_link=target.root_link, tips=dict(tips) if tips else None, name=name)
     xml = _urdf_with_compiler(path)
     spec = mujoco.MjSpec.from_string(xml)
+    # what MuJoCo reads besides the URDF: the collision meshes (meshdir is the file's folder)
+    meshes = tuple(dict.fromkeys((Path(spec.meshdir) / mesh.file).resolve() for mesh in spec.meshes
+                                 if mesh.file))
     m = compile_spec(spec)
     mimics = {e.name1 for e in spec.equalities}
     hinges = [m.joint(i).name for i in range(m.njnt) if m.jnt_type[i] == mujoco.mjtJoint.mjJNT_HINGE]
@@ -313,7 +334,8 @@ def urdf_sim_hand(path: Path | str, *, name: str, palm_link: str | None = None,
     palm_in_root[:3, 3] = origin
     return SimHand(name=name, columns=columns, xml=xml, kind="urdf", actuated=actuated, ctrl_from_columns=A,
                    ctrl_offset=b, fingers=fingers, tips=tip_body, palm=root_pose @ palm_in_root,
-                   source=str(path), assumptions=target.assumptions)
+                   source=str(path), assumptions=target.assumptions,
+                   files=(*urdf_files(path), *meshes), warnings=target.warnings)
 
 
 def _finger_bodies(m: Any, tip_body: Mapping[str, str]) -> dict[str, tuple[str, ...]]:

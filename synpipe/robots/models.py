@@ -275,7 +275,7 @@ class RobotHand:
     """
 
     file: str
-    palm_link: str | None
+    palm_link: str
     tips: dict[str, str]
     licence: str
 
@@ -283,15 +283,18 @@ class RobotHand:
 #: The URDF hands of ``shared/data/real/reference/robot_hands`` (dexsuite/dex-urdf; PROVENANCE
 #: section 6d), read at run time, never copied (the SVH's is GPL-3.0).
 ROBOT_HANDS: dict[str, RobotHand] = {
-    "schunk_svh": RobotHand("robot_hands/schunk_svh/schunk_svh_hand_right.urdf", None,
+    # rooted at the file's root link: the fingers hang from its fixed children (no link is named
+    # palm)
+    "schunk_svh": RobotHand("robot_hands/schunk_svh/schunk_svh_hand_right.urdf", "base_link",
                             {"thumb": "thtip", "index": "fftip", "middle": "mftip", "ring": "rftip",
                              "little": "lftip"}, "GPL-3.0"),
     # rooted at the palm: WRJ2/WRJ1 (the wrist) move no fingertip in the palm frame
     "shadow_hand": RobotHand("robot_hands/shadow/shadow_hand_right.urdf", "palm",
                              {"thumb": "thtip", "index": "fftip", "middle": "mftip", "ring": "rftip",
                               "little": "lftip"}, "Apache-2.0"),
-    # four fingers: 0-3 index, 4-7 middle, 8-11 ring, 12-15 thumb (SimLab's numbering)
-    "allegro_hand": RobotHand("robot_hands/allegro/allegro_hand_right.urdf", None,
+    # four fingers: 0-3 index, 4-7 middle, 8-11 ring, 12-15 thumb (SimLab's numbering); they
+    # attach to base_link (its link "palm" is a fixed child of it, carrying no finger)
+    "allegro_hand": RobotHand("robot_hands/allegro/allegro_hand_right.urdf", "base_link",
                               {"thumb": "link_15.0_tip", "index": "link_3.0_tip",
                                "middle": "link_7.0_tip", "ring": "link_11.0_tip"}, "BSD-style"),
 }

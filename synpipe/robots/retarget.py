@@ -83,7 +83,7 @@ from synpipe.robots.models import (
     ub_hand_iv,
 )
 from synpipe.robots.tree import KinematicTree
-from synpipe.robots.urdf import read_urdf
+from synpipe.robots.urdf import choose_palm_link, read_urdf
 
 __all__ = [
     "ArmTarget",
@@ -121,6 +121,11 @@ class HandTarget:
         How ``palm_axes`` were found.
     assumptions : tuple of str
         What the model assumes where its sources print nothing, each with its source.
+    root_link : str
+        A URDF hand's palm link, the root of ``tree`` ("" for the other models).
+    warnings : tuple of str
+        What the caller should show the user (a palm link the rule could not confirm,
+        :func:`~synpipe.robots.urdf.choose_palm_link`).
     """
 
     tree: KinematicTree
@@ -129,6 +134,8 @@ class HandTarget:
     why: str = ""
     #: what the model assumes where its sources print nothing (a result on it rests on these)
     assumptions: tuple[str, ...] = ()
+    root_link: str = ""
+    warnings: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         A = np.asarray(self.palm_axes, dtype=np.float64)
@@ -299,7 +306,10 @@ def urdf_hand_target(urdf: Path | str, *, palm_link: str | None = None,
 
     ``tips`` maps the human fingers to the robot's tip links; by default every leaf link a
     joint moves is a candidate and the fingers are guessed from their names
-    (:func:`guess_finger_tips`).  The palm axes come from the geometry (:func:`palm_axes_of`).
+    (:func:`guess_finger_tips`).  ``palm_link`` is the root of the fingers; by default the link
+    where the fingertips' chains meet (:func:`~synpipe.robots.urdf.choose_palm_link`: how it
+    was chosen is one of the target's ``assumptions``, and a choice the links' names do not
+    confirm is in its ``warnings``).  The palm axes come from the geometry (:func:`palm_axes_of`).
     """
     path = Path(urdf)
     if tips is None:
@@ -309,8 +319,11 @@ def urdf_hand_target(urdf: Path | str, *, palm_link: str | None = None,
             raise ConfigError(f"{path}: expected tip links named like a thumb and a finger (th/ff/mf/rf/"
                               f"lf, thumb/index/...), got leaf links {list(leaves)}; set retarget.tips "
                               f"{{thumb: <link>, index: <link>, ...}}")
-    tree = read_urdf(path, root_link=palm_link, tips=dict(tips)).tree
-    return _from_geometry(tree, reference_motors)
+    palm = choose_palm_link(path, list(tips.values()), palm_link)
+    tree = read_urdf(path, root_link=palm.link, tips=dict(tips)).tree
+    t = _from_geometry(tree, reference_motors)
+    return dataclasses.replace(t, assumptions=(*t.assumptions, palm.how), root_link=palm.link,
+                               warnings=() if palm.warning is None else (palm.warning,))
 
 
 def _human20(**opts: Any) -> HandTarget:

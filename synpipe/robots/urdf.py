@@ -41,7 +41,8 @@ import numpy as np
 from synpipe.errors import FormatError
 from synpipe.robots.tree import KinematicTree, RobotModelError, _finish, coupling_from_mimic
 
-__all__ = ["UrdfError", "UrdfModel", "read_urdf"]
+__all__ = ["PalmChoice", "UrdfError", "UrdfModel", "choose_palm_link", "read_urdf", "urdf_files",
+           "urdf_text"]
 
 _MOVING = ("revolute", "continuous")
 
@@ -73,7 +74,9 @@ class UrdfModel:
     left_out: tuple[str, ...]
 
 
-def _read_text(path: Path) -> str:
+def _read_text(path: Path) -> tuple[str, tuple[Path, ...]]:
+    """The URDF text of ``path`` and the other files its expansion read (a xacro's includes and
+    ``load_yaml`` files, as ``xacro`` records them; none for a plain URDF)."""
     if not path.is_file():
         raise UrdfError(f"{path}: expected a URDF or xacro file, got no such file")
     if path.suffix == ".xacro":
@@ -83,11 +86,27 @@ def _read_text(path: Path) -> str:
             doc = xacro.process_file(str(path))
         except Exception as exc:  # xacro raises its own XacroException and xml errors
             raise UrdfError(f"{path}: expected a xacro file that expands, got {exc}") from None
-        return str(doc.toxml())
+        # xacro.all_includes: every file the expansion opened (what ``xacro --deps`` prints),
+        # relative paths resolved against the including file as xacro did
+        read = tuple(dict.fromkeys(Path(f).resolve() for f in xacro.all_includes))
+        return str(doc.toxml()), tuple(f for f in read if f != path.resolve())
     try:
-        return path.read_text(encoding="utf-8")
+        return path.read_text(encoding="utf-8"), ()
     except (OSError, UnicodeDecodeError) as exc:
         raise UrdfError(f"{path}: expected a readable UTF-8 URDF file, got {exc}") from None
+
+
+def urdf_text(path: Path | str) -> str:
+    """The URDF of ``path``: the file's text, or a xacro's expansion."""
+    return _read_text(Path(path))[0]
+
+
+def urdf_files(path: Path | str) -> tuple[Path, ...]:
+    """The files the URDF of ``path`` is made of besides ``path`` itself: the files a xacro
+    includes (recursively, and any ``load_yaml``), as absolute paths in the order read.  A
+    stage declares them (:meth:`~synpipe.engine.context.StageContext.depends_on`) so that
+    editing one reruns it."""
+    return _read_text(Path(path))[1]
 
 
 def _parse(text: str, path: Path) -> tuple[Any, dict[tuple[str, str], int]]:
@@ -118,6 +137,96 @@ def _parse(text: str, path: Path) -> tuple[Any, dict[tuple[str, str], int]]:
     return urdf.robot, lines
 
 
+@dataclass(frozen=True)
+class PalmChoice:
+    """The palm link of a hand URDF (:func:`choose_palm_link`) and how it was chosen.
+
+    Attributes
+    ----------
+    link : str
+        The link whose frame is the hand's root frame (``read_urdf(root_link=link)``).
+    how : str
+        One sentence: which link and by which rule (for the stage's report and its log).
+    warning : str or None
+        Set where the rule could not confirm the link (no link of its rigid body is named like a
+        palm, or a link named like a palm lies elsewhere): names the link used and how to set
+        ``palm_link``.
+    """
+
+    link: str
+    how: str
+    warning: str | None = None
+
+
+def _is_palm_name(link: str) -> bool:
+    return "palm" in link.lower()
+
+
+def choose_palm_link(path: Path | str, tip_links: Sequence[str], palm_link: str | None = None
+                     ) -> PalmChoice:
+    """The palm link of the hand in ``path`` whose fingertips are the links ``tip_links``.
+
+    The rule, where ``palm_link`` is not given: the palm is the link where the fingertips' chains
+    meet (the deepest link that every tip link hangs below).  The Shadow hand's file is rooted at
+    a world link and its forearm, whose wrist joints would otherwise move the palm frame; its
+    fingers meet at ``palm``.  The choice is confirmed by name: a link named like ``*palm*``
+    (any case) should be that link or fixed to it (the Allegro's ``palm`` is a fixed child of
+    ``base_link``, where its fingers attach).  Where none is, or one lies elsewhere,
+    :attr:`PalmChoice.warning` says which link is used and how to set ``palm_link``.
+
+    Raises
+    ------
+    UrdfError
+        The file does not parse, or a tip link is not among its links.
+    """
+    path = Path(path)
+    if palm_link is not None:
+        return PalmChoice(palm_link, f"palm link {palm_link!r} (palm_link)")
+    text, _ = _read_text(path)
+    robot, _ = _parse(text, path)
+    links = [str(lk.name) for lk in robot.links]
+    parent: dict[str, tuple[str, str]] = {str(j.child): (str(j.parent), str(j.type)) for j in robot.joints}
+
+    def chain(lk: str) -> list[str]:  # lk's ancestors, nearest first (a loop stops the walk)
+        up: list[str] = []
+        while lk in parent and parent[lk][0] not in up and len(up) <= len(links):
+            lk = parent[lk][0]
+            up.append(lk)
+        return up
+
+    missing = [t for t in tip_links if t not in set(links)]
+    if missing:
+        raise UrdfError(f"{path}: tip links: expected links of the file, got {missing}")
+    chains = [chain(t) for t in tip_links]
+    common = [lk for lk in chains[0] if all(lk in c for c in chains[1:])] if chains else []
+    if not common:
+        raise UrdfError(f"{path}: expected the tip links {list(tip_links)} to hang below one link (the "
+                        f"palm), got no common ancestor; set palm_link")
+    palm = common[0]
+    # the palm's rigid body: the links joined to it by fixed joints only
+    body = {palm}
+    grew = True
+    while grew:
+        grew = False
+        for child, (par, kind) in parent.items():
+            if kind == "fixed" and (par in body) != (child in body):
+                body |= {par, child}
+                grew = True
+    named = [lk for lk in links if _is_palm_name(lk)]
+    how = (f"palm link {palm!r}: where the fingertips' chains meet (set palm_link to choose "
+           f"another)")
+    elsewhere = [lk for lk in named if lk not in body]
+    if elsewhere:
+        return PalmChoice(palm, how, f"{path}: the fingertips' chains meet at link {palm!r}, used as the "
+                          f"palm, but {elsewhere} is named like a palm; set palm_link: <link> to root "
+                          f"the hand elsewhere")
+    if not named:
+        return PalmChoice(palm, how, f"{path}: no link is named like a palm; the palm is link {palm!r}, "
+                          f"where the fingertips' chains meet; if that is not the palm, set "
+                          f"palm_link: <link>")
+    return PalmChoice(palm, how)
+
+
 def read_urdf(path: Path | str, *, root_link: str | None = None,
               tips: Mapping[str, str] | Sequence[str] | None = None, name: str | None = None
               ) -> UrdfModel:
@@ -145,7 +254,7 @@ def read_urdf(path: Path | str, *, root_link: str | None = None,
         beyond its last joint.
     """
     path = Path(path)
-    text = _read_text(path)
+    text, _ = _read_text(path)
     robot, lines = _parse(text, path)
 
     def where(tag: str, el_name: str) -> str:

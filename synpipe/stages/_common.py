@@ -96,3 +96,13 @@ def check_memory(ctx: Any, what: str, need: int, *, available: int | None = None
                          "with more (--scheduler), or leave recordings out (.synpipeignore)")
     ctx.note(f"{what}: about {mb:,.0f} MB of memory"
              + (f" ({have / 1e6:,.0f} MB available)" if have else ""))
+
+
+def declare_model_files(ctx: Any, files: Sequence[Path], warnings: Sequence[str] = ()) -> None:
+    """Declare the files a robot model was made of beyond the stage's declared inputs (a xacro's
+    includes, the collision meshes), so that editing one reruns the stage (``synpipe status``
+    names it), and show the model's warnings (a palm link the rule could not confirm)."""
+    for path in files:
+        ctx.depends_on(path)
+    for line in warnings:
+        ctx.note(f"warning: {line}")

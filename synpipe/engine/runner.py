@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import json
 import os
 import re
@@ -221,7 +222,8 @@ class Pipeline:
                 continue
             if ref.file_key is not None:
                 out[ref.name] = {} if ref.file_path is None else {
-                    Path(ref.file_path).name: self.memo.file_hash(self._config_file(ref))}
+                    Path(ref.file_path).name: self.memo.file_hash(self._config_file(ref)),
+                    **self._file_deps(ref)}
                 continue
             hashes = {}
             for up in ref.upstream:
@@ -275,6 +277,25 @@ class Pipeline:
         if root is None:  # the spec gives raw inputs only to stages "when" raw is set
             raise ConfigError(f"datasets.{dataset}: expected a raw folder, got none")
         return root
+
+    def _file_deps(self, ref: InputRef) -> dict[str, str]:
+        """The hashes of the files a ``file:`` input is made of (``input_files`` of its stage: a
+        xacro's includes, a URDF's meshes), each named by its path relative to the input's folder.
+        A file its function cannot read lists nothing: the stage's own error names it."""
+        if ref.file_deps is None or ref.file_path is None:
+            return {}
+        module, _, func = ref.file_deps.partition(":")
+        top = Path(ref.file_path).resolve()
+        try:
+            files = getattr(importlib.import_module(module), func)(top)
+        except SynpipeError:
+            return {}
+        out = {}
+        for f in files:
+            f = Path(f)
+            name = os.path.relpath(f, top.parent)
+            out[name] = self.memo.file_hash(f) if f.is_file() else "absent"
+        return out
 
     @staticmethod
     def _config_file(ref: InputRef) -> Path:

@@ -28,6 +28,9 @@ class StageSpec:
     outputs: tuple[str, ...]
     when: str | None = None  # config key: an instance exists only where it is set
     vars: tuple[tuple[str, str], ...] = ()  # extra names: var -> config key holding its value
+    #: input name -> "module:function": ``function(path)`` lists the other files that ``file:``
+    #: input is made of (a xacro's includes, a URDF's meshes); their hashes are in the key too
+    input_files: tuple[tuple[str, str], ...] = ()
     #: "registry.module:config key": the registry's ``code_modules(value of the key)`` are code of
     #: the instance too (the adapter of a model's kind), beside ``module``
     plugin: str | None = None
@@ -44,6 +47,7 @@ class InputRef:
     raw_dataset: str | None = None  # "raw:{dataset}"
     file_key: str | None = None  # "file:<config key>": the file a config key names (or none)
     file_path: str | None = None
+    file_deps: str | None = None  # "module:function" listing the files a file: input is made of
     upstream: tuple[str, ...] = ()  # instance ids
     file: str = ""  # output file name of the upstream instances
     many: bool = False  # a "*" reference: a list of (instance, path)
@@ -83,6 +87,7 @@ def load_specs(path: Path | None = None) -> list[StageSpec]:
             outputs=tuple(s.get("outputs", [])),
             when=s.get("when"), vars=tuple((str(k), str(v)) for k, v in (s.get("vars") or {}).items()),
             plugin=s.get("plugin"),
+            input_files=tuple((str(k), str(v)) for k, v in (s.get("input_files") or {}).items()),
         )
         for s in data["stages"]
     ]
@@ -147,7 +152,8 @@ def expand(specs: list[StageSpec], cfg: PipelineConfig) -> list[Instance]:
                 if src == "file":
                     value = lookup(data, rest)
                     refs.append(InputRef(name=name, file_key=rest,
-                                         file_path=None if value is None else str(value)))
+                                         file_path=None if value is None else str(value),
+                                         file_deps=dict(spec.input_files).get(name)))
                     continue
                 inst_part, _, fname = rest.rpartition("/")
                 if inst_part == "*":

@@ -97,9 +97,6 @@ class SimHand:
         hand's rest (every joint at 0).
     source : str
     assumptions : tuple of str
-    files : tuple of Path
-        The files the model was made from besides the URDF itself: the files a xacro includes
-        and the collision meshes MuJoCo reads (what a stage declares it depends on).
     warnings : tuple of str
         What the caller should show the user (a palm link the rule could not confirm).
     """
@@ -116,7 +113,6 @@ class SimHand:
     palm: np.ndarray
     source: str = ""
     assumptions: tuple[str, ...] = field(default=())
-    files: tuple[Path, ...] = field(default=())
     warnings: tuple[str, ...] = field(default=())
 
     def _key(self) -> tuple[str, str, tuple[str, ...]]:
@@ -278,6 +274,24 @@ def _urdf_with_compiler(path: Path) -> str:
     return text[:m.end()] + ext + text[m.end():]
 
 
+def urdf_model_files(path: Path | str) -> tuple[Path, ...]:
+    """The files a URDF hand's model is made of besides ``path``: the files a xacro includes
+    (:func:`~synpipe.robots.urdf.urdf_files`) and the collision meshes MuJoCo's URDF compiler
+    reads (as it resolves them: relative to the file's folder), absolute, each once.  The grasp
+    stages' key covers them (``input_files`` in ``stages/pipeline.yaml``)."""
+    import mujoco
+
+    from synpipe.robots.urdf import urdf_files
+
+    path = Path(path)
+    try:
+        spec = mujoco.MjSpec.from_string(_urdf_with_compiler(path))
+    except ValueError as exc:  # MuJoCo's parse error: the stage's own run names it
+        raise ConfigError(f"{path}: expected a URDF MuJoCo reads, got {exc}") from None
+    meshes = [(Path(spec.meshdir) / m.file).resolve() for m in spec.meshes if m.file]
+    return tuple(dict.fromkeys([*urdf_files(path), *meshes]))
+
+
 def urdf_sim_hand(path: Path | str, *, name: str, palm_link: str | None = None,
                   tips: Mapping[str, str] | None = None) -> SimHand:
     """A URDF hand (with its collision meshes) as a :class:`SimHand` (module docstring)."""
@@ -289,7 +303,7 @@ def urdf_sim_hand(path: Path | str, *, name: str, palm_link: str | None = None,
         robot_finger_bases,
         urdf_hand_target,
     )
-    from synpipe.robots.urdf import read_urdf, urdf_files
+    from synpipe.robots.urdf import read_urdf
 
     path = Path(path)
     if tips is None:  # guessed from the leaf links' names, as the retarget target guesses them
@@ -298,9 +312,6 @@ def urdf_sim_hand(path: Path | str, *, name: str, palm_link: str | None = None,
     model = read_urdf(path, root_link=target.root_link, tips=dict(tips) if tips else None, name=name)
     xml = _urdf_with_compiler(path)
     spec = mujoco.MjSpec.from_string(xml)
-    # what MuJoCo reads besides the URDF: the collision meshes (meshdir is the file's folder)
-    meshes = tuple(dict.fromkeys((Path(spec.meshdir) / mesh.file).resolve() for mesh in spec.meshes
-                                 if mesh.file))
     m = compile_spec(spec)
     mimics = {e.name1 for e in spec.equalities}
     hinges = [m.joint(i).name for i in range(m.njnt) if m.jnt_type[i] == mujoco.mjtJoint.mjJNT_HINGE]
@@ -334,8 +345,7 @@ def urdf_sim_hand(path: Path | str, *, name: str, palm_link: str | None = None,
     palm_in_root[:3, 3] = origin
     return SimHand(name=name, columns=columns, xml=xml, kind="urdf", actuated=actuated, ctrl_from_columns=A,
                    ctrl_offset=b, fingers=fingers, tips=tip_body, palm=root_pose @ palm_in_root,
-                   source=str(path), assumptions=target.assumptions,
-                   files=(*urdf_files(path), *meshes), warnings=target.warnings)
+                   source=str(path), assumptions=target.assumptions, warnings=target.warnings)
 
 
 def _finger_bodies(m: Any, tip_body: Mapping[str, str]) -> dict[str, tuple[str, ...]]:

@@ -166,13 +166,15 @@ def choose_palm_link(path: Path | str, tip_links: Sequence[str], palm_link: str 
                      ) -> PalmChoice:
     """The palm link of the hand in ``path`` whose fingertips are the links ``tip_links``.
 
-    The rule, where ``palm_link`` is not given: the palm is the link where the fingertips' chains
-    meet (the deepest link that every tip link hangs below).  The Shadow hand's file is rooted at
-    a world link and its forearm, whose wrist joints would otherwise move the palm frame; its
-    fingers meet at ``palm``.  The choice is confirmed by name: a link named like ``*palm*``
-    (any case) should be that link or fixed to it (the Allegro's ``palm`` is a fixed child of
-    ``base_link``, where its fingers attach).  Where none is, or one lies elsewhere,
-    :attr:`PalmChoice.warning` says which link is used and how to set ``palm_link``.
+    The rule, where ``palm_link`` is not given: find the link where the fingertips' chains meet
+    (the deepest link that every tip link hangs below) and take the links fixed to it (joined by
+    ``fixed`` joints only, one rigid body); the palm is that body's top link, the one nearest the
+    file's root.  The Shadow hand's file is rooted at a world link and its forearm, whose wrist
+    joints would otherwise move the palm frame; its fingers meet at ``palm``.  The choice is
+    checked by name: a link named like ``*palm*`` (any case) should be in that body (the
+    Allegro's ``palm`` is a fixed child of ``base_link``, where its fingers attach).  Where no
+    link of the body is, or one lies outside it, :attr:`PalmChoice.warning` says which link is
+    used and how to set ``palm_link``.
 
     Raises
     ------
@@ -202,9 +204,9 @@ def choose_palm_link(path: Path | str, tip_links: Sequence[str], palm_link: str 
     if not common:
         raise UrdfError(f"{path}: expected the tip links {list(tip_links)} to hang below one link (the "
                         f"palm), got no common ancestor; set palm_link")
-    palm = common[0]
-    # the palm's rigid body: the links joined to it by fixed joints only
-    body = {palm}
+    meet = common[0]
+    # the palm's rigid body: the links joined to it by fixed joints only; its top link is the palm
+    body = {meet}
     grew = True
     while grew:
         grew = False
@@ -212,18 +214,19 @@ def choose_palm_link(path: Path | str, tip_links: Sequence[str], palm_link: str 
             if kind == "fixed" and (par in body) != (child in body):
                 body |= {par, child}
                 grew = True
+    palm = next(lk for lk in links if lk in body and (lk not in parent or parent[lk][0] not in body))
     named = [lk for lk in links if _is_palm_name(lk)]
-    how = (f"palm link {palm!r}: where the fingertips' chains meet (set palm_link to choose "
-           f"another)")
+    how = (f"palm link {palm!r}: the top link of the rigid body where the fingertips' chains meet"
+           + (f" ({meet!r})" if meet != palm else "") + " (set palm_link to choose another)")
     elsewhere = [lk for lk in named if lk not in body]
     if elsewhere:
-        return PalmChoice(palm, how, f"{path}: the fingertips' chains meet at link {palm!r}, used as the "
-                          f"palm, but {elsewhere} is named like a palm; set palm_link: <link> to root "
-                          f"the hand elsewhere")
-    if not named:
-        return PalmChoice(palm, how, f"{path}: no link is named like a palm; the palm is link {palm!r}, "
-                          f"where the fingertips' chains meet; if that is not the palm, set "
-                          f"palm_link: <link>")
+        return PalmChoice(palm, how, f"{path}: the palm is link {palm!r}, atop the rigid body where "
+                          f"the fingertips' chains meet, but {elsewhere} is named like a palm; set "
+                          f"palm_link: <link> to root the hand elsewhere")
+    if not [lk for lk in named if lk in body]:
+        return PalmChoice(palm, how, f"{path}: no link is named like a palm; the palm is link "
+                          f"{palm!r}, atop the rigid body where the fingertips' chains meet; if "
+                          f"that is not the palm, set palm_link: <link>")
     return PalmChoice(palm, how)
 
 

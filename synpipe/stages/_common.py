@@ -98,11 +98,8 @@ def check_memory(ctx: Any, what: str, need: int, *, available: int | None = None
              + (f" ({have / 1e6:,.0f} MB available)" if have else ""))
 
 
-def declare_model_files(ctx: Any, files: Sequence[Path], warnings: Sequence[str] = ()) -> None:
-    """Declare the files a robot model was made of beyond the stage's declared inputs (a xacro's
-    includes, the collision meshes), so that editing one reruns the stage (``synpipe status``
-    names it), and show the model's warnings (a palm link the rule could not confirm)."""
-    for path in files:
-        ctx.depends_on(path)
+
+def show_model_warnings(ctx: Any, warnings: Sequence[str]) -> None:
+    """A robot model's warnings (a palm link the rule could not confirm), one line each."""
     for line in warnings:
         ctx.note(f"warning: {line}")

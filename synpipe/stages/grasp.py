@@ -34,7 +34,7 @@ from synpipe.grasp.jobs import (
 from synpipe.grasp.objects import load_objects
 from synpipe.grasp.simulate import GraspResult, SimParams
 from synpipe.io.store import read_recordings
-from synpipe.stages._common import declare_model_files, read_json, section, write_json
+from synpipe.stages._common import read_json, section, show_model_warnings, write_json
 
 
 def run(ctx: StageContext) -> None:
@@ -50,7 +50,7 @@ def run(ctx: StageContext) -> None:
     made_by = (ctx.params.get(f"datasets.{ds}.retarget") or {}).get("generated")
     spec = hand_spec(gc, ctx.params.get(f"datasets.{ds}.retarget"), ctx.inputs.get("urdf"))
     hand = build_hand(spec)
-    declare_model_files(ctx, hand.files, hand.warnings)
+    show_model_warnings(ctx, hand.warnings)
     params = sim_params(gc)
     classes = dict(gc["classes"])
     if made_by:  # a retargeted dataset of generated motions: its recordings are the generated ones

@@ -30,7 +30,7 @@ from synpipe.grasp.simulate import SimParams, execute_grasp
 from synpipe.io.model_store import load_model
 from synpipe.io.store import read_recordings
 from synpipe.recording import Recording
-from synpipe.stages._common import declare_model_files, read_limits, section, write_json
+from synpipe.stages._common import read_limits, section, show_model_warnings, write_json
 
 
 @dataclass(frozen=True)
@@ -142,7 +142,7 @@ def run(ctx: StageContext) -> None:
                            rate_hz=1.0 / rate, joint_names=joints))
     spec = hand_spec(gc, ctx.params.get(f"datasets.{ds}.retarget"), ctx.inputs.get("urdf"))
     hand = build_hand(spec)
-    declare_model_files(ctx, hand.files, hand.warnings)
+    show_model_warnings(ctx, hand.warnings)
     fn = functools.partial(_learn_one, pca=pca, lo=lo, hi=hi, hand=spec, params=sim_params(gc), lc=lc,
                            sigma0=sigma0, classes=dict(gc["classes"]))
     results, failures = ctx.map(fn, tasks, desc=f"PI² on {spec.name}",

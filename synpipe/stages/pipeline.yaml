@@ -15,6 +15,9 @@
 #   outputs  - the files the stage must produce (a trailing "/" is a folder)
 #   when     - a config key: the stage has an instance only for datasets where it is set
 #   vars     - extra names for the input references, each the value of a config key
+#   input_files - name: "module:function": function(path) lists the other files a "file:" input
+#              is made of (a xacro's includes, a URDF's collision meshes); their hashes are
+#              part of the key beside the file's, and `status` names the one that changed
 #   plugin   - "registry:<config key>": the registry module's code_modules(value) are code of
 #              the instance too (a model's kind names its adapter, synpipe/models/): a fit's key
 #              covers this module and that kind's adapter, not every kind's
@@ -57,6 +60,7 @@ stages:
       quarantine: "calibrate:{source}/quarantine.json"
       subjects: "file:datasets.{dataset}.retarget.subjects"
       urdf: "file:datasets.{dataset}.retarget.urdf"
+    input_files: {urdf: "synpipe.robots.urdf:urdf_files"}   # what a xacro includes
     # every retarget key but `subjects` and `urdf`: those files are inputs, hashed by content
     params: ["datasets.{dataset}.retarget.source", "datasets.{dataset}.retarget.target",
              "datasets.{dataset}.retarget.generated",
@@ -168,6 +172,7 @@ stages:
       generated: "generate:{dataset}/{generated}/generated.h5 | none"
       objects: "file:datasets.{dataset}.grasp.objects"
       urdf: "file:datasets.{dataset}.grasp.urdf"
+    input_files: {urdf: "synpipe.grasp.hands:urdf_model_files"}   # includes and collision meshes
     # the section but its files (inputs, hashed by content) and `learning` (the grasp_learning stage's)
     params:
       - {subtree: "datasets.{dataset}.grasp", except: [objects, urdf, learning]}
@@ -187,6 +192,7 @@ stages:
       limits: "ingest:{dataset}/limits.json | retarget:{dataset}/limits.json"
       objects: "file:datasets.{dataset}.grasp.objects"
       urdf: "file:datasets.{dataset}.grasp.urdf"
+    input_files: {urdf: "synpipe.grasp.hands:urdf_model_files"}   # includes and collision meshes
     params:
       - {subtree: "datasets.{dataset}.grasp", except: [objects, urdf, pictures, recordings, generated]}
       - "datasets.{dataset}.retarget"

@@ -36,8 +36,7 @@ from synpipe.robots.retarget import (
     svh_glove_map,
 )
 from synpipe.robots.tree import KinematicTree
-from synpipe.robots.urdf import urdf_files
-from synpipe.stages._common import declare_model_files, read_json, section, write_json, write_quarantine
+from synpipe.stages._common import read_json, section, show_model_warnings, write_json, write_quarantine
 
 Result = tuple[Recording, dict[str, Any], dict[str, np.ndarray]]
 
@@ -124,9 +123,7 @@ def run(ctx: StageContext) -> None:
     if rc["target"] == "urdf":
         options.update(urdf=ctx.inputs["urdf"], palm_link=rc["palm_link"], tips=rc["tips"])
     target = robot_target(rc["target"], options)
-    # a xacro's includes: editing one reruns the stage
-    declare_model_files(ctx, urdf_files(ctx.inputs["urdf"]) if rc["target"] == "urdf" else (),
-                        getattr(target, "warnings", ()))
+    show_model_warnings(ctx, getattr(target, "warnings", ()))
     subjects_path = ctx.inputs.get("subjects")
     subjects = load_subjects(subjects_path)
     recs = read_recordings(ctx.inputs["recordings"])

@@ -64,8 +64,8 @@ class RetargetConfig(_Strict):
     target: RobotName = Field(description="built-in robot model, or `urdf` for the hand in `urdf`")
     urdf: Path | None = Field(None, description="target urdf: the robot hand's URDF (or xacro) file")
     palm_link: str | None = Field(
-        None, description="target urdf: the palm link, the root of the fingers (default: the URDF's "
-        "root link)")
+        None, description="target urdf: the palm link, the root of the fingers (default: the top of "
+        "the rigid body where the fingertips' chains meet, docs/retargeting.md)")
     tips: dict[Finger, str] | None = Field(
         None, description="target urdf: human finger -> the URDF link of the robot fingertip it drives "
         "(default: leaf links named like th/ff/mf/rf/lf or thumb/index/middle/ring/little)")
@@ -153,7 +153,8 @@ class GraspConfig(_Strict):
     hand: Literal["human", "schunk_svh", "shadow_hand", "allegro_hand", "urdf"] | None = Field(
         None, description="the simulated hand (default: the retarget target's, else the human hand)")
     urdf: Path | None = Field(None, description="hand urdf: the URDF (with collision meshes)")
-    palm_link: str | None = Field(None, description="hand urdf: the palm link")
+    palm_link: str | None = Field(None, description="hand urdf: the palm link (default: as for "
+                                      "retarget.palm_link)")
     tips: dict[Finger, str] | None = Field(None, description="hand urdf: finger -> tip link")
     objects: Path = Field(description="the object catalogue: name -> shape, dimensions, mass_kg, friction "
                           "(synpipe.grasp.objects)")

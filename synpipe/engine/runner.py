@@ -288,7 +288,7 @@ class Pipeline:
         top = Path(ref.file_path).resolve()
         try:
             files = getattr(importlib.import_module(module), func)(top)
-        except SynpipeError:
+        except (SynpipeError, ImportError):  # the stage's run says why (an extra not installed)
             return {}
         out = {}
         for f in files:

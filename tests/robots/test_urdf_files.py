@@ -176,6 +176,14 @@ def test_an_edited_xacro_include_reruns_retarget(tmp_path: Path, small_demo_corp
     # named against the last run's inputs (sizes.yaml at 0.035): both differ from them
     assert _status(tmp_path, config)["retarget:kinect_toy"]["reason"] == \
         "input urdf changed (parts/fingers.xacro, parts/sizes.yaml)"
+    # an include that does not expand: status still answers; the run is one error line
+    (tmp_path / "hand" / "parts" / "fingers.xacro").write_text("<robot><link")
+    assert _status(tmp_path, config)["retarget:kinect_toy"]["state"] == "stale"
+    r = CliRunner().invoke(app, ["retarget", "--config", str(config), "-C", str(tmp_path)])
+    assert r.exit_code == 1
+    errors = [ln for ln in r.stderr.splitlines() if ln.startswith("error:")]
+    assert len(errors) == 1 and "hand.urdf.xacro: expected a xacro file that expands" in errors[0], r.output
+    assert "Traceback" not in r.output
 
 
 def test_grasp_hand_files_include_its_collision_meshes(tmp_path: Path) -> None:

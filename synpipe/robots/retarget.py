@@ -308,7 +308,7 @@ def urdf_hand_target(urdf: Path | str, *, palm_link: str | None = None,
     joint moves is a candidate and the fingers are guessed from their names
     (:func:`guess_finger_tips`).  ``palm_link`` is the root of the fingers; by default the link
     where the fingertips' chains meet (:func:`~synpipe.robots.urdf.choose_palm_link`: how it
-    was chosen is one of the target's ``assumptions``, and a choice the links' names do not
+    was chosen is then one of the target's ``assumptions``, and a choice the links' names do not
     confirm is in its ``warnings``).  The palm axes come from the geometry (:func:`palm_axes_of`).
     """
     path = Path(urdf)
@@ -322,7 +322,8 @@ def urdf_hand_target(urdf: Path | str, *, palm_link: str | None = None,
     palm = choose_palm_link(path, list(tips.values()), palm_link)
     tree = read_urdf(path, root_link=palm.link, tips=dict(tips)).tree
     t = _from_geometry(tree, reference_motors)
-    return dataclasses.replace(t, assumptions=(*t.assumptions, palm.how), root_link=palm.link,
+    chosen = () if palm_link is not None else (palm.how,)  # by the rule: say so in the report
+    return dataclasses.replace(t, assumptions=(*t.assumptions, *chosen), root_link=palm.link,
                                warnings=() if palm.warning is None else (palm.warning,))
 
 

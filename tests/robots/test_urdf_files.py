@@ -109,6 +109,8 @@ def test_palm_link_by_the_rule(tmp_path: Path) -> None:
                  '<child link="palm"/></joint>' + on_base)
     choice = choose_palm_link(base, list(TIPS.values()))
     assert (choice.link, choice.warning) == ("base", None)
+    given = robot_target("urdf", {"urdf": path, "palm_link": "palm", "tips": None})
+    assert not any("palm link" in a for a in given.assumptions)  # nothing chosen, nothing to report
     # palm_link given: that link, whatever the rule would say
     assert choose_palm_link(path, list(TIPS.values()), "world").link == "world"
     with pytest.raises(UrdfError, match=r"h.urdf: tip links: expected links of the file, got \['nope'\]"):

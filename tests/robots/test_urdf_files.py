@@ -77,7 +77,7 @@ def test_palm_link_by_the_rule(tmp_path: Path) -> None:
     """The palm is the top of the rigid body where the fingertips' chains meet; a name that does not
     confirm it is a warning naming the link used and palm_link."""
     def write(body: str) -> Path:
-        path = tmp_path / "h.urdf"
+        path = tmp_path / f"h{len(list(tmp_path.iterdir()))}.urdf"
         path.write_text(f'<?xml version="1.0"?>\n<robot name="h">{body}</robot>\n')
         return path
 
@@ -91,6 +91,8 @@ def test_palm_link_by_the_rule(tmp_path: Path) -> None:
     assert any("palm link 'palm'" in a for a in target.assumptions)
     # the file's root, were it used, would put the wrist joint in every finger's chain
     assert "wrist" in read_urdf(path, tips=TIPS).tree.joint_names
+    given = robot_target("urdf", {"urdf": path, "palm_link": "palm", "tips": None})
+    assert not any("palm link" in a for a in given.assumptions)  # nothing chosen, nothing to report
 
     # no link named like a palm: the same link, and a warning that says how to set another
     hub = write((WRIST + fingers).replace('"palm"', '"hub"'))
@@ -109,11 +111,9 @@ def test_palm_link_by_the_rule(tmp_path: Path) -> None:
                  '<child link="palm"/></joint>' + on_base)
     choice = choose_palm_link(base, list(TIPS.values()))
     assert (choice.link, choice.warning) == ("base", None)
-    given = robot_target("urdf", {"urdf": path, "palm_link": "palm", "tips": None})
-    assert not any("palm link" in a for a in given.assumptions)  # nothing chosen, nothing to report
     # palm_link given: that link, whatever the rule would say
     assert choose_palm_link(path, list(TIPS.values()), "world").link == "world"
-    with pytest.raises(UrdfError, match=r"h.urdf: tip links: expected links of the file, got \['nope'\]"):
+    with pytest.raises(UrdfError, match=r"h0.urdf: tip links: expected links of the file, got \['nope'\]"):
         choose_palm_link(path, ["thtip", "nope"])
 
 

@@ -97,6 +97,8 @@ class SimHand:
         hand's rest (every joint at 0).
     source : str
     assumptions : tuple of str
+    warnings : tuple of str
+        What the caller should show the user (a palm link the rule could not confirm).
     """
 
     name: str
@@ -111,6 +113,7 @@ class SimHand:
     palm: np.ndarray
     source: str = ""
     assumptions: tuple[str, ...] = field(default=())
+    warnings: tuple[str, ...] = field(default=())
 
     def _key(self) -> tuple[str, str, tuple[str, ...]]:
         return (self.name, self.xml, self.actuated)
@@ -258,7 +261,11 @@ def _body_names(xml: str) -> list[str]:
 # ------------------------------------------------------------------------------ URDF hands
 
 def _urdf_with_compiler(path: Path) -> str:
-    text = path.read_text(encoding="utf-8")
+    """The URDF of ``path`` (a xacro expanded) with MuJoCo's compiler options: meshes relative
+    to the file's folder, visual geometry left out."""
+    from synpipe.robots.urdf import urdf_text
+
+    text = urdf_text(path)
     m = re.search(r"<robot\b[^>]*>", text)
     if m is None:
         raise ConfigError(f"{path}: expected a <robot> element")
@@ -267,17 +274,42 @@ def _urdf_with_compiler(path: Path) -> str:
     return text[:m.end()] + ext + text[m.end():]
 
 
+def urdf_model_files(path: Path | str) -> tuple[Path, ...]:
+    """The files a URDF hand's model is made of besides ``path``: the files a xacro includes
+    (:func:`~synpipe.robots.urdf.urdf_files`) and the collision meshes MuJoCo's URDF compiler
+    reads (as it resolves them: relative to the file's folder), absolute, each once.  The grasp
+    stages' key covers them (``input_files`` in ``stages/pipeline.yaml``)."""
+    import mujoco
+
+    from synpipe.robots.urdf import urdf_files
+
+    path = Path(path)
+    try:
+        spec = mujoco.MjSpec.from_string(_urdf_with_compiler(path))
+    except ValueError as exc:  # MuJoCo's parse error: the stage's own run names it
+        raise ConfigError(f"{path}: expected a URDF MuJoCo reads, got {exc}") from None
+    meshes = [(Path(spec.meshdir) / m.file).resolve() for m in spec.meshes if m.file]
+    return tuple(dict.fromkeys([*urdf_files(path), *meshes]))
+
+
 def urdf_sim_hand(path: Path | str, *, name: str, palm_link: str | None = None,
                   tips: Mapping[str, str] | None = None) -> SimHand:
     """A URDF hand (with its collision meshes) as a :class:`SimHand` (module docstring)."""
     import mujoco
 
-    from synpipe.robots.retarget import palm_axes_of, robot_finger_bases, urdf_hand_target
+    from synpipe.robots.retarget import (
+        guess_finger_tips,
+        palm_axes_of,
+        robot_finger_bases,
+        urdf_hand_target,
+    )
     from synpipe.robots.urdf import read_urdf
 
     path = Path(path)
-    target = urdf_hand_target(path, palm_link=palm_link, tips=tips)
-    model = read_urdf(path, root_link=palm_link, tips=dict(tips) if tips else None, name=name)
+    if tips is None:  # guessed from the leaf links' names, as the retarget target guesses them
+        tips = guess_finger_tips(read_urdf(path, root_link=palm_link).tree.tip_names)
+    target = urdf_hand_target(path, palm_link=palm_link, tips=tips or None)
+    model = read_urdf(path, root_link=target.root_link, tips=dict(tips) if tips else None, name=name)
     xml = _urdf_with_compiler(path)
     spec = mujoco.MjSpec.from_string(xml)
     m = compile_spec(spec)
@@ -313,7 +345,7 @@ def urdf_sim_hand(path: Path | str, *, name: str, palm_link: str | None = None,
     palm_in_root[:3, 3] = origin
     return SimHand(name=name, columns=columns, xml=xml, kind="urdf", actuated=actuated, ctrl_from_columns=A,
                    ctrl_offset=b, fingers=fingers, tips=tip_body, palm=root_pose @ palm_in_root,
-                   source=str(path), assumptions=target.assumptions)
+                   source=str(path), assumptions=target.assumptions, warnings=target.warnings)
 
 
 def _finger_bodies(m: Any, tip_body: Mapping[str, str]) -> dict[str, tuple[str, ...]]:

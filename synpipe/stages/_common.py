@@ -96,3 +96,10 @@ def check_memory(ctx: Any, what: str, need: int, *, available: int | None = None
                          "with more (--scheduler), or leave recordings out (.synpipeignore)")
     ctx.note(f"{what}: about {mb:,.0f} MB of memory"
              + (f" ({have / 1e6:,.0f} MB available)" if have else ""))
+
+
+
+def show_model_warnings(ctx: Any, warnings: Sequence[str]) -> None:
+    """A robot model's warnings (a palm link the rule could not confirm), one line each."""
+    for line in warnings:
+        ctx.note(f"warning: {line}")

@@ -36,7 +36,7 @@ from synpipe.robots.retarget import (
     svh_glove_map,
 )
 from synpipe.robots.tree import KinematicTree
-from synpipe.stages._common import read_json, section, write_json, write_quarantine
+from synpipe.stages._common import read_json, section, show_model_warnings, write_json, write_quarantine
 
 Result = tuple[Recording, dict[str, Any], dict[str, np.ndarray]]
 
@@ -123,6 +123,7 @@ def run(ctx: StageContext) -> None:
     if rc["target"] == "urdf":
         options.update(urdf=ctx.inputs["urdf"], palm_link=rc["palm_link"], tips=rc["tips"])
     target = robot_target(rc["target"], options)
+    show_model_warnings(ctx, getattr(target, "warnings", ()))
     subjects_path = ctx.inputs.get("subjects")
     subjects = load_subjects(subjects_path)
     recs = read_recordings(ctx.inputs["recordings"])

@@ -34,6 +34,7 @@ The steps (seed 002, section IV-B; defaults in :class:`SimParams`)
 from __future__ import annotations
 
 import functools
+import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -417,12 +418,9 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
     lo, hi = np.asarray(info["ctrl_lo"]), np.asarray(info["ctrl_hi"])
     ctrl = np.clip(hand.ctrl(x), lo, hi)
     step_s = 0.0
-
-    def run(n: int) -> None:
-        nonlocal step_s
-        t0 = time.perf_counter()  # the CPU clock is a system call: too slow to read every tick
-        mujoco.mj_step(model, data, nstep=max(int(n), 1))
-        step_s += time.perf_counter() - t0
+    # the per-tick work below runs some 300 times a grasp: MuJoCo's function and arrays are bound
+    # once (the arrays are views into ``data``), not looked up again every tick
+    mj_step, clock = mujoco.mj_step, time.perf_counter  # the CPU clock is a system call: too slow per tick
 
     # 1. place and hold the object
     span = ctrl[-1] - ctrl[0]
@@ -443,21 +441,23 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
 
     tick = max(1, int(round(0.01 / params.timestep)))  # control and contact checks every 10 ms
     object_geom = int(info["object_geom"])
-
-    def hold() -> None:
-        data.qpos[a:a + 7] = held_qpos
-        data.qvel[dof:dof + 6] = 0.0
+    qpos, data_ctrl = data.qpos, data.ctrl
+    obj_qpos, obj_qvel = data.qpos[a:a + 7], data.qvel[dof:dof + 6]
 
     # held: the object's six degrees of freedom are damped so hard (implicitly, by the integrator)
     # that the fingers' pushes move it by microns a tick, as in a vise; it is put back every tick
     model.dof_damping[dof:dof + 6] = _HOLD_DAMPING
 
     def run_held(n: int) -> None:  # n steps, in ticks, the object put back after each tick
+        nonlocal step_s
         left = n
         while left > 0:
             k = min(tick, left)
-            run(k)
-            hold()
+            t0 = clock()
+            mj_step(model, data, nstep=k)
+            step_s += clock() - t0
+            obj_qpos[:] = held_qpos
+            obj_qvel[:] = 0.0
             left -= k
 
     # 2. play until 90 % of the final closing, 3. then every joint closes on until a link it moves
@@ -470,36 +470,44 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
     moves: np.ndarray = info["actuator_moves"]  # (actuator, geom): the joint moves that geom
     act_qpos = np.asarray(info["act_qpos"])
     stopped = np.zeros(len(hand.actuated), dtype=bool)
+    closes = sign != 0
     target = start.copy()
 
     def step_and_stop(new_target: np.ndarray, n_steps: int) -> None:
         """Move the joints that have not touched to ``new_target``, step, and stop the ones whose
-        links now touch: the servo then holds ``squeeze`` past the touching posture."""
-        target[~stopped] = new_target[~stopped]
-        data.ctrl[:] = target
+        links now touch: the servo then holds ``squeeze`` past the touching posture.  The contacts
+        are read only where they can stop a joint: there are some, and a closing joint still moves."""
+        np.copyto(target, new_target, where=~stopped)
+        data_ctrl[:] = target
         run_held(n_steps)
+        if data.ncon == 0:
+            return
+        free = closes & ~stopped
+        if not free.any():
+            return
         geoms = _touching(data, object_geom)
         if not len(geoms):
             return
-        now = moves[:, geoms].any(axis=1) & ~stopped & (sign != 0)
+        now = moves[:, geoms].any(axis=1) & free
         if now.any():
             stopped[now] = True
-            target[now] = np.clip(data.qpos[act_qpos[now]] + params.squeeze * sign[now], lo[now], hi[now])
+            target[now] = np.clip(qpos[act_qpos[now]] + params.squeeze * sign[now], lo[now], hi[now])
 
+    # steps per recorded frame (Python's round and NumPy's rint both round half to even)
+    frame_steps = np.maximum(np.rint(np.diff(t[:k90 + 1]) / params.timestep).astype(int), 1)
     for k in range(1, k90 + 1):
-        n = max(int(round((t[k] - t[k - 1]) / params.timestep)), 1)
-        step_and_stop(ctrl[k], n)
+        step_and_stop(ctrl[k], int(frame_steps[k - 1]))
     closing = target.copy()
-    closing[sign == 0] = ctrl[-1][sign == 0]  # joints that do not close end their trajectory
-    inc = params.closing_speed * tick * params.timestep
+    closing[~closes] = ctrl[-1][~closes]  # joints that do not close end their trajectory
+    inc_sign = params.closing_speed * tick * params.timestep * sign
     for _ in range(int(np.ceil(params.max_closing_s / (tick * params.timestep)))):
-        free = ~stopped & (sign != 0)
+        free = closes & ~stopped
         if not free.any():
             break
-        closing[free] = np.clip(closing[free] + inc * sign[free], lo[free], hi[free])
-        stopped |= free & ((closing <= lo) | (closing >= hi)) & (np.abs(data.qpos[act_qpos] - closing) < 1e-3)
+        np.copyto(closing, np.clip(closing + inc_sign, lo, hi), where=free)
+        stopped |= free & ((closing <= lo) | (closing >= hi)) & (np.abs(qpos[act_qpos] - closing) < 1e-3)
         step_and_stop(closing, tick)
-    data.ctrl[:] = target
+    data_ctrl[:] = target
     run_held(int(round(params.settle_s / params.timestep)))
 
     # 4. the final grasp
@@ -518,19 +526,24 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
     g = -_G * R_palm[:, 2]
     R_held = held[:3, :3]
     moved, turned = 0.0, 0.0
+    held_pos, R_held_T = held[:3, 3], R_held.T
+    obj_pos, obj_quat = obj_qpos[:3], obj_qpos[3:]
+    R_now = np.empty(9)
+    R_now_3 = R_now.reshape(3, 3)
 
     def watch(n: int, field_: np.ndarray) -> bool:
         """Step ``n`` steps under ``field_``; False once the object is clearly lost (3x the limits:
         the verdict cannot change, the rest is not simulated)."""
-        nonlocal moved, turned
+        nonlocal moved, turned, step_s
         model.opt.gravity[:] = field_
         for _ in range(max(1, n // tick)):
-            run(tick)
-            p = data.qpos[a:a + 3]
-            Rm = np.empty(9)
-            mujoco.mju_quat2Mat(Rm, data.qpos[a + 3:a + 7])
-            moved = max(moved, float(np.linalg.norm(p - held[:3, 3])) * 1000)
-            turned = max(turned, _rotation_deg(R_held.T @ Rm.reshape(3, 3)))
+            t0 = clock()
+            mj_step(model, data, nstep=tick)
+            step_s += clock() - t0
+            d = obj_pos - held_pos
+            moved = max(moved, math.sqrt(d.dot(d)) * 1000)  # np.linalg.norm's own sum, without its checks
+            mujoco.mju_quat2Mat(R_now, obj_quat)
+            turned = max(turned, _rotation_deg(R_held_T @ R_now_3))
             if moved > 3 * params.hold_mm or turned > 3 * params.hold_deg:
                 return False
         return True

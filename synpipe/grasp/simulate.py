@@ -168,6 +168,8 @@ def _compiled(hand: SimHand, obj: GraspObject, params: SimParams) -> tuple[Any, 
     body_of = {model.body(i).name: i for i in range(model.nbody)}
     finger_geoms = {f: np.flatnonzero(np.isin(model.geom_bodyid, [body_of[b] for b in bodies]))
                     for f, bodies in hand.fingers.items()}
+    moves = np.array([np.isin(model.geom_bodyid, _subtree(model, int(model.jnt_bodyid[model.joint(j).id])))
+                      for j in hand.actuated], dtype=bool).reshape(len(hand.actuated), model.ngeom)
     info: dict[str, Any] = {
         "object_geom": model.geom("object").id, "object_body": model.body("object").id,
         "object_qpos": int(model.jnt_qposadr[model.joint("object").id]),
@@ -175,13 +177,14 @@ def _compiled(hand: SimHand, obj: GraspObject, params: SimParams) -> tuple[Any, 
         "act_qpos": np.array([model.jnt_qposadr[model.joint(j).id] for j in hand.actuated]),
         "finger_geoms": finger_geoms,
         # per actuator, the geoms its joint moves (its body's subtree)
-        "actuator_moves": np.array([np.isin(model.geom_bodyid, _subtree(model, int(
-            model.jnt_bodyid[model.joint(j).id]))) for j in hand.actuated], dtype=bool).reshape(
-                len(hand.actuated), model.ngeom),
+        "actuator_moves": moves,
         # per finger, the actuators of the joints on its bodies
         "finger_actuators": {f: np.flatnonzero([int(model.jnt_bodyid[model.joint(j).id]) in
                                                 {body_of[b] for b in bodies} for j in hand.actuated])
                              for f, bodies in hand.fingers.items()},
+        # per geom, the actuators whose joints move it, as the bits of one int: the control tick's
+        # contact check is a few integer operations instead of NumPy calls on tiny arrays
+        "geom_actuator_bits": [sum(1 << int(i) for i in np.flatnonzero(col)) for col in moves.T],
         "hand_geoms": np.flatnonzero(model.geom_bodyid != model.body("object").id),
         "ctrl_lo": np.where(model.actuator_ctrllimited.astype(bool), model.actuator_ctrlrange[:, 0], -np.inf),
         "ctrl_hi": np.where(model.actuator_ctrllimited.astype(bool), model.actuator_ctrlrange[:, 1], np.inf),
@@ -380,6 +383,11 @@ def _touching(data: Any, g: int) -> np.ndarray:
     return _object_pairs(data, g)[2]
 
 
+def _bits(mask: np.ndarray) -> int:
+    """The True entries of a boolean vector as the bits of one int."""
+    return sum(1 << int(i) for i in np.flatnonzero(mask))
+
+
 def _rotation_deg(R: np.ndarray) -> float:
     return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1.0, 1.0))))
 
@@ -467,30 +475,39 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
     progress = ((ctrl - ctrl[0]) @ span) / denom if denom > 1e-12 else np.ones(len(ctrl))
     k90 = int(np.argmax(progress >= params.closing_fraction)) if np.any(progress >= params.closing_fraction) \
         else len(ctrl) - 1
-    moves: np.ndarray = info["actuator_moves"]  # (actuator, geom): the joint moves that geom
+    geom_bits: list[int] = info["geom_actuator_bits"]  # per geom: the actuators that move it
     act_qpos = np.asarray(info["act_qpos"])
-    stopped = np.zeros(len(hand.actuated), dtype=bool)
+    n_act = len(hand.actuated)
+    stopped = np.zeros(n_act, dtype=bool)
     closes = sign != 0
     target = start.copy()
+    free_bits = _bits(closes)  # the closing joints that have not stopped, as bits (kept with ``stopped``)
+
+    def touched_bits() -> int:
+        """The actuators whose links touch the object now (bits), from MuJoCo's contact list."""
+        bits = 0
+        for g1, g2 in data.contact.geom.tolist():
+            if g1 == object_geom:
+                bits |= geom_bits[g2]
+            elif g2 == object_geom:
+                bits |= geom_bits[g1]
+        return bits
 
     def step_and_stop(new_target: np.ndarray, n_steps: int) -> None:
         """Move the joints that have not touched to ``new_target``, step, and stop the ones whose
         links now touch: the servo then holds ``squeeze`` past the touching posture.  The contacts
         are read only where they can stop a joint: there are some, and a closing joint still moves."""
+        nonlocal free_bits
         np.copyto(target, new_target, where=~stopped)
         data_ctrl[:] = target
         run_held(n_steps)
-        if data.ncon == 0:
+        if not (free_bits and data.ncon):
             return
-        free = closes & ~stopped
-        if not free.any():
-            return
-        geoms = _touching(data, object_geom)
-        if not len(geoms):
-            return
-        now = moves[:, geoms].any(axis=1) & free
-        if now.any():
+        now_bits = touched_bits() & free_bits
+        if now_bits:
+            now = np.array([(now_bits >> i) & 1 for i in range(n_act)], dtype=bool)
             stopped[now] = True
+            free_bits &= ~now_bits
             target[now] = np.clip(qpos[act_qpos[now]] + params.squeeze * sign[now], lo[now], hi[now])
 
     # steps per recorded frame (Python's round and NumPy's rint both round half to even)
@@ -500,12 +517,20 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
     closing = target.copy()
     closing[~closes] = ctrl[-1][~closes]  # joints that do not close end their trajectory
     inc_sign = params.closing_speed * tick * params.timestep * sign
+    moved_on = np.empty(n_act)
     for _ in range(int(np.ceil(params.max_closing_s / (tick * params.timestep)))):
-        free = closes & ~stopped
-        if not free.any():
+        if not free_bits:
             break
-        np.copyto(closing, np.clip(closing + inc_sign, lo, hi), where=free)
-        stopped |= free & ((closing <= lo) | (closing >= hi)) & (np.abs(qpos[act_qpos] - closing) < 1e-3)
+        free = closes & ~stopped
+        # np.clip's own arithmetic (maximum, then minimum), without its Python wrapper
+        np.minimum(np.maximum(closing + inc_sign, lo, out=moved_on), hi, out=moved_on)
+        np.copyto(closing, moved_on, where=free)
+        at_end = free & ((closing <= lo) | (closing >= hi))
+        if np.count_nonzero(at_end):  # a joint at the end of its range stops once it is there
+            ended = at_end & (np.abs(qpos[act_qpos] - closing) < 1e-3)
+            if np.count_nonzero(ended):
+                stopped |= ended
+                free_bits = _bits(closes & ~stopped)
         step_and_stop(closing, tick)
     data_ctrl[:] = target
     run_held(int(round(params.settle_s / params.timestep)))

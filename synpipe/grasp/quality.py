@@ -43,6 +43,11 @@ DEFAULT_CONE_EDGES = 8
 # the wrench set spans fewer than 6 dimensions when its singular values fall below this, relative
 # to the largest: such a hull is flat, the origin is on its boundary at best, ε = 0
 _RANK_TOL = 1e-9
+# the origin is certified outside the hull (ε = 0 without qhull) when every wrench lies beyond a
+# plane through it by this much, relative to the largest wrench coordinate: far above qhull's
+# rounding, so its facets would put the origin outside too
+_OUTSIDE_TOL = 1e-6
+_OUTSIDE_ITERATIONS = 64
 
 
 def _tangents(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -109,6 +114,32 @@ def _full_rank(w: np.ndarray) -> bool:
     return bool(s[-1] > _RANK_TOL * max(s[0], 1e-300))
 
 
+def _clearly_outside(w: np.ndarray) -> bool:
+    """True when a direction ``u`` puts every wrench at ``w_i · u > _OUTSIDE_TOL · max|w|``: the
+    origin is then outside the hull (ε = 0) and qhull, the dearest part of ε, is not needed.
+
+    The direction is searched by Gilbert's (1966) Frank–Wolfe iteration towards the hull's point
+    nearest the origin, a few matrix-vector products; ``False`` (not certified, qhull decides)
+    when the origin is inside, on the boundary, or the iterations run out.
+    """
+    tol = _OUTSIDE_TOL * float(np.abs(w).max())
+    x = w[int(np.argmin(np.einsum("ij,ij->i", w, w)))].copy()
+    for _ in range(_OUTSIDE_ITERATIONS):
+        s = w @ x
+        i = int(np.argmin(s))
+        norm = float(np.sqrt(x @ x))
+        if norm <= tol:
+            return False  # the nearest point is (nearly) the origin: inside or on the boundary
+        if s[i] > tol * norm:
+            return True
+        d = x - w[i]
+        dd = float(d @ d)
+        if dd == 0.0:
+            return False
+        x -= min(max(float(x @ d) / dd, 0.0), 1.0) * d
+    return False
+
+
 def _hull(w: np.ndarray) -> ConvexHull | None:
     if not _full_rank(w):
         return None
@@ -131,6 +162,8 @@ def epsilon_from_wrenches(wrenches: ArrayLike) -> float:
         The ball's radius, ``0.0`` when the origin is not strictly inside the hull.
     """
     w = np.asarray(wrenches, dtype=np.float64)
+    if w.ndim == 2 and len(w) and _clearly_outside(w):
+        return 0.0
     hull = _hull(w)
     if hull is None:
         return 0.0

@@ -127,3 +127,31 @@ def test_bad_contacts_are_refused() -> None:
     with pytest.raises(ValueError, match="3 friction-cone edges"):
         contact_wrenches(p, n, 0.5, center=[0, 0, 0], length=1.0, n_edges=2)
     assert epsilon_quality(np.zeros((0, 3)), np.zeros((0, 3)), 0.5, center=[0, 0, 0], length=1.0) == 0.0
+
+
+def _hull_only(w: np.ndarray) -> float:
+    """ε from qhull's facets alone, without the outside certificate."""
+    from synpipe.grasp.quality import _hull
+
+    hull = _hull(w)
+    return 0.0 if hull is None else float(max((-hull.equations[:, -1]).min(), 0.0))
+
+
+def test_the_outside_certificate_never_changes_epsilon() -> None:
+    from synpipe.grasp.quality import _clearly_outside
+
+    rng = np.random.default_rng(16)
+    certified = inside = 0
+    for k in range(120):
+        n = int(rng.integers(2, 9))
+        nrm = rng.normal(size=(n, 3))
+        if k % 2:  # every normal in one half-space: the hand pushes the object one way
+            nrm[:, 2] = np.abs(nrm[:, 2]) + rng.uniform(0, 1)
+        nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+        w = contact_wrenches(-0.03 * nrm + rng.normal(scale=0.005, size=(n, 3)), nrm, rng.uniform(0.1, 1.0),
+                             center=[0, 0, 0], length=0.03)
+        certified += _clearly_outside(w)
+        inside += _hull_only(w) > 0
+        assert not (_clearly_outside(w) and _hull_only(w) > 0)
+        assert epsilon_from_wrenches(w) == _hull_only(w)  # the same float, certificate or qhull
+    assert certified >= 30 and inside >= 10  # both paths ran

@@ -478,10 +478,19 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
     geom_bits: list[int] = info["geom_actuator_bits"]  # per geom: the actuators that move it
     act_qpos = np.asarray(info["act_qpos"])
     n_act = len(hand.actuated)
-    stopped = np.zeros(n_act, dtype=bool)
     closes = sign != 0
+    # a joint stops once and for all; kept three ways, updated together: ``moving`` (not stopped),
+    # ``free`` (a closing joint that has not stopped) and ``free_bits`` (``free`` as the bits of an int)
+    moving = np.ones(n_act, dtype=bool)
+    free = closes.copy()
+    free_bits = _bits(free)
     target = start.copy()
-    free_bits = _bits(closes)  # the closing joints that have not stopped, as bits (kept with ``stopped``)
+
+    def stop(now: np.ndarray) -> None:
+        nonlocal free_bits
+        moving[now] = False
+        free[now] = False
+        free_bits = _bits(free)
 
     def touched_bits() -> int:
         """The actuators whose links touch the object now (bits), from MuJoCo's contact list."""
@@ -497,8 +506,7 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
         """Move the joints that have not touched to ``new_target``, step, and stop the ones whose
         links now touch: the servo then holds ``squeeze`` past the touching posture.  The contacts
         are read only where they can stop a joint: there are some, and a closing joint still moves."""
-        nonlocal free_bits
-        np.copyto(target, new_target, where=~stopped)
+        np.copyto(target, new_target, where=moving)
         data_ctrl[:] = target
         run_held(n_steps)
         if not (free_bits and data.ncon):
@@ -506,8 +514,7 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
         now_bits = touched_bits() & free_bits
         if now_bits:
             now = np.array([(now_bits >> i) & 1 for i in range(n_act)], dtype=bool)
-            stopped[now] = True
-            free_bits &= ~now_bits
+            stop(now)
             target[now] = np.clip(qpos[act_qpos[now]] + params.squeeze * sign[now], lo[now], hi[now])
 
     # steps per recorded frame (Python's round and NumPy's rint both round half to even)
@@ -516,21 +523,25 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
         step_and_stop(ctrl[k], int(frame_steps[k - 1]))
     closing = target.copy()
     closing[~closes] = ctrl[-1][~closes]  # joints that do not close end their trajectory
-    inc_sign = params.closing_speed * tick * params.timestep * sign
-    moved_on = np.empty(n_act)
-    for _ in range(int(np.ceil(params.max_closing_s / (tick * params.timestep)))):
+    # every closing target of the phase at once: a free joint's target moves on by one increment a
+    # tick, clipped to its range; a running sum (np.add.accumulate is sequential: the same floats
+    # as one addition a tick) then np.clip's arithmetic (maximum, then minimum).  Once clipped, a
+    # target stays at its end (the increments point beyond it), as when clipped tick by tick.
+    n_close = int(np.ceil(params.max_closing_s / (tick * params.timestep)))
+    targets = np.empty((n_close + 1, n_act))
+    targets[0], targets[1:] = closing, params.closing_speed * tick * params.timestep * sign
+    np.add.accumulate(targets, axis=0, out=targets)
+    np.minimum(np.maximum(targets, lo, out=targets), hi, out=targets)
+    at_end = ((targets <= lo) | (targets >= hi)) & closes
+    ends = at_end.any(axis=1).tolist()  # ticks at which some closing joint is at an end of its range
+    for i in range(1, n_close + 1):
         if not free_bits:
             break
-        free = closes & ~stopped
-        # np.clip's own arithmetic (maximum, then minimum), without its Python wrapper
-        np.minimum(np.maximum(closing + inc_sign, lo, out=moved_on), hi, out=moved_on)
-        np.copyto(closing, moved_on, where=free)
-        at_end = free & ((closing <= lo) | (closing >= hi))
-        if np.count_nonzero(at_end):  # a joint at the end of its range stops once it is there
-            ended = at_end & (np.abs(qpos[act_qpos] - closing) < 1e-3)
+        np.copyto(closing, targets[i], where=free)
+        if ends[i]:  # a joint at the end of its range stops once it is there
+            ended = free & at_end[i] & (np.abs(qpos[act_qpos] - closing) < 1e-3)
             if np.count_nonzero(ended):
-                stopped |= ended
-                free_bits = _bits(closes & ~stopped)
+                stop(ended)
         step_and_stop(closing, tick)
     data_ctrl[:] = target
     run_held(int(round(params.settle_s / params.timestep)))

@@ -21,6 +21,10 @@ Two formulations, checked against each other by the tests:
 
 - :func:`epsilon_from_wrenches`: the hull's facets from qhull (``scipy.spatial.ConvexHull``), ε =
   the smallest facet offset ``-b / |a|`` (qhull's facets are ``a·x + b <= 0`` with unit ``a``).
+  Where a direction puts every wrench clearly on one side of the origin (found by a few steps of
+  Gilbert's nearest-point iteration, :func:`_clearly_outside`), the origin is outside, ε = 0, and
+  qhull is not called: the same 0.0 qhull would give, at a fraction of its cost (a grasp whose
+  contacts all push one way is the common failure).
 - :func:`epsilon_lp`: no facet offsets: for each facet normal ``u`` a linear program finds how far
   the ray ``t u`` from the origin stays inside the hull (``max t`` s.t. ``t u = W^T λ``,
   ``λ >= 0``, ``Σ λ = 1``), and ε is the smallest of those distances; the origin's membership is

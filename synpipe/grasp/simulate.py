@@ -377,12 +377,6 @@ def _object_pairs(data: Any, g: int) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return keep, first, np.where(first, geom[keep, 1], geom[keep, 0]).astype(int)
 
 
-def _touching(data: Any, g: int) -> np.ndarray:
-    """The hand geoms in contact with object geom ``g`` (the cheap part of :func:`_contacts`, read
-    every control tick)."""
-    return _object_pairs(data, g)[2]
-
-
 def _bits(mask: np.ndarray) -> int:
     """The True entries of a boolean vector as the bits of one int."""
     return sum(1 << int(i) for i in np.flatnonzero(mask))

@@ -185,6 +185,9 @@ def _compiled(hand: SimHand, obj: GraspObject, params: SimParams) -> tuple[Any, 
         # per geom, the actuators whose joints move it, as the bits of one int: the control tick's
         # contact check is a few integer operations instead of NumPy calls on tiny arrays
         "geom_actuator_bits": [sum(1 << int(i) for i in np.flatnonzero(col)) for col in moves.T],
+        # the one MjData each grasp resets and reuses (allocating it costs as much as 10 control
+        # ticks; a worker process runs its grasps one after another, as it shares the model)
+        "data": mujoco.MjData(model),
         "hand_geoms": np.flatnonzero(model.geom_bodyid != model.body("object").id),
         "ctrl_lo": np.where(model.actuator_ctrllimited.astype(bool), model.actuator_ctrlrange[:, 0], -np.inf),
         "ctrl_hi": np.where(model.actuator_ctrllimited.astype(bool), model.actuator_ctrlrange[:, 1], np.inf),
@@ -383,7 +386,8 @@ def _bits(mask: np.ndarray) -> int:
 
 
 def _rotation_deg(R: np.ndarray) -> float:
-    return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1.0, 1.0))))
+    c = (R.trace() - 1) / 2  # clipped as np.clip does, without its Python wrapper (run every shake tick)
+    return float(np.degrees(np.arccos(min(max(c, -1.0), 1.0))))
 
 
 def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: np.ndarray, *, grasp_type: str,
@@ -416,7 +420,8 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
                          f"finite joint values, got NaN or inf")
     gclass = grasp_class(grasp_type, classes)
     model, info = _compiled(hand, obj, params)
-    data = mujoco.MjData(model)
+    data = info["data"]
+    mujoco.mj_resetData(model, data)  # as a new MjData (which mj_makeData resets the same way)
     lo, hi = np.asarray(info["ctrl_lo"]), np.asarray(info["ctrl_hi"])
     ctrl = np.clip(hand.ctrl(x), lo, hi)
     step_s = 0.0

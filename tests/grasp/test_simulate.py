@@ -132,3 +132,16 @@ def test_the_simulation_is_deterministic() -> None:
     a = execute_grasp(gripper(), CYLINDER, x, t, grasp_type="large_diameter", params=SimParams(shakes=0))
     b = execute_grasp(gripper(), CYLINDER, x, t, grasp_type="large_diameter", params=SimParams(shakes=0))
     assert a.epsilon == b.epsilon and np.array_equal(a.qpos, b.qpos)
+
+
+def test_a_grasp_repeated_gives_the_same_result() -> None:
+    # the model's MjData is reused from grasp to grasp: a grasp must not see the one before it
+    x, t = closing(1.0)
+    first = execute_grasp(gripper(), CYLINDER, x, t, grasp_type="large_diameter")
+    execute_grasp(gripper(), CYLINDER, np.zeros_like(x), t, grasp_type="tip_pinch")
+    again = execute_grasp(gripper(), CYLINDER, x, t, grasp_type="large_diameter")
+    for name in ("epsilon", "success", "n_contacts", "max_penetration_mm", "moved_mm", "turned_deg",
+                 "touching", "verdict", "closing_frame"):
+        assert getattr(first, name) == getattr(again, name), name
+    np.testing.assert_array_equal(first.qpos, again.qpos)
+    np.testing.assert_array_equal(first.contacts, again.contacts)

@@ -12,9 +12,10 @@
   synpipe's set-up (placing the object), control (the closing rule, contact checks) and scoring
   (ε, the shake's pose checks).  Target of the issue: synpipe's part under 30 %.
 - **ε per grasp against a plain scipy ConvexHull**: for every final grasp with contacts, the
-  wrenches are built once; synpipe's ``epsilon_from_wrenches`` (a rank check, then qhull) and a bare
-  ``scipy.spatial.ConvexHull(w)`` with the smallest facet offset, on the same wrenches, each
-  repeated ``REPEATS`` times, CPU seconds; ``epsilon_quality`` (wrenches + hull) beside them.
+  wrenches are built once; synpipe's ``epsilon_from_wrenches`` (a cheap certificate that the
+  origin is outside, else a rank check, then qhull) and a bare ``scipy.spatial.ConvexHull(w)``
+  with the smallest facet offset, on the same wrenches, each repeated ``REPEATS`` times, CPU
+  seconds; ``epsilon_quality`` (wrenches + hull) beside them.
 """
 
 from __future__ import annotations

@@ -34,6 +34,7 @@ The steps (seed 002, section IV-B; defaults in :class:`SimParams`)
 from __future__ import annotations
 
 import functools
+import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -167,6 +168,8 @@ def _compiled(hand: SimHand, obj: GraspObject, params: SimParams) -> tuple[Any, 
     body_of = {model.body(i).name: i for i in range(model.nbody)}
     finger_geoms = {f: np.flatnonzero(np.isin(model.geom_bodyid, [body_of[b] for b in bodies]))
                     for f, bodies in hand.fingers.items()}
+    moves = np.array([np.isin(model.geom_bodyid, _subtree(model, int(model.jnt_bodyid[model.joint(j).id])))
+                      for j in hand.actuated], dtype=bool).reshape(len(hand.actuated), model.ngeom)
     info: dict[str, Any] = {
         "object_geom": model.geom("object").id, "object_body": model.body("object").id,
         "object_qpos": int(model.jnt_qposadr[model.joint("object").id]),
@@ -174,13 +177,17 @@ def _compiled(hand: SimHand, obj: GraspObject, params: SimParams) -> tuple[Any, 
         "act_qpos": np.array([model.jnt_qposadr[model.joint(j).id] for j in hand.actuated]),
         "finger_geoms": finger_geoms,
         # per actuator, the geoms its joint moves (its body's subtree)
-        "actuator_moves": np.array([np.isin(model.geom_bodyid, _subtree(model, int(
-            model.jnt_bodyid[model.joint(j).id]))) for j in hand.actuated], dtype=bool).reshape(
-                len(hand.actuated), model.ngeom),
+        "actuator_moves": moves,
         # per finger, the actuators of the joints on its bodies
         "finger_actuators": {f: np.flatnonzero([int(model.jnt_bodyid[model.joint(j).id]) in
                                                 {body_of[b] for b in bodies} for j in hand.actuated])
                              for f, bodies in hand.fingers.items()},
+        # per geom, the actuators whose joints move it, as the bits of one int: the control tick's
+        # contact check is a few integer operations instead of NumPy calls on tiny arrays
+        "geom_actuator_bits": [sum(1 << int(i) for i in np.flatnonzero(col)) for col in moves.T],
+        # the one MjData each grasp resets and reuses (allocating it costs as much as 10 control
+        # ticks; a worker process runs its grasps one after another, as it shares the model)
+        "data": mujoco.MjData(model),
         "hand_geoms": np.flatnonzero(model.geom_bodyid != model.body("object").id),
         "ctrl_lo": np.where(model.actuator_ctrllimited.astype(bool), model.actuator_ctrlrange[:, 0], -np.inf),
         "ctrl_hi": np.where(model.actuator_ctrllimited.astype(bool), model.actuator_ctrlrange[:, 1], np.inf),
@@ -373,14 +380,14 @@ def _object_pairs(data: Any, g: int) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return keep, first, np.where(first, geom[keep, 1], geom[keep, 0]).astype(int)
 
 
-def _touching(data: Any, g: int) -> np.ndarray:
-    """The hand geoms in contact with object geom ``g`` (the cheap part of :func:`_contacts`, read
-    every control tick)."""
-    return _object_pairs(data, g)[2]
+def _bits(mask: np.ndarray) -> int:
+    """The True entries of a boolean vector as the bits of one int."""
+    return sum(1 << int(i) for i in np.flatnonzero(mask))
 
 
 def _rotation_deg(R: np.ndarray) -> float:
-    return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1.0, 1.0))))
+    c = (R.trace() - 1) / 2  # clipped as np.clip does, without its Python wrapper (run every shake tick)
+    return float(np.degrees(np.arccos(min(max(c, -1.0), 1.0))))
 
 
 def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: np.ndarray, *, grasp_type: str,
@@ -413,16 +420,14 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
                          f"finite joint values, got NaN or inf")
     gclass = grasp_class(grasp_type, classes)
     model, info = _compiled(hand, obj, params)
-    data = mujoco.MjData(model)
+    data = info["data"]
+    mujoco.mj_resetData(model, data)  # as a new MjData (which mj_makeData resets the same way)
     lo, hi = np.asarray(info["ctrl_lo"]), np.asarray(info["ctrl_hi"])
     ctrl = np.clip(hand.ctrl(x), lo, hi)
     step_s = 0.0
-
-    def run(n: int) -> None:
-        nonlocal step_s
-        t0 = time.perf_counter()  # the CPU clock is a system call: too slow to read every tick
-        mujoco.mj_step(model, data, nstep=max(int(n), 1))
-        step_s += time.perf_counter() - t0
+    # the per-tick work below runs some 300 times a grasp: MuJoCo's function and arrays are bound
+    # once (the arrays are views into ``data``), not looked up again every tick
+    mj_step, clock = mujoco.mj_step, time.perf_counter  # the CPU clock is a system call: too slow per tick
 
     # 1. place and hold the object
     span = ctrl[-1] - ctrl[0]
@@ -443,21 +448,23 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
 
     tick = max(1, int(round(0.01 / params.timestep)))  # control and contact checks every 10 ms
     object_geom = int(info["object_geom"])
-
-    def hold() -> None:
-        data.qpos[a:a + 7] = held_qpos
-        data.qvel[dof:dof + 6] = 0.0
+    qpos, data_ctrl = data.qpos, data.ctrl
+    obj_qpos, obj_qvel = data.qpos[a:a + 7], data.qvel[dof:dof + 6]
 
     # held: the object's six degrees of freedom are damped so hard (implicitly, by the integrator)
     # that the fingers' pushes move it by microns a tick, as in a vise; it is put back every tick
     model.dof_damping[dof:dof + 6] = _HOLD_DAMPING
 
     def run_held(n: int) -> None:  # n steps, in ticks, the object put back after each tick
+        nonlocal step_s
         left = n
         while left > 0:
             k = min(tick, left)
-            run(k)
-            hold()
+            t0 = clock()
+            mj_step(model, data, nstep=k)
+            step_s += clock() - t0
+            obj_qpos[:] = held_qpos
+            obj_qvel[:] = 0.0
             left -= k
 
     # 2. play until 90 % of the final closing, 3. then every joint closes on until a link it moves
@@ -467,39 +474,75 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
     progress = ((ctrl - ctrl[0]) @ span) / denom if denom > 1e-12 else np.ones(len(ctrl))
     k90 = int(np.argmax(progress >= params.closing_fraction)) if np.any(progress >= params.closing_fraction) \
         else len(ctrl) - 1
-    moves: np.ndarray = info["actuator_moves"]  # (actuator, geom): the joint moves that geom
+    geom_bits: list[int] = info["geom_actuator_bits"]  # per geom: the actuators that move it
     act_qpos = np.asarray(info["act_qpos"])
-    stopped = np.zeros(len(hand.actuated), dtype=bool)
+    n_act = len(hand.actuated)
+    closes = sign != 0
+    # a joint stops once and for all; kept three ways, updated together: ``moving`` (not stopped),
+    # ``free`` (a closing joint that has not stopped) and ``free_bits`` (``free`` as the bits of an int)
+    moving = np.ones(n_act, dtype=bool)
+    free = closes.copy()
+    free_bits = _bits(free)
     target = start.copy()
+
+    def stop(now: np.ndarray) -> None:
+        nonlocal free_bits
+        moving[now] = False
+        free[now] = False
+        free_bits = _bits(free)
+
+    def touched_bits() -> int:
+        """The actuators whose links touch the object now (bits), from MuJoCo's contact list."""
+        bits = 0
+        for g1, g2 in data.contact.geom.tolist():
+            if g1 == object_geom:
+                bits |= geom_bits[g2]
+            elif g2 == object_geom:
+                bits |= geom_bits[g1]
+        return bits
 
     def step_and_stop(new_target: np.ndarray, n_steps: int) -> None:
         """Move the joints that have not touched to ``new_target``, step, and stop the ones whose
-        links now touch: the servo then holds ``squeeze`` past the touching posture."""
-        target[~stopped] = new_target[~stopped]
-        data.ctrl[:] = target
+        links now touch: the servo then holds ``squeeze`` past the touching posture.  The contacts
+        are read only where they can stop a joint: there are some, and a closing joint still moves."""
+        np.copyto(target, new_target, where=moving)
+        data_ctrl[:] = target
         run_held(n_steps)
-        geoms = _touching(data, object_geom)
-        if not len(geoms):
+        if not (free_bits and data.ncon):
             return
-        now = moves[:, geoms].any(axis=1) & ~stopped & (sign != 0)
-        if now.any():
-            stopped[now] = True
-            target[now] = np.clip(data.qpos[act_qpos[now]] + params.squeeze * sign[now], lo[now], hi[now])
+        now_bits = touched_bits() & free_bits
+        if now_bits:
+            now = np.array([(now_bits >> i) & 1 for i in range(n_act)], dtype=bool)
+            stop(now)
+            target[now] = np.clip(qpos[act_qpos[now]] + params.squeeze * sign[now], lo[now], hi[now])
 
+    # steps per recorded frame (Python's round and NumPy's rint both round half to even)
+    frame_steps = np.maximum(np.rint(np.diff(t[:k90 + 1]) / params.timestep).astype(int), 1)
     for k in range(1, k90 + 1):
-        n = max(int(round((t[k] - t[k - 1]) / params.timestep)), 1)
-        step_and_stop(ctrl[k], n)
+        step_and_stop(ctrl[k], int(frame_steps[k - 1]))
     closing = target.copy()
-    closing[sign == 0] = ctrl[-1][sign == 0]  # joints that do not close end their trajectory
-    inc = params.closing_speed * tick * params.timestep
-    for _ in range(int(np.ceil(params.max_closing_s / (tick * params.timestep)))):
-        free = ~stopped & (sign != 0)
-        if not free.any():
+    closing[~closes] = ctrl[-1][~closes]  # joints that do not close end their trajectory
+    # every closing target of the phase at once: a free joint's target moves on by one increment a
+    # tick, clipped to its range; a running sum (np.add.accumulate is sequential: the same floats
+    # as one addition a tick) then np.clip's arithmetic (maximum, then minimum).  Once clipped, a
+    # target stays at its end (the increments point beyond it), as when clipped tick by tick.
+    n_close = int(np.ceil(params.max_closing_s / (tick * params.timestep)))
+    targets = np.empty((n_close + 1, n_act))
+    targets[0], targets[1:] = closing, params.closing_speed * tick * params.timestep * sign
+    np.add.accumulate(targets, axis=0, out=targets)
+    np.minimum(np.maximum(targets, lo, out=targets), hi, out=targets)
+    at_end = ((targets <= lo) | (targets >= hi)) & closes
+    ends = at_end.any(axis=1).tolist()  # ticks at which some closing joint is at an end of its range
+    for i in range(1, n_close + 1):
+        if not free_bits:
             break
-        closing[free] = np.clip(closing[free] + inc * sign[free], lo[free], hi[free])
-        stopped |= free & ((closing <= lo) | (closing >= hi)) & (np.abs(data.qpos[act_qpos] - closing) < 1e-3)
+        np.copyto(closing, targets[i], where=free)
+        if ends[i]:  # a joint at the end of its range stops once it is there
+            ended = free & at_end[i] & (np.abs(qpos[act_qpos] - closing) < 1e-3)
+            if np.count_nonzero(ended):
+                stop(ended)
         step_and_stop(closing, tick)
-    data.ctrl[:] = target
+    data_ctrl[:] = target
     run_held(int(round(params.settle_s / params.timestep)))
 
     # 4. the final grasp
@@ -518,19 +561,24 @@ def execute_grasp(hand: SimHand, obj: GraspObject, values: np.ndarray, time_s: n
     g = -_G * R_palm[:, 2]
     R_held = held[:3, :3]
     moved, turned = 0.0, 0.0
+    held_pos, R_held_T = held[:3, 3], R_held.T
+    obj_pos, obj_quat = obj_qpos[:3], obj_qpos[3:]
+    R_now = np.empty(9)
+    R_now_3 = R_now.reshape(3, 3)
 
     def watch(n: int, field_: np.ndarray) -> bool:
         """Step ``n`` steps under ``field_``; False once the object is clearly lost (3x the limits:
         the verdict cannot change, the rest is not simulated)."""
-        nonlocal moved, turned
+        nonlocal moved, turned, step_s
         model.opt.gravity[:] = field_
         for _ in range(max(1, n // tick)):
-            run(tick)
-            p = data.qpos[a:a + 3]
-            Rm = np.empty(9)
-            mujoco.mju_quat2Mat(Rm, data.qpos[a + 3:a + 7])
-            moved = max(moved, float(np.linalg.norm(p - held[:3, 3])) * 1000)
-            turned = max(turned, _rotation_deg(R_held.T @ Rm.reshape(3, 3)))
+            t0 = clock()
+            mj_step(model, data, nstep=tick)
+            step_s += clock() - t0
+            d = obj_pos - held_pos
+            moved = max(moved, math.sqrt(d.dot(d)) * 1000)  # np.linalg.norm's own sum, without its checks
+            mujoco.mju_quat2Mat(R_now, obj_quat)
+            turned = max(turned, _rotation_deg(R_held_T @ R_now_3))
             if moved > 3 * params.hold_mm or turned > 3 * params.hold_deg:
                 return False
         return True

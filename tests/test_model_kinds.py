@@ -132,7 +132,8 @@ def test_the_model_stages_hold_no_kind_switch(stage: str) -> None:
 
 def test_a_fit_key_covers_the_model_section_but_what_only_other_stages_read() -> None:
     """Checked against the config class: every field of a model's section is a param of its fit,
-    but ``generate`` and ``sweep``, which the generate and sweep stages declare instead."""
+    but ``generate``, ``sweep`` and ``smoothness``, which the generate, sweep and evaluate stages
+    declare instead."""
     from synpipe.config import load_config
     from synpipe.engine.spec import expand, load_specs
     from synpipe.models.configs import PCAConfig
@@ -142,10 +143,12 @@ def test_a_fit_key_covers_the_model_section_but_what_only_other_stages_read() ->
     plan = {i.id: i for i in expand(load_specs(), cfg)}
     prefix = "datasets.d.models.p."
     fit_keys = {k.removeprefix(prefix) for k in plan["fit:d/p"].params}
-    assert fit_keys == set(PCAConfig.model_fields) - {"generate", "sweep"}
+    assert fit_keys == set(PCAConfig.model_fields) - {"generate", "sweep", "smoothness"}
     assert "n_kernels" not in fit_keys and "epochs" not in fit_keys  # other kinds' settings
     assert f"{prefix}generate" in plan["generate:d/p"].params
     assert f"{prefix}sweep" in plan["sweep:d/p"].params
+    assert f"{prefix}smoothness" not in plan["sweep:d/p"].params
+    assert plan["evaluate:d/p"].params[f"{prefix}smoothness"] == {"neighbourhood": "full"}
 
 
 TOY_CORE = '''
@@ -304,6 +307,9 @@ def test_a_key_of_another_kind_is_named_and_a_typo_gets_a_did_you_mean() -> None
     assert "got 'seed' (a setting of kind ae, vae, cvae, gplvm)" in _model_error({"kind": "pca", "seed": 1})
     assert "(did you mean 'standardize'?)" in _model_error({"kind": "pca", "standardise": True})
     assert "(did you mean 'pca'?)" in _model_error({"kind": "pcaa"})
+    assert "'full' or 'axis'" in _model_error({"kind": "vae", "n_synergies": 2,
+                                               "smoothness": {"neighbourhood": "moore"}})
+    assert "got 'smoothness' (a setting of kind" in _model_error({"kind": "vmp", "smoothness": {}})
     # a typo inside a section of the model is that section's, not the model's
     msg = _model_error({"kind": "vae", "n_synergies": 2, "sweep": {"epoch": 3}})
     assert ("datasets.d.models.m.sweep.epoch: expected a setting of datasets.d.models.m.sweep (dims, "
@@ -321,5 +327,38 @@ def test_a_model_section_written_with_every_old_default_still_loads() -> None:
     cfg = load_config(data={"name": "k", "datasets": {"d": {"raw": "raw", "models": {"m": old}}}})
     assert cfg.datasets["d"].models["m"].model_dump(mode="json") == {
         "kind": "pca", "generate": None, "n_synergies": "auto", "variance_threshold": 0.9,
-        "features": "posture", "standardize": False, "sweep": None}
+        "features": "posture", "standardize": False, "sweep": None,
+        "smoothness": {"neighbourhood": "full"}}
     assert "got 'n_kernels'" in _model_error({**old, "n_kernels": 7})  # a value somebody set
+
+
+def test_smoothness_rows_follow_the_neighbourhood_and_name_what_they_leave_out() -> None:
+    """evaluate's S and V (seed 001): the full neighbourhood by default, the axis one as an option;
+    above MAX_GRID_DIM latent dimensions S and V are left out with a note, never measured another way."""
+    import numpy as np
+
+    from synpipe.core.smoothness import grid_smoothness
+    from synpipe.models import _smoothness as sm
+
+    rng = np.random.default_rng(0)
+    A = rng.normal(size=(6, 3))
+
+    def decode(Z: np.ndarray, c: np.ndarray | None) -> np.ndarray:
+        return np.tanh(Z @ A.T)
+
+    Z = rng.normal(size=(50, 3))
+    rows = {m: v for _, m, v, _ in sm.smoothness_rows(decode, Z, 6)}
+    full = grid_smoothness(lambda z: decode(z, None), Z, sm._per_axis(3))
+    assert full.n_neighbours == 26
+    assert rows["latent_smoothness_S"] == full.S and rows["latent_smoothness_V"] == full.V
+    axis = {m: v for _, m, v, _ in sm.smoothness_rows(decode, Z, 6, neighbourhood="axis")}
+    assert axis["latent_smoothness_S"] == grid_smoothness(lambda z: decode(z, None), Z, sm._per_axis(3),
+                                                          neighbourhood="axis").S
+    assert axis["latent_smoothness_S"] < rows["latent_smoothness_S"]
+    assert sm._per_axis(9) == sm._per_axis(10) == sm.MIN_PER_AXIS  # 2^d interior vertices: V over > 1
+    d = sm.MAX_GRID_DIM + 1
+    notes: list[str] = []
+    wide = sm.smoothness_rows(lambda Z, c: Z[:, :2], rng.normal(size=(30, d)), 2, note=notes.append)
+    assert [m for _, m, _, _ in wide] == ["posture_variation"]
+    assert notes == [f"latent_smoothness_S/V left out: latent dimension {d} > {sm.MAX_GRID_DIM} (a grid "
+                     f"of {sm.MIN_PER_AXIS}^{d} vertices is too large to decode)"]

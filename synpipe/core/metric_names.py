@@ -92,7 +92,8 @@ _METRICS = [
     Metric("n_frames", "frames evaluated (measured frames of the split's recordings)", "count", "synpipe"),
     # latent smoothness and regrasps (seeds 000, 001)
     Metric("latent_smoothness_S", "seed 001's S: mean over a grid of the training codes' bounding box "
-           "of the mean joint-space distance between a decoded vertex and its 2·d axis neighbours",
+           "of the mean joint-space distance between a decoded vertex and its 3^d − 1 surrounding "
+           "vertices (the model's smoothness.neighbourhood: full; axis: its 2·d axis neighbours)",
            "{q}", "001"),
     Metric("latent_smoothness_V", "seed 001's V: variance over the grid of that per-vertex distance",
            "{q}²", "001"),

@@ -8,7 +8,6 @@ torch: a PCA evaluation imports only numpy (torch costs 1.7 s of CPU per process
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -79,7 +78,7 @@ class GridSmoothness:
     axes : list of ndarray
         Grid coordinates along each latent axis (the scored vertices are the interior ones).
     n_neighbours : int
-        2·d (``"axis"``) or 3^d − 1 (``"full"``).
+        K: 3^d − 1 (``"full"``) or 2·d (``"axis"``).
     """
 
     S: float
@@ -106,21 +105,41 @@ def _grid_axes(lo: np.ndarray, hi: np.ndarray, n_per_axis: int | None,
     return [np.linspace(l_, h, n_per_axis) for l_, h in zip(lo, hi, strict=True)]
 
 
-def _offsets(d: int, neighbourhood: str) -> np.ndarray:
+NEIGHBOURHOODS = ("full", "axis")
+"""``"full"``: the 3^d − 1 surrounding vertices (seed 001); ``"axis"``: the 2·d along the axes."""
+
+PAIR_BLOCK = 1 << 22
+"""Joint-space differences held at once (vertex-neighbour pairs times D) in :func:`grid_smoothness`."""
+
+
+def _flat_offsets(shape: tuple[int, ...], neighbourhood: str) -> np.ndarray:
+    """The neighbours' offsets in the C-order flattened grid (int64, the centre left out).
+
+    ``"full"`` is built axis by axis (3^d entries, no (3^d, d) table), in the order of
+    ``itertools.product((-1, 0, 1), repeat=d)``."""
+    d = len(shape)
+    strides = [math.prod(shape[k + 1:]) for k in range(d)]
     if neighbourhood == "axis":
-        eye = np.eye(d, dtype=np.int64)
-        return np.concatenate([-eye, eye])
+        return np.array([-s for s in strides] + list(strides), dtype=np.int64)
     if neighbourhood == "full":
-        if d > 4:
-            raise DataError(f"expected neighbourhood='full' only for d <= 4 latent dimensions, got d = {d}")
-        off = np.array(list(itertools.product((-1, 0, 1), repeat=d)), dtype=np.int64)
-        return off[np.any(off != 0, axis=1)]
-    raise DataError(f"expected neighbourhood 'axis' or 'full', got {neighbourhood!r}")
+        off = np.zeros(1, dtype=np.int64)
+        for st in strides:
+            off = (off[:, None] + np.array([-st, 0, st], dtype=np.int64)[None, :]).ravel()
+        return np.delete(off, off.size // 2)  # the centre: (0, ..., 0) is the middle entry
+    raise DataError(f"expected neighbourhood 'full' or 'axis', got {neighbourhood!r}")
+
+
+def n_neighbours(d: int, neighbourhood: str) -> int:
+    """K: 3^d − 1 (``"full"``) or 2·d (``"axis"``) neighbours of an interior vertex."""
+    if neighbourhood not in NEIGHBOURHOODS:
+        raise DataError(f"expected neighbourhood 'full' or 'axis', got {neighbourhood!r}")
+    return 3**d - 1 if neighbourhood == "full" else 2 * d
 
 
 def grid_smoothness(decode: Decode, Z_train: np.ndarray, n_per_axis: int | None = 10, *,
-                    step: float | None = None, neighbourhood: Literal["axis", "full"] = "axis",
-                    batch_size: int = 65536, max_vertices: int = 2_000_000) -> GridSmoothness:
+                    step: float | None = None, neighbourhood: Literal["full", "axis"] = "full",
+                    batch_size: int = 65536, max_vertices: int = 2_000_000,
+                    max_pairs: int = 200_000_000) -> GridSmoothness:
     """Latent smoothness S and its variance V (seed 001, Dimou et al. 2021/2023).
 
     A Cartesian grid fills the bounding box of the training codes ``Z_train`` —
@@ -132,11 +151,22 @@ def grid_smoothness(decode: Decode, Z_train: np.ndarray, n_per_axis: int | None 
 
         s_i = (1/K) Σ_j d_ij,  d_ij = ‖D(z_i) − D(z_j)‖₂,  v_i = Var_j(d_ij),
 
-    and S = mean_i s_i, V = Var_i(s_i).  The seed's 2-D example uses the K = 8
-    surrounding vertices.  In d dimensions ``neighbourhood="axis"`` (default) uses
-    the K = 2·d vertices one step along each axis, which stays affordable for any
-    d; ``"full"`` uses all K = 3^d − 1 surrounding vertices (the seed's 8 for d = 2)
-    and is offered for d <= 4.
+    and S = mean_i s_i, V = Var_i(s_i).  ``neighbourhood="full"`` (default) is the
+    seed's: all K = 3^d − 1 surrounding vertices (its 8 for d = 2).  ``"axis"``
+    uses the K = 2·d vertices one step along each axis (a cheaper, different
+    measure: the diagonal neighbours are farther, so its S is lower).
+
+    Every grid vertex is decoded exactly once (in batches of ``batch_size``); the
+    distances are then differences between rows of the decoded grid at fixed
+    flat-index shifts (a vertex's neighbour along offset o is the row ``i + o·strides``;
+    for an interior vertex no shift leaves the grid), taken in blocks of at most
+    :data:`PAIR_BLOCK` numbers, so memory stays at the decoded grid plus one block.
+    The work is (interior vertices) × K distances: grids above ``max_vertices``
+    vertices or ``max_pairs`` vertex-neighbour pairs are refused (an error naming
+    both numbers), never replaced by another neighbourhood.  On an n^d grid the
+    full neighbourhood costs (n − 2)^d · (3^d − 1) pairs — 7.9 M at n = 10, d = 5;
+    1 024 · 59 048 = 60 M at n = 4, d = 10; above d ≈ 17 even the single interior
+    vertex of a 3^d grid needs more than the default 2·10^8.
 
     Parameters
     ----------
@@ -146,11 +176,11 @@ def grid_smoothness(decode: Decode, Z_train: np.ndarray, n_per_axis: int | None 
         Latent codes of the training data.
     n_per_axis, step : int or None, float or None
         Grid resolution; give exactly one.
-    neighbourhood : {"axis", "full"}
+    neighbourhood : {"full", "axis"}
     batch_size : int
         Points per ``decode`` call.
-    max_vertices : int
-        Refuse grids with more vertices than this.
+    max_vertices, max_pairs : int
+        Refuse grids with more vertices, or more vertex-neighbour distances, than these.
 
     Returns
     -------
@@ -159,8 +189,8 @@ def grid_smoothness(decode: Decode, Z_train: np.ndarray, n_per_axis: int | None 
     _check_batch(batch_size)
     lo, hi = _bounding_box(Z_train)
     d = lo.size
+    K = n_neighbours(d, neighbourhood)
     axes = _grid_axes(lo, hi, n_per_axis, step)
-    offsets = _offsets(d, neighbourhood)
     shape = tuple(a.size for a in axes)
     if min(shape) < 3:
         raise DataError(f"expected at least 3 grid vertices per axis (an interior), got {shape}")
@@ -168,26 +198,43 @@ def grid_smoothness(decode: Decode, Z_train: np.ndarray, n_per_axis: int | None 
     if total > max_vertices:
         raise DataError(f"expected at most {max_vertices} grid vertices, got {total} ({shape}); "
                          "lower the resolution or use neighbourhood-free sampling")
+    n_inner = math.prod(n - 2 for n in shape)
+    if n_inner * K > max_pairs:
+        raise DataError(f"expected at most {max_pairs} vertex-neighbour pairs, got {n_inner * K} "
+                         f"({n_inner} interior vertices x {K} {neighbourhood!r} neighbours, d = {d}, "
+                         f"grid {shape}); lower the resolution or use neighbourhood='axis'")
+    flat_off = _flat_offsets(shape, neighbourhood)
 
     def coords(idx: np.ndarray) -> np.ndarray:
         multi = np.unravel_index(idx, shape)
         return np.stack([axes[k][multi[k]] for k in range(d)], axis=1)
 
     Q = _decode_batched(decode, coords, total, batch_size)
-    strides = np.array([math.prod(shape[k + 1:]) for k in range(d)], dtype=np.int64)
     inner = np.ravel_multi_index(np.meshgrid(*[np.arange(1, n - 1) for n in shape], indexing="ij"),
                                  shape).ravel()
-    flat_off = offsets @ strides
+    pairs = max(1, PAIR_BLOCK // Q.shape[1])
+    kb = min(K, pairs)  # neighbours per block, then as many vertices as fill it
+    vb = max(1, pairs // kb)
     s = np.empty(inner.size)
     v = np.empty(inner.size)
-    chunk = max(1, batch_size // max(1, flat_off.size))
-    for start in range(0, inner.size, chunk):
-        i = inner[start:start + chunk]
-        dij = _distance(Q[i][:, None, :] - Q[i[:, None] + flat_off[None, :]], "euclidean")
-        s[start:start + chunk] = dij.mean(axis=1)
-        v[start:start + chunk] = dij.var(axis=1)
-    return GridSmoothness(S=float(s.mean()), V=float(s.var()), s=s, v=v, axes=axes,
-                          n_neighbours=int(flat_off.size))
+    for start in range(0, inner.size, vb):
+        i = inner[start:start + vb]
+        Qi = Q[i][:, None, :]
+        # per vertex: mean and sum of squared deviations, merged over neighbour blocks (Chan et al.)
+        n_a, mean, m2 = 0, np.zeros(i.size), np.zeros(i.size)
+        for k0 in range(0, K, kb):
+            dij = _distance(Qi - Q[i[:, None] + flat_off[None, k0:k0 + kb]], "euclidean")
+            n_b = dij.shape[1]
+            mean_b = dij.mean(axis=1)
+            m2_b = np.sum((dij - mean_b[:, None]) ** 2, axis=1)
+            delta = mean_b - mean
+            n_ab = n_a + n_b
+            mean = mean + delta * (n_b / n_ab)
+            m2 = m2 + m2_b + delta**2 * (n_a * n_b / n_ab)
+            n_a = n_ab
+        s[start:start + vb] = mean
+        v[start:start + vb] = m2 / K
+    return GridSmoothness(S=float(s.mean()), V=float(s.var()), s=s, v=v, axes=axes, n_neighbours=K)
 
 
 def mean_posture_variation(decode: Decode, Z_train: np.ndarray, step: float = 0.1, *,

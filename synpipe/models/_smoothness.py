@@ -4,10 +4,12 @@ Measured the same way for PCA, AE, VAE, CVAE and GP-LVM posture models, on the d
 restricted to the posture joints, over the region the training codes cover:
 
 - ``latent_smoothness_S`` / ``latent_smoothness_V``: seed 001's S and V on a Cartesian grid of
-  the training codes' bounding box, with the 2·d axis neighbours of every vertex (the full
-  3^d − 1 neighbourhood is :func:`synpipe.core.smoothness.grid_smoothness`'s ``"full"`` option,
-  offered for d <= 4); the grid has as many vertices per axis (3 to 20) as keep it near
-  :data:`GRID_VERTICES` in all, and is left out above :data:`MAX_GRID_DIM` dimensions;
+  the training codes' bounding box, with the model's ``smoothness.neighbourhood``: ``"full"``
+  (default; the seed's 3^d − 1 surrounding vertices) or ``"axis"`` (the 2·d axis neighbours);
+  every vertex is decoded once.  The grid has as many vertices per axis (4 to 20) as keep it
+  near :data:`GRID_VERTICES` in all — at least 4, so that 2^d interior vertices are scored and
+  V is a variance over more than one vertex — and S and V are left out (with a note) above
+  :data:`MAX_GRID_DIM` dimensions, where even 4 per axis is more than 2·10^6 vertices;
 - ``posture_variation``: seed 000's mean posture variation between latent neighbours
   one step of 0.1 apart (10 000 random points of the box).  The step is in latent units, so
   the number compares models of one kind (or one latent scaling): a PCA's coefficients are
@@ -28,17 +30,24 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Callable
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from synpipe.core.features import grasp_posture
 from synpipe.core.smoothness import grid_smoothness, mean_posture_variation
+from synpipe.models.configs import SmoothnessConfig
 from synpipe.recording import Recording
+
+if TYPE_CHECKING:
+    from synpipe.engine.context import StageContext
 
 GRID_VERTICES = 100_000
 REGRASP_STEPS = 50
-MAX_GRID_DIM = 13  # 3^13 = 1.6 M vertices, the coarsest grid (3 per axis) still decodable; above
-# that S and V are left out (the posture variation samples points and has no such limit)
+MIN_PER_AXIS = 4  # 2 interior vertices per axis: a 3-per-axis grid scores one vertex (V = 0)
+MAX_GRID_DIM = 10  # 4^10 = 1.05 M vertices (1 024 interior x 59 048 full neighbours = 60 M
+# distances), the coarsest such grid below grid_smoothness's 2 M vertices; above it S and V are
+# left out (the posture variation samples points and has no such limit)
 
 Encode = Callable[[np.ndarray, np.ndarray | None], np.ndarray]
 Decode = Callable[[np.ndarray, np.ndarray | None], np.ndarray]
@@ -46,20 +55,33 @@ Row = tuple[str, str, float, float]
 
 
 def _per_axis(d: int) -> int:
-    return int(min(20, max(3, np.floor(GRID_VERTICES ** (1.0 / d)))))
+    return int(min(20, max(MIN_PER_AXIS, np.floor(GRID_VERTICES ** (1.0 / d)))))
+
+
+def neighbourhood(ctx: StageContext) -> Literal["full", "axis"]:
+    """The evaluated model's ``smoothness.neighbourhood`` (its config default where unset)."""
+    sec = ctx.params.get(f"datasets.{ctx.vars['dataset']}.models.{ctx.vars['model']}.smoothness")
+    value = (sec or {}).get("neighbourhood", SmoothnessConfig().neighbourhood)
+    return "axis" if value == "axis" else "full"
 
 
 def smoothness_rows(decode: Decode, Z_train: np.ndarray, nj: int,
-                    conditions: list[np.ndarray | None] | None = None) -> list[Row]:
-    """S, V and the posture variation of the training region; ``conditions``: CVAE only."""
+                    conditions: list[np.ndarray | None] | None = None, *,
+                    neighbourhood: Literal["full", "axis"] = "full",
+                    note: Callable[[str], None] | None = None) -> list[Row]:
+    """S, V and the posture variation of the training region; ``conditions``: CVAE only;
+    ``note`` receives the reason where S and V are left out."""
     d = Z_train.shape[1]
+    if d > MAX_GRID_DIM and note is not None:
+        note(f"latent_smoothness_S/V left out: latent dimension {d} > {MAX_GRID_DIM} (a grid of "
+             f"{MIN_PER_AXIS}^{d} vertices is too large to decode)")
     S, V, P = [], [], []
     for c in conditions or [None]:
         def dec(Z: np.ndarray, c: np.ndarray | None = c) -> np.ndarray:
             C = None if c is None else np.tile(c, (Z.shape[0], 1))
             return decode(Z, C)[:, :nj]
         if d <= MAX_GRID_DIM:
-            g = grid_smoothness(dec, Z_train, n_per_axis=_per_axis(d), neighbourhood="axis")
+            g = grid_smoothness(dec, Z_train, n_per_axis=_per_axis(d), neighbourhood=neighbourhood)
             S.append(g.S)
             V.append(g.V)
         P.append(mean_posture_variation(dec, Z_train, step=0.1))

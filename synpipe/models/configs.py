@@ -57,6 +57,14 @@ class SweepConfig(Strict):
         return sorted(set(v))
 
 
+class SmoothnessConfig(Strict):
+    """Seed 001's latent smoothness S and V, measured by ``evaluate`` on posture models."""
+
+    neighbourhood: Literal["full", "axis"] = Field(
+        "full", description="neighbours of a grid vertex: 'full' = all 3^d - 1 surrounding vertices "
+        "(seed 001), 'axis' = the 2*d one step along an axis (cheaper; a lower S)")
+
+
 #: the defaults of the one flat model section before the config had a class per kind: files that
 #: ``synpipe init`` wrote then list every key with its default; another kind's key holding exactly
 #: that default is dropped (a value anybody set is still an error)
@@ -105,6 +113,8 @@ class PCAConfig(_Counted):
                               "(training split) before the PCA; sensible for posture+velocity")
     sweep: SweepConfig | None = Field(
         None, description="error against the latent dimension on the validation split ({} for 1..14)")
+    smoothness: SmoothnessConfig = Field(
+        default_factory=SmoothnessConfig, description="posture features: seed 001's latent smoothness")
 
 
 class MFPCAConfig(_Counted):
@@ -140,6 +150,8 @@ class _Latent(ModelBase):
     n_synergies: int | Literal["auto"] = Field("auto", description="the latent dimension (a number)")
     epochs: int = Field(300, ge=1, description="training epochs (seed 000: 300)")
     seed: int = Field(0, ge=0, description="seed of the initialisation and batching")
+    smoothness: SmoothnessConfig = Field(
+        default_factory=SmoothnessConfig, description="posture features: seed 001's latent smoothness")
 
     @model_validator(mode="after")
     def _latent(self) -> _Latent:

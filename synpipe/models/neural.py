@@ -35,6 +35,7 @@ from synpipe.models._smoothness import (
     decoded_grid,
     final_postures,
     is_grasp_dataset,
+    neighbourhood,
     regrasp_rows,
     smoothness_rows,
 )
@@ -112,8 +113,8 @@ def conditions(recs: list[Recording], counts: list[int], categories: list[str]) 
 
 
 def latent_rows(model: LatentModel, kind: str, X_train: np.ndarray, c_train: np.ndarray | None,
-                categories: list[str], test: list[Recording],
-                nj: int) -> tuple[list[tuple[str, str, float, float]], np.ndarray]:
+                categories: list[str], test: list[Recording], nj: int,
+                ctx: StageContext) -> tuple[list[tuple[str, str, float, float]], np.ndarray]:
     """Smoothness of the latent space and regrasps through it (:mod:`synpipe.models._smoothness`)."""
     Z = model.transform(X_train, c_train)
     conds: list[np.ndarray | None] | None = None
@@ -121,7 +122,8 @@ def latent_rows(model: LatentModel, kind: str, X_train: np.ndarray, c_train: np.
         k = len(categories)
         conds = [np.concatenate([np.eye(k)[i], [c_train[c_train[:, i] == 1, k:].mean()]])
                  for i in range(k) if np.any(c_train[:, i] == 1)]
-    rows = smoothness_rows(model.inverse_transform, Z, nj, conds)
+    rows = smoothness_rows(model.inverse_transform, Z, nj, conds, neighbourhood=neighbourhood(ctx),
+                           note=ctx.note)
     if is_grasp_dataset(test):
         finals = [(q, None if kind != "cvae" else conditions([r], [1], categories)[0])
                   for _, r, q in final_postures(test)]
@@ -269,7 +271,7 @@ def evaluate(ctx: StageContext, z: Any) -> None:
         raise StageError(f"{ds}: expected test recordings to evaluate on, got none")
     if features == POSTURE:
         test = read_recordings(ctx.inputs["recordings"], sorted(k for k, v in assign.items() if v == "test"))
-        smooth, example["grid_postures"] = latent_rows(model, kind, *train_frames, categories, test, nj)
+        smooth, example["grid_postures"] = latent_rows(model, kind, *train_frames, categories, test, nj, ctx)
         rows += smooth
     df = metrics_frame(rows, dataset=ds, model=model_name, variant=features, units=units, k_head=k_head)
     df.to_parquet(ctx.out / "metrics.parquet", index=False)

@@ -43,6 +43,7 @@ from synpipe.models._smoothness import (
     decoded_grid,
     final_postures,
     is_grasp_dataset,
+    neighbourhood,
     regrasp_rows,
     smoothness_rows,
 )
@@ -173,7 +174,7 @@ def latent_rows(model: PosturalSynergies, k: int, nj: int, assign: dict[str, str
     def encode(Q: np.ndarray, c: np.ndarray | None) -> np.ndarray:
         return model.transform(Q, k)
 
-    rows = smoothness_rows(decode, Z, nj)
+    rows = smoothness_rows(decode, Z, nj, neighbourhood=neighbourhood(ctx), note=ctx.note)
     test = read_recordings(ctx.inputs["recordings"], sorted(i for i, v in assign.items() if v == "test"))
     if is_grasp_dataset(test):
         rows += regrasp_rows(encode, decode, [(q, None) for _, _, q in final_postures(test)], nj, k)

@@ -109,9 +109,10 @@ stages:
       split: "split:{dataset}/split.json"
       limits: "ingest:{dataset}/limits.json | retarget:{dataset}/limits.json"
       aligned: "align:{dataset}/aligned.h5 | none"
-    # the model's whole section but `generate` and `sweep` (read only by the generate and sweep stages)
+    # the model's whole section but `generate`, `sweep` and `smoothness` (read only by the
+    # generate, sweep and evaluate stages)
     params:
-      - {subtree: "datasets.{dataset}.models.{model}", except: [generate, sweep]}
+      - {subtree: "datasets.{dataset}.models.{model}", except: [generate, sweep, smoothness]}
     outputs: [model.npz, model.json, coefficients.h5]
 
   - name: sweep
@@ -123,9 +124,9 @@ stages:
     inputs:
       recordings: "derive:{dataset}/recordings.h5"
       split: "split:{dataset}/split.json"
-    # the model's whole section but `generate` (read only by the generate stage)
+    # the model's whole section but `generate` and `smoothness` (read by generate and evaluate)
     params:
-      - {subtree: "datasets.{dataset}.models.{model}", except: [generate]}
+      - {subtree: "datasets.{dataset}.models.{model}", except: [generate, smoothness]}
     outputs: [sweep.json]
 
   - name: evaluate
@@ -138,7 +139,9 @@ stages:
       split: "split:{dataset}/split.json"
       model: "fit:{dataset}/{model}/model.npz"
       aligned: "align:{dataset}/aligned.h5 | none"
-    params: []
+    # the model's section (its `smoothness`; the rest is already in model.npz) but generate, sweep
+    params:
+      - {subtree: "datasets.{dataset}.models.{model}", except: [generate, sweep]}
     outputs: [metrics.parquet, example.npz]
 
   - name: generate

@@ -221,13 +221,13 @@ def test_grid_smoothness_linear_decoder_known_answer() -> None:
     Z = np.array([[0.0, 0.0], [2.0, 1.0], [1.0, 0.5]])
     h = 0.25
     a1, a2 = np.linalg.norm(A[:, 0]), np.linalg.norm(A[:, 1])
-    ax = grid_smoothness(linear_decode(A, b), Z, None, step=h, batch_size=7)
+    ax = grid_smoothness(linear_decode(A, b), Z, None, step=h, batch_size=7, neighbourhood="axis")
     assert ax.n_neighbours == 4
     assert ax.s.size == (9 - 2) * (5 - 2)
     assert ax.S == pytest.approx(h * (a1 + a2) / 2, rel=1e-12)
     assert ax.V == pytest.approx(0.0, abs=1e-24)
     np.testing.assert_allclose(ax.v, np.var([h * a1, h * a1, h * a2, h * a2]), rtol=1e-9)
-    full = grid_smoothness(linear_decode(A, b), Z, None, step=h, neighbourhood="full")
+    full = grid_smoothness(linear_decode(A, b), Z, None, step=h)  # the default: seed 001's 8
     diag = np.linalg.norm(A[:, 0] + A[:, 1]) + np.linalg.norm(A[:, 0] - A[:, 1])
     assert full.n_neighbours == 8
     assert full.S == pytest.approx(h * (2 * a1 + 2 * a2 + 2 * diag) / 8, rel=1e-12)
@@ -239,12 +239,12 @@ def test_grid_smoothness_neighbour_counts() -> None:
     for d in (2, 3, 4):
         A = rng.normal(size=(3, d))
         Z = rng.uniform(-1, 1, size=(50, d))
-        ax = grid_smoothness(linear_decode(A, np.zeros(3)), Z, 4)
-        full = grid_smoothness(linear_decode(A, np.zeros(3)), Z, 4, neighbourhood="full")
+        ax = grid_smoothness(linear_decode(A, np.zeros(3)), Z, 4, neighbourhood="axis")
+        full = grid_smoothness(linear_decode(A, np.zeros(3)), Z, 4)
         assert ax.n_neighbours == 2 * d and full.n_neighbours == 3**d - 1
         assert ax.s.size == full.s.size == 2**d
     A = rng.normal(size=(3, 5))
-    ax5 = grid_smoothness(linear_decode(A, np.zeros(3)), rng.uniform(size=(20, 5)), 3)
+    ax5 = grid_smoothness(linear_decode(A, np.zeros(3)), rng.uniform(size=(20, 5)), 3, neighbourhood="axis")
     assert ax5.n_neighbours == 10 and ax5.s.size == 1
 
 
@@ -271,6 +271,93 @@ def test_grid_smoothness_full_neighbourhood_by_brute_force() -> None:
     assert res.S == pytest.approx(np.mean(s), rel=1e-12)
     assert res.V == pytest.approx(np.var(s), rel=1e-10)
     assert res.V > 0
+
+
+def test_grid_smoothness_full_neighbourhood_closed_form_in_6d() -> None:
+    """D(z) = A z with orthogonal columns of norms a_k, grid spacings h_k: a neighbour that moves
+    along the axes of a set T (2^|T| of them per T) is ‖Σ_{k∈T} ±a_k h_k e_k‖ = sqrt(Σ_{k∈T} a_k² h_k²)
+    away, the same at every vertex, so s_i, v_i are sums over the 3^d − 1 sets and V = 0; the
+    mean squared distance is Σ_k a_k² h_k² · 2·3^(d−1) / (3^d − 1).  d = 6 (the old limit was 4)."""
+    rng = np.random.default_rng(11)
+    d = 6
+    a = rng.uniform(0.5, 2.0, size=d)
+    A = np.linalg.qr(rng.normal(size=(9, d)))[0] * a
+    Z = rng.uniform(-1, 1, size=(40, d))
+    res = grid_smoothness(linear_decode(A, rng.normal(size=9)), Z, 4)
+    h = (Z.max(0) - Z.min(0)) / 3
+    dist, count = [], []
+    for r in range(1, d + 1):
+        for T in itertools.combinations(range(d), r):
+            dist.append(np.sqrt(np.sum((a[list(T)] * h[list(T)]) ** 2)))
+            count.append(2**r)
+    dist_a, count_a = np.array(dist), np.array(count)
+    K = 3**d - 1
+    assert count_a.sum() == K == res.n_neighbours
+    assert res.s.size == 2**d
+    s_exact = float(count_a @ dist_a) / K
+    np.testing.assert_allclose(res.s, s_exact, rtol=1e-12)
+    np.testing.assert_allclose(res.v + res.s**2, np.sum((a * h) ** 2) * 2 * 3 ** (d - 1) / K, rtol=1e-10)
+    np.testing.assert_allclose(res.v, float(count_a @ dist_a**2) / K - s_exact**2, rtol=1e-9)
+    assert res.S == pytest.approx(s_exact, rel=1e-12)
+    assert res.V == pytest.approx(0.0, abs=1e-24)
+    # the axis neighbours of the same grid: only the sets of one axis, two neighbours each
+    ax = grid_smoothness(linear_decode(A, np.zeros(9)), Z, 4, neighbourhood="axis")
+    assert ax.S == pytest.approx(np.mean(a * h), rel=1e-12) and ax.S < res.S
+
+
+@pytest.mark.parametrize(("d", "n", "neighbourhood"), [(2, 7, "full"), (3, 5, "full"), (5, 4, "full"),
+                                                       (3, 5, "axis")])
+def test_grid_smoothness_decodes_every_vertex_once(d: int, n: int, neighbourhood: str) -> None:
+    """The decoder sees each grid vertex exactly once, whatever the neighbourhood and the batches."""
+    rng = np.random.default_rng(12)
+    W = rng.normal(size=(d, 4))
+    seen: list[np.ndarray] = []
+
+    def decode(z: np.ndarray) -> np.ndarray:
+        seen.append(np.array(z))
+        return np.tanh(z @ W)
+
+    res = grid_smoothness(decode, rng.normal(size=(30, d)), n, neighbourhood=neighbourhood,  # type: ignore[arg-type]
+                          batch_size=37)
+    rows = np.concatenate(seen)
+    assert rows.shape[0] == n**d
+    assert np.unique(rows, axis=0).shape[0] == n**d
+    assert max(b.shape[0] for b in seen) <= 37
+    assert res.s.size == (n - 2) ** d
+
+
+@pytest.mark.parametrize("neighbourhood", ["full", "axis"])
+def test_grid_smoothness_blocks_give_the_same_numbers(neighbourhood: str,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    """Distances taken a few neighbours at a time (mean and variance merged over the blocks) equal
+    the one-block result, and both equal the vertex-by-vertex definition."""
+    import synpipe.core.smoothness as sm
+
+    rng = np.random.default_rng(13)
+    W = rng.normal(size=(4, 5))
+
+    def decode(z: np.ndarray) -> np.ndarray:
+        return np.sin(z @ W) + z[:, :1] ** 2
+
+    Z = rng.normal(size=(30, 4))
+    whole = grid_smoothness(decode, Z, 5, neighbourhood=neighbourhood)  # type: ignore[arg-type]
+    monkeypatch.setattr(sm, "PAIR_BLOCK", 5 * 3)  # 3 neighbours of one vertex per block
+    blocked = grid_smoothness(decode, Z, 5, neighbourhood=neighbourhood)  # type: ignore[arg-type]
+    np.testing.assert_allclose(blocked.s, whole.s, rtol=1e-13)
+    np.testing.assert_allclose(blocked.v, whole.v, rtol=1e-10)
+    axes = whole.axes
+    offs = [o for o in itertools.product((-1, 0, 1), repeat=4)
+            if any(o) and (neighbourhood == "full" or sum(map(abs, o)) == 1)]
+    s, v = [], []
+    for idx in itertools.product(range(1, 4), repeat=4):
+        zi = np.array([[axes[k][idx[k]] for k in range(4)]])
+        dij = [np.linalg.norm(decode(zi) - decode(np.array([[axes[k][idx[k] + o[k]] for k in range(4)]])))
+               for o in offs]
+        s.append(np.mean(dij))
+        v.append(np.var(dij))
+    np.testing.assert_allclose(whole.s, s, rtol=1e-12)
+    np.testing.assert_allclose(whole.v, v, rtol=1e-9)
+    assert whole.n_neighbours == len(offs)
 
 
 def test_mean_posture_variation_linear_decoder() -> None:
@@ -332,11 +419,13 @@ def test_bad_input_errors() -> None:
     with pytest.raises(DataError, match=r"^expected latent codes spanning a box of positive extent, "
                                          r"got zero extent on axis 1$"):
         grid_smoothness(lin, np.c_[Z[:, 0], np.ones(10)])
-    with pytest.raises(DataError, match=r"^expected neighbourhood='full' only for d <= 4 latent dimensions, "
-                                         r"got d = 5$"):
+    with pytest.raises(DataError, match=r"^expected at most 1000 vertex-neighbour pairs, got 7744 "
+                                         r"\(32 interior vertices x 242 'full' neighbours, d = 5, "
+                                         r"grid \(4, 4, 4, 4, 4\)\); lower the resolution or use "
+                                         r"neighbourhood='axis'$"):
         grid_smoothness(linear_decode(np.ones((2, 5)), np.zeros(2)),
-                        np.random.default_rng(0).uniform(size=(9, 5)), 3, neighbourhood="full")
-    with pytest.raises(DataError, match=r"^expected neighbourhood 'axis' or 'full', got 'moore'$"):
+                        np.random.default_rng(0).uniform(size=(9, 5)), 4, max_pairs=1000)
+    with pytest.raises(DataError, match=r"^expected neighbourhood 'full' or 'axis', got 'moore'$"):
         grid_smoothness(lin, Z, neighbourhood="moore")  # type: ignore[arg-type]
     with pytest.raises(DataError, match=r"^expected n_per_axis >= 3, got 2$"):
         grid_smoothness(lin, Z, 2)

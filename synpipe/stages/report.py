@@ -276,7 +276,8 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
             sweep_display_table(sweep), "sweep.parquet")] if len(sweep) else []),
         ("Latent smoothness and regrasps (seeds 000, 001)",
          "S and V: mean and variance over a grid of the training codes' bounding box of s_i, the mean "
-         "joint-space distance between D(z_i) and its 2·d axis neighbours; posture variation: mean "
+         "joint-space distance between D(z_i) and its 3^d − 1 surrounding vertices (seed 001; a model "
+         "with smoothness.neighbourhood: axis uses its 2·d axis neighbours); posture variation: mean "
          "distance between postures 0.1 apart in latent space; regrasps: straight latent lines between "
          "the final postures of two grasp types, decoded: largest over mean step (1 = uniform) and path "
          "length over the straight joint-space distance (1 = straight). Rows in", smooth, "metrics.parquet"),

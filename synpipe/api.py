@@ -291,9 +291,13 @@ class Result:
         return [p for p in self.paths if p.parent == self.report_dir / "models" and p.suffix == ".json"]
 
 
-def _config(config: Path | str | Mapping[str, Any] | None, raw: Path | str | None, name: str | None,
-            workspace: Path, overrides: dict[str, Any],
-            sets: list[str]) -> tuple[PipelineConfig, list[str]]:
+def pipeline_config(config: Path | str | Mapping[str, Any] | None, raw: Path | str | None,
+                    name: str | None, workspace: Path, overrides: dict[str, Any],
+                    sets: list[str]) -> tuple[PipelineConfig, list[str]]:
+    """The validated config of a run, as :func:`run` and ``synpipe run`` build it: ``raw``'s default
+    pipeline (with its notes), or ``config`` (a file or a mapping; None: the workspace's default,
+    :func:`synpipe.demo.config.default_config`) with ``name``, ``overrides`` and the ``--set`` items
+    ``sets`` applied; paths not yet resolved against the workspace."""
     from synpipe.config import default_config_for, load_config
 
     if config is not None and raw is not None:
@@ -368,7 +372,7 @@ def run(config: Path | str | Mapping[str, Any] | None = None, *, raw: Path | str
         overrides["on_error"] = on_error
     if jobs is not None:
         overrides["jobs"] = jobs
-    cfg, notes = _config(config, raw, name, ws_root, overrides, list(sets))
+    cfg, notes = pipeline_config(config, raw, name, ws_root, overrides, list(sets))
     cfg = cfg.resolve_paths(ws_root)
     if executor is not None:
         resolve_executor(executor)

@@ -244,31 +244,23 @@ def _without(cfg: PipelineConfig, names: list[str]) -> PipelineConfig:
 def _load(config: Path, raw: Path | None, name: str | None, workspace: Path,
           on_error: OnErrorChoice | None, jobs: int | None, without: list[str] | None = None,
           sets: list[str] | None = None) -> PipelineConfig:
-    from synpipe.config import default_config_for, load_config
+    from synpipe.api import pipeline_config
 
     overrides: dict[str, Any] = {}
     if on_error is not None:
         overrides["on_error"] = on_error.value
     if jobs is not None:
         overrides["jobs"] = jobs
-    if raw is not None:
-        if not name:
-            raise ConfigError("--raw: expected --name NAME for the outputs, got none")
-        data, notes = default_config_for(raw, name, workspace)
-        for line in notes:
-            console.print(f"[yellow]note:[/] {escape(line)}")
-        if notes:
-            console.print(f"[dim]  (synpipe init --raw {escape(str(raw))} --name {name} writes this "
-                          f"config to configs/{name}.yaml to edit)[/]")
-        cfg = load_config(data=data, overrides=overrides, sets=sets)
-    else:
-        if name:
-            overrides["name"] = name
-        if config == DEFAULT_CONFIG and not config.exists():  # -C DIR: DIR's default config, else
-            from synpipe.demo.config import default_config  # the one `synpipe demo` wrote
-
-            config = default_config(workspace)
-        cfg = load_config(config, overrides=overrides, sets=sets)
+    if raw is not None and not name:
+        raise ConfigError("--raw: expected --name NAME for the outputs, got none")
+    # the default --config where it is not here (-C DIR): DIR's, else the one `synpipe demo` wrote
+    given = None if raw is not None or (config == DEFAULT_CONFIG and not config.exists()) else config
+    cfg, notes = pipeline_config(given, raw, name, workspace, overrides, sets or [])
+    for line in notes:
+        console.print(f"[yellow]note:[/] {escape(line)}")
+    if notes:
+        console.print(f"[dim]  (synpipe init --raw {escape(str(raw))} --name {name} writes this "
+                      f"config to configs/{name}.yaml to edit)[/]")
     log.debug("config %s: pipeline %s, datasets %s, %d job(s)", raw or config, cfg.name,
               ", ".join(cfg.datasets), cfg.jobs)
     if without:

@@ -6,6 +6,7 @@ import contextlib
 import ctypes
 import dataclasses
 import hashlib
+import itertools
 import multiprocessing
 import os
 import signal
@@ -443,7 +444,12 @@ class StageContext:
             return results, failures
         jobs = 1 if light else min(self.jobs, max(1, len(items) // 4))
         pool = None
+        first: list[tuple[bool, Any]] = []
         if jobs > 1:
+            # the first item here, before forking: what fn imports on its first call (scipy.signal
+            # for derive's velocities, ...) is then inherited by every worker instead of imported
+            # by each of them again (a --raw run of the small demo: 6 derive stages x 2 workers)
+            first.append(call_item(fn, items[0]))
             # start the workers before the progress bar's refresh thread: forking a
             # process that runs threads can copy a held lock into the child
             ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
@@ -458,8 +464,10 @@ class StageContext:
                 if pool is None:
                     outs: Iterable[tuple[bool, Any]] = (call_item(fn, it) for it in items)
                 else:
-                    chunk = max(1, len(items) // (jobs * 8))
-                    outs = pool.map(call_item, [fn] * len(items), items, chunksize=chunk)
+                    rest = items[1:]
+                    chunk = max(1, len(rest) // (jobs * 8))
+                    outs = itertools.chain(first, pool.map(call_item, [fn] * len(rest), rest,
+                                                           chunksize=chunk))
                 for i, (ok, val) in enumerate(outs):
                     self._collect(i, ok, val, labels, results, failures)
                     progress.advance(task)

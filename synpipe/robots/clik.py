@@ -304,7 +304,7 @@ def _lm_dense(tree: KinematicTree, blocks: _Blocks, targets: np.ndarray, m_init:
                                            lam_r * 10.0), lam_r)
         iters[rows] += act
         conv[rows] = blocks.max_per_block(sq[rows]) < tol * tol
-        stalled[rows] |= act & ((lam[rows] > 1e8) | (step < 1e-15))
+        stalled[rows] |= act & ((lam[rows] > 1e8) | (step < 1e-15) | (accept & (old - new <= _FTOL * old)))
     return m, sq, iters, conv
 
 
@@ -365,6 +365,12 @@ class _Group:
 _POOL = 4  # the warm-start pool holds _POOL * n_candidates random motor vectors
 _NULL_STEP = 0.1  # largest self-motion step (rad per motor) of the null-space pass
 _RESTART_GAIN = 0.64  # a restart that does not converge replaces a frame below this x its sq. error
+#: A problem whose accepted LM step lowers its (weighted) squared tip error by no more than this
+#: fraction has stalled at a local minimum (MINPACK's relative-reduction test, ``ftol``): on a
+#: target out of the robot's reach (most Kinect frames on a real hand) the iterations after it
+#: still crawl at ~1e-12 relative gains until lambda or the step underflow, 2.6x the iterations
+#: on the demo's SVH frames for the same residuals (mean 10.5110 against 10.5112 mm).
+_FTOL = 1e-10
 _SMALL = 48  # below this many problems, fewer numpy calls beat cheaper ones
 
 
@@ -739,13 +745,15 @@ def _lm_group(grp: _Group, x: np.ndarray, m0: np.ndarray, valid: np.ndarray, tol
         m_c = np.clip(m + dm, lo, hi)
         e_c, sq_c, J_c = _planar_eval(pl, K, m_c, xa, cst)
         if w is None:
-            accept = sq_c.sum(axis=0) < sq.sum(axis=0)
+            f_c, f_o = sq_c.sum(axis=0), sq.sum(axis=0)
         else:
-            accept = (w * sq_c).sum(axis=0) < (w * sq).sum(axis=0)
+            f_c, f_o = (w * sq_c).sum(axis=0), (w * sq).sum(axis=0)
+        accept = f_c < f_o
         if n_off:
             accept &= active
         # a step that no longer moves anything: the problem is stalled
         step = np.abs(m_c - m).max(axis=0)
+        tiny = accept & (f_o - f_c <= _FTOL * f_o)
         np.copyto(m, m_c, where=accept)
         np.copyto(e, e_c, where=accept)
         np.copyto(sq, sq_c, where=accept)
@@ -753,7 +761,7 @@ def _lm_group(grp: _Group, x: np.ndarray, m0: np.ndarray, valid: np.ndarray, tol
         lam = np.where(accept, np.maximum(lam * 0.3, 1e-12), lam * 10.0)
         it += 1
         conv = sq.max(axis=0) < tol2
-        done = conv | (lam > 1e8) | (step < 1e-15)
+        done = conv | (lam > 1e8) | (step < 1e-15) | tiny
         if n_off:
             done &= active
         if not done.any():

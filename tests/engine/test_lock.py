@@ -191,6 +191,8 @@ if sys.argv[2] == "fallback":  # as on a system without prctl(PR_SET_PDEATHSIG)
 out = Path(sys.argv[1])
 
 def slow(i):
+    if i == 0:  # map runs the first item in this process, before it forks the pool
+        return i
     (out / f"{os.getpid()}.pid").touch()
     time.sleep(60)
     return i
@@ -223,3 +225,38 @@ def test_pool_workers_die_with_their_parent(tmp_path: Path, mode: str) -> None:
                 os.kill(pid, signal.SIGKILL)
             except ProcessLookupError:
                 pass
+
+
+FIRST_HERE = """
+import os, sys
+from pathlib import Path
+from rich.console import Console
+from synpipe.engine import context
+
+def where(i):
+    before = "wave" in sys.modules  # imported by an earlier item in this process (or its parent)
+    import wave  # noqa: F401 - the first call imports it
+    return i, os.getpid(), before
+
+ctx = context.StageContext(instance="t", vars={}, inputs={}, raw_files={}, params={},
+                           cosmetic={}, out=Path(sys.argv[1]), jobs=2,
+                           console=Console(file=open(os.devnull, "w")))
+assert "wave" not in sys.modules
+results, failures = ctx.map(where, list(range(8)))
+print(os.getpid(), *[f"{i}:{pid}:{int(seen)}" for i, pid, seen in results], flush=True)
+"""
+
+
+@needs_fork
+def test_a_pooled_map_runs_its_first_item_here_before_forking(tmp_path: Path) -> None:
+    """What an item imports on first use is imported once, in the parent, and inherited by the
+    forked workers; the other items run in the workers; results keep their order."""
+    out = subprocess.run([sys.executable, "-c", textwrap.dedent(FIRST_HERE), str(tmp_path)],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    parent, *items = out.stdout.split()
+    rows = [tuple(int(x) for x in it.split(":")) for it in items]
+    assert [r[0] for r in rows] == list(range(8))
+    assert rows[0][1] == int(parent) and rows[0][2] == 0  # the parent imported it, for the first item
+    assert all(r[1] != int(parent) for r in rows[1:])
+    assert all(r[2] == 1 for r in rows[1:])  # every worker had it already, forked from the parent

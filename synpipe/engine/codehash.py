@@ -12,7 +12,8 @@ Reference data a module reads at run time is part of its code: a module that ass
 literal tuple of paths to ``__reference_files__`` (relative to
 :func:`synpipe.fsutil.reference_dir`, ``shared/data/real/reference``) adds each file's
 content hash (``data:<path>``, or ``absent``) to every closure it is in, so a new URDF or
-table in ``../shared`` reruns what was computed from the old one.
+table in ``../shared`` reruns what was computed from the old one.  A path ending in ``/`` is a
+folder: the hashes of every file under it (a hand's collision meshes).
 """
 
 from __future__ import annotations
@@ -172,12 +173,34 @@ def _module_digest(name: str) -> tuple[str, frozenset[str], frozenset[str], tupl
     return digest, frozenset(ours), frozenset(theirs), tuple(files)
 
 
+#: folder digests by (folder, every file's name, size and mtime): a folder of meshes is hashed
+#: once, not at every stage instance whose closure holds it; a changed file changes the key
+_FOLDER_MEMO: dict[tuple[str, tuple[tuple[str, int, int], ...]], str] = {}
+
+
 def _data_digest(rel: str) -> str:
-    """Content hash of a reference file (``absent`` where there is none)."""
+    """Content hash of a reference file, or of every file under a folder (``rel`` ending in
+    ``/``: the hashes by relative name); ``absent`` where there is none."""
     from synpipe.fsutil import reference_dir
 
+    path = reference_dir() / rel
+    if not rel.endswith("/"):
+        try:
+            return hash_bytes(path.read_bytes())
+        except OSError:
+            return "absent"
+    if not path.is_dir():
+        return "absent"
     try:
-        return hash_bytes((reference_dir() / rel).read_bytes())
+        files = sorted(p for p in path.rglob("*") if p.is_file())
+        sig = tuple((p.relative_to(path).as_posix(), st.st_size, st.st_mtime_ns)
+                    for p in files for st in (p.stat(),))
+        key = (str(path), sig)
+        hit = _FOLDER_MEMO.get(key)
+        if hit is None:
+            hit = _FOLDER_MEMO[key] = hash_json({name: hash_bytes(p.read_bytes())
+                                                 for (name, _, _), p in zip(sig, files, strict=True)})
+        return hit
     except OSError:
         return "absent"
 
@@ -247,3 +270,4 @@ def clear_caches() -> None:
     _module_digest.cache_clear()
     _MEMO.clear()
     _USED.clear()
+    _FOLDER_MEMO.clear()

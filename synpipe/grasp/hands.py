@@ -54,7 +54,18 @@ from synpipe.core.hand_model import FINGER_SEGMENTS_M, HAND_LENGTH_M
 from synpipe.errors import ConfigError
 from synpipe.joints import CYBERGLOVE_LIMITS, CYBERGLOVE_SENSORS
 
-__all__ = ["HUMAN_RADII_M", "SIM_HANDS", "SimHand", "human_hand", "sim_hand", "urdf_sim_hand"]
+__all__ = ["HUMAN_RADII_M", "SIM_HANDS", "SimHand", "human_hand", "package_root", "resolve_package_uris",
+           "sim_hand", "urdf_sim_hand"]
+
+#: The collision meshes of the built-in hands (their URDFs are :mod:`synpipe.robots.models`'):
+#: read at run time from ``../shared``, so part of the code key of every stage that imports this
+#: module (:mod:`synpipe.engine.codehash`; a folder: every file under it), as a user's URDF's
+#: meshes are part of its grasp stage's inputs (:func:`urdf_model_files`).
+__reference_files__ = (
+    "robot_hands/schunk_svh/meshes/",
+    "robot_hands/shadow/meshes/",
+    "robot_hands/allegro/meshes/",
+)
 
 FINGERS = ("thumb", "index", "middle", "ring", "little")
 
@@ -260,12 +271,63 @@ def _body_names(xml: str) -> list[str]:
 
 # ------------------------------------------------------------------------------ URDF hands
 
+_PACKAGE_URI = re.compile(r"""(["'])package://([^/"']+)/([^"']*)\1""")
+
+
+def package_root(name: str, urdf: Path) -> Path | None:
+    """The folder of the ROS package ``name`` for a URDF at ``urdf``: the nearest folder above
+    the URDF named ``name`` (a package checked out or copied as a whole: ``hand/urdf/hand.urdf``
+    beside ``hand/meshes/``), else ``NAME`` under a root of ``ROS_PACKAGE_PATH`` (ROS 1, searched
+    below each root for a ``package.xml``), else ``share/NAME`` of an ``AMENT_PREFIX_PATH`` prefix
+    (ROS 2); None where none is found."""
+    import os
+
+    for folder in Path(urdf).resolve().parents:
+        if folder.name == name:
+            return folder
+    for root in filter(None, os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep)):
+        for xml in sorted(Path(root).rglob("package.xml")):
+            if xml.parent.name == name:
+                return xml.parent
+    for prefix in filter(None, os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)):
+        share = Path(prefix) / "share" / name
+        if share.is_dir():
+            return share
+    return None
+
+
+def resolve_package_uris(text: str, urdf: Path) -> str:
+    """``text`` (a URDF) with every ``package://NAME/rest`` file name replaced by its absolute path
+    (:func:`package_root`), as ROS resolves it; MuJoCo's URDF compiler knows no ``package://``.
+
+    Raises
+    ------
+    ConfigError
+        A package that none of the places :func:`package_root` searches holds (the message names
+        the file, the URI and where it looked).
+    """
+    roots: dict[str, Path] = {}
+
+    def repl(m: re.Match[str]) -> str:
+        quote, name, rest = m.group(1), m.group(2), m.group(3)
+        if name not in roots:
+            root = package_root(name, urdf)
+            if root is None:
+                raise ConfigError(f"{urdf}: mesh package://{name}/{rest}: expected the package {name!r} "
+                                  "in a folder of that name above the URDF, on ROS_PACKAGE_PATH or under "
+                                  "AMENT_PREFIX_PATH/share, got none")
+            roots[name] = root
+        return f"{quote}{roots[name] / rest}{quote}"
+
+    return _PACKAGE_URI.sub(repl, text)
+
+
 def _urdf_with_compiler(path: Path) -> str:
-    """The URDF of ``path`` (a xacro expanded) with MuJoCo's compiler options: meshes relative
-    to the file's folder, visual geometry left out."""
+    """The URDF of ``path`` (a xacro expanded, ``package://`` meshes resolved) with MuJoCo's
+    compiler options: meshes relative to the file's folder, visual geometry left out."""
     from synpipe.robots.urdf import urdf_text
 
-    text = urdf_text(path)
+    text = resolve_package_uris(urdf_text(path), path)
     m = re.search(r"<robot\b[^>]*>", text)
     if m is None:
         raise ConfigError(f"{path}: expected a <robot> element")
@@ -277,8 +339,9 @@ def _urdf_with_compiler(path: Path) -> str:
 def urdf_model_files(path: Path | str) -> tuple[Path, ...]:
     """The files a URDF hand's model is made of besides ``path``: the files a xacro includes
     (:func:`~synpipe.robots.urdf.urdf_files`) and the collision meshes MuJoCo's URDF compiler
-    reads (as it resolves them: relative to the file's folder), absolute, each once.  The grasp
-    stages' key covers them (``input_files`` in ``stages/pipeline.yaml``)."""
+    reads (as it resolves them: relative to the file's folder, ``package://`` by
+    :func:`package_root`), absolute, each once.  The grasp stages' key covers them
+    (``input_files`` in ``stages/pipeline.yaml``)."""
     import mujoco
 
     from synpipe.robots.urdf import urdf_files

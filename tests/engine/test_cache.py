@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import shutil
 import sys
 from pathlib import Path
 
@@ -154,6 +155,54 @@ def test_miss_on_reference_data_change(toy: Path, monkeypatch: pytest.MonkeyPatc
     (ref / "hands" / "h.urdf").unlink()
     assert states(make(toy).run())["a:d"] == "ran"
     assert codehash.code_closure("toystages.a")["data:hands/h.urdf"] == "absent"
+
+
+def test_a_reference_folder_is_every_file_under_it(toy: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``__reference_files__`` entries ending in "/" (a hand's meshes): a changed, added or removed
+    file under the folder reruns what imports the module."""
+    import synpipe.fsutil
+
+    ref = toy / "reference"
+    (ref / "hands" / "meshes" / "collision").mkdir(parents=True)
+    monkeypatch.setattr(synpipe.fsutil, "reference_dir", lambda: ref)
+    (toy / "code/toystages/helper.py").write_text('__reference_files__ = ("hands/meshes/",)\n' + HELPER)
+    mesh = ref / "hands" / "meshes" / "collision" / "palm.stl"
+    mesh.write_bytes(b"solid palm")
+    make(toy).run()
+    assert states(make(toy).run())["a:d"] == "skipped"
+    mesh.write_bytes(b"solid palm, finer")
+    out = make(toy).run()
+    assert states(out) == {"a:d": "ran", "b:d": "skipped"}
+    assert "code changed (data:hands/meshes/)" in out[0].reason
+    (mesh.parent / "finger.stl").write_bytes(b"solid finger")
+    assert states(make(toy).run())["a:d"] == "ran"
+    (mesh.parent / "finger.stl").unlink()  # back to an earlier folder: that run's outputs serve
+    assert states(make(toy).run())["a:d"] == "skipped"
+    shutil.rmtree(ref / "hands" / "meshes")
+    assert codehash.code_closure("toystages.a")["data:hands/meshes/"] == "absent"
+
+
+def test_the_grasp_hands_declare_their_meshes() -> None:
+    """Every file the built-in hands' MuJoCo models read besides their URDF lies in a folder of
+    synpipe.grasp.hands' __reference_files__, so the grasp stages' key covers it."""
+    pytest.importorskip("mujoco")
+    from synpipe.fsutil import reference_dir
+    from synpipe.grasp import hands
+    from synpipe.robots import models
+
+    root = reference_dir()
+    if not (root / models.ROBOT_HANDS["schunk_svh"].file).is_file():
+        pytest.skip(f"{root} has no robot hands (../shared absent)")
+    for hand in models.ROBOT_HANDS.values():
+        urdf = root / hand.file
+        for f in hands.urdf_model_files(urdf):
+            if f.resolve() == urdf.resolve():
+                continue
+            rel = f.resolve().relative_to(root.resolve()).as_posix()
+            assert any(rel.startswith(d) for d in hands.__reference_files__), rel
+    closure = codehash.code_closure("synpipe.stages.grasp")
+    assert {f"data:{d}" for d in hands.__reference_files__} <= set(closure)
+    assert all(closure[f"data:{d}"] != "absent" for d in hands.__reference_files__)
 
 
 def test_the_robot_models_declare_what_they_read() -> None:

@@ -3,6 +3,8 @@ the palm frame) and the demo corpus's objects."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import yaml
@@ -74,3 +76,69 @@ def test_demo_objects_agree_with_the_corpus_sizes() -> None:
             ext = 2 * catalogue[name].half_extents
             # the corpus's size is a diameter, an edge or (thin objects) the thickness
             assert any(np.isclose(size, e) for e in (ext.max(), ext.min(), ext[0])), name
+
+
+def _tetrahedron_stl(path: Path) -> None:
+    """A binary STL of a small tetrahedron (MuJoCo needs a mesh of positive volume)."""
+    import struct
+
+    v = np.array([[0, 0, 0], [0.01, 0, 0], [0, 0.01, 0], [0, 0, 0.01]], dtype=np.float32)
+    faces = [(0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)]
+    data = bytearray(b"\0" * 80 + struct.pack("<I", len(faces)))
+    for f in faces:
+        data += struct.pack("<3f", 0, 0, 0) + b"".join(struct.pack("<3f", *v[i]) for i in f) + b"\0\0"
+    path.write_bytes(bytes(data))
+
+
+PACKAGE_URDF = """<?xml version="1.0"?>
+<robot name="tiny">
+  <link name="palm">
+    <inertial><mass value="0.1"/>
+      <inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
+    <collision><geometry><mesh filename="package://tiny_hand/meshes/palm.stl"/></geometry></collision>
+  </link>
+  <link name="finger">
+    <inertial><mass value="0.01"/>
+      <inertia ixx="1e-6" iyy="1e-6" izz="1e-6" ixy="0" ixz="0" iyz="0"/></inertial>
+    <collision><geometry><mesh filename='package://tiny_hand/meshes/finger.stl'/></geometry></collision>
+  </link>
+  <joint name="j1" type="revolute"><parent link="palm"/><child link="finger"/>
+    <origin xyz="0 0 0.02"/><axis xyz="1 0 0"/><limit lower="0" upper="1.5" effort="1" velocity="1"/></joint>
+</robot>
+"""
+
+
+def test_package_uris_resolve_like_ros_and_their_meshes_are_model_files(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """package://NAME/... is the folder NAME above the URDF, else on ROS_PACKAGE_PATH; MuJoCo then
+    loads the meshes and the grasp key lists them (beside the URDF); an unknown package is one error
+    naming it."""
+    pytest.importorskip("mujoco")
+    from synpipe.grasp.hands import package_root, resolve_package_uris, urdf_model_files
+
+    monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
+    monkeypatch.delenv("AMENT_PREFIX_PATH", raising=False)
+    pkg = tmp_path / "src" / "tiny_hand"
+    (pkg / "urdf").mkdir(parents=True)
+    (pkg / "meshes").mkdir()
+    for name in ("palm", "finger"):
+        _tetrahedron_stl(pkg / "meshes" / f"{name}.stl")
+    urdf = pkg / "urdf" / "tiny.urdf"
+    urdf.write_text(PACKAGE_URDF)
+    assert package_root("tiny_hand", urdf) == pkg.resolve()
+    text = resolve_package_uris(PACKAGE_URDF, urdf)
+    assert "package://" not in text and f'"{pkg.resolve()}/meshes/palm.stl"' in text
+    assert f"'{pkg.resolve()}/meshes/finger.stl'" in text
+    files = urdf_model_files(urdf)
+    assert {f.name for f in files} == {"palm.stl", "finger.stl"}
+    # a URDF moved out of its package: found through ROS_PACKAGE_PATH (a package.xml marks it)
+    moved = tmp_path / "elsewhere" / "tiny.urdf"
+    moved.parent.mkdir()
+    moved.write_text(PACKAGE_URDF)
+    with pytest.raises(ConfigError, match=r"tiny\.urdf: mesh package://tiny_hand/meshes/palm\.stl: "
+                                          r"expected the package 'tiny_hand'"):
+        urdf_model_files(moved)
+    (pkg / "package.xml").write_text("<package><name>tiny_hand</name></package>")
+    monkeypatch.setenv("ROS_PACKAGE_PATH", str(tmp_path / "src"))
+    assert package_root("tiny_hand", moved) == pkg
+    assert {f.name for f in urdf_model_files(moved)} == {"palm.stl", "finger.stl"}

@@ -363,9 +363,10 @@ def run(config: Path | str | Mapping[str, Any] | None = None, *, raw: Path | str
     """
     from rich.console import Console
 
-    from synpipe.engine.executor import resolve_executor
+    from synpipe.engine.executor import refuse_in_a_starting_worker, resolve_executor
     from synpipe.engine.runner import Pipeline, Workspace
 
+    refuse_in_a_starting_worker()
     ws_root = Path(workspace)
     overrides: dict[str, Any] = {}
     if on_error is not None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
@@ -247,3 +248,20 @@ def test_run_with_sets_overrides_one_setting(pca_run: tuple[synpipe.Result, Path
     assert states["ingest"] == "skipped" and states["split"] == "ran", states
     with pytest.raises(synpipe.errors.ConfigError, match="--set split.sede=1: split.sede: .*'seed'"):
         synpipe.run(raw=ws / "gloves", name="x", workspace=ws, sets=["split.sede=1"])
+
+
+def test_a_script_without_a_main_guard_fails_with_the_fix_instead_of_hanging(
+        tmp_path: Path, small_demo_corpus: Path) -> None:
+    """The embedded cluster's spawned workers run the script again: synpipe.run there says what to
+    do (and the parent's error too) instead of waiting forever for the parent's workspace lock."""
+    shutil.copytree(small_demo_corpus / "grasps", tmp_path / "gloves")
+    script = tmp_path / "analysis.py"
+    script.write_text("import synpipe\n"
+                      "synpipe.run(raw='gloves', name='g', executor='dask', jobs=1)\n")
+    r = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True,
+                       timeout=120, env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert r.returncode == 1
+    assert "synpipe.run was called while a Dask worker process was starting" in r.stderr
+    last = r.stderr.strip().splitlines()[-1]
+    assert last.startswith("synpipe.errors.ConfigError: the embedded Dask cluster did not start")
+    assert 'if analysis.py calls synpipe.run outside if __name__ == "__main__":' in last

@@ -31,6 +31,7 @@ import json
 import os
 import shutil
 import socket
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -363,6 +364,30 @@ _QUIET = {
 }
 
 
+def refuse_in_a_starting_worker() -> None:
+    """A spawned worker re-runs the main script: one that calls ``synpipe.run`` without an
+    ``if __name__ == "__main__":`` guard ran it again inside each starting worker, which waited
+    for the workspace lock its parent holds, and the run hung without a word.  multiprocessing
+    marks a process that is still starting as inheriting; there this is one error instead."""
+    import multiprocessing
+
+    if getattr(multiprocessing.current_process(), "_inheriting", False):
+        raise ConfigError('synpipe.run was called while a Dask worker process was starting: each worker '
+                          'runs the script again, so put the call under if __name__ == "__main__": '
+                          "(docs/python-api.md)")
+
+
+def _script_hint() -> str:
+    """Where the run comes from a script of the user's (not the synpipe command): the likely
+    reason its workers did not start (:func:`refuse_in_a_starting_worker`, which
+    :func:`synpipe.api.run` calls first, stops them)."""
+    main = getattr(sys.modules.get("__main__"), "__file__", None)
+    if main is None or Path(main).name in ("synpipe", "__main__.py", "cli.py"):
+        return ""
+    return (f'; if {Path(main).name} calls synpipe.run outside if __name__ == "__main__":, put it '
+            "there (each worker runs the script again)")
+
+
 class DaskExecutor(Executor):
     """Instances as tasks on a ``distributed.Client``: an embedded ``LocalCluster`` or a scheduler."""
 
@@ -399,7 +424,7 @@ class DaskExecutor(Executor):
                                                 silence_logs=logging.ERROR)
             except (OSError, RuntimeError, TimeoutError) as exc:  # no free port, no processes, ...
                 raise ConfigError(f"the embedded Dask cluster did not start ({exc}); run with "
-                                  "--executor serial") from None
+                                  f"--executor serial{_script_hint()}") from None
             self.client = Client(self.cluster, set_as_default=False)
             # a worker of a killed run must not live on (the nanny's pipe covers most cases;
             # this covers a nanny that is killed with the client)

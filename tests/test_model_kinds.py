@@ -347,11 +347,17 @@ def test_smoothness_rows_follow_the_neighbourhood_and_name_what_they_leave_out()
         return np.tanh(Z @ A.T)
 
     Z = rng.normal(size=(50, 3))
-    rows = {m: v for _, m, v, _ in sm.smoothness_rows(decode, Z, 6)}
+    out = sm.smoothness_rows(decode, Z, 6)
+    rows = {r[1]: r[2] for r in out}
     full = grid_smoothness(lambda z: decode(z, None), Z, sm._per_axis(3))
     assert full.n_neighbours == 26
     assert rows["latent_smoothness_S"] == full.S and rows["latent_smoothness_V"] == full.V
-    axis = {m: v for _, m, v, _ in sm.smoothness_rows(decode, Z, 6, neighbourhood="axis")}
+    # S and V say which neighbourhood measured them (the method qualifier of metrics.parquet)
+    assert {r[1]: dict(r[4]) for r in out if len(r) > 4} == {
+        "latent_smoothness_S": {"method": "full"}, "latent_smoothness_V": {"method": "full"}}
+    axis_rows = sm.smoothness_rows(decode, Z, 6, neighbourhood="axis")
+    assert all(dict(r[4]) == {"method": "axis"} for r in axis_rows if r[1].startswith("latent_"))
+    axis = {r[1]: r[2] for r in axis_rows}
     assert axis["latent_smoothness_S"] == grid_smoothness(lambda z: decode(z, None), Z, sm._per_axis(3),
                                                           neighbourhood="axis").S
     assert axis["latent_smoothness_S"] < rows["latent_smoothness_S"]
@@ -359,6 +365,6 @@ def test_smoothness_rows_follow_the_neighbourhood_and_name_what_they_leave_out()
     d = sm.MAX_GRID_DIM + 1
     notes: list[str] = []
     wide = sm.smoothness_rows(lambda Z, c: Z[:, :2], rng.normal(size=(30, d)), 2, note=notes.append)
-    assert [m for _, m, _, _ in wide] == ["posture_variation"]
+    assert [r[1] for r in wide] == ["posture_variation"]
     assert notes == [f"latent_smoothness_S/V left out: latent dimension {d} > {sm.MAX_GRID_DIM} (a grid "
                      f"of {sm.MIN_PER_AXIS}^{d} vertices is too large to decode)"]

@@ -21,7 +21,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["clip_to_limits", "key_frames", "minimum_jerk", "piecewise_linear", "timed_segments"]
+__all__ = ["clip_to_limits", "key_frames", "minimum_jerk", "piecewise_linear", "support_distance",
+           "timed_segments"]
 
 
 def piecewise_linear(points: np.ndarray, frames_per_segment: int) -> np.ndarray:
@@ -99,3 +100,31 @@ def timed_segments(time: np.ndarray, keys: np.ndarray,
         frames = t[a:b + 1] if i == 0 else t[a + 1:b + 1]
         parts.append(path(i, minimum_jerk((frames - t[a]) / (t[b] - t[a]))))
     return np.vstack(parts)
+
+
+def support_distance(path: np.ndarray, codes: np.ndarray) -> float:
+    """How far a latent path leaves the data: the largest distance from a point of ``path``
+    (n, d) to its nearest code of ``codes`` (m, d), over the codes' RMS radius (the root mean
+    squared distance of the codes from their mean).
+
+    0 for a path through codes; 0.3 means that some point of it is 30 % of the data's radius away
+    from every code, where the decoder was never trained (seed 000's Table II: a geodesic that
+    shortcuts through such a region decodes postures no demonstration had).  The radius, not the
+    codes' nearest-neighbour spacing, is the unit because codes come as trajectories: dense
+    along each, far apart across, so their spacing measures the frame rate.
+
+    Raises
+    ------
+    ValueError
+        Fewer than two distinct codes (no radius), or shapes that do not match.
+    """
+    from scipy.spatial import cKDTree
+
+    P = np.asarray(path, dtype=np.float64)
+    C = np.unique(np.asarray(codes, dtype=np.float64), axis=0)
+    if P.ndim != 2 or C.ndim != 2 or P.shape[1] != C.shape[1]:
+        raise ValueError(f"expected a path (n, d) and codes (m, d), got {P.shape} and {C.shape}")
+    if C.shape[0] < 2:
+        raise ValueError(f"expected at least two distinct codes, got {C.shape[0]}")
+    radius = float(np.sqrt(np.mean(np.sum((C - C.mean(axis=0)) ** 2, axis=1))))
+    return float(cKDTree(C).query(P)[0].max() / radius)

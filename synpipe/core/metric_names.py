@@ -93,10 +93,10 @@ _METRICS = [
     # latent smoothness and regrasps (seeds 000, 001)
     Metric("latent_smoothness_S", "seed 001's S: mean over a grid of the training codes' bounding box "
            "of the mean joint-space distance between a decoded vertex and its 3^d − 1 surrounding "
-           "vertices (the model's smoothness.neighbourhood: full; axis: its 2·d axis neighbours)",
-           "{q}", "001"),
+           "vertices (the model's smoothness.neighbourhood, in the method column: full; axis: its "
+           "2·d axis neighbours)", "{q}", "001", ("method",)),
     Metric("latent_smoothness_V", "seed 001's V: variance over the grid of that per-vertex distance",
-           "{q}²", "001"),
+           "{q}²", "001", ("method",)),
     Metric("posture_variation", "mean joint-space distance between postures decoded 0.1 latent "
            "units apart (10 000 random points of the training codes' box)", "{q}", "000"),
     Metric("regrasp_step_ratio", "straight latent lines between the final postures of two grasp types, "

@@ -237,6 +237,49 @@ def grid_smoothness(decode: Decode, Z_train: np.ndarray, n_per_axis: int | None 
     return GridSmoothness(S=float(s.mean()), V=float(s.var()), s=s, v=v, axes=axes, n_neighbours=K)
 
 
+def affine_grid_smoothness(W: np.ndarray, Z_train: np.ndarray, n_per_axis: int | None = 10, *,
+                           step: float | None = None,
+                           neighbourhood: Literal["full", "axis"] = "full") -> GridSmoothness:
+    """:func:`grid_smoothness` of an affine decoder ``D(z) = c + z W`` (PCA), in closed form.
+
+    Between a vertex and its neighbour along the grid offset ``o`` (entries -1, 0, 1 times each
+    axis' spacing h_k), ``D(z_i) - D(z_j) = -(o ⊙ h) W`` whatever the vertex, so every interior
+    vertex has the same ``s_i = (1/K) Σ_o ‖(o ⊙ h) W‖₂`` and ``v_i`` (their variance), and
+    ``V = 0`` exactly (the grid computation gives rounding noise around 0).  The cost is the K
+    offsets instead of (interior vertices) × K decoded differences: 59 048 distances instead of
+    60 M at d = 10.  Same grid (box, spacing, interior) and the same refusals for grids below 3
+    vertices per axis; no vertex limit is needed.
+
+    Parameters
+    ----------
+    W : ndarray, shape (d, D)
+        The decoder's linear part (row k: the posture change per unit of latent coordinate k).
+    Z_train, n_per_axis, step, neighbourhood :
+        As :func:`grid_smoothness`.
+    """
+    lo, hi = _bounding_box(Z_train)
+    d = lo.size
+    W = np.asarray(W, dtype=np.float64)
+    if W.ndim != 2 or W.shape[0] != d or not np.all(np.isfinite(W)):
+        raise DataError(f"expected a finite linear part of shape ({d}, D), got {W.shape}")
+    K = n_neighbours(d, neighbourhood)
+    axes = _grid_axes(lo, hi, n_per_axis, step)
+    shape = tuple(a.size for a in axes)
+    if min(shape) < 3:
+        raise DataError(f"expected at least 3 grid vertices per axis (an interior), got {shape}")
+    h = np.array([a[1] - a[0] for a in axes])
+    if neighbourhood == "axis":
+        steps = np.concatenate([-np.eye(d), np.eye(d)])
+    else:  # itertools.product((-1, 0, 1), repeat=d) order, the centre left out
+        grids = np.meshgrid(*[np.array([-1.0, 0.0, 1.0])] * d, indexing="ij")
+        steps = np.delete(np.stack([g.ravel() for g in grids], axis=1), 3**d // 2, axis=0)
+    dist = np.sqrt(np.einsum("ok,ok->o", *(2 * [(steps * h) @ W])))
+    n_inner = math.prod(n - 2 for n in shape)
+    s = np.full(n_inner, dist.mean())
+    v = np.full(n_inner, dist.var())
+    return GridSmoothness(S=float(dist.mean()), V=0.0, s=s, v=v, axes=axes, n_neighbours=K)
+
+
 def mean_posture_variation(decode: Decode, Z_train: np.ndarray, step: float = 0.1, *,
                            sampling: Literal["random", "grid"] = "random", n_samples: int = 10_000,
                            seed: int = 0, distance: Literal["euclidean", "mse"] = "euclidean",

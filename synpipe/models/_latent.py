@@ -32,7 +32,7 @@ import numpy as np
 import torch
 
 from synpipe.core.features import frames_from_recording
-from synpipe.core.generate import clip_to_limits, key_frames, timed_segments
+from synpipe.core.generate import clip_to_limits, key_frames, support_distance, timed_segments
 from synpipe.core.gplvm import SynergyGPLVM, torch_threads
 from synpipe.core.riemann import GeodesicResult, curve_energy, geodesic, log_volume, straight_line
 from synpipe.core.vae import SynergyAE, SynergyCVAE
@@ -52,6 +52,7 @@ GEODESIC_TOL = 1e-6
 GEODESIC_ITERATIONS = 200
 GEODESIC_POLISH_STEPS = 150  # Adam steps of the energy minimisation that polishes a non-converged one
 _GRID = 60  # latent map resolution per axis (figure)
+_VOLUME_CODES = 400  # test codes (evenly strided) whose metric volume is the data's reference
 
 
 def _examples(recs: list[Recording], tasks: list[str] | None, where: str) -> list[Recording]:
@@ -70,6 +71,18 @@ def _examples(recs: list[Recording], tasks: list[str] | None, where: str) -> lis
     return [next(r for r in segmented if str(r.meta.get("task", "")) == t) for t in chosen]
 
 
+def _log_volumes(model: SynergyAE | SynergyGPLVM, Z: np.ndarray) -> np.ndarray:
+    """½ log det M at the latent points ``Z`` (n, d) (−inf where M is singular)."""
+    with torch.no_grad():
+        return log_volume(model.decoder_torch, torch.as_tensor(Z, dtype=torch.float64)).cpu().numpy()
+
+
+def _interior_mean(lv: np.ndarray) -> float:
+    """The mean of a path's log volumes between its end points (shared by the line and the geodesic)."""
+    inner = lv[1:-1]
+    return float(np.mean(inner)) if inner.size else float(np.mean(lv))
+
+
 def _latent_map(model: SynergyAE | SynergyGPLVM, codes: list[np.ndarray]) -> dict[str, np.ndarray]:
     """log √det M over the first two latent axes (the others at the codes' mean), for the figure."""
     Z = np.vstack(codes)
@@ -82,9 +95,7 @@ def _latent_map(model: SynergyAE | SynergyGPLVM, codes: list[np.ndarray]) -> dic
     grid[:, 0] = xx.ravel()
     if Z.shape[1] > 1:
         grid[:, 1] = yy.ravel()
-    with torch.no_grad():
-        lv = log_volume(model.decoder_torch, torch.as_tensor(grid, dtype=torch.float64))
-    return {"map_x": gx, "map_y": gy, "map_log_volume": lv.cpu().numpy().reshape(gy.size, gx.size)}
+    return {"map_x": gx, "map_y": gy, "map_log_volume": _log_volumes(model, grid).reshape(gy.size, gx.size)}
 
 
 def generate_latent(ctx: StageContext, model: SynergyAE | SynergyGPLVM, recs: list[Recording],
@@ -109,6 +120,12 @@ def _generate_latent(ctx: StageContext, model: SynergyAE | SynergyGPLVM, recs: l
         X = frames_from_recording(r, features)
         codes.append(model.transform(X[np.all(np.isfinite(X), axis=1)]))
     n_clipped = 0
+    # Table II's "why": where each path goes against the test codes (the data's support) and the
+    # metric's volume there against the codes' (docs/reproduction.md: on the demo the geodesics of
+    # the posture + velocity VAE run through larger volumes than their lines, off the codes)
+    support = np.vstack(codes)
+    data_lv = _log_volumes(model, support[:: max(1, support.shape[0] // _VOLUME_CODES)])
+    lv_data = float(np.median(data_lv[np.isfinite(data_lv)])) if np.isfinite(data_lv).any() else float("nan")
     for r in _examples(recs, gc.get("tasks"), f"{ds}/{model_name}"):
         X = frames_from_recording(r, features)
         if not np.all(np.isfinite(X)):
@@ -122,10 +139,16 @@ def _generate_latent(ctx: StageContext, model: SynergyAE | SynergyGPLVM, recs: l
                          tol=GEODESIC_TOL, fallback="minimise", polish_steps=GEODESIC_POLISH_STEPS,
                          dtype=f64) for i in range(len(keys) - 1)]
         for i, g in enumerate(geos):
-            line = curve_energy(model.decoder_torch, straight_line(Zk[i], Zk[i + 1], n_points, dtype=f64))
-            energies.append({"recording": r.id, "segment": i, "energy_line": float(line),
-                             "energy_geodesic": g.energy, "converged": g.converged, "method": g.method,
-                             "iterations": g.n_iter})
+            pts = straight_line(Zk[i], Zk[i + 1], n_points, dtype=f64)
+            line = curve_energy(model.decoder_torch, pts)
+            lv_line, lv_geo = _log_volumes(model, pts.numpy()), _log_volumes(model, g.curve)
+            energies.append({"recording": r.id, "task": str(r.meta.get("task", "")), "segment": i,
+                             "energy_line": float(line), "energy_geodesic": g.energy,
+                             "converged": g.converged, "method": g.method, "iterations": g.n_iter,
+                             "support_line": support_distance(pts.numpy(), support),
+                             "support_geodesic": support_distance(g.curve, support),
+                             "log_volume_data": lv_data, "log_volume_line_mean": _interior_mean(lv_line),
+                             "log_volume_geodesic_mean": _interior_mean(lv_geo)})
         def straight(i: int, s: np.ndarray, Zk: np.ndarray = Zk) -> np.ndarray:
             return Zk[i] + s[:, None] * (Zk[i + 1] - Zk[i])
 

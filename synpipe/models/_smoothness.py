@@ -35,7 +35,8 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 
 from synpipe.core.features import grasp_posture
-from synpipe.core.smoothness import grid_smoothness, mean_posture_variation
+from synpipe.core.smoothness import affine_grid_smoothness, grid_smoothness, mean_posture_variation
+from synpipe.models._metrics import Row
 from synpipe.models.configs import SmoothnessConfig
 from synpipe.recording import Recording
 
@@ -51,7 +52,6 @@ MAX_GRID_DIM = 10  # 4^10 = 1.05 M vertices (1 024 interior x 59 048 full neighb
 
 Encode = Callable[[np.ndarray, np.ndarray | None], np.ndarray]
 Decode = Callable[[np.ndarray, np.ndarray | None], np.ndarray]
-Row = tuple[str, str, float, float]
 
 
 def _per_axis(d: int) -> int:
@@ -68,9 +68,12 @@ def neighbourhood(ctx: StageContext) -> Literal["full", "axis"]:
 def smoothness_rows(decode: Decode, Z_train: np.ndarray, nj: int,
                     conditions: list[np.ndarray | None] | None = None, *,
                     neighbourhood: Literal["full", "axis"] = "full",
-                    note: Callable[[str], None] | None = None) -> list[Row]:
+                    note: Callable[[str], None] | None = None,
+                    linear: np.ndarray | None = None) -> list[Row]:
     """S, V and the posture variation of the training region; ``conditions``: CVAE only;
-    ``note`` receives the reason where S and V are left out."""
+    ``note`` receives the reason where S and V are left out.  ``linear`` (d, D): the linear
+    part of an affine ``decode`` (PCA), whose S and V are then taken in closed form
+    (:func:`~synpipe.core.smoothness.affine_grid_smoothness`, the same grid)."""
     d = Z_train.shape[1]
     if d > MAX_GRID_DIM and note is not None:
         note(f"latent_smoothness_S/V left out: latent dimension {d} > {MAX_GRID_DIM} (a grid of "
@@ -81,14 +84,18 @@ def smoothness_rows(decode: Decode, Z_train: np.ndarray, nj: int,
             C = None if c is None else np.tile(c, (Z.shape[0], 1))
             return decode(Z, C)[:, :nj]
         if d <= MAX_GRID_DIM:
-            g = grid_smoothness(dec, Z_train, n_per_axis=_per_axis(d), neighbourhood=neighbourhood)
+            g = (affine_grid_smoothness(np.asarray(linear)[:, :nj], Z_train, n_per_axis=_per_axis(d),
+                                        neighbourhood=neighbourhood)
+                 if linear is not None and c is None else
+                 grid_smoothness(dec, Z_train, n_per_axis=_per_axis(d), neighbourhood=neighbourhood))
             S.append(g.S)
             V.append(g.V)
         P.append(mean_posture_variation(dec, Z_train, step=0.1))
-    rows = [("train", "posture_variation", float(np.mean(P)), d)]
+    rows: list[Row] = [("train", "posture_variation", float(np.mean(P)), d)]
     if S:
-        rows += [("train", "latent_smoothness_S", float(np.mean(S)), d),
-                 ("train", "latent_smoothness_V", float(np.mean(V)), d)]
+        how = {"method": neighbourhood}
+        rows += [("train", "latent_smoothness_S", float(np.mean(S)), d, how),
+                 ("train", "latent_smoothness_V", float(np.mean(V)), d, how)]
     return rows
 
 

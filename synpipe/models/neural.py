@@ -29,7 +29,7 @@ from synpipe.errors import StageError
 from synpipe.io.model_store import save_model
 from synpipe.io.store import create_h5, frame_counts, read_recordings
 from synpipe.joints import CYBERGLOVE_SENSORS
-from synpipe.models._metrics import metrics_frame
+from synpipe.models._metrics import Row, metrics_frame
 from synpipe.models._report import ReportContext
 from synpipe.models._smoothness import (
     decoded_grid,
@@ -114,7 +114,7 @@ def conditions(recs: list[Recording], counts: list[int], categories: list[str]) 
 
 def latent_rows(model: LatentModel, kind: str, X_train: np.ndarray, c_train: np.ndarray | None,
                 categories: list[str], test: list[Recording], nj: int,
-                ctx: StageContext) -> tuple[list[tuple[str, str, float, float]], np.ndarray]:
+                ctx: StageContext) -> tuple[list[Row], np.ndarray]:
     """Smoothness of the latent space and regrasps through it (:mod:`synpipe.models._smoothness`)."""
     Z = model.transform(X_train, c_train)
     conds: list[np.ndarray | None] | None = None
@@ -231,7 +231,7 @@ def evaluate(ctx: StageContext, z: Any) -> None:
     features, units = str(z["features"]), str(z["units"])
     categories = [str(x) for x in z["categories"]]
     assign = read_json(ctx.inputs["split"])["assignment"]
-    rows: list[tuple[str, str, float, float]] = []
+    rows: list[Row] = []
     example: dict[str, Any] | None = None
     for split in ("train", "val", "test"):
         ids = sorted(k for k, v in assign.items() if v == split)

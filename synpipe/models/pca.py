@@ -37,7 +37,7 @@ from synpipe.errors import StageError
 from synpipe.io.model_store import save_model
 from synpipe.io.store import create_h5, iter_recordings, read_recordings
 from synpipe.models._generated import Generated, generated_recording
-from synpipe.models._metrics import metrics_frame
+from synpipe.models._metrics import Row, metrics_frame
 from synpipe.models._report import ReportContext
 from synpipe.models._smoothness import (
     decoded_grid,
@@ -162,7 +162,7 @@ def error_rows(model: PosturalSynergies, curve: dict[str, np.ndarray],
 
 
 def latent_rows(model: PosturalSynergies, k: int, nj: int, assign: dict[str, str],
-                ctx: StageContext) -> tuple[list[tuple[str, str, float, float]], np.ndarray]:
+                ctx: StageContext) -> tuple[list[Row], np.ndarray]:
     """Smoothness of the k-synergy space and regrasps through it (:mod:`synpipe.models._smoothness`)."""
     train = read_recordings(ctx.inputs["recordings"], sorted(i for i, v in assign.items() if v == "train"))
     X = stack_frames(train, POSTURE)
@@ -174,7 +174,9 @@ def latent_rows(model: PosturalSynergies, k: int, nj: int, assign: dict[str, str
     def encode(Q: np.ndarray, c: np.ndarray | None) -> np.ndarray:
         return model.transform(Q, k)
 
-    rows = smoothness_rows(decode, Z, nj, neighbourhood=neighbourhood(ctx), note=ctx.note)
+    # the decoder is affine: S and V in closed form (V = 0), not by decoding a 4^10 grid at d = 10
+    linear = model.components_[:k] * model.scale_
+    rows = smoothness_rows(decode, Z, nj, neighbourhood=neighbourhood(ctx), note=ctx.note, linear=linear)
     test = read_recordings(ctx.inputs["recordings"], sorted(i for i, v in assign.items() if v == "test"))
     if is_grasp_dataset(test):
         rows += regrasp_rows(encode, decode, [(q, None) for _, _, q in final_postures(test)], nj, k)
@@ -197,7 +199,7 @@ def evaluate(ctx: StageContext, z: Any) -> None:
     n_train = int(z["n_train_recordings"])
     units = str(z["units"])
     assign = read_json(ctx.inputs["split"])["assignment"]
-    rows: list[tuple[str, str, float, float]] = []
+    rows: list[Row] = []
     ratio = model.explained_variance_ratio_
     cum = np.cumsum(ratio)
     for k in range(1, ratio.shape[0] + 1):

@@ -162,6 +162,27 @@ def motion_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=cols)
 
 
+GEODESIC_COLUMNS = ["dataset", "model", "task", "recording", "segment", "converged", "energy_ratio",
+                    "support_line", "support_geodesic", "log_volume_data", "log_volume_line_mean",
+                    "log_volume_geodesic_mean"]
+
+
+def geodesic_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:
+    """Table II's "why": per geodesic segment of the latent motions, whether the solver converged,
+    its energy over the straight line's, how far each path leaves the test codes (over their RMS
+    radius: :func:`~synpipe.core.generate.support_distance`) and the mean metric volume
+    (½ log det M) between its end points against the codes' median."""
+    rows = []
+    for s in sorted(summaries, key=lambda d: (d["dataset"], d["model"])):
+        if s["kind"] != "latent_paths":
+            continue
+        for g in s.get("geodesics", []):
+            ratio = g["energy_geodesic"] / g["energy_line"] if g["energy_line"] > 0 else np.nan
+            rows.append({"dataset": s["dataset"], "model": s["model"], "energy_ratio": ratio,
+                         **{k: g[k] for k in GEODESIC_COLUMNS if k in g}})
+    return pd.DataFrame(rows, columns=GEODESIC_COLUMNS)
+
+
 def motion_metric_rows(table: pd.DataFrame, units: dict[tuple[str, str], str]) -> pd.DataFrame:
     """Table II as rows of metrics.parquet: metric ``motion_mse``, the motion's method (reconstruction,
     euclidean, riemannian) in ``method``, its reference (ground_truth, reconstruction) in
@@ -177,7 +198,7 @@ def motion_metric_rows(table: pd.DataFrame, units: dict[tuple[str, str], str]) -
             rows.append({"dataset": r.dataset, "model": r.model, "variant": r.features, "joint_units": ju,
                          "split": "test", "metric": "motion_mse", "method": r.method, "condition": ref,
                          "task": r.task, "value": float(value), "units": units_of("motion_mse", ju),
-                         "headline": False})
+                         "headline": True})  # no count of synergies: a headline row (docs/metrics.md)
     return normalise_metrics(pd.DataFrame(rows))
 
 
@@ -225,13 +246,17 @@ SMOOTHNESS_METRICS = ("latent_smoothness_S", "latent_smoothness_V", "posture_var
 def smoothness_table(metrics: pd.DataFrame) -> pd.DataFrame:
     """Latent smoothness (seed 001 S, V; seed 000's posture variation) and regrasp scores per model."""
     df = metrics[metrics.metric.isin(SMOOTHNESS_METRICS)]
+    cols = ["dataset", "model", "latent_dim", "neighbourhood", *SMOOTHNESS_METRICS]
     if df.empty:
-        return pd.DataFrame(columns=["dataset", "model", "latent_dim", *SMOOTHNESS_METRICS])
+        return pd.DataFrame(columns=cols)
     wide = df.pivot_table(index=["dataset", "model"], columns="metric", values="value", aggfunc="first")
     dims = df.groupby(["dataset", "model"]).n_synergies.max()
     wide.insert(0, "latent_dim", dims.reindex(wide.index).astype("Int64"))
+    # the neighbourhood S and V were measured with (their method qualifier; none without S)
+    how = df[df.metric == "latent_smoothness_S"].groupby(["dataset", "model"]).method.first()
+    wide.insert(1, "neighbourhood", how.reindex(wide.index).astype("string"))
     out = wide.reset_index()
     for m in SMOOTHNESS_METRICS:
         if m not in out:
             out[m] = np.nan
-    return out[["dataset", "model", "latent_dim", *SMOOTHNESS_METRICS]]
+    return out[cols]

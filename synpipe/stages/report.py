@@ -53,6 +53,7 @@ from synpipe.report.latent_figures import (
 from synpipe.report.tables import (
     align_table,
     generate_table,
+    geodesic_table,
     headline_table,
     motion_metric_rows,
     motion_table,
@@ -68,7 +69,8 @@ __all__ = ["DOWNLOADS", "METRIC_COLUMNS", "read_aligned", "run", "write_table"]
 
 #: The report's tables in the order its downloads list them; each only where it has rows.
 DOWNLOADS = ["metrics.parquet", "quality.parquet", "retarget.parquet", "align.parquet", "generate.parquet",
-             "sweep.parquet", "grasp.parquet", "grasp_learning.parquet", "coupling.parquet"]
+             "geodesics.parquet", "sweep.parquet", "grasp.parquet", "grasp_learning.parquet",
+             "coupling.parquet"]
 
 
 def write_table(df: pd.DataFrame, path: Path, downloads: list[str],
@@ -263,12 +265,25 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
     # long: dataset, model, dim, metric, value, units
     write_table(sweep, ctx.out / "sweep.parquet", downloads, schema_metadata(SWEEP_COLUMNS))
     smooth = smoothness_table(metrics)
+    geodesics = geodesic_table(gen_summaries)
+    write_table(geodesics, ctx.out / "geodesics.parquet", downloads)
     extra = [
         ("Motions between key configurations (seed 000, Table II)",
          "Joint-angle MSE (rad², posture joints) of the reconstruction, of straight latent lines "
          "(Euclidean) and of geodesics (Riemannian) between the key configurations of a segmented test "
          "demonstration, both re-timed by the same minimum-jerk law, against the demonstration (ground "
          "truth) and against the reconstruction. Also in", motions, "metrics.parquet"),
+        *([("Table II: where the latent paths go",
+            "Per segment between two key configurations: whether the geodesic solver converged, the "
+            "geodesic's energy over the straight line's, how far each path leaves the data (the largest "
+            "distance from a point of the path to the nearest test code, over the codes' RMS radius: 0 "
+            "passes through codes, 0.3 is 30 % of the data's radius off it) and the mean metric "
+            "volume ½ log det M between the end points of each path beside the codes' median. A path "
+            "that leaves the codes, or crosses a volume far from the data's (a wall of the decoder's "
+            "σ, high; a collapse, low), decodes postures where the decoder was never trained: where a "
+            "Riemannian motion is worse than a straight one in Table II, these rows say which segment "
+            "and how. Rows in",
+            geodesics, "geodesics.parquet")] if len(geodesics) else []),
         *([("Latent dimension (seed 000, Fig. 2)", "Reconstruction error on the validation split of one "
             "model per latent dimension: in % of the maximum joint angle (100·RMSE / max|q|, as seed 000 "
             "plots it) and as MSE (posture joints, data units²). Long format (dataset, model, dim, metric, "
@@ -276,8 +291,9 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
             sweep_display_table(sweep), "sweep.parquet")] if len(sweep) else []),
         ("Latent smoothness and regrasps (seeds 000, 001)",
          "S and V: mean and variance over a grid of the training codes' bounding box of s_i, the mean "
-         "joint-space distance between D(z_i) and its 3^d − 1 surrounding vertices (seed 001; a model "
-         "with smoothness.neighbourhood: axis uses its 2·d axis neighbours); posture variation: mean "
+         "joint-space distance between D(z_i) and its 3^d − 1 surrounding vertices (seed 001: "
+         "neighbourhood full; a model with smoothness.neighbourhood: axis uses its 2·d axis neighbours, "
+         "and says so in the neighbourhood column; a PCA's V is exactly 0); posture variation: mean "
          "distance between postures 0.1 apart in latent space; regrasps: straight latent lines between "
          "the final postures of two grasp types, decoded: largest over mean step (1 = uniform) and path "
          "length over the straight joint-space distance (1 = straight). Rows in", smooth, "metrics.parquet"),

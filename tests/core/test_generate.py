@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 
 from synpipe.core.align import resample
-from synpipe.core.generate import clip_to_limits, key_frames, minimum_jerk, piecewise_linear, timed_segments
+from synpipe.core.generate import (
+    clip_to_limits,
+    key_frames,
+    minimum_jerk,
+    piecewise_linear,
+    support_distance,
+    timed_segments,
+)
 
 
 def test_piecewise_linear_passes_through_every_point() -> None:
@@ -60,3 +67,24 @@ def test_timed_segments_pass_the_keys_at_rest_with_one_point_per_frame() -> None
     np.testing.assert_allclose(out[keys], pts, atol=1e-12)
     speed = np.linalg.norm(np.diff(out, axis=0), axis=1)
     assert speed[0] < 1e-3 * speed.max() and speed[79] < 1e-2 * speed.max()  # at rest at a key
+
+
+def test_support_distance_is_in_units_of_the_codes_radius() -> None:
+    """Codes on a 5 x 5 unit grid (RMS radius 2): a path through the codes is 0 away (0.5 / 2 with
+    the midpoints), one through the cells' centres √0.5 / 2, one that leaves the grid by 5 along an
+    axis 5 / 2; scaling everything leaves it unchanged."""
+    g = np.arange(5.0)
+    codes = np.stack(np.meshgrid(g, g, indexing="ij"), axis=-1).reshape(-1, 2)
+    assert np.sqrt(np.mean(np.sum((codes - codes.mean(0)) ** 2, axis=1))) == pytest.approx(2.0)
+    along = np.stack([np.linspace(0, 4, 9), np.zeros(9)], axis=1)  # codes and the midpoints between
+    assert support_distance(along[::2], codes) == pytest.approx(0.0)
+    assert support_distance(along, codes) == pytest.approx(0.25)
+    centres = np.stack([np.linspace(0.5, 3.5, 4), np.full(4, 0.5)], axis=1)
+    assert support_distance(centres, codes) == pytest.approx(np.sqrt(0.5) / 2)
+    out = np.stack([np.linspace(2, 9, 8), np.full(8, 2.0)], axis=1)
+    assert support_distance(out, codes) == pytest.approx(2.5)
+    assert support_distance(out * 3, codes * 3) == pytest.approx(2.5)
+    with pytest.raises(ValueError, match="two distinct codes"):
+        support_distance(along, np.zeros((4, 2)))
+    with pytest.raises(ValueError, match="expected a path"):
+        support_distance(along[:, :1], codes)

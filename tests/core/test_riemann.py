@@ -19,7 +19,7 @@ from synpipe.core.riemann import (
     minimise_energy,
     straight_line,
 )
-from synpipe.core.smoothness import grid_smoothness, mean_posture_variation
+from synpipe.core.smoothness import affine_grid_smoothness, grid_smoothness, mean_posture_variation
 from synpipe.errors import DataError
 
 F64 = torch.float64
@@ -303,6 +303,29 @@ def test_grid_smoothness_full_neighbourhood_closed_form_in_6d() -> None:
     # the axis neighbours of the same grid: only the sets of one axis, two neighbours each
     ax = grid_smoothness(linear_decode(A, np.zeros(9)), Z, 4, neighbourhood="axis")
     assert ax.S == pytest.approx(np.mean(a * h), rel=1e-12) and ax.S < res.S
+
+
+@pytest.mark.parametrize("neighbourhood", ["full", "axis"])
+@pytest.mark.parametrize(("d", "n", "step"), [(1, 9, None), (2, 7, None), (3, None, 0.35), (5, 4, None),
+                                              (7, 3, None)])
+def test_affine_closed_form_equals_the_decoded_grid(d: int, n: int | None, step: float | None,
+                                                    neighbourhood: str) -> None:
+    """PCA's S and V in closed form (one distance per neighbour offset) against decoding the grid:
+    the same grid axes, interior size, per-vertex s and v, S; and V exactly 0."""
+    rng = np.random.default_rng(20 + d)
+    A = rng.normal(size=(6, d)) * rng.uniform(0.2, 3.0, size=d)
+    b = rng.normal(size=6)
+    Z = rng.uniform(-1, 1, size=(40, d)) * rng.uniform(0.5, 2.0, size=d)
+    grid = grid_smoothness(linear_decode(A, b), Z, n, step=step, neighbourhood=neighbourhood)  # type: ignore[arg-type]
+    closed = affine_grid_smoothness(A.T, Z, n, step=step, neighbourhood=neighbourhood)  # type: ignore[arg-type]
+    assert closed.n_neighbours == grid.n_neighbours
+    assert [a.size for a in closed.axes] == [a.size for a in grid.axes]
+    np.testing.assert_allclose(closed.s, grid.s, rtol=1e-11)
+    np.testing.assert_allclose(closed.v, grid.v, rtol=1e-8, atol=1e-14)
+    assert closed.S == pytest.approx(grid.S, rel=1e-11)
+    assert closed.V == 0.0 and grid.V == pytest.approx(0.0, abs=1e-20)
+    with pytest.raises(DataError, match="linear part of shape"):
+        affine_grid_smoothness(A, Z, n, step=step)
 
 
 @pytest.mark.parametrize(("d", "n", "neighbourhood"), [(2, 7, "full"), (3, 5, "full"), (5, 4, "full"),

@@ -188,3 +188,55 @@ def test_table_formats_and_aligns() -> None:
 def test_anchor_is_a_valid_id() -> None:
     assert anchor("kinect_svh") == "ds-kinect_svh"
     assert anchor("my data/2") == "ds-my-data-2"
+
+
+def test_smoothness_table_names_the_neighbourhood_of_each_model() -> None:
+    """S and V carry the neighbourhood they were measured with (metrics' method qualifier): a row per
+    model says it; a model without S (latent dimension above the grid limit) has none."""
+    from synpipe.models._metrics import metrics_frame
+    from synpipe.report.tables import smoothness_table
+
+    full, axis = {"method": "full"}, {"method": "axis"}
+    parts = [
+        metrics_frame([("train", "latent_smoothness_S", 0.5, 3, full),
+                       ("train", "latent_smoothness_V", 0.0, 3, full),
+                       ("train", "posture_variation", 0.1, 3)],
+                      dataset="g", model="pca3", variant="posture", units="rad", k_head=3),
+        metrics_frame([("train", "latent_smoothness_S", 0.3, 2, axis),
+                       ("train", "latent_smoothness_V", 0.01, 2, axis),
+                       ("train", "posture_variation", 0.2, 2)],
+                      dataset="g", model="vae2", variant="posture", units="rad", k_head=2),
+        metrics_frame([("train", "posture_variation", 0.3, 12)],
+                      dataset="g", model="pca12", variant="posture", units="rad", k_head=12)]
+    table = smoothness_table(pd.concat(parts, ignore_index=True)).set_index("model")
+    assert table.loc["pca3", "neighbourhood"] == "full" and table.loc["vae2", "neighbourhood"] == "axis"
+    assert pd.isna(table.loc["pca12", "neighbourhood"]) and pd.isna(table.loc["pca12", "latent_smoothness_S"])
+    assert table.loc["vae2", "latent_smoothness_S"] == 0.3
+    assert list(table.columns[:3]) == ["dataset", "latent_dim", "neighbourhood"]
+
+
+def test_geodesic_table_has_a_row_per_segment_of_the_latent_motions() -> None:
+    from synpipe.report.tables import GEODESIC_COLUMNS, geodesic_table
+
+    seg = {"recording": "r1", "task": "pour", "segment": 0, "energy_line": 2.0, "energy_geodesic": 1.5,
+           "converged": False, "method": "minimise", "iterations": 200, "support_line": 1.2,
+           "support_geodesic": 4.0, "log_volume_data": -1.0, "log_volume_line_mean": -1.5,
+           "log_volume_geodesic_mean": -6.0}
+    summaries = [{"dataset": "b", "model": "vae", "kind": "latent_paths",
+                  "geodesics": [seg, {**seg, "segment": 1, "energy_line": 0.0}]},
+                 {"dataset": "b", "model": "pca", "kind": "pca"}]
+    t = geodesic_table(summaries)
+    assert list(t.columns) == GEODESIC_COLUMNS and len(t) == 2
+    assert t.energy_ratio.iloc[0] == 0.75 and np.isnan(t.energy_ratio.iloc[1])
+    assert (t.support_geodesic > t.support_line).all() and not t.converged.any()
+
+
+def test_table_ii_rows_are_headline_rows_of_metrics() -> None:
+    """A motion's error has no count of synergies: a headline row, as the glossary defines it."""
+    from synpipe.report.tables import motion_metric_rows
+
+    table = pd.DataFrame([{"dataset": "b", "model": "vae", "features": "posture", "task": "pour",
+                           "method": "riemannian", "mse_ground_truth": 0.03, "mse_reconstruction": 0.02}])
+    rows = motion_metric_rows(table, {("b", "vae"): "rad"})
+    assert len(rows) == 2 and rows.headline.all() and rows.n_synergies.isna().all()
+    assert set(rows.condition) == {"ground_truth", "reconstruction"} and set(rows.units) == {"rad²"}

@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: install demo test tables bench lint clean
+.PHONY: install demo test tables bench lint clean reproduce reproduce-check
 
 $(STAMP): pyproject.toml
 	@echo "installing synpipe and its dependencies (torch, gpytorch, mujoco, dask, ...) into $(VENV):"
@@ -62,6 +62,19 @@ bench: $(STAMP)
 .PHONY: check-install
 check-install:
 	.ci/check_install.sh
+
+## reproduce: the five seed configs (configs/seed00N.yaml) at the papers' settings on the full demo
+## corpus, then reports/reproduction/index.html beside the papers' numbers (hours on 2 cores:
+## docs/reproduction.md)
+reproduce: $(STAMP)
+	test -d data/raw/demo_full || $(BIN)/synpipe demo --size full --out data/raw/demo_full
+	$(BIN)/synpipe reproduce
+
+## reproduce-check: the seed configs CI affords (tests/expected/reproduce/tolerances.yaml) on the small
+## corpus with fewer epochs, compared with tests/expected/reproduce/small.csv
+reproduce-check: $(STAMP)
+	$(BIN)/synpipe demo --size small --out data/raw/demo
+	$(BIN)/python tests/expected_reproduce.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check synpipe tests bench

@@ -67,7 +67,8 @@ log = logging.getLogger("synpipe")
 DEFAULT_CONFIG = Path("configs/demo.yaml")
 #: the schema names of the ``--json`` documents (docs/cli.md describes their fields)
 JSON_SCHEMAS = {"run": "synpipe-run/1", "status": "synpipe-status/1", "timeline": "synpipe-timeline/1",
-                "inspect": "synpipe-inspect/1", "diff": "synpipe-diff/1"}
+                "inspect": "synpipe-inspect/1", "diff": "synpipe-diff/1",
+                "reproduce": "synpipe-reproduce/1"}
 
 
 class DemoSizeOpt(enum.StrEnum):
@@ -624,6 +625,35 @@ def status(config: ConfigOpt = DEFAULT_CONFIG, raw: RawOpt = None, name: NameOpt
                        "instances": _outcome_rows(outcomes)})
         else:
             _table(f"pipeline {cfg.name}", outcomes, summary)
+
+
+@app.command(cls=_Command)
+def reproduce(only: Annotated[list[str] | None, typer.Option(
+                  "--only", metavar="CONFIG", help="run this seed config only (seed000 .. seed004); "
+                                                   "repeatable")] = None,
+              sets_file: Annotated[Path | None, typer.Option(
+                  "--sets-file", metavar="FILE", help="YAML: config name -> list of KEY=VALUE overrides "
+                  "(tests/expected/reproduce/small.yaml: the small corpus, fewer epochs)")] = None,
+              sets: SetOpt = None, executor: ExecutorOpt = None, as_json: JsonOpt = False,
+              workspace: WorkspaceOpt = Path(".")) -> None:
+    """Run configs/seed00N.yaml, set our numbers beside the seed papers' and write
+    reports/reproduction/ (index.html, reproduction.parquet)."""
+    from synpipe.reproduce.runner import load_sets_file
+    from synpipe.reproduce.runner import reproduce as reproduce_seeds
+
+    with _json_mode(as_json), user_errors():
+        per_config = load_sets_file(sets_file) if sets_file is not None else {}
+        rows, page = reproduce_seeds(workspace, only=only or [], sets=sets or [],
+                                     sets_by_config=per_config, executor=executor,
+                                     progress=lambda line: console.print(line, markup=False))
+        counts = rows["verdict"].value_counts().to_dict()
+        if as_json:
+            _json_out({"schema": JSON_SCHEMAS["reproduce"], "page": str(page),
+                       "counts": {str(k): int(v) for k, v in counts.items()},
+                       "rows": rows.drop(columns=["values"]).to_dict(orient="records")})
+            return
+    summary.print(f"wrote {page}: " + ", ".join(f"{v} {k}" for k, v in sorted(counts.items())),
+                  markup=False)
 
 
 @app.command(cls=_Command)

@@ -202,6 +202,33 @@ def test_headline_tables_match_expected(demo_ws: Path) -> None:
     assert not problems, "\n".join(problems[:20])
 
 
+def test_reproduction_check_of_the_configs_ci_affords(demo_ws: Path, tmp_path: Path) -> None:
+    """`make reproduce-check`'s configs (tests/expected/reproduce/tolerances.yaml) on the small
+    corpus, in a copy of the demo's workspace (its cache serves what they share with the demo),
+    against tests/expected/reproduce/small.csv; every paper value of those configs has its row on
+    the page, a verdict, and the paper's source."""
+    import expected_reproduce
+
+    from synpipe.reproduce.judge import VERDICTS
+    from synpipe.reproduce.runner import load_paper_values
+
+    ws = tmp_path / "ws"
+    shutil.copytree(demo_ws, ws, symlinks=True)
+    (ws / "configs").mkdir()
+    tol = yaml.safe_load((expected_reproduce.EXPECTED / "tolerances.yaml").read_text())
+    for name in tol["configs"]:
+        shutil.copy(REPO / "configs" / f"{name}.yaml", ws / "configs")
+    rows, table, page = expected_reproduce.run_small(ws, progress=lambda line: None)
+    problems = expected_reproduce.check(table)
+    assert not problems, "\n".join(problems[:20])
+    entries = [e for e in load_paper_values() if e.config in tol["configs"]]
+    assert sorted(rows.id) == sorted(e.id for e in entries)
+    assert set(rows.verdict) <= set(VERDICTS) and rows.source.str.startswith("seed ").all()
+    html = page.read_text()
+    assert all(e.id in html or e.what in html for e in entries)
+    assert pd.read_parquet(page.parent / "reproduction.parquet").id.tolist() == rows.id.tolist()
+
+
 def test_compare_detects_a_change(demo_ws: Path) -> None:
     metrics = pd.read_parquet(demo_ws / "reports" / "demo" / "metrics.parquet")
     head = tables_from_metrics(metrics)["headline"]

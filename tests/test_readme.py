@@ -46,6 +46,7 @@ NOT_FILES = {
     "trajectory_msgs/msg/JointTrajectory": "a ROS message type",
     ".venv/": "made by `make demo` (not run here)",
     "../shared/seeds/": "the seed papers beside the checkout, absent outside it",
+    "reports/reproduction/index.html": "written by `make reproduce` (hours; not run here)",
 }
 
 #: what a file name under reports/demo/ is checked against: the demo run is not run here, and the

@@ -114,6 +114,77 @@ def neural_tolerances_from_spread(spread: pd.DataFrame,
     return out
 
 
+#: The retargeted datasets whose joints come from CLIK (their retargeting row has a tolerance in
+#: mm or deg; a joint map's says ``exact``): Kinect fingertips onto robot hands, MVNX arms onto the
+#: KUKA.  Most Kinect fingertips are out of the hands' reach, so the CLIK stops in flat valleys
+#: where the last bits of a CPU's kernels move the stopping point (bench/clik_spread.py).
+CLIK_FACTOR = 3.0
+#: the columns that name a table's row (its first two; compare() keys the tolerances by them)
+_KEY = ("dataset", "model")
+_KEYS = {"retarget": ("dataset", "source")}
+
+
+def clik_datasets(config: dict[str, Any]) -> list[str]:
+    """The datasets of ``config`` (a parsed pipeline YAML) retargeted by CLIK, sorted: those
+    whose row of the committed retargeting table has a numeric tolerance."""
+    rt = pd.read_csv(EXPECTED / "demo_small_retarget.csv")
+    clik = set(rt.dataset[rt.tolerance.astype(str) != "exact"])
+    return sorted(d for d in config["datasets"] if d in clik)
+
+
+def clik_tolerances_from_spread(spread: pd.DataFrame, tolerances: dict[str, Any] | None = None,
+                                factor: float = CLIK_FACTOR) -> dict[str, dict[str, dict[str, float]]]:
+    """table -> ``"key/key"`` -> column -> relative tolerance, from the CPU-kernel spread.
+
+    Parameters
+    ----------
+    spread : DataFrame
+        ``tests/expected/clik_spread.csv`` (``bench/clik_spread.py``): the CLIK rows of each
+        table (``table``), once per CPU-kernel variant (``cpu_variant``; ``row``: the row's
+        place among its table's CLIK rows).
+    tolerances : dict, optional
+        ``tolerances.yaml`` (default: the committed one): its exact columns (rtol 0, the counts)
+        get no tolerance here, and none is given where the table's default already covers the
+        spread.
+
+    Returns
+    -------
+    tolerances : dict
+        For every numeric column: ``factor`` x the largest relative deviation of a variant from
+        the variants' mean over the rows of one table key (a dataset/model, or dataset/source),
+        rounded up to two significant digits; none for a row whose variants agree within the
+        table's default tolerance (a full-rank reconstruction error of 1e-14 is rounding noise).
+        A value whose variants' mean is 0 uses the largest absolute value instead.
+    """
+    tol = tolerances if tolerances is not None else yaml.safe_load(TOLERANCES.read_text())
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for table, g in spread.groupby("table", sort=True):
+        g = g.dropna(axis=1, how="all")
+        default, atol = (tol[table].get("default", {"rtol": 1e-6, "atol": 1e-9})[k] for k in ("rtol", "atol"))
+        cols = [c for c in g.columns if c not in ("table", "cpu_variant", "row", *_KEYS.get(table, _KEY))
+                and pd.api.types.is_numeric_dtype(g[c])
+                and tol[table].get(c, {}).get("rtol", default) != 0]
+        k0, k1 = _KEYS.get(table, _KEY)
+        keys = g[k0].astype(str) + "/" + g[k1].astype(str)
+        per_key: dict[str, dict[str, float]] = {}
+        for _row, r in g.groupby("row", sort=True):
+            key = keys[r.index[0]]
+            for c in cols:
+                x = r[c].to_numpy(dtype=float)
+                x = x[~np.isnan(x)]
+                if not x.size or np.allclose(x, x.mean(), rtol=default, atol=atol):
+                    continue  # within the table's default (at full rank an error is rounding noise)
+                scale = abs(x.mean()) or float(np.max(np.abs(x)))
+                dev = float(np.max(np.abs(x - x.mean())) / scale) if scale else 0.0
+                per_key.setdefault(key, {})
+                per_key[key][c] = max(per_key[key].get(c, 0.0), dev)
+        out[str(table)] = {k: {c: _round_up(factor * d) for c, d in sorted(cs.items())
+                               if factor * d > default}
+                           for k, cs in sorted(per_key.items())}
+        out[str(table)] = {k: cs for k, cs in out[str(table)].items() if cs}
+    return out
+
+
 def _round_up(x: float) -> float:
     """``x`` rounded up to two significant digits."""
     if x <= 0:
@@ -139,6 +210,8 @@ def compare(name: str, actual: pd.DataFrame, expected: pd.DataFrame,
         return [f"{name}: expected {len(expected)} rows, got {len(actual)}"]
     default = tol.get("default", {"rtol": 1e-6, "atol": 1e-9})
     neural: dict[str, dict[str, float]] = tol.get("neural") or {}
+    clik: dict[str, dict[str, float]] = tol.get("clik") or {}
+    spread = {**neural, **clik}  # per row and column: a relative tolerance
     rows = [f"{d}/{m}" for d, m in zip(expected.iloc[:, 0], expected.iloc[:, 1], strict=True)]
     for col in expected.columns:
         a, e = actual[col].to_numpy(), expected[col].to_numpy()
@@ -147,7 +220,9 @@ def compare(name: str, actual: pd.DataFrame, expected: pd.DataFrame,
             a = pd.to_numeric(actual[col], errors="coerce").astype("Float64").to_numpy(
                 float, na_value=np.nan)
             t = tol.get(col, default)
-            rtol = np.array([neural.get(r, {}).get(col, t["rtol"]) for r in rows], dtype=float)
+            rtol = np.array([spread.get(r, {}).get(col, t["rtol"]) for r in rows], dtype=float)
+            # a neural tolerance is relative only; a CLIK one keeps the table's atol, under which
+            # a full-rank reconstruction error (1e-14, rounding noise) passes as before
             atol = np.array([0.0 if col in neural.get(r, {}) else t["atol"] for r in rows])
             bad = ~np.isclose(a.astype(float), e.astype(float), rtol=rtol, atol=atol,
                              equal_nan=True)  # NaN: a column that does not apply to the row
@@ -156,10 +231,12 @@ def compare(name: str, actual: pd.DataFrame, expected: pd.DataFrame,
         for i in np.flatnonzero(bad):
             line = (f"{name} row {i} ({actual.iloc[i, 0]}, {actual.iloc[i, 1]}) {col}: "
                     f"expected {e[i]}, got {a[i]}")
-            if col in neural.get(rows[i], {}):
+            if col in spread.get(rows[i], {}):
                 off = abs(float(a[i]) / float(e[i]) - 1.0) if e[i] else float("inf")
-                line += (f" (off by {100 * off:.3g} %; a neural row, tolerance "
-                         f"{100 * neural[rows[i]][col]:.3g} % from the seed spread)")
+                what = ("a neural row", "the seed spread") if col in neural.get(rows[i], {}) else \
+                    ("a CLIK row", "the CPU-kernel spread")
+                line += (f" (off by {100 * off:.3g} %; {what[0]}, tolerance "
+                         f"{100 * spread[rows[i]][col]:.3g} % from {what[1]})")
             problems.append(line)
     return problems
 

@@ -11,6 +11,13 @@
 # measured in tests/expected/neural_spread.csv by bench/neural_spread.py (atol 0; their counts
 # stay exact).  README.md beside this file gives the rule, why, and the measured numbers;
 # tests/test_expected_tables.py checks that these values follow from the CSV.
+#
+# `clik`: the rows of the datasets retargeted by CLIK (kinect_* onto the robot hands, mvnx_kuka).
+# On targets out of a hand's reach the CLIK stops in flat valleys where a CPU's OpenBLAS kernels
+# move the stopping point (AVX-512 against AVX2 kernels moved the Allegro PCA's explained
+# variance by 3e-4 relative), so the columns that moved are compared within 3 x the largest
+# relative deviation over four CPU-kernel variants, measured in tests/expected/clik_spread.csv by
+# bench/clik_spread.py (atol: the table's default; counts stay exact; README.md beside this file).
 headline:
   default: {rtol: 1.0e-6, atol: 1.0e-10}
   n_synergies: {rtol: 0, atol: 0}
@@ -26,12 +33,22 @@ headline:
     grasps/cvae_pos: {explained_variance_pct: 0.0018, test_error_pct: 0.58, test_explained_variance_pct: 0.038, test_mse: 1.3}
     grasps/gplvm_pos: {explained_variance_pct: 0.0022, test_error_pct: 0.41, test_explained_variance_pct: 0.014, test_mse: 0.84}
     grasps/vae_pos: {explained_variance_pct: 0.0017, test_error_pct: 0.52, test_explained_variance_pct: 0.021, test_mse: 1.1}
+  clik:                           # CLIK-retargeted rows: 3 x their CPU-kernel spread (clik_spread.csv)
+    kinect_allegro/pca_pos: {explained_variance_pct: 0.0007, test_error_pct: 0.0028, test_explained_variance_pct: 0.00027, test_mse: 0.0055}
+    kinect_shadow/pca_pos: {explained_variance_pct: 2.5e-05, test_error_pct: 0.00012, test_explained_variance_pct: 6.3e-05, test_mse: 0.00024}
 error_curve:
   default: {rtol: 1.0e-6, atol: 1.0e-10}
   n_synergies: {rtol: 0, atol: 0}
   neural: *neural                   # the same trainings: their test_error_pct and test_mse
-retarget:                         # CLIK is deterministic (seeded restarts)
+  clik:                           # CLIK-retargeted rows: 3 x their CPU-kernel spread (clik_spread.csv)
+    kinect_allegro/pca_pos: {test_error_pct: 0.027, test_mse: 0.053}
+    kinect_shadow/pca_pos: {test_error_pct: 0.00095, test_mse: 0.0019}
+    kinect_ub/pca_pos: {test_mse: 4.5e-06}
+retarget:                         # joint maps to rounding; CLIK rows below
   default: {rtol: 1.0e-6, atol: 1.0e-9}
   recordings: {rtol: 0, atol: 0}
   frames: {rtol: 0, atol: 0}
   invalid_frames: {rtol: 0, atol: 0}
+  clik:                           # CLIK-retargeted rows: 3 x their CPU-kernel spread (clik_spread.csv)
+    kinect_allegro/kinect: {limit_frames_pct: 0.0055, limit_motor_frames_pct: 0.012, residual_mean_mm: 6.5e-05, residual_p50_mm: 0.21}
+    kinect_shadow/kinect: {limit_frames_pct: 0.011, limit_motor_frames_pct: 0.0044, residual_mean_mm: 9.4e-06, residual_p50_mm: 0.0012}

@@ -206,13 +206,18 @@ class PosturalSynergies(TransformerMixin, BaseEstimator):
         k = self.n_components if k is None else k
         return self.components_ if k is None else self.components_[:k]
 
+    def projection(self, n_components: int | None = None) -> np.ndarray:
+        """Ê⁺ᵀ, shape (n_features, k): α = ((c − c̄) / scale) @ projection, what :meth:`transform`
+        computes; for many small inputs (the frames of each recording) compute it once."""
+        check_is_fitted(self, "components_")
+        return np.linalg.pinv(self._basis(n_components).T).T
+
     def transform(self, X: np.ndarray, n_components: int | None = None) -> np.ndarray:
         """Synergy coefficients α = Ê⁺(c − c̄), shape (n_samples, k); NaN for a frame with an
         unmeasured value."""
         check_is_fitted(self, "components_")
-        E = self._basis(n_components).T  # (n_features, k)
         Z = (checked_input(self, X, reset=False, allow_nan=True) - self.mean_) / self.scale_
-        return Z @ np.linalg.pinv(E).T
+        return Z @ self.projection(n_components)
 
     def inverse_transform(self, A: np.ndarray) -> np.ndarray:
         """Postures ĉ = c̄ + Êα from coefficients (one column per synergy, at most

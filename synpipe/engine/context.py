@@ -263,6 +263,20 @@ def call_item(fn: Callable[[Any], Any], item: Any) -> tuple[bool, Any]:
         return False, str(exc)
 
 
+#: The function and items of the map whose forked pool is running: a forked worker inherits them
+#: and is sent only indices.  Pickling every item to the workers cost the parent as much CPU as
+#: the work itself on cheap items (derive of 588 MMM recordings on 2 workers: 4.6 CPU-s in the
+#: parent against 3.8 for the whole stage in one process).
+_FORKED: tuple[Callable[[Any], Any], Sequence[Any]] | None = None
+
+
+def _call_forked(i: int) -> tuple[bool, Any]:
+    """:func:`call_item` on item ``i`` of the map this forked worker was started for."""
+    assert _FORKED is not None, "a forked map worker without its map"
+    fn, items = _FORKED
+    return call_item(fn, items[i])
+
+
 @dataclasses.dataclass
 class StageContext:
     """Inputs and services of one stage instance.
@@ -312,6 +326,10 @@ class StageContext:
     reuse_line: str = ""
     #: (item key, result, files it was made from) of the cached maps, for :meth:`flush_items`
     pending_items: list[tuple[str, Any, list[Path]]] = dataclasses.field(default_factory=list)
+    #: output file name -> array key -> dataset path, of the arrays the stage wrote through
+    #: :meth:`array_sink`: :meth:`flush_items` takes them from here instead of reading it back
+    written_arrays: dict[str, dict[tuple[str, tuple[int, ...], str], str]] = dataclasses.field(
+        default_factory=dict)
     #: where :meth:`report_progress` sends the instance's progress (the run's heartbeat,
     #: :mod:`synpipe.engine.progress`); None: nowhere
     on_progress: Callable[[str], None] | None = None
@@ -335,13 +353,32 @@ class StageContext:
             return
         index: ArrayIndex = {}
         if root is not None:
-            wanted: set[tuple[str, tuple[int, ...]]] = set()
-            for _, value, _ in self.pending_items:
-                _arrays_in(value, wanted)
-            index = index_arrays(root, files, wanted)
+            files = list(files)
+            # what the stage said it wrote (array_sink) is not read back: hashing the output's
+            # arrays again cost ~1 CPU-s per 100 MB (ingest and derive of 588 MMM recordings)
+            read = [rel for rel in files if Path(rel).name not in self.written_arrays]
+            for rel in files:
+                for akey, name in self.written_arrays.get(Path(rel).name, {}).items():
+                    index.setdefault(akey, (rel, name))
+            if read:
+                wanted: set[tuple[str, tuple[int, ...]]] = set()
+                for _, value, _ in self.pending_items:
+                    _arrays_in(value, wanted)
+                for akey, where in index_arrays(root, read, wanted).items():
+                    index.setdefault(akey, where)
         for key, value, deps in self.pending_items:
             self.item_cache.put(key, value, deps, index)
         self.pending_items.clear()
+
+    def array_sink(self, name: str) -> Callable[[str, np.ndarray], None]:
+        """A callback for a writer of the output file ``name`` (``on_array`` of
+        :func:`synpipe.io.store.write_recordings`): each array written, by its dataset path, for
+        :meth:`flush_items`'s references."""
+        arrays = self.written_arrays.setdefault(name, {})
+
+        def wrote(dataset: str, arr: np.ndarray) -> None:
+            arrays.setdefault(array_key(arr), dataset)
+        return wrote
 
     def depends_on(self, path: Path) -> None:
         """Declare a file the stage read that is not one of its declared inputs.
@@ -442,8 +479,10 @@ class StageContext:
             for i, (ok, val) in enumerate(self.mapper(fn, items, progress=advanced)):
                 self._collect(i, ok, val, labels, results, failures)
             return results, failures
+        global _FORKED
         jobs = 1 if light else min(self.jobs, max(1, len(items) // 4))
         pool = None
+        forked = False
         first: list[tuple[bool, Any]] = []
         if jobs > 1:
             # the first item here, before forking: what fn imports on its first call (scipy.signal
@@ -453,6 +492,9 @@ class StageContext:
             # start the workers before the progress bar's refresh thread: forking a
             # process that runs threads can copy a held lock into the child
             ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
+            forked = ctx.get_start_method() == "fork"
+            if forked:
+                _FORKED = (fn, items)
             pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx,
                                        initializer=die_with_parent, initargs=(os.getpid(),))
             pool.submit(int).result()
@@ -464,10 +506,10 @@ class StageContext:
                 if pool is None:
                     outs: Iterable[tuple[bool, Any]] = (call_item(fn, it) for it in items)
                 else:
-                    rest = items[1:]
-                    chunk = max(1, len(rest) // (jobs * 8))
-                    outs = itertools.chain(first, pool.map(call_item, [fn] * len(rest), rest,
-                                                           chunksize=chunk))
+                    chunk = max(1, (n - 1) // (jobs * 8))
+                    rest = (pool.map(_call_forked, range(1, n), chunksize=chunk) if forked else
+                            pool.map(call_item, [fn] * (n - 1), items[1:], chunksize=chunk))
+                    outs = itertools.chain(first, rest)
                 for i, (ok, val) in enumerate(outs):
                     self._collect(i, ok, val, labels, results, failures)
                     progress.advance(task)
@@ -475,6 +517,8 @@ class StageContext:
         finally:
             if pool is not None:
                 pool.shutdown(cancel_futures=True)
+            if forked:
+                _FORKED = None
         return results, failures
 
     @staticmethod

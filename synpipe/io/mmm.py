@@ -26,6 +26,7 @@ ignored: the files we have seen hold zeros there.
 from __future__ import annotations
 
 import gc
+import io
 import math
 import re
 import xml.etree.ElementTree as ET
@@ -319,6 +320,8 @@ class _Motion:
 
 
 _Built = tuple[_Motion, tuple[str, ...], np.ndarray, np.ndarray, dict[str, Any]]
+#: one ``<MotionFrames>`` of the fast path: its frame count and its frame elements' texts by tag
+_Frames = tuple[int, dict[str, list[str | None]]]
 
 
 def read_mmm(path: Path) -> list[Recording]:
@@ -376,6 +379,15 @@ def read_mmm(path: Path) -> list[Recording]:
     gc.disable()
     try:
         with fh:
+            fast = _regular_frames(fh)
+            if fast is not None:
+                try:
+                    skeleton, frames = fast
+                    motions, built = _stream(path, io.BytesIO(skeleton), frames)
+                    return _recordings(path, motions, built)
+                except (FormatError, ET.ParseError, _Irregular):
+                    # the stream below names the problem, with the line of the file
+                    fh.seek(0)
             motions, built = _stream(path, fh)
         return _recordings(path, motions, built)
     except _SensorLayout:
@@ -390,9 +402,15 @@ def read_mmm(path: Path) -> list[Recording]:
     return read_mmm_sensor_layout(path)
 
 
-def _stream(path: Path, fh: Any) -> tuple[list[_Motion], list[_Built]]:
-    """One iterparse pass: numbers of every frame, metadata of every motion."""
+def _stream(path: Path, fh: Any, frames: list[_Frames] | None = None
+            ) -> tuple[list[_Motion], list[_Built]]:
+    """One iterparse pass: numbers of every frame, metadata of every motion.
+
+    ``frames``: the skeleton of :func:`_regular_frames` is streamed instead of the file, and the
+    texts of the n-th ``<MotionFrames>`` (its frame elements' texts, by tag) come from here.
+    """
     where = str(path)
+    bodies = iter(frames) if frames is not None else None
     motions: list[_Motion] = []
     built: list[_Built] = []
     # start tags seen per (tag, depth) outside the frames, to find an element's line on error
@@ -431,6 +449,9 @@ def _stream(path: Path, fh: Any) -> tuple[list[_Motion], list[_Built]]:
                     want_jp = 0 if m.skip else 1
                     want_rp, want_rr = m.per_frame.get("RootPosition", 0), m.per_frame.get(
                         "RootRotation", 0)
+                    if bodies is not None:
+                        _inject(m, next(bodies), where)
+                        held = 0
                 elif tag == "JointOrder" and m.joint_order_seen:
                     line = _line_of(path, _nth(tag, 3, counts[key]))
                     raise FormatError(f"{_at_line(path, line)}: expected one <JointOrder> in "
@@ -497,6 +518,118 @@ def _stream(path: Path, fh: Any) -> tuple[list[_Motion], list[_Built]]:
         if depth == 1 and root is not None:
             root.clear()
     return motions, built
+
+
+class _Irregular(Exception):
+    """The fast path met frames it does not take (the stream reads them, or names the problem)."""
+
+
+#: Files up to this size go through :func:`_regular_frames` (the file and its frame texts are
+#: held in memory, about 3x the file); larger ones are streamed with flat memory.
+_REGULAR_MAX_BYTES = 64 << 20
+_FRAMES_OPEN, _FRAMES_CLOSE = b"<MotionFrames>", b"</MotionFrames>"
+_NAME = r"[A-Za-z_][\w.-]*"
+_FRAME0 = re.compile(rf"\s*<MotionFrame>((?:\s*<{_NAME}>[^<]*</{_NAME}>)*)\s*</MotionFrame>")
+_CHILD = re.compile(rf"<({_NAME})>[^<]*</\1>")
+_ENCODING = re.compile(rb"""encoding\s*=\s*["']([^"']*)["']""")
+
+
+def _regular_frames(fh: Any) -> tuple[bytes, list[_Frames]] | None:
+    """The fast path: the file without its frames, and the frames' texts, for files written the
+    regular way; None for any other file (the caller streams it).
+
+    Why: the stream spends about 10 us per frame in Python on iterparse's events (12 per frame;
+    7 CPU-s for the 588 files of the full bimanual demo corpus, 123 MB).  A file that expat
+    parses as well-formed, that has no comment, CDATA section, DOCTYPE, processing instruction
+    or entity reference, and whose frames all have one child sequence of plain text elements
+    (frame 0's, checked over each ``<MotionFrames>`` by one ``fullmatch``) has, in each frame
+    element, exactly the text the regular expressions take; 1.6 CPU-s for the same files.  The
+    skeleton (the document with each ``<MotionFrames>`` emptied) goes through the stream as
+    any file would, so every header check applies; the frame texts through the same number
+    conversion and checks.  Any doubt, any error: the caller streams the whole file, which
+    reads what this cannot and names every problem with its line.
+    """
+    fh.seek(0, 2)
+    size = fh.tell()
+    fh.seek(0)
+    if size > _REGULAR_MAX_BYTES:
+        return None
+    data = fh.read()
+    fh.seek(0)
+    body = data[3:] if data.startswith(b"\xef\xbb\xbf") else data
+    if b"<!" in body or b"&" in body or body.count(b"<?") > body.startswith(b"<?xml"):
+        return None  # comments, CDATA, DOCTYPE, entities, processing instructions
+    if body.startswith(b"<?xml"):
+        enc = _ENCODING.search(body[:body.find(b"?>")])
+        if enc is not None and enc.group(1).lower() not in (b"utf-8", b"utf8", b"us-ascii", b"ascii"):
+            return None
+    n = body.count(b"<MotionFrames")
+    if n != body.count(_FRAMES_OPEN) or n != body.count(_FRAMES_CLOSE):
+        return None  # attributes, a space or a self-closing tag
+    try:
+        expat.ParserCreate().Parse(data, True)  # well-formed (C, no handlers: 0.6 s for 123 MB)
+    except expat.ExpatError:
+        return None
+    pieces: list[bytes] = []
+    frames: list[_Frames] = []
+    pos = 0
+    for _ in range(n):
+        i = body.index(_FRAMES_OPEN, pos) + len(_FRAMES_OPEN)
+        j = body.index(_FRAMES_CLOSE, i)
+        texts = _frame_texts(body[i:j].decode("utf-8"))
+        if texts is None:
+            return None
+        pieces.append(body[pos:i])
+        frames.append(texts)
+        pos = j
+    pieces.append(body[pos:])
+    return b"".join(pieces), frames
+
+
+def _frame_texts(body: str) -> tuple[int, dict[str, list[str | None]]] | None:
+    """The frame count of one ``<MotionFrames>`` body and its frame elements' texts by tag (None
+    for an empty element, as ElementTree gives); None unless every frame has frame 0's children."""
+    out: dict[str, list[str | None]] = {t: [] for t in _FRAME_TAGS}
+    if not body.strip():
+        return 0, out
+    first = _FRAME0.match(body)
+    if first is None:
+        return None
+    tags = _CHILD.findall(first.group(1))
+    if len(set(tags)) != len(tags) or first.group(1).count("<") != 2 * len(tags):
+        return None  # a child twice, or open and close tags that differ
+    kept = [t for t in tags if t in _FRAME_TAGS]
+
+    def frame(capture: bool) -> str:
+        kids = "".join(rf"\s*<{t}>({'' if capture and t in kept else '?:'}[^<]*)</{t}>"
+                       for t in map(re.escape, tags))
+        return rf"\s*<MotionFrame>{kids}\s*</MotionFrame>"
+
+    if re.fullmatch(rf"(?:{frame(False)})*\s*", body) is None:
+        return None
+    n = body.count("<MotionFrame>")
+    if kept:
+        rows = re.findall(frame(True), body)
+        for k, t in enumerate(kept):
+            out[t] = [(r if len(kept) == 1 else r[k]) or None for r in rows]
+    return n, out
+
+
+def _inject(m: _Motion, frames: _Frames, where: str) -> None:
+    """The frame texts of one ``<MotionFrames>`` into ``m``, with the stream's per-frame checks
+    (failing any: :class:`_Irregular`, and the stream names the frame)."""
+    n, texts = frames
+    if len(texts["Timestep"]) != n or len(texts["JointPosition"]) != (0 if m.skip else n):
+        raise _Irregular
+    per = {t: min(len(texts[t]), 1) for t in ("RootPosition", "RootRotation")}
+    if m.n_frames and n and per != m.per_frame:
+        raise _Irregular
+    if n and not m.n_frames:
+        m.per_frame = per
+    for t in _FRAME_TAGS:
+        m.texts[t].extend(texts[t])
+    m.n_frames += n
+    m.flush(where)
 
 
 def _frame_error(where: str, m: _Motion, held: int) -> None:

@@ -23,7 +23,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -65,27 +65,37 @@ def create_h5(path: Path | str, **kwargs: Any) -> Iterator[h5py.File]:
     atomic_write(path, [buf.getbuffer()])
 
 
-def write_recordings(path: Path, recordings: Iterable[Recording]) -> int:
-    """Write recordings to a new HDF5 file; returns how many were written."""
+def write_recordings(path: Path, recordings: Iterable[Recording],
+                     on_array: Callable[[str, np.ndarray], None] | None = None) -> int:
+    """Write recordings to a new HDF5 file; returns how many were written.
+
+    ``on_array(dataset_path, array)`` is called for each numeric dataset as it is written
+    (:meth:`synpipe.engine.context.StageContext.array_sink`: the per-recording cache then refers
+    to these arrays without reading the file back).
+    """
     n = 0
+
+    def put(g: Any, name: str, arr: np.ndarray) -> None:
+        g.create_dataset(name, data=arr, track_times=False)
+        if on_array is not None:
+            on_array(f"{g.name.lstrip('/')}/{name}", arr)
+
     with create_h5(path, track_order=True) as f:
         f.attrs["synpipe_store"] = STORE_VERSION
         grp = f.create_group("recordings", track_order=True)
         for rec in recordings:
             g = grp.create_group(rec.id)
-            g.create_dataset("time", data=np.asarray(rec.time, dtype=np.float64), track_times=False)
-            g.create_dataset("values", data=np.asarray(rec.values, dtype=np.float64),
-                             track_times=False)
+            put(g, "time", np.asarray(rec.time, dtype=np.float64))
+            put(g, "values", np.asarray(rec.values, dtype=np.float64))
             if rec.velocities is not None:
-                g.create_dataset("velocities", data=np.asarray(rec.velocities, dtype=np.float64),
-                                 track_times=False)
+                put(g, "velocities", np.asarray(rec.velocities, dtype=np.float64))
             g.attrs["joint_names"] = json.dumps(list(rec.joint_names))
             g.attrs["units"] = rec.units.value
             # numeric arrays in the metadata (a root trajectory) as datasets: parsing
             # them back from JSON costs more than the joint angles themselves
             plain, arrays = _split_meta(rec.meta)
             for k, arr in arrays.items():
-                g.create_dataset(f"meta_arrays/{k}", data=arr, track_times=False)
+                put(g, f"meta_arrays/{k}", np.asarray(arr))
             # a dataset, not an attribute: attributes are limited to 64 kB
             meta = json.dumps(plain, sort_keys=True).encode()
             g.create_dataset("meta", data=np.frombuffer(meta, dtype=np.uint8), track_times=False)

@@ -58,6 +58,9 @@ def write_coefficients(path: Path, model: PosturalSynergies, k: int, features: s
     ``/recordings/<id>/alpha`` (n_frames, k) and ``time`` (n_frames,), with the
     recording's split as an attribute; frames with unmeasured values are NaN.
     """
+    # model.transform, with the projection computed once instead of once per recording (and
+    # without scikit-learn's input checks per recording: the frames come from our own store)
+    proj = model.projection(k)
     with create_h5(path, track_order=True) as f:
         f.attrs["n_synergies"] = k
         grp = f.create_group("recordings", track_order=True)
@@ -65,7 +68,8 @@ def write_coefficients(path: Path, model: PosturalSynergies, k: int, features: s
             g = grp.create_group(rec.id)
             g.attrs["split"] = assign[rec.id]
             g.create_dataset("time", data=rec.time, track_times=False)
-            g.create_dataset("alpha", data=model.transform(frames_from_recording(rec, features), k),
+            x = np.asarray(frames_from_recording(rec, features), dtype=np.float64)
+            g.create_dataset("alpha", data=((x - model.mean_) / model.scale_) @ proj,
                              track_times=False)
 
 

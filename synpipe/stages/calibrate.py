@@ -54,7 +54,7 @@ def run(ctx: StageContext) -> None:
     raise_or_quarantine(failures, ctx.param("on_error"))
     out = [r for r in results if r is not None]
     n_cal = sum(1 for r in recs if r.units is Units.COUNTS)
-    write_recordings(ctx.out / "recordings.h5", out)
+    write_recordings(ctx.out / "recordings.h5", out, on_array=ctx.array_sink("recordings.h5"))
     write_quarantine(ctx.out / "quarantine.json", read_json(ctx.inputs["quarantine"]),
                      ctx.instance, failures)
     ctx.note(f"{n_cal} recording(s) calibrated, {len(recs) - n_cal} already in rad")

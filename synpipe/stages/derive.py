@@ -96,7 +96,7 @@ def run(ctx: StageContext) -> None:
     summary = summarize(out, names, constant, bool(drop))
     if drop:
         out = select_channels(out, ~constant)
-    write_recordings(ctx.out / "recordings.h5", out)
+    write_recordings(ctx.out / "recordings.h5", out, on_array=ctx.array_sink("recordings.h5"))
     write_quarantine(ctx.out / "quarantine.json", read_json(ctx.inputs["quarantine"]),
                      ctx.instance, failures)
     write_json(ctx.out / "summary.json", {"dataset": ctx.vars["dataset"], **summary})

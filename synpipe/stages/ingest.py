@@ -277,7 +277,7 @@ def run(ctx: StageContext) -> None:
             failures.append(Failure(rec.meta["source_file"], msg))
             continue
         kept.append(rec)
-    write_recordings(ctx.out / "recordings.h5", kept)
+    write_recordings(ctx.out / "recordings.h5", kept, on_array=ctx.array_sink("recordings.h5"))
     write_quarantine(ctx.out / "quarantine.json",
                      [{"stage": ctx.instance, **q} for q in not_data + problems], ctx.instance, failures)
     limits_model = ctx.inputs["limits_model"]

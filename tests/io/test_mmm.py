@@ -570,3 +570,131 @@ def test_model_limits_errors(tmp_path: Path) -> None:
         read_mmm_model_limits(write(tmp_path, model_text(node("LEx_joint", "2", "1"))))
     with pytest.raises(FormatError, match=r":line \d+: expected well-formed XML"):
         read_mmm_model_limits(write(tmp_path, model_text(node("LEx_joint", "0", "1"))[:-12]))
+
+
+# --------------------------------------------------------------------------------------------
+# the fast path for regular files (_regular_frames) against the stream
+
+
+def _stream_only(path: Path, monkeypatch: pytest.MonkeyPatch) -> list[Recording] | str:
+    """read_mmm with the fast path off: what the stream alone reads (or the error it raises)."""
+    import synpipe.io.mmm as mmm
+
+    with monkeypatch.context() as m:
+        m.setattr(mmm, "_regular_frames", lambda fh: None)
+        try:
+            return read_mmm(path)
+        except FormatError as err:
+            return str(err)
+
+
+def _took_fast_path(path: Path) -> bool:
+    import synpipe.io.mmm as mmm
+
+    with open(path, "rb") as fh:
+        return mmm._regular_frames(fh) is not None
+
+
+def _same(a: list[Recording] | str, b: list[Recording] | str) -> None:
+    if isinstance(a, str) or isinstance(b, str):
+        assert a == b
+        return
+    assert [r.id for r in a] == [r.id for r in b]
+    for x, y in zip(a, b, strict=True):
+        assert x.joint_names == y.joint_names
+        assert np.array_equal(x.time, y.time) and np.array_equal(x.values, y.values)
+        assert x.meta.keys() == y.meta.keys()
+        for k, v in x.meta.items():
+            assert np.array_equal(v, y.meta[k]) if isinstance(v, np.ndarray) else v == y.meta[k], k
+
+
+def _read(path: Path) -> list[Recording] | str:
+    try:
+        return read_mmm(path)
+    except FormatError as err:
+        return str(err)
+
+
+@needs_real
+def test_real_motion_takes_the_fast_path_and_reads_as_the_stream(monkeypatch: pytest.MonkeyPatch) -> None:
+    assert _took_fast_path(MOTION)
+    _same(_read(MOTION), _stream_only(MOTION, monkeypatch))
+
+
+def test_demo_motions_take_the_fast_path_and_read_as_the_stream(small_demo_corpus: Path,
+                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    files = sorted((small_demo_corpus / "bimanual").glob("*.xml"))
+    assert files
+    for path in files:
+        assert _took_fast_path(path), path
+        _same(_read(path), _stream_only(path, monkeypatch))
+
+
+@pytest.mark.parametrize("case", [
+    "comment", "cdata", "entity", "attribute", "later_frame_reordered", "extra_child_later",
+    "self_closing_frames", "second_motion_objects", "processing_instruction", "latin1"])
+def test_irregular_files_read_as_the_stream(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                            case: str) -> None:
+    """Files the fast path must not take, or must take exactly as the stream: the same
+    recordings, or the same error line."""
+    frames = good_frames()
+    text = mmm_text(frames)
+    fast = False
+    if case == "comment":
+        text = text.replace("<MotionFrame><Timestep>0.01", "<MotionFrame><!-- x --><Timestep>0.01")
+    elif case == "cdata":
+        text = text.replace("<JointPosition>0.1 0.2 0.3</JointPosition>",
+                            "<JointPosition><![CDATA[0.1 0.2 0.3]]></JointPosition>", 1)
+    elif case == "entity":
+        text = text.replace("<Timestep>0.01", "<Timestep>&#48;.01", 1)
+    elif case == "attribute":
+        text = text.replace("<JointPosition>", "<JointPosition unit='rad'>", 1)
+    elif case == "later_frame_reordered":
+        frames[2] = "<JointPosition>0.1 0.2 0.3</JointPosition><Timestep>0.03</Timestep>"
+        text = mmm_text(frames)
+    elif case == "extra_child_later":
+        frames[2] = frames[2] + "<JointVelocity>0 0 0</JointVelocity>"
+        text = mmm_text(frames)
+    elif case == "self_closing_frames":
+        text = re.sub(r"<MotionFrames>.*</MotionFrames>", "<MotionFrames/>", text, flags=re.S)
+    elif case == "second_motion_objects":  # an object's root trajectory: no JointOrder, no angles
+        obj = ("\t<Motion name='cup'>\n\t\t<MotionFrames>\n" + "".join(
+            f"\t\t\t<MotionFrame><Timestep>{0.01 * i}</Timestep><RootPosition>1 2 3</RootPosition>"
+            "</MotionFrame>\n" for i in range(3)) + "\t\t</MotionFrames>\n\t</Motion>\n")
+        text = text.replace("</MMM>", obj + "</MMM>")
+        fast = True
+    elif case == "processing_instruction":
+        text = text.replace("<MMM>", "<?render fast?>\n<MMM>")
+    elif case == "latin1":
+        text = text.replace("<?xml version='1.0'?>", "<?xml version='1.0' encoding='ISO-8859-1'?>")
+    path = write(tmp_path, text)
+    assert _took_fast_path(path) is fast, case
+    _same(_read(path), _stream_only(path, monkeypatch))
+
+
+@pytest.mark.parametrize("bad", ["nan_value", "short_row", "missing_timestep", "angles_in_object",
+                                 "bad_joint", "truncated"])
+def test_bad_files_name_the_stream_s_line_and_frame(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                    bad: str) -> None:
+    """A regular-looking file with a problem: the fast path hands it to the stream, whose
+    message (line, frame) the user gets."""
+    frames = good_frames()
+    text = mmm_text(frames)
+    if bad == "nan_value":
+        frames[2] = frame(0.03, "0.1 nan 0.3")
+    elif bad == "short_row":
+        frames[1] = frame(0.02, "0.1 0.2")
+    elif bad == "missing_timestep":
+        frames = [f.replace("<Timestep>0.01</Timestep>", "") for f in frames]
+    elif bad == "angles_in_object":
+        text = mmm_text(frames, joints=None)
+    elif bad == "bad_joint":
+        text = mmm_text(frames).replace("RSx_joint", "RSq_joint")
+    if bad not in ("angles_in_object", "bad_joint"):
+        text = mmm_text(frames)
+    if bad == "truncated":
+        text = text[: len(text) // 2]
+    path = write(tmp_path, text)
+    got = _read(path)
+    assert isinstance(got, str) and got.startswith(str(path)), got
+    assert got == _stream_only(path, monkeypatch)

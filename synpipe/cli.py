@@ -411,8 +411,10 @@ def demo(size: Annotated[DemoSizeOpt, typer.Option(metavar="small|full", help="s
          = DemoSizeOpt.small,
          out: Annotated[Path, typer.Option(metavar="DIR", help="folder to write the corpus to")]
          = Path("data/raw/demo"),
-         seed: Annotated[int, typer.Option(metavar="N", help="random seed")] = 0) -> None:
+         seed: Annotated[int, typer.Option(metavar="N", help="random seed")] = 0,
+        quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
     """Write the embedded demo corpus (MMM XML arm motions, raw glove grasps + calibrations)."""
+    _set_verbosity(quiet, verbose)
     from synpipe.demo.config import write_demo_config
     from synpipe.demo.corpus import DemoSize, write_demo_corpus
 
@@ -447,8 +449,10 @@ def init(raw: Annotated[Path, typer.Option("--raw", metavar="DIR", help="the fol
                                            "configs/NAME.yaml, reports/NAME/")],
          force: Annotated[bool, typer.Option("--force", help="overwrite an existing configs/NAME.yaml")]
          = False,
-         workspace: WorkspaceOpt = Path(".")) -> None:
+         workspace: WorkspaceOpt = Path("."),
+        quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
     """Write the config that `run --raw DIR --name NAME` would use to configs/NAME.yaml, to edit."""
+    _set_verbosity(quiet, verbose)
     from synpipe.config import default_config_for, load_config, write_config
 
     with user_errors():
@@ -604,8 +608,10 @@ def status(config: ConfigOpt = DEFAULT_CONFIG, raw: RawOpt = None, name: NameOpt
            timeline: Annotated[bool, typer.Option(
                "--timeline", help="where and when each stage instance of the last run ran, and what "
                                   "overlapped")] = False,
-           as_json: JsonOpt = False, workspace: WorkspaceOpt = Path(".")) -> None:
+           as_json: JsonOpt = False, workspace: WorkspaceOpt = Path("."),
+        quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
     """Every stage: fresh, stale (and why) or missing."""
+    _set_verbosity(quiet, verbose)
     from synpipe.engine.runner import Pipeline, Workspace
 
     with _json_mode(as_json), user_errors():
@@ -635,9 +641,11 @@ def reproduce(only: Annotated[list[str] | None, typer.Option(
                   "--sets-file", metavar="FILE", help="YAML: config name -> list of KEY=VALUE overrides "
                   "(tests/expected/reproduce/small.yaml: the small corpus, fewer epochs)")] = None,
               sets: SetOpt = None, executor: ExecutorOpt = None, as_json: JsonOpt = False,
-              workspace: WorkspaceOpt = Path(".")) -> None:
+              workspace: WorkspaceOpt = Path("."),
+        quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
     """Run configs/seed00N.yaml, set our numbers beside the seed papers' and write
     reports/reproduction/ (index.html, reproduction.parquet)."""
+    _set_verbosity(quiet, verbose)
     from synpipe.reproduce.runner import load_sets_file
     from synpipe.reproduce.runner import reproduce as reproduce_seeds
 
@@ -658,9 +666,11 @@ def reproduce(only: Annotated[list[str] | None, typer.Option(
 
 @app.command(cls=_Command)
 def schema(out: Annotated[Path | None, typer.Option(
-               "--out", "-o", metavar="FILE", help="write it here (default: stdout)")] = None) -> None:
+               "--out", "-o", metavar="FILE", help="write it here (default: stdout)")] = None,
+        quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
     """The config's JSON schema (every setting, its type, default and meaning), for editors: in VS Code,
     `# yaml-language-server: $schema=FILE` on a config's first line."""
+    _set_verbosity(quiet, verbose)
     from synpipe.config import config_json_schema
     from synpipe.fsutil import atomic_write_text
 
@@ -691,8 +701,10 @@ def diff(name_a: Annotated[str, typer.Argument(metavar="NAME_A", help="a run's n
                                                   "unchanged")] = 0.0,
          limit: Annotated[int, typer.Option("--limit", metavar="N", min=0,
                                             help="changed metrics to list (0: all)")] = 40,
-         as_json: JsonOpt = False, workspace: WorkspaceOpt = Path(".")) -> None:
+         as_json: JsonOpt = False, workspace: WorkspaceOpt = Path("."),
+        quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
     """How the metrics and quality verdicts of two runs differ (reports/NAME_A/ against NAME_B/)."""
+    _set_verbosity(quiet, verbose)
     from synpipe.report.diff import diff_reports
 
     with user_errors():
@@ -741,9 +753,11 @@ def _timeline(name: str, run: str | None, rows: list[dict[str, Any]], width: int
 @app.command(cls=_Command)
 def gc(dry_run: Annotated[bool, typer.Option("--dry-run", help="count what would go, remove nothing")]
        = False,
-       no_wait: NoWaitOpt = False, workspace: WorkspaceOpt = Path(".")) -> None:
+       no_wait: NoWaitOpt = False, workspace: WorkspaceOpt = Path("."),
+        quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
     """Remove the cache entries no pipeline's lock file refers to (and the per-recording results
     and shared files only they used); say how many bytes that freed."""
+    _set_verbosity(quiet, verbose)
     from synpipe.engine.gc import collect
     from synpipe.engine.runner import Workspace
 
@@ -765,8 +779,10 @@ def inspect(files: Annotated[list[Path], typer.Argument(metavar="FILE", help="re
                                                        "or model files, or ROS 2 bag folders")],
             fmt: Annotated[str | None, typer.Option("--format", metavar="FORMAT", help="reader to use "
                                                     "instead of sniffing")] = None,
-            as_json: JsonOpt = False) -> None:
+            as_json: JsonOpt = False,
+        quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
     """Print what a file holds (format, joints, frames, rate, duration, gaps); runs no stage."""
+    _set_verbosity(quiet, verbose)
     failed = 0
     docs = []
     for path in files:
@@ -873,9 +889,11 @@ def export(fmt: Annotated[ExportFormat, typer.Argument(
            storage: Annotated[BagStorage, typer.Option("--storage", metavar="sqlite3|mcap",
                                                        help="the bag's storage")] = BagStorage.sqlite3,
            config: ConfigOpt = DEFAULT_CONFIG, name: NameOpt = None,
-           workspace: WorkspaceOpt = Path(".")) -> None:
+           workspace: WorkspaceOpt = Path("."),
+        quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
     """Write the generated motions of reports/NAME/data/ (or one trajectory FILE) to a ROS 2 bag;
     runs no stage (docs/exports.md)."""
+    _set_verbosity(quiet, verbose)
     from synpipe.io.ros_export import motions_from_file, motions_from_report, write_trajectory_bag
 
     with user_errors():

@@ -295,3 +295,22 @@ def test_inspect_of_a_small_file_imports_no_model_or_plotting_module() -> None:
             "'pyarrow', 'sklearn') if m in sys.modules))")
     got = subprocess.run([sys.executable, "-c", code, str(f)], capture_output=True, text=True, check=True)
     assert got.stdout.strip().splitlines()[-1] == "loaded:", got.stdout
+
+
+def test_every_command_takes_quiet_and_verbose_after_its_name() -> None:
+    """``synpipe demo -q`` as well as ``synpipe -q demo``: each command lists -q and -v in its own
+    help (the usual place; the top-level ones still work)."""
+    import typer.main
+
+    group = typer.main.get_command(app)
+    names = sorted(group.commands)  # type: ignore[attr-defined]
+    assert {"demo", "run", "inspect", "status", "export", "gc", "schema", "diff", "reproduce"} <= set(names)
+    for name in names:
+        opts = {o for p in group.commands[name].params for o in p.opts}  # type: ignore[attr-defined]
+        assert {"-q", "--quiet", "-v", "--verbose"} <= opts, name
+
+
+def test_quiet_demo_prints_its_summary_only(tmp_path: Path) -> None:
+    r = invoke("demo", "--out", str(tmp_path / "demo"), "-q")
+    assert r.exit_code == 0, r.output
+    assert r.output.startswith("demo corpus (small, seed 0)"), r.output

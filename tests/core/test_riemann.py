@@ -182,6 +182,21 @@ def test_fixed_point_geodesic_beats_baseline_and_avoids_the_wall() -> None:
     assert np.abs(g.evaluate(mid) - 0.5 * (g.curve[1:] + g.curve[:-1])).max() < 0.02
 
 
+def test_anderson_mixing_reaches_the_damped_scheme_s_geodesic_in_fewer_iterations() -> None:
+    """The default (Anderson mixing first) and ``anderson=0`` (the damped fixed point alone) solve
+    the same collocation equations: both converge, to the same curve, Anderson in fewer steps."""
+    z0 = torch.tensor([-2.0, 0.0], dtype=F64)
+    z1 = torch.tensor([2.0, 0.2], dtype=F64)
+    fast = geodesic(bump_decoder, z0, z1, n_points=30)
+    damped = geodesic(bump_decoder, z0, z1, n_points=30, anderson=0)
+    assert fast.converged and damped.converged
+    assert fast.n_iter < damped.n_iter, (fast.n_iter, damped.n_iter)
+    np.testing.assert_allclose(fast.curve, damped.curve, rtol=0, atol=1e-6)
+    assert fast.energy == pytest.approx(damped.energy, rel=1e-8)
+    with pytest.raises(DataError, match="anderson"):
+        geodesic(bump_decoder, z0, z1, anderson=-1)
+
+
 def test_unconverged_geodesic_falls_back() -> None:
     z0 = torch.tensor([-2.0, 0.0], dtype=F64)
     z1 = torch.tensor([2.0, 0.2], dtype=F64)

@@ -483,6 +483,7 @@ class StageContext:
         jobs = 1 if light else min(self.jobs, max(1, len(items) // 4))
         pool = None
         forked = False
+        outer = _FORKED  # a map inside a forked worker's item keeps that worker's map
         first: list[tuple[bool, Any]] = []
         if jobs > 1:
             # the first item here, before forking: what fn imports on its first call (scipy.signal
@@ -518,7 +519,7 @@ class StageContext:
             if pool is not None:
                 pool.shutdown(cancel_futures=True)
             if forked:
-                _FORKED = None
+                _FORKED = outer
         return results, failures
 
     @staticmethod

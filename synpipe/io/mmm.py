@@ -19,7 +19,9 @@ The legacy layout, as written by the KIT MMMTools before the 2.0 sensor format::
 
 :func:`read_mmm` streams the file (``iterparse`` with every finished frame cleared), collects
 the texts of each frame and converts them to numbers in one numpy call per quantity, so memory
-holds the numbers and not the element tree.  ``JointVelocity`` and ``JointAcceleration`` are
+holds the numbers and not the element tree.  Files up to 64 MB written the regular way take a
+faster path to the same texts (:func:`_regular_frames`); every other file, and every file with
+an error, is streamed.  ``JointVelocity`` and ``JointAcceleration`` are
 ignored: the files we have seen hold zeros there.
 """
 

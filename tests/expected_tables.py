@@ -6,7 +6,8 @@ a run on the small demo corpus is compared with the committed copy within the to
 ``tests/expected/tolerances.yaml``: to rounding for the deterministic models, and for the rows
 of the neural models (trained: their numbers move with a CPU's BLAS kernels) within a relative
 tolerance per (dataset/model, column) derived from their spread over training seeds
-(:func:`neural_tolerances_from_spread`, ``tests/expected/README.md``).
+(:func:`neural_tolerances_from_spread`), and for the CLIK-retargeted datasets from their spread
+over CPU-kernel variants (:func:`clik_tolerances_from_spread`; ``tests/expected/README.md``).
 
 Usage: ``python tests/expected_tables.py --write`` (what ``make tables`` runs).
 """
@@ -198,8 +199,10 @@ def compare(name: str, actual: pd.DataFrame, expected: pd.DataFrame,
     """Mismatches between two tables, one readable line each (empty when they agree).
 
     ``tol`` is the table's section of ``tolerances.yaml``: per column ``{rtol, atol}``
-    (``default`` for numeric columns not listed) and, under ``neural``, relative tolerances
-    per ``"dataset/model"`` and column that replace those for that row's listed columns.
+    (``default`` for numeric columns not listed) and, under ``neural`` and ``clik`` (disjoint
+    rows: trained models, CLIK-retargeted datasets), relative tolerances per ``"dataset/model"``
+    (``"dataset/source"`` in the retargeting table) and column that replace the rtol for that
+    row's listed columns (a neural one with atol 0, a CLIK one with the column's atol).
     """
     problems = []
     if left_out():  # compare what this machine can run

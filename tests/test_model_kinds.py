@@ -368,3 +368,38 @@ def test_smoothness_rows_follow_the_neighbourhood_and_name_what_they_leave_out()
     assert [r[1] for r in wide] == ["posture_variation"]
     assert notes == [f"latent_smoothness_S/V left out: latent dimension {d} > {sm.MAX_GRID_DIM} (a grid "
                      f"of {sm.MIN_PER_AXIS}^{d} vertices is too large to decode)"]
+
+
+def test_pca_smoothness_above_the_grid_limit_in_closed_form() -> None:
+    """A PCA (affine decoder) gets S and V above MAX_GRID_DIM from the closed form: the chunked
+    offsets give what the one-array computation gives, and d > MAX_AFFINE_DIM is left out."""
+    import numpy as np
+
+    from synpipe.core import smoothness as core
+    from synpipe.models import _smoothness as sm
+
+    rng = np.random.default_rng(1)
+    d = sm.MAX_GRID_DIM + 2
+    W = rng.normal(size=(d, 6))
+    Z = rng.normal(size=(40, d))
+    notes: list[str] = []
+    rows = sm.smoothness_rows(lambda z, c: z @ W, Z, 6, note=notes.append, linear=W)
+    got = {r[1]: r[2] for r in rows}
+    assert not notes and got["latent_smoothness_V"] == 0.0
+    g = core.affine_grid_smoothness(W, Z, n_per_axis=sm._per_axis(d))
+    assert got["latent_smoothness_S"] == g.S and g.n_neighbours == 3**d - 1
+    # the chunked moments against the dense ones, at a dimension both can do
+    d8 = 8
+    W8, Z8 = W[:d8], Z[:, :d8]
+    dense = core.affine_grid_smoothness(W8, Z8, n_per_axis=4)
+    h = np.array([a[1] - a[0] for a in dense.axes])
+    mean, var = core._offset_moments(W8, h)
+    assert mean == pytest.approx(dense.S, rel=1e-12) and var == pytest.approx(float(dense.v[0]), rel=1e-9)
+    wide = sm.MAX_AFFINE_DIM + 1
+    Ww = rng.normal(size=(wide, 3))
+    notes.clear()
+    left = sm.smoothness_rows(lambda z, c: z @ Ww, rng.normal(size=(30, wide)), 3, note=notes.append,
+                              linear=Ww)
+    assert [r[1] for r in left] == ["posture_variation"]
+    assert notes == [f"latent_smoothness_S/V left out: latent dimension {wide} > {sm.MAX_AFFINE_DIM} "
+                     f"(3^{wide} - 1 neighbour offsets are too many)"]

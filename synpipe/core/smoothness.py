@@ -9,7 +9,7 @@ torch: a PCA evaluation imports only numpy (torch costs 1.7 s of CPU per process
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Literal
 
@@ -248,7 +248,8 @@ def affine_grid_smoothness(W: np.ndarray, Z_train: np.ndarray, n_per_axis: int |
     ``V = 0`` exactly (the grid computation gives rounding noise around 0).  The cost is the K
     offsets instead of (interior vertices) × K decoded differences: 59 048 distances instead of
     60 M at d = 10.  Same grid (box, spacing, interior) and the same refusals for grids below 3
-    vertices per axis; no vertex limit is needed.
+    vertices per axis; no vertex limit is needed, and above d = 10 the offsets are taken in
+    chunks (d = 14: 4.8 M offsets, about a second).
 
     Parameters
     ----------
@@ -268,16 +269,46 @@ def affine_grid_smoothness(W: np.ndarray, Z_train: np.ndarray, n_per_axis: int |
     if min(shape) < 3:
         raise DataError(f"expected at least 3 grid vertices per axis (an interior), got {shape}")
     h = np.array([a[1] - a[0] for a in axes])
-    if neighbourhood == "axis":
-        steps = np.concatenate([-np.eye(d), np.eye(d)])
-    else:  # itertools.product((-1, 0, 1), repeat=d) order, the centre left out
-        grids = np.meshgrid(*[np.array([-1.0, 0.0, 1.0])] * d, indexing="ij")
-        steps = np.delete(np.stack([g.ravel() for g in grids], axis=1), 3**d // 2, axis=0)
-    dist = np.sqrt(np.einsum("ok,ok->o", *(2 * [(steps * h) @ W])))
     n_inner = math.prod(n - 2 for n in shape)
-    s = np.full(n_inner, dist.mean())
-    v = np.full(n_inner, dist.var())
-    return GridSmoothness(S=float(dist.mean()), V=0.0, s=s, v=v, axes=axes, n_neighbours=K)
+    if neighbourhood == "axis" or d <= _AFFINE_DENSE_DIM:
+        if neighbourhood == "axis":
+            steps = np.concatenate([-np.eye(d), np.eye(d)])
+        else:  # itertools.product((-1, 0, 1), repeat=d) order, the centre left out
+            grids = np.meshgrid(*[np.array([-1.0, 0.0, 1.0])] * d, indexing="ij")
+            steps = np.delete(np.stack([g.ravel() for g in grids], axis=1), 3**d // 2, axis=0)
+        dist = np.sqrt(np.einsum("ok,ok->o", *(2 * [(steps * h) @ W])))
+        mean, var = float(dist.mean()), float(dist.var())
+    else:
+        mean, var = _offset_moments(W, h)
+    s = np.full(n_inner, mean)
+    v = np.full(n_inner, var)
+    return GridSmoothness(S=mean, V=0.0, s=s, v=v, axes=axes, n_neighbours=K)
+
+
+#: Up to this latent dimension the 3^d − 1 offsets are one array (3^10 x 10 floats: 4.7 MB);
+#: above it they are taken in chunks (3^14 offsets would be 535 MB at once).
+_AFFINE_DENSE_DIM = 10
+_OFFSET_CHUNK = 3**9
+
+
+def _offset_moments(W: np.ndarray, h: np.ndarray) -> tuple[float, float]:
+    """Mean and variance of ‖(o ⊙ h) W‖₂ over the 3^d − 1 full-neighbourhood offsets o, in chunks
+    (two passes: the mean, then the squared deviations from it)."""
+    d = h.size
+    powers = 3 ** np.arange(d - 1, -1, -1)
+    total, centre = 3**d, 3**d // 2
+
+    def chunks() -> Iterator[np.ndarray]:
+        for start in range(0, total, _OFFSET_CHUNK):
+            idx = np.arange(start, min(total, start + _OFFSET_CHUNK))
+            idx = idx[idx != centre]
+            steps = (idx[:, None] // powers) % 3 - 1.0  # itertools.product((-1, 0, 1)) order
+            yield np.sqrt(np.einsum("ok,ok->o", *(2 * [(steps * h) @ W])))
+
+    n = total - 1
+    mean = sum(float(c.sum()) for c in chunks()) / n
+    var = sum(float(((c - mean) ** 2).sum()) for c in chunks()) / n
+    return mean, var
 
 
 def mean_posture_variation(decode: Decode, Z_train: np.ndarray, step: float = 0.1, *,

@@ -9,7 +9,8 @@ restricted to the posture joints, over the region the training codes cover:
   every vertex is decoded once.  The grid has as many vertices per axis (4 to 20) as keep it
   near :data:`GRID_VERTICES` in all — at least 4, so that 2^d interior vertices are scored and
   V is a variance over more than one vertex — and S and V are left out (with a note) above
-  :data:`MAX_GRID_DIM` dimensions, where even 4 per axis is more than 2·10^6 vertices;
+  :data:`MAX_GRID_DIM` dimensions, where even 4 per axis is more than 2·10^6 vertices, except
+  for a PCA, whose affine decoder gives them in closed form up to :data:`MAX_AFFINE_DIM`;
 - ``posture_variation``: seed 000's mean posture variation between latent neighbours
   one step of 0.1 apart (10 000 random points of the box).  The step is in latent units, so
   the number compares models of one kind (or one latent scaling): a PCA's coefficients are
@@ -46,6 +47,7 @@ if TYPE_CHECKING:
 GRID_VERTICES = 100_000
 REGRASP_STEPS = 50
 MIN_PER_AXIS = 4  # 2 interior vertices per axis: a 3-per-axis grid scores one vertex (V = 0)
+MAX_AFFINE_DIM = 15  # a PCA's S and V (closed form): 3^15 - 1 = 14 M neighbour offsets
 MAX_GRID_DIM = 10  # 4^10 = 1.05 M vertices (1 024 interior x 59 048 full neighbours = 60 M
 # distances), the coarsest such grid below grid_smoothness's 2 M vertices; above it S and V are
 # left out (the posture variation samples points and has no such limit)
@@ -75,15 +77,18 @@ def smoothness_rows(decode: Decode, Z_train: np.ndarray, nj: int,
     part of an affine ``decode`` (PCA), whose S and V are then taken in closed form
     (:func:`~synpipe.core.smoothness.affine_grid_smoothness`, the same grid)."""
     d = Z_train.shape[1]
-    if d > MAX_GRID_DIM and note is not None:
-        note(f"latent_smoothness_S/V left out: latent dimension {d} > {MAX_GRID_DIM} (a grid of "
-             f"{MIN_PER_AXIS}^{d} vertices is too large to decode)")
+    # PCA: S and V in closed form, from the 3^d - 1 offsets (d = 15: 14 M, a few seconds)
+    closed = linear is not None and not conditions and (d <= MAX_AFFINE_DIM or neighbourhood == "axis")
+    if d > MAX_GRID_DIM and not closed and note is not None:
+        why = (f"{MAX_AFFINE_DIM} (3^{d} - 1 neighbour offsets are too many)" if linear is not None
+               else f"{MAX_GRID_DIM} (a grid of {MIN_PER_AXIS}^{d} vertices is too large to decode)")
+        note(f"latent_smoothness_S/V left out: latent dimension {d} > {why}")
     S, V, P = [], [], []
     for c in conditions or [None]:
         def dec(Z: np.ndarray, c: np.ndarray | None = c) -> np.ndarray:
             C = None if c is None else np.tile(c, (Z.shape[0], 1))
             return decode(Z, C)[:, :nj]
-        if d <= MAX_GRID_DIM:
+        if d <= MAX_GRID_DIM or closed:
             g = (affine_grid_smoothness(np.asarray(linear)[:, :nj], Z_train, n_per_axis=_per_axis(d),
                                         neighbourhood=neighbourhood)
                  if linear is not None and c is None else

@@ -412,7 +412,7 @@ def demo(size: Annotated[DemoSizeOpt, typer.Option(metavar="small|full", help="s
          out: Annotated[Path, typer.Option(metavar="DIR", help="folder to write the corpus to")]
          = Path("data/raw/demo"),
          seed: Annotated[int, typer.Option(metavar="N", help="random seed")] = 0,
-        quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
+         quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
     """Write the embedded demo corpus (MMM XML arm motions, raw glove grasps + calibrations)."""
     _set_verbosity(quiet, verbose)
     from synpipe.demo.config import write_demo_config
@@ -450,7 +450,7 @@ def init(raw: Annotated[Path, typer.Option("--raw", metavar="DIR", help="the fol
          force: Annotated[bool, typer.Option("--force", help="overwrite an existing configs/NAME.yaml")]
          = False,
          workspace: WorkspaceOpt = Path("."),
-        quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
+         quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
     """Write the config that `run --raw DIR --name NAME` would use to configs/NAME.yaml, to edit."""
     _set_verbosity(quiet, verbose)
     from synpipe.config import default_config_for, load_config, write_config
@@ -609,7 +609,7 @@ def status(config: ConfigOpt = DEFAULT_CONFIG, raw: RawOpt = None, name: NameOpt
                "--timeline", help="where and when each stage instance of the last run ran, and what "
                                   "overlapped")] = False,
            as_json: JsonOpt = False, workspace: WorkspaceOpt = Path("."),
-        quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
+           quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
     """Every stage: fresh, stale (and why) or missing."""
     _set_verbosity(quiet, verbose)
     from synpipe.engine.runner import Pipeline, Workspace
@@ -642,7 +642,7 @@ def reproduce(only: Annotated[list[str] | None, typer.Option(
                   "(tests/expected/reproduce/small.yaml: the small corpus, fewer epochs)")] = None,
               sets: SetOpt = None, executor: ExecutorOpt = None, as_json: JsonOpt = False,
               workspace: WorkspaceOpt = Path("."),
-        quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
+              quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
     """Run configs/seed00N.yaml, set our numbers beside the seed papers' and write
     reports/reproduction/ (index.html, reproduction.parquet)."""
     _set_verbosity(quiet, verbose)
@@ -667,7 +667,7 @@ def reproduce(only: Annotated[list[str] | None, typer.Option(
 @app.command(cls=_Command)
 def schema(out: Annotated[Path | None, typer.Option(
                "--out", "-o", metavar="FILE", help="write it here (default: stdout)")] = None,
-        quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
+           quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
     """The config's JSON schema (every setting, its type, default and meaning), for editors: in VS Code,
     `# yaml-language-server: $schema=FILE` on a config's first line."""
     _set_verbosity(quiet, verbose)
@@ -702,7 +702,7 @@ def diff(name_a: Annotated[str, typer.Argument(metavar="NAME_A", help="a run's n
          limit: Annotated[int, typer.Option("--limit", metavar="N", min=0,
                                             help="changed metrics to list (0: all)")] = 40,
          as_json: JsonOpt = False, workspace: WorkspaceOpt = Path("."),
-        quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
+         quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
     """How the metrics and quality verdicts of two runs differ (reports/NAME_A/ against NAME_B/)."""
     _set_verbosity(quiet, verbose)
     from synpipe.report.diff import diff_reports
@@ -754,7 +754,7 @@ def _timeline(name: str, run: str | None, rows: list[dict[str, Any]], width: int
 def gc(dry_run: Annotated[bool, typer.Option("--dry-run", help="count what would go, remove nothing")]
        = False,
        no_wait: NoWaitOpt = False, workspace: WorkspaceOpt = Path("."),
-        quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
+       quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
     """Remove the cache entries no pipeline's lock file refers to (and the per-recording results
     and shared files only they used); say how many bytes that freed."""
     _set_verbosity(quiet, verbose)
@@ -780,7 +780,7 @@ def inspect(files: Annotated[list[Path], typer.Argument(metavar="FILE", help="re
             fmt: Annotated[str | None, typer.Option("--format", metavar="FORMAT", help="reader to use "
                                                     "instead of sniffing")] = None,
             as_json: JsonOpt = False,
-        quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
+            quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
     """Print what a file holds (format, joints, frames, rate, duration, gaps); runs no stage."""
     _set_verbosity(quiet, verbose)
     failed = 0
@@ -890,7 +890,7 @@ def export(fmt: Annotated[ExportFormat, typer.Argument(
                                                        help="the bag's storage")] = BagStorage.sqlite3,
            config: ConfigOpt = DEFAULT_CONFIG, name: NameOpt = None,
            workspace: WorkspaceOpt = Path("."),
-        quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
+           quiet: QuietOpt = False, verbose: VerboseOpt = 0) -> None:
     """Write the generated motions of reports/NAME/data/ (or one trajectory FILE) to a ROS 2 bag;
     runs no stage (docs/exports.md)."""
     _set_verbosity(quiet, verbose)

@@ -71,9 +71,8 @@ def cut_config(corpus: Path, config: Path = CONFIG) -> dict[str, Any]:
     cfg["name"] = NAME
     cfg["datasets"] = {ds: d for ds, d in cfg["datasets"].items() if ds in keep}
     for d in cfg["datasets"].values():
-        for key in ("raw",):
-            if key in d:
-                d[key] = str(corpus / Path(d[key]).relative_to("data/raw/demo"))
+        if "raw" in d:
+            d["raw"] = str(corpus / Path(d["raw"]).relative_to("data/raw/demo"))
         if "retarget" in d and "subjects" in d["retarget"]:
             d["retarget"]["subjects"] = str(corpus / "subjects.yaml")
         d["models"] = {m: {k: v for k, v in mc.items() if k not in ("sweep", "generate")}

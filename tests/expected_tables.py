@@ -179,10 +179,9 @@ def clik_tolerances_from_spread(spread: pd.DataFrame, tolerances: dict[str, Any]
                 dev = float(np.max(np.abs(x - x.mean())) / scale) if scale else 0.0
                 per_key.setdefault(key, {})
                 per_key[key][c] = max(per_key[key].get(c, 0.0), dev)
-        out[str(table)] = {k: {c: _round_up(factor * d) for c, d in sorted(cs.items())
-                               if factor * d > default}
-                           for k, cs in sorted(per_key.items())}
-        out[str(table)] = {k: cs for k, cs in out[str(table)].items() if cs}
+        rounded = {k: {c: _round_up(factor * d) for c, d in sorted(cs.items()) if factor * d > default}
+                   for k, cs in sorted(per_key.items())}
+        out[str(table)] = {k: cs for k, cs in rounded.items() if cs}
     return out
 
 

@@ -540,12 +540,13 @@ def _regular_frames(fh: Any) -> tuple[bytes, list[_Frames]] | None:
     """The fast path: the file without its frames, and the frames' texts, for files written the
     regular way; None for any other file (the caller streams it).
 
-    Why: the stream spends about 10 us per frame in Python on iterparse's events (12 per frame;
-    7 CPU-s for the 588 files of the full bimanual demo corpus, 123 MB).  A file that expat
+    Why: the stream spends its time in Python on iterparse's events (12 per frame); read_mmm of
+    the 588 files of the full bimanual demo corpus (123 MB) took 4.1-5.5 CPU-s streamed and 3.6
+    this way, both with the 1.0 s of number conversion (docs/dask.md).  A file that expat
     parses as well-formed, that has no comment, CDATA section, DOCTYPE, processing instruction
     or entity reference, and whose frames all have one child sequence of plain text elements
     (frame 0's, checked over each ``<MotionFrames>`` by one ``fullmatch``) has, in each frame
-    element, exactly the text the regular expressions take; 1.6 CPU-s for the same files.  The
+    element, exactly the text the regular expressions take.  The
     skeleton (the document with each ``<MotionFrames>`` emptied) goes through the stream as
     any file would, so every header check applies; the frame texts through the same number
     conversion and checks.  Any doubt, any error: the caller streams the whole file, which

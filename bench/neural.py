@@ -24,10 +24,13 @@ the stratified 2:1:1 split, seed 0, as the split stage):
   Ratio = ours' points/s / peer's points/s; best of ``--repeats``, interleaved.
 - **Geodesics.**  ``--pairs`` pairs of training codes of the 5-D VAE (seeded; latent distance
   between the 40th and 60th percentile of random pairs): :func:`geodesic` (fixed point, default
-  settings) against :func:`minimise_energy` (the Adam curve-energy baseline, default settings),
-  both with 50 points; and, when it is installed, stochman's ``connecting_geodesic`` (its
-  default: a cubic spline, Adam, energy on 20 points) on an ``EmbeddedManifold`` that embeds
-  z -> [mu(z); sigma(z)] through ``decoder_torch``.  Every curve's energy is our
+  settings but ``fallback="minimise"``, as the pipeline runs it, on
+  :meth:`SynergyVAE.geometry`, the decoder with its derivatives written out; and again on
+  ``decoder_torch``, differentiated by ``torch.func``) against :func:`minimise_energy` (the Adam
+  curve-energy baseline, default settings), all with 50 points; and, when it is installed,
+  stochman's ``connecting_geodesic`` (its default: a cubic spline, Adam, energy on 20 points) on
+  an ``EmbeddedManifold`` that embeds z -> [mu(z); sigma(z)] through ``decoder_torch``.  Every
+  curve's energy is our
   :func:`curve_energy` on 50 points.  One untimed warm-up solve each first; order alternates.
 
 torch runs on ``--threads`` intra-op threads (default 1, the class default) everywhere.
@@ -388,10 +391,12 @@ def stochman_solver(model: SynergyVAE) -> tuple[Any, str | None]:
 
 def bench_geodesics(model: SynergyVAE, Z: np.ndarray, n_pairs: int, console: Console) -> dict[str, Any]:
     dec = model.decoder_torch
+    jet = model.geometry()  # the same decoder with its derivatives written out
     pairs, band = pick_pairs(Z, n_pairs)
     sm_solve, sm_why = stochman_solver(model)
     solvers: dict[str, Any] = {
-        "fixed_point": lambda a, b: geodesic(dec, a, b, N_POINTS),
+        "fixed_point": lambda a, b: geodesic(jet, a, b, N_POINTS, fallback="minimise"),
+        "fixed_point_torch_func": lambda a, b: geodesic(dec, a, b, N_POINTS, fallback="minimise"),
         "minimise_energy": lambda a, b: minimise_energy(dec, a, b, N_POINTS),
     }
     if sm_solve is not None:
@@ -439,7 +444,7 @@ def bench_geodesics(model: SynergyVAE, Z: np.ndarray, n_pairs: int, console: Con
                          if "stochman" in row else ""))
         rows.append(row)
     summary: dict[str, Any] = {}
-    for name in ("fixed_point", "minimise_energy", "stochman"):
+    for name in ("fixed_point", "fixed_point_torch_func", "minimise_energy", "stochman"):
         got = [r[name] for r in rows if name in r]
         if not got:
             continue
@@ -455,12 +460,24 @@ def bench_geodesics(model: SynergyVAE, Z: np.ndarray, n_pairs: int, console: Con
     if "stochman" in summary:
         summary["stochman"]["energy_le_fixed_point"] = sum(
             r["stochman"]["energy"] <= r["fixed_point"]["energy"] for r in rows if "stochman" in r)
+        # the issue's yardstick: time against stochman's on the same pairs, at an energy no higher
+        both = [r for r in rows if "stochman" in r]
+        for name in ("fixed_point", "fixed_point_torch_func"):
+            summary[name]["median_paired_time_ratio_vs_stochman"] = round(statistics.median(
+                r[name]["s"] / r["stochman"]["s"] for r in both), 3)
+            summary[name]["energy_le_stochman"] = sum(
+                r[name]["energy"] <= r["stochman"]["energy"] for r in both)
     return {
         "n_points": N_POINTS, "pairs": len(rows), "pair_selection": "training codes of the 5-D VAE, "
         "random (seed 0), latent distance between the 40th and 60th percentile of random pairs",
         "distance_band": band,
-        "settings": {"fixed_point": "geodesic() defaults: max_iter 1000, tol 1e-8, damping 0.5, "
-                                    "fallback best",
+        "settings": {"fixed_point": "geodesic() defaults (max_iter 1000, tol 1e-8, damping 0.5, "
+                                    "Anderson depth 5) with fallback minimise (L-BFGS polish, "
+                                    "100 steps, then the fixed point restarted from it), on "
+                                    "model.geometry(): the derivatives written out for the "
+                                    "architecture",
+                     "fixed_point_torch_func": "the same on decoder_torch: derivatives by torch.func "
+                                               "(vmap of jacfwd, jvp of jvp)",
                      "minimise_energy": "defaults: Adam, 500 steps, lr 0.01, straight-line start",
                      "stochman": "connecting_geodesic defaults: CubicSpline(p0, p1), Adam lr 0.1, "
                                  "max 150 iterations, energy on 20 points; its curve evaluated on "
@@ -514,11 +531,15 @@ def print_tables(result: dict[str, Any], console: Console) -> None:
     g = result["geodesics"]
     t = Table(title=f"geodesics, 5-D VAE, {g['pairs']} pairs, {g['n_points']} points "
                     "(ratio = median s / minimise_energy median s)", min_width=100)
-    for col in ("solver", "median s", "total s", "ratio", "median energy", "converged"):
+    for col in ("solver", "median s", "total s", "ratio", "paired ratio vs stochman", "energy <= stochman's",
+                "median energy", "converged"):
         t.add_column(col, justify="left" if col == "solver" else "right")
     for name, s in g["summary"].items():
+        vs = s.get("median_paired_time_ratio_vs_stochman")
+        le = s.get("energy_le_stochman")
         t.add_row(name, f"{s['median_s']:.3f}", f"{s['total_s']:.2f}",
-                  f"{s['median_time_ratio_vs_minimise_energy']:.3f}", f"{s['median_energy']:.5g}",
+                  f"{s['median_time_ratio_vs_minimise_energy']:.3f}", "" if vs is None else f"{vs:.2f}",
+                  "" if le is None else f"{le}/{s['pairs']}", f"{s['median_energy']:.5g}",
                   f"{s['converged']}/{s['pairs']}")
     console.print(t)
     console.print(f"fixed-point energy <= baseline energy on {g['fixed_point_le_baseline']}/{g['pairs']} "

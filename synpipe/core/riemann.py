@@ -16,7 +16,12 @@ Everything geometric takes a decoder callable ``decoder(z) -> (mu, sigma)`` with
 ``z`` a torch tensor of shape (n, d) and ``mu``, ``sigma`` of shape (n, D); it must
 be a differentiable torch function that treats the rows independently (any VAE
 decoder, or an analytic function in the tests).  Jacobians are taken with
-:mod:`torch.func` (``vmap`` of ``jacfwd``: forward mode, d ≪ 2D).
+:mod:`torch.func` (``vmap`` of ``jacfwd``: forward mode, d ≪ 2D), unless the decoder
+also has a method ``jet(z, v) -> (f, J_f, f''[v, v])`` (shapes (n, 2D), (n, 2D, d),
+(n, 2D)): then the metric and the geodesic ODE take their derivatives from it.  The
+autoencoders' :meth:`~synpipe.core.vae.SynergyAE.geometry` is such a decoder, with the
+derivatives written out for its architecture (tanh layers and RBF precision), because
+the nested ``torch.func`` transforms spend most of a geodesic's time in dispatch.
 
 The smoothness measures (seed 000, V-A, after Dimou et al.; seed 001, S and V) are in
 :mod:`synpipe.core.smoothness` (numpy only); :func:`mean_decoder` turns a torch decoder
@@ -48,7 +53,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -109,8 +114,18 @@ def _stacked_one(decoder: Decoder) -> Callable[[torch.Tensor], torch.Tensor]:
     return f1
 
 
+def _jet(decoder: Decoder) -> Callable[[torch.Tensor, torch.Tensor],
+                                        tuple[torch.Tensor, torch.Tensor, torch.Tensor]] | None:
+    """The decoder's own ``jet(z, v) -> (f, J_f, f''[v, v])``, if it has one (module docstring)."""
+    jet = getattr(decoder, "jet", None)
+    return jet if callable(jet) else None
+
+
 def _jacobian(decoder: Decoder, z: torch.Tensor) -> torch.Tensor:
     """J_f(z) for every row, shape (n, 2D, d)."""
+    jet = _jet(decoder)
+    if jet is not None:
+        return jet(z, torch.zeros_like(z))[1]
     _stacked(decoder, z)  # shape check, outside vmap
     jac: torch.Tensor = tf.vmap(tf.jacfwd(_stacked_one(decoder)))(z)
     return jac
@@ -170,6 +185,14 @@ def geodesic_acceleration(decoder: Decoder, c: torch.Tensor, dc: torch.Tensor,
     dc = _as_points(dc, "dc", dtype=c.dtype)
     if dc.shape != c.shape:
         raise DataError(f"expected velocities of the curve's shape {tuple(c.shape)}, got {tuple(dc.shape)}")
+    jet = _jet(decoder)
+    if form == "pullback" and jet is not None:
+        _, J, h = jet(c, dc)
+        Jt = J.transpose(1, 2)
+        try:
+            return -torch.linalg.solve(Jt @ J, (Jt @ h.unsqueeze(-1)))[..., 0]
+        except torch.linalg.LinAlgError as exc:
+            raise DataError("expected a non-singular metric along the curve, got a singular one") from exc
     _stacked(decoder, c)
     f1 = _stacked_one(decoder)
 
@@ -283,7 +306,8 @@ class GeodesicResult:
     method : str
         ``"fixed_point"``, ``"fixed_point_best"`` (not converged: best iterate by
         energy, possibly the straight line), ``"fixed_point+minimise"`` (not
-        converged, polished by :func:`minimise_energy`), ``"line"`` or ``"minimise"``.
+        converged, polished by :func:`minimise_energy`), ``"minimise+fixed_point"``
+        (converged, from the polished curve), ``"line"`` or ``"minimise"``.
     acceleration : ndarray or None, shape (n_points, d)
         Node accelerations of the fixed-point spline; None for other methods.
     """
@@ -389,7 +413,8 @@ def _result(decoder: Decoder, curve: torch.Tensor, **kw: object) -> GeodesicResu
 def geodesic(decoder: Decoder, z0: torch.Tensor | np.ndarray, z1: torch.Tensor | np.ndarray,
              n_points: int = 50, *, max_iter: int = 1000, tol: float | None = None,
              damping: float = 0.5, fallback: Literal["best", "minimise"] = "best",
-             polish_steps: int = 500, anderson: int = 5,
+             polish_steps: int = 100, polish_optimizer: Literal["adam", "lbfgs"] = "lbfgs",
+             anderson: int = 5,
              dtype: torch.dtype | None = None) -> GeodesicResult:
     """Shortest path between two latent points by the fixed-point method (seed 000, V-C).
 
@@ -429,7 +454,12 @@ def geodesic(decoder: Decoder, z0: torch.Tensor | np.ndarray, z1: torch.Tensor |
     If it does not converge (or F becomes non-finite), ``fallback="best"`` returns
     the iterate of lowest energy (the straight line among them), and
     ``fallback="minimise"`` polishes that iterate with :func:`minimise_energy`;
-    ``converged`` is False in both cases.  A converged solution solves the ODE,
+    ``converged`` is False in both cases.  With ``fallback="minimise"`` the fixed point
+    (Anderson, at most half of ``max_iter`` more) is then started once more from the polished
+    curve (its node accelerations by least squares): where the straight line lies outside the
+    iteration's basin, the minimiser's curve often lies inside.  If that converges, to an energy
+    at most 1 % above the polished curve's, it is returned, ``converged`` True and ``method``
+    ``"minimise+fixed_point"``.  A converged solution solves the ODE,
     i.e. it is a critical point of the energy, normally but not necessarily its
     minimum (a symmetric wall crossed in its middle is a geodesic too).
 
@@ -456,7 +486,12 @@ def geodesic(decoder: Decoder, z0: torch.Tensor | np.ndarray, z1: torch.Tensor |
     fallback : {"best", "minimise"}
         What to return when the iteration does not converge.
     polish_steps : int
-        ``fallback="minimise"``: the optimiser steps of :func:`minimise_energy`.
+        ``fallback="minimise"``: the optimiser steps of :func:`minimise_energy` (L-BFGS: outer
+        steps of up to 20 evaluations each, stopping once the energy changes by < 1e-10).
+    polish_optimizer : {"lbfgs", "adam"}
+        The polishing optimiser.  L-BFGS by default: on the demo's Table II segments 20 of its
+        steps reached lower energies than 500 Adam steps, and the restarted fixed point then
+        converged more often (docs/neural.md).
     anderson : int
         Depth of the Anderson mixing tried first (0: none).
     dtype : torch.dtype or None
@@ -500,72 +535,113 @@ def geodesic(decoder: Decoder, z0: torch.Tensor | np.ndarray, z1: torch.Tensor |
         return line - W @ acc, disp - V @ acc
 
     zero = torch.zeros((n_points, a0.numel()), dtype=dt)
-    best_e, best_acc, best_res = math.inf, zero, math.inf
-    converged = False
-    res = math.inf
-    it = 0
+    run = _FixedPoint(decoder, curve_of, scale, tol, float(damping))
     schemes = ([anderson] if anderson else []) + [0]
+    acc = zero
     with torch.no_grad():
-        acc = zero
         for depth in schemes:
-            alpha = float(damping)
-            prev_res = math.inf
-            xs: list[torch.Tensor] = []  # Anderson's history: iterates and their residuals
-            fs: list[torch.Tensor] = []
-            start = it
             # Anderson gets half the iterations (where it converges it takes a few dozen), the
             # damped scheme what is left
             cap = max_iter // 2 if depth and len(schemes) > 1 else max_iter
-            left = False  # the iteration left the decoder's support (or overflowed)
-            while it < cap:
-                it += 1
-                c, dc = curve_of(acc)
-                if not bool(torch.isfinite(c).all() and torch.isfinite(dc).all()):
-                    left = True
-                    break
-                try:
-                    F = geodesic_acceleration(decoder, c, dc)
-                except DataError:  # singular metric: the iteration left the decoder's support
-                    left = True
-                    break
-                if not bool(torch.isfinite(F).all()):
-                    left = True
-                    break
-                res = float(torch.linalg.vector_norm(F - acc, dim=1).max()) / scale
-                e = float(curve_energy(decoder, c))
-                if e < best_e:
-                    best_e, best_acc, best_res = e, acc, res
-                if res < tol:
-                    converged = True
-                    break
-                if depth:
-                    acc = _anderson_step(acc, F - acc, xs, fs, depth, float(damping))
-                    continue
-                if res > prev_res:
-                    alpha = max(alpha / 2.0, 1.0 / 64.0)
-                else:
-                    alpha = min(alpha * 1.25, damping)
-                prev_res = res
-                acc = acc + alpha * (F - acc)
-            if converged or it == start:
+            acc, left, ran = run(acc, depth, cap)
+            if run.converged or not ran:
                 break
             # the damped scheme goes on from where Anderson stopped, or, where that left the
             # decoder's support, from the straight line
             acc = zero if left else acc
 
-    if converged:
+    if run.converged:
         c, _ = curve_of(acc)
-        return _result(decoder, c, converged=True, n_iter=it, residual=res, method="fixed_point",
+        return _result(decoder, c, converged=True, n_iter=run.it, residual=run.res, method="fixed_point",
                        acceleration=acc.cpu().numpy().astype(np.float64))
-    c, _ = curve_of(best_acc)
+    c, _ = curve_of(run.best_acc)
     if fallback == "minimise":
-        polished = minimise_energy(decoder, a0, b0, n_points, steps=polish_steps, init=c)
+        polished = minimise_energy(decoder, a0, b0, n_points, steps=polish_steps, init=c,
+                                   **_POLISH[polish_optimizer])
+        # the fixed point once more, from the minimiser's curve: where the straight line lies
+        # outside the iteration's basin, a curve near the minimum often lies inside it
+        start = torch.as_tensor(polished.curve, dtype=dt)
+        acc0 = torch.linalg.lstsq(W[1:-1], (line - start)[1:-1]).solution  # its node accelerations
+        again = _FixedPoint(decoder, curve_of, scale, tol, float(damping), it=run.it)
+        with torch.no_grad():
+            acc, _, _ = again(acc0, anderson or 0, run.it + max(max_iter // 2, 1))
+        if again.converged:
+            c, _ = curve_of(acc)
+            found = _result(decoder, c, converged=True, n_iter=again.it + polished.n_iter,
+                            residual=again.res, method="minimise+fixed_point",
+                            acceleration=acc.cpu().numpy().astype(np.float64))
+            # a critical point of the energy near the minimiser's curve, not a different one
+            # (a geodesic over a ridge the minimiser went round)
+            if found.energy <= polished.energy * (1.0 + _RESTART_ENERGY_SLACK):
+                return found
         polished.converged = False
-        polished.n_iter += it
+        polished.n_iter += again.it
         polished.method = "fixed_point+minimise"
         return polished
-    return _result(decoder, c, converged=False, n_iter=it, residual=best_res, method="fixed_point_best",
-                   acceleration=best_acc.cpu().numpy().astype(np.float64))
+    return _result(decoder, c, converged=False, n_iter=run.it, residual=run.best_res,
+                   method="fixed_point_best", acceleration=run.best_acc.cpu().numpy().astype(np.float64))
+
+
+_POLISH: dict[str, dict[str, Any]] = {"adam": {"optimizer": "adam"},
+                                       "lbfgs": {"optimizer": "lbfgs", "lr": 1.0, "rtol": 1e-10}}
+""":func:`minimise_energy`'s settings for each ``polish_optimizer`` of :func:`geodesic`."""
+
+_RESTART_ENERGY_SLACK = 0.01
+"""How far (relative) the restarted fixed point's energy may lie above the minimiser's curve it
+started from: the minimiser's is the discrete energy's minimum on the same nodes, the fixed
+point solves the ODE, so the two differ by the discretisation."""
+
+
+class _FixedPoint:
+    """The fixed-point iteration of :func:`geodesic` over the node accelerations, keeping the
+    iteration count, the last residual and the iterate of lowest energy across calls."""
+
+    def __init__(self, decoder: Decoder,
+                 curve_of: Callable[[torch.Tensor], tuple[torch.Tensor, torch.Tensor]],
+                 scale: float, tol: float, damping: float, it: int = 0) -> None:
+        self.decoder, self.curve_of = decoder, curve_of
+        self.scale, self.tol, self.damping = scale, tol, damping
+        self.it, self.res, self.converged = it, math.inf, False
+        self.best_e, self.best_acc, self.best_res = math.inf, torch.empty(0), math.inf
+
+    def __call__(self, acc: torch.Tensor, depth: int, cap: int) -> tuple[torch.Tensor, bool, bool]:
+        """Iterate from ``acc`` until convergence or iteration ``cap`` (Anderson of ``depth``, or
+        the damped scheme for 0).  Returns the last iterate, whether the iteration left the
+        decoder's support (or overflowed), and whether it ran at all."""
+        if self.best_acc.numel() == 0:
+            self.best_acc = acc
+        alpha, prev_res = self.damping, math.inf
+        xs: list[torch.Tensor] = []  # Anderson's history: iterates and their residuals
+        fs: list[torch.Tensor] = []
+        start = self.it
+        while self.it < cap:
+            self.it += 1
+            c, dc = self.curve_of(acc)
+            if not bool(torch.isfinite(c).all() and torch.isfinite(dc).all()):
+                return acc, True, True
+            try:
+                F = geodesic_acceleration(self.decoder, c, dc)
+            except DataError:  # singular metric: the iteration left the decoder's support
+                return acc, True, True
+            if not bool(torch.isfinite(F).all()):
+                return acc, True, True
+            self.res = float(torch.linalg.vector_norm(F - acc, dim=1).max()) / self.scale
+            e = float(curve_energy(self.decoder, c))
+            if e < self.best_e:
+                self.best_e, self.best_acc, self.best_res = e, acc, self.res
+            if self.res < self.tol:
+                self.converged = True
+                return acc, False, True
+            if depth:
+                acc = _anderson_step(acc, F - acc, xs, fs, depth, self.damping)
+                continue
+            if self.res > prev_res:
+                alpha = max(alpha / 2.0, 1.0 / 64.0)
+            else:
+                alpha = min(alpha * 1.25, self.damping)
+            prev_res = self.res
+            acc = acc + alpha * (F - acc)
+        return acc, False, self.it > start
 
 
 def _anderson_step(x: torch.Tensor, f: torch.Tensor, xs: list[torch.Tensor], fs: list[torch.Tensor],

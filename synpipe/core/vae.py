@@ -625,6 +625,100 @@ class SynergyAE(TransformerMixin, BaseEstimator):
         beta = torch.exp(-t["rbf_bandwidths"] * d2) @ t["rbf_weights"] + float(self.rbf_floor)
         return mu * t["scale"] + t["mean"], torch.rsqrt(beta) * t["scale"]
 
+    def decoder_jet(self, z: torch.Tensor, v: torch.Tensor, c: torch.Tensor | None = None
+                    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The stacked decoder f = [μ; σ], its Jacobian and its second derivative along ``v``.
+
+        One forward pass that carries, beside each layer's values, their derivatives with respect
+        to ``z`` (the chain rule through the tanh layers, the affine mean head, the RBF precision
+        and σ = β^-½).  This is what the geodesic solver needs at every iteration
+        (:func:`synpipe.core.riemann.geodesic_acceleration`); the generic path there nests
+        ``torch.func`` transforms (``vmap`` of ``jacfwd`` and of a ``jvp`` of a ``jvp``), whose
+        per-call dispatch costs ~50 times these few batched matrix products for networks of this
+        size.  ``tests/core/test_riemann.py`` checks that both agree.
+
+        Parameters
+        ----------
+        z, v : Tensor, shape (n, n_latent)
+            Latent points and a direction at each.
+        c : Tensor, shape (n, n_conditions), optional
+            Raw condition (:class:`SynergyCVAE`); held fixed (no derivative with respect to it).
+
+        Returns
+        -------
+        f : Tensor, shape (n, 2 n_features)
+            ``[μ(z), σ(z)]`` in data units, as :meth:`decoder_torch`.
+        J : Tensor, shape (n, 2 n_features, n_latent)
+            ∂f/∂z.
+        h : Tensor, shape (n, 2 n_features)
+            f''(z)[v, v], the second derivative of f along ``v``.
+        """
+        check_is_fitted(self, "network_")
+        t = self._tensors()
+        dt, dev = t["mean"].dtype, t["mean"].device
+        z = z.to(dtype=dt, device=dev)
+        v = v.to(dtype=dt, device=dev)
+        if z.ndim != 2 or v.shape != z.shape or z.shape[1] != int(self.n_latent):
+            raise DataError(f"expected z and v of equal shape (n, {int(self.n_latent)}), got "
+                             f"{tuple(z.shape)} and {tuple(v.shape)}")
+        if self._conditional != (c is not None):
+            raise DataError(f"expected {'a' if self._conditional else 'no'} condition tensor c for "
+                             f"{type(self).__name__}")
+        n, d = z.shape
+        cs = None if c is None else self._std_c(c.to(dtype=dt, device=dev))
+        x = z if cs is None else torch.cat([z, cs], dim=-1)
+        # rows of Jx: ∂x/∂z_k (the condition's columns do not move); hx: x''[v, v]
+        Jx = torch.eye(d, x.shape[1], dtype=dt, device=dev).expand(n, d, x.shape[1])
+        hx = torch.zeros_like(x)
+        layers = list(self.network_.decoder)
+        for lin, act in zip(layers[0::2], layers[1::2], strict=True):
+            if not isinstance(lin, nn.Linear) or not isinstance(act, nn.Tanh):
+                raise DataError(f"expected tanh layers in the decoder, got {type(lin).__name__}, "
+                                 f"{type(act).__name__}")
+            u, Ju, hu = lin(x), Jx @ lin.weight.T, hx @ lin.weight.T
+            du = torch.einsum("nk,nkm->nm", v, Ju)  # u̇ = ∂u v
+            x = torch.tanh(u)
+            s = 1.0 - x * x  # tanh'
+            Jx = s.unsqueeze(1) * Ju
+            hx = s * hu - 2.0 * x * s * du * du  # tanh'' = -2 tanh tanh'
+        head = self.network_.dec_mean
+        mu = head(x) * t["scale"] + t["mean"]
+        J_mu = (Jx @ head.weight.T) * t["scale"]
+        h_mu = (hx @ head.weight.T) * t["scale"]
+        # σ = β^-½ with β = Σ_k w_k exp(-λ_k ‖x - c_k‖²) + floor; derivatives along z only
+        zin = z if cs is None else torch.cat([z, cs], dim=-1)
+        diff = zin.unsqueeze(-2) - t["rbf_centers"]  # (n, K, p)
+        lam = t["rbf_bandwidths"]
+        phi = torch.exp(-lam * (diff * diff).sum(-1))  # (n, K)
+        dz = diff[..., :d]
+        proj = (dz * v.unsqueeze(1)).sum(-1)  # (x - c_k)·v
+        J_phi = (-2.0 * lam * phi).unsqueeze(1) * dz.transpose(1, 2)  # (n, d, K)
+        d_phi = -2.0 * lam * proj * phi
+        h_phi = phi * ((2.0 * lam * proj) ** 2 - 2.0 * lam * (v * v).sum(-1, keepdim=True))
+        W = t["rbf_weights"]
+        beta = phi @ W + float(self.rbf_floor)
+        J_beta, d_beta, h_beta = J_phi @ W, d_phi @ W, h_phi @ W
+        s1 = -0.5 * beta ** -1.5  # (β^-½)'
+        s2 = 0.75 * beta ** -2.5  # (β^-½)''
+        sigma = torch.rsqrt(beta) * t["scale"]
+        J_sigma = s1.unsqueeze(1) * J_beta * t["scale"]
+        h_sigma = (s2 * d_beta * d_beta + s1 * h_beta) * t["scale"]
+        f = torch.cat([mu, sigma], dim=1)
+        J = torch.cat([J_mu, J_sigma], dim=2).transpose(1, 2)
+        return f, J, torch.cat([h_mu, h_sigma], dim=1)
+
+    def geometry(self, c: np.ndarray | None = None) -> DecoderGeometry:
+        """The decoder for :mod:`synpipe.core.riemann`, with its fast derivatives.
+
+        A callable ``z -> (μ, σ)`` (as :meth:`decoder_torch`) that also has ``jet``
+        (:meth:`decoder_jet`), which the geodesic solver and the metric use instead of
+        differentiating the callable.  ``c``: the condition (one row, or one per point) of a
+        :class:`SynergyCVAE`.
+        """
+        check_is_fitted(self, "network_")
+        C = self._check_c(c, 1)
+        return DecoderGeometry(self, None if C is None else self._t(C))
+
     def decode_mean_std(self, Z: np.ndarray, c: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Decoder mean and standard deviation in data units, each (n_samples, n_features)."""
         Zm, C = self._check_z(Z, c)
@@ -806,3 +900,20 @@ class SynergyCVAE(SynergyVAE):
             C = np.repeat(C, n, axis=0)
         Z = np.random.default_rng(seed).standard_normal((int(n), int(self.n_latent)))
         return self.inverse_transform(Z, C)
+
+
+class DecoderGeometry:
+    """A fitted autoencoder's decoder as :mod:`synpipe.core.riemann` takes it (see
+    :meth:`SynergyAE.geometry`): ``decoder(z) -> (mu, sigma)`` plus ``jet(z, v)``."""
+
+    def __init__(self, model: SynergyAE, c: torch.Tensor | None) -> None:
+        self.model, self.c = model, c
+
+    def _cond(self, n: int) -> torch.Tensor | None:
+        return None if self.c is None else self.c.expand(n, self.c.shape[-1])
+
+    def __call__(self, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.model.decoder_torch(z, self._cond(z.shape[0]))
+
+    def jet(self, z: torch.Tensor, v: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        return self.model.decoder_jet(z, v, self._cond(z.shape[0]))

@@ -34,7 +34,7 @@ import torch
 from synpipe.core.features import frames_from_recording
 from synpipe.core.generate import clip_to_limits, key_frames, support_distance, timed_segments
 from synpipe.core.gplvm import SynergyGPLVM, torch_threads
-from synpipe.core.riemann import GeodesicResult, curve_energy, geodesic, log_volume, straight_line
+from synpipe.core.riemann import Decoder, GeodesicResult, curve_energy, geodesic, log_volume, straight_line
 from synpipe.core.vae import SynergyAE, SynergyCVAE
 from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
@@ -45,12 +45,14 @@ from synpipe.stages._common import write_json
 METHODS = ("reconstruction", "euclidean", "riemannian")
 CVAE_SAMPLES = 10  # postures generated per requested (type, size)
 # The fixed-point solver: relative residual 1e-6 (a geodesic to well within the curve's
-# discretisation), at most 200 iterations (the converged ones here take 30 to 150); a pair
-# that does not converge (a long path through a strongly curved region) is polished by
-# minimising the discretised energy from the best iterate, and counted as not converged.
+# discretisation), at most 1000 iterations (most converge in 15 to 60; one iteration costs
+# ~1 ms with the decoders' written-out derivatives); a pair that does not converge (a long path
+# through a strongly curved region) is polished by minimising the discretised energy (L-BFGS)
+# from the best iterate, the fixed point restarted from there, and counted as not converged if
+# that does not converge either (core.riemann.geodesic).
 GEODESIC_TOL = 1e-6
-GEODESIC_ITERATIONS = 200
-GEODESIC_POLISH_STEPS = 150  # Adam steps of the energy minimisation that polishes a non-converged one
+GEODESIC_ITERATIONS = 1000
+GEODESIC_POLISH_STEPS = 20  # L-BFGS steps (each up to 20 energy evaluations) of that polish
 _GRID = 60  # latent map resolution per axis (figure)
 _VOLUME_CODES = 400  # test codes (evenly strided) whose metric volume is the data's reference
 
@@ -71,10 +73,16 @@ def _examples(recs: list[Recording], tasks: list[str] | None, where: str) -> lis
     return [next(r for r in segmented if str(r.meta.get("task", "")) == t) for t in chosen]
 
 
+def _decoder(model: SynergyAE | SynergyGPLVM) -> Decoder:
+    """The decoder for the geometry: the autoencoders' with its written-out derivatives
+    (:meth:`SynergyAE.geometry`, ~10x faster geodesics), the GP-LVM's through torch.func."""
+    return model.geometry() if isinstance(model, SynergyAE) else model.decoder_torch
+
+
 def _log_volumes(model: SynergyAE | SynergyGPLVM, Z: np.ndarray) -> np.ndarray:
     """½ log det M at the latent points ``Z`` (n, d) (−inf where M is singular)."""
     with torch.no_grad():
-        return log_volume(model.decoder_torch, torch.as_tensor(Z, dtype=torch.float64)).cpu().numpy()
+        return log_volume(_decoder(model), torch.as_tensor(Z, dtype=torch.float64)).cpu().numpy()
 
 
 def _interior_mean(lv: np.ndarray) -> float:
@@ -135,12 +143,13 @@ def _generate_latent(ctx: StageContext, model: SynergyAE | SynergyGPLVM, recs: l
         mean, std = model.decode_mean_std(Z)
         Zk = Z[keys]
         f64 = torch.float64  # the models' dtype: numpy input would otherwise become float32
-        geos = [geodesic(model.decoder_torch, Zk[i], Zk[i + 1], n_points, max_iter=GEODESIC_ITERATIONS,
+        dec = _decoder(model)
+        geos = [geodesic(dec, Zk[i], Zk[i + 1], n_points, max_iter=GEODESIC_ITERATIONS,
                          tol=GEODESIC_TOL, fallback="minimise", polish_steps=GEODESIC_POLISH_STEPS,
                          dtype=f64) for i in range(len(keys) - 1)]
         for i, g in enumerate(geos):
             pts = straight_line(Zk[i], Zk[i + 1], n_points, dtype=f64)
-            line = curve_energy(model.decoder_torch, pts)
+            line = curve_energy(dec, pts)
             lv_line, lv_geo = _log_volumes(model, pts.numpy()), _log_volumes(model, g.curve)
             energies.append({"recording": r.id, "task": str(r.meta.get("task", "")), "segment": i,
                              "energy_line": float(line), "energy_geodesic": g.energy,

@@ -209,6 +209,23 @@ def test_unconverged_geodesic_falls_back() -> None:
     assert polished.energy < e_line / 5
 
 
+def test_fixed_point_restarts_from_the_polished_curve() -> None:
+    """A budget too small from the straight line: the fixed point, restarted from the
+    energy minimiser's curve, reaches the geodesic the full budget reaches from the line."""
+    z0 = torch.tensor([-2.0, 0.0], dtype=F64)
+    z1 = torch.tensor([2.0, 0.2], dtype=F64)
+    full = geodesic(bump_decoder, z0, z1, n_points=20, max_iter=400)
+    assert full.converged and full.method == "fixed_point"
+    short = geodesic(bump_decoder, z0, z1, n_points=20, max_iter=50)
+    assert not short.converged
+    again = geodesic(bump_decoder, z0, z1, n_points=20, max_iter=50, fallback="minimise")
+    assert again.converged and again.method == "minimise+fixed_point" and again.residual < 1e-8
+    assert again.energy == pytest.approx(full.energy, rel=1e-8)
+    np.testing.assert_allclose(again.curve, full.curve, atol=1e-7)
+    np.testing.assert_allclose(again.evaluate(np.linspace(0, 1, 7)), full.evaluate(np.linspace(0, 1, 7)),
+                               atol=1e-7)
+
+
 def test_lbfgs_baseline_reaches_the_same_energy() -> None:
     dec = tanh_decoder(seed=0)
     z0 = torch.tensor([-1.0, -1.0, 0.5], dtype=F64)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+from synpipe.core.riemann import geodesic, geodesic_acceleration, metric
 from synpipe.core.vae import (
     SynergyAE,
     SynergyCVAE,
@@ -202,6 +203,62 @@ def test_decoder_torch_is_differentiable_with_torch_func(vae: SynergyVAE) -> Non
     zs = torch.zeros(4, 2, dtype=torch.float64)
     mus = torch.func.vmap(lambda z: vae.decoder_torch(z)[0])(zs)
     np.testing.assert_allclose(mus.numpy(), vae.inverse_transform(zs.numpy()), rtol=1e-12)
+
+
+def _reference_jet(decoder, z: torch.Tensor, v: torch.Tensor):
+    """f, J_f and f''[v, v] of ``decoder`` by torch.func (the generic path of core.riemann)."""
+    def f1(x: torch.Tensor) -> torch.Tensor:
+        mu, sd = decoder(x[None])
+        return torch.cat([mu[0], sd[0]])
+
+    def second(x: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
+        return torch.func.jvp(lambda y: torch.func.jvp(f1, (y,), (w,))[1], (x,), (w,))[1]
+
+    return (torch.func.vmap(f1)(z), torch.func.vmap(torch.func.jacfwd(f1))(z),
+            torch.func.vmap(second)(z, v))
+
+
+@pytest.mark.parametrize("conditional", [False, True])
+def test_decoder_jet_equals_torch_func(conditional: bool, vae: SynergyVAE,
+                                       cvae: tuple[SynergyCVAE, np.ndarray, np.ndarray]) -> None:
+    """The written-out derivatives (decoder_jet, the geodesic solver's fast path) against
+    automatic differentiation, at codes near the data and far off it (saturated tanh, σ at
+    the RBF floor)."""
+    m = cvae[0] if conditional else vae
+    c = condition_matrix(["power"], [0.07], CATS) if conditional else None
+    rng = np.random.default_rng(3)
+    z = torch.as_tensor(np.vstack([rng.normal(size=(20, 2)), 8.0 * rng.normal(size=(5, 2))]))
+    v = torch.as_tensor(rng.normal(size=(25, 2)))
+    geo = m.geometry(c)
+    f, J, h = geo.jet(z, v)
+    f_ref, J_ref, h_ref = _reference_jet(m.geometry(c).__call__, z, v)
+    D2 = 2 * m.mean_.shape[0]
+    assert f.shape == (25, D2) and J.shape == (25, D2, 2) and h.shape == (25, D2)
+    for got, ref in ((f, f_ref), (J, J_ref), (h, h_ref)):
+        scale = float(ref.abs().max())
+        np.testing.assert_allclose(got.numpy(), ref.numpy(), rtol=0, atol=1e-11 * scale)
+    # the metric and the geodesic ODE take them; a plain callable goes through torch.func
+    def plain(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return geo(x)
+
+    np.testing.assert_allclose(metric(geo, z).numpy(), metric(plain, z).numpy(), rtol=1e-10, atol=1e-12)
+    a = geodesic_acceleration(geo, z[:20], v[:20])
+    np.testing.assert_allclose(a.numpy(), geodesic_acceleration(plain, z[:20], v[:20]).numpy(),
+                               rtol=1e-8, atol=1e-10 * float(a.abs().max()))
+    g_fast, g_ref = (geodesic(d, z[0], z[1], 20, max_iter=100, tol=1e-7) for d in (geo, plain))
+    assert g_fast.n_iter == g_ref.n_iter and g_fast.converged == g_ref.converged
+    np.testing.assert_allclose(g_fast.curve, g_ref.curve, rtol=0, atol=1e-8)
+
+
+def test_decoder_jet_bad_input(vae: SynergyVAE, cvae: tuple[SynergyCVAE, np.ndarray, np.ndarray]) -> None:
+    z = torch.zeros(3, 2, dtype=torch.float64)
+    with pytest.raises(DataError,
+                       match=r"^expected z and v of equal shape \(n, 2\), got \(3, 2\) and \(3, 3\)$"):
+        vae.decoder_jet(z, torch.zeros(3, 3, dtype=torch.float64))
+    with pytest.raises(DataError, match=r"^expected a condition tensor c for SynergyCVAE$"):
+        cvae[0].decoder_jet(z, z)
+    with pytest.raises(DataError, match=r"^expected a condition matrix c with one row"):
+        cvae[0].geometry()
 
 
 # ---------------------------------------------------------------------------- CVAE

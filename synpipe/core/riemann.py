@@ -449,7 +449,8 @@ def geodesic(decoder: Decoder, z0: torch.Tensor | np.ndarray, z1: torch.Tensor |
     decoder's support.  ``method`` is ``"fixed_point"`` either way.  On the demo's two
     bimanual VAEs (small corpus, Table II's 28 segments, 200 iterations) this converged 22
     segments against 17 for the damped scheme alone (which converged none that Anderson did
-    not), in 51 against 82 CPU-seconds.  ``anderson=0``: the damped scheme only.
+    not), in 51 against 82 CPU-seconds (derivatives through ``torch.func``; with a decoder's
+    ``jet`` and 1000 iterations, 10 CPU-seconds).  ``anderson=0``: the damped scheme only.
 
     If it does not converge (or F becomes non-finite), ``fallback="best"`` returns
     the iterate of lowest energy (the straight line among them), and

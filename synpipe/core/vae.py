@@ -634,8 +634,9 @@ class SynergyAE(TransformerMixin, BaseEstimator):
         and σ = β^-½).  This is what the geodesic solver needs at every iteration
         (:func:`synpipe.core.riemann.geodesic_acceleration`); the generic path there nests
         ``torch.func`` transforms (``vmap`` of ``jacfwd`` and of a ``jvp`` of a ``jvp``), whose
-        per-call dispatch costs ~50 times these few batched matrix products for networks of this
-        size.  ``tests/core/test_riemann.py`` checks that both agree.
+        dispatch made one evaluation of the geodesic ODE cost 30-40 times these few batched
+        matrix products for networks of this size (29-38 ms against 0.9 ms, 30 points, a 5-D
+        VAE).  ``tests/core/test_vae.py`` checks that both agree.
 
         Parameters
         ----------

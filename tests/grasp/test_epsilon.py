@@ -77,6 +77,28 @@ def test_six_face_contacts_on_a_cube_give_the_hand_derived_ball(mu: float) -> No
     assert epsilon_lp(w) == pytest.approx(expected, abs=1e-9)
 
 
+@pytest.mark.parametrize("mu", [0.3, 1.0, 2.0, 3.0, 10.0])
+def test_four_equator_contacts_give_the_hand_derived_ball(mu: float) -> None:
+    # Contacts at ±x, ±y of a unit sphere (L = 1), inward normals -u, 4-edge cones along the pole z
+    # and the tangent t = z × u.  With s = √(1+μ²) the wrenches are s⁻¹ (-u ± μz, ∓μt) and
+    # s⁻¹ (-u ± μt, ±μz) (u × z = -t, u × t = z).  Two families of supporting hyperplanes, from the
+    # 16 wrenches by hand:
+    #  - normal (0, 0, 0, ±1, ±1, ±1)/√3 (a pure torque): every wrench has one torque component, ±μ/s,
+    #    so the largest projection is μ/(s√3), reached by the 8 with a + component;
+    #  - normal (μ, μ, -1, -(μ+1), μ+1, 0)/N, N = √(4μ² + 4μ + 3) (and its images under the
+    #    contacts' symmetries): the projections of (-x, -μz; μy-torque), (x, μz; μy-torque),
+    #    (-y, -μz; -μx-torque), (y, μz; -μx-torque), (x + μy; -μz-torque), (μx + y; μz-torque)
+    #    are μ(μ+1)/(sN), the other ten's smaller.
+    # So ε <= min(μ/(s√3), μ(μ+1)/(sN)): the torque family below μ = 2 (where 3(μ+1)² = 4μ²+4μ+3),
+    # the mixed one above.  Both formulations find exactly that ball: no other facet is nearer.
+    p, nrm = _equator(4)
+    w = contact_wrenches(p, nrm, mu, center=[0, 0, 0], length=1.0, n_edges=4)
+    s = np.sqrt(1 + mu * mu)
+    expected = min(mu / (s * np.sqrt(3)), mu * (mu + 1) / (s * np.sqrt(4 * mu * mu + 4 * mu + 3)))
+    assert epsilon_from_wrenches(w) == pytest.approx(expected, abs=1e-12)
+    assert epsilon_lp(w) == pytest.approx(expected, abs=1e-9)
+
+
 def test_formulations_agree_on_random_grasps() -> None:
     rng = np.random.default_rng(2)
     seen = 0

@@ -13,7 +13,10 @@ literal tuple of paths to ``__reference_files__`` (relative to
 :func:`synpipe.fsutil.reference_dir`, ``shared/data/real/reference``) adds each file's
 content hash (``data:<path>``, or ``absent``) to every closure it is in, so a new URDF or
 table in ``../shared`` reruns what was computed from the old one.  A path ending in ``/`` is a
-folder: the hashes of every file under it (a hand's collision meshes).
+folder: the hashes of every file under it (a hand's collision meshes).  Files that ship in the
+package beside a module and that it reads at run time (the report's templates) are declared
+the same way, as ``__package_files__`` (paths relative to the module's folder), and enter as
+``<module>:<path>``.
 """
 
 from __future__ import annotations
@@ -60,11 +63,12 @@ def _module_file(name: str) -> Path | None:
     return None
 
 
-def _reference_files(tree: ast.Module) -> list[str]:
-    """The literal ``__reference_files__ = ("a/b.urdf", ...)`` of a module, in order."""
+def _reference_files(tree: ast.Module, name: str = "__reference_files__") -> list[str]:
+    """The literal ``__reference_files__ = ("a/b.urdf", ...)`` (or another ``name``) of a module,
+    in order."""
     for node in tree.body:
         if (isinstance(node, (ast.Assign, ast.AnnAssign))
-                and any(isinstance(t, ast.Name) and t.id == "__reference_files__"
+                and any(isinstance(t, ast.Name) and t.id == name
                         for t in (node.targets if isinstance(node, ast.Assign) else [node.target]))):
             try:
                 value = ast.literal_eval(node.value) if node.value is not None else ()
@@ -114,12 +118,12 @@ def _imports(names: list[str], module: str) -> tuple[set[str], set[str]]:
 #: per run; keyed by the source bytes (with the module's name, which resolves relative imports,
 #: and the interpreter's version), so an edited file is parsed again, nothing is trusted by its
 #: time stamp, and a key is the same whether its parse came from the memo or not
-_MEMO: dict[str, tuple[str, list[str], list[str]]] = {}
+_MEMO: dict[str, tuple[str, list[str], list[str], list[str]]] = {}
 _USED: set[str] = set()  # the entries this process looked up (only these are saved)
-_MEMO_VERSION = 2
+_MEMO_VERSION = 3
 
 
-def _parsed(name: str, path: Path) -> tuple[str, list[str], list[str]]:
+def _parsed(name: str, path: Path) -> tuple[str, list[str], list[str], list[str]]:
     src = path.read_bytes()
     is_pkg = path.name == "__init__.py"
     # the interpreter's version too: ``ast.dump`` of the same source differs between versions
@@ -128,7 +132,8 @@ def _parsed(name: str, path: Path) -> tuple[str, list[str], list[str]]:
     if hit is None:
         tree = ast.parse(src, filename=str(path))
         hit = (hash_bytes(ast.dump(tree, include_attributes=False).encode()),
-               _imported_names(tree, name, is_pkg), _reference_files(tree))
+               _imported_names(tree, name, is_pkg), _reference_files(tree),
+               _reference_files(tree, "__package_files__"))
         _MEMO[key] = hit
     _USED.add(key)
     return hit
@@ -140,8 +145,9 @@ def load_memo(path: Path) -> None:
     try:
         data = json.loads(path.read_text())
         if data.get("version") == _MEMO_VERSION:
-            _MEMO.update({k: (str(d), [str(n) for n in names], [str(f) for f in files])
-                          for k, (d, names, files) in data["modules"].items()})
+            _MEMO.update({k: (str(d), [str(n) for n in names], [str(f) for f in files],
+                              [str(f) for f in own])
+                          for k, (d, names, files, own) in data["modules"].items()})
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         pass
 
@@ -160,17 +166,26 @@ def save_memo(path: Path) -> None:
 
 
 @functools.cache
-def _module_digest(name: str) -> tuple[str, frozenset[str], frozenset[str], tuple[str, ...]]:
+def _module_digest(name: str) -> tuple[str, frozenset[str], frozenset[str], tuple[str, ...],
+                                       tuple[tuple[str, str], ...]]:
     path = _module_file(name)
     if path is None:
-        return "", frozenset(), frozenset(), ()
-    digest, names, files = _parsed(name, path)
+        return "", frozenset(), frozenset(), (), ()
+    digest, names, files, own = _parsed(name, path)
     ours, theirs = _imports(names, name)
     # a module's parent packages run on import too
     parts = name.split(".")
     ours |= {".".join(parts[:i]) for i in range(1, len(parts))}
     ours.discard(name)
-    return digest, frozenset(ours), frozenset(theirs), tuple(files)
+    package = tuple((rel, _file_digest(path.parent / rel)) for rel in own)
+    return digest, frozenset(ours), frozenset(theirs), tuple(files), package
+
+
+def _file_digest(path: Path) -> str:
+    try:
+        return hash_bytes(path.read_bytes())
+    except OSError:
+        return "absent"
 
 
 #: folder digests by (folder, every file's name, size and mtime): a folder of meshes is hashed
@@ -239,10 +254,12 @@ def code_closure(module: str) -> dict[str, str]:
         name = todo.pop()
         if name in seen:
             continue
-        digest, ours, theirs, files = _module_digest(name)
+        digest, ours, theirs, files, package = _module_digest(name)
         if not digest:
             continue
         seen[name] = digest
+        for rel, file_digest in package:  # the module's own data files (templates): its code
+            seen[f"{name}:{rel}"] = file_digest
         third |= theirs
         data |= set(files)
         todo.extend(sorted(ours - seen.keys()))

@@ -23,6 +23,10 @@ import pandas as pd
 
 from synpipe.core.quality import CHECKS, SEVERITY, Status
 
+#: the templates this module renders: part of the report stage's code (synpipe.engine.codehash),
+#: so an edited template renders the report again
+__package_files__ = ("templates/index.html.j2", "templates/base.css")
+
 COLUMNS = {
     "dataset": "dataset", "model": "model", "variant": "features", "status": "status",
     "n_synergies": "synergies", "explained_variance_pct": "train variance explained (%)",

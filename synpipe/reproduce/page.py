@@ -1,26 +1,21 @@
 """The reproduction page: the verdict rows of :func:`synpipe.reproduce.judge.judge` as HTML.
 
-Pure: a DataFrame in, the page's text out (the caller writes it); the styles are those of the
-run report (``synpipe/report/templates/index.html.j2``).
+Pure: a DataFrame in, the page's text out (the caller writes it); the styles are the run report's
+shared rules (``synpipe/report/templates/base.css``) and this page's own.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from html import escape
+from importlib import resources
 
 import pandas as pd
 
 __all__ = ["render_page"]
 
-_STYLE = """
-body{font-family:system-ui,-apple-system,"Segoe UI",sans-serif;max-width:1180px;margin:2em auto;padding:0 1em;
-  color:#222;line-height:1.45}
-h1{margin-bottom:0.2em}h2{margin-top:2em;border-bottom:1px solid #ddd;padding-bottom:0.2em}
-a{color:#1a55a6}.note{color:#555;font-size:0.9em}
-table{border-collapse:collapse;font-size:0.85em}
-th,td{border:1px solid #ccc;padding:3px 7px;text-align:left;vertical-align:top}
-th{background:#f2f2f2;font-weight:600}td.n{text-align:right;white-space:nowrap}
+_STYLE = (resources.files("synpipe.report") / "templates" / "base.css").read_text(encoding="utf-8") + """
+th,td{text-align:left}td.n{text-align:right;white-space:nowrap}
 .v-reproduced{color:#1e6b2e;font-weight:600}.v-same{color:#7a4f00;font-weight:600}
 .v-not{color:#a50e0e;font-weight:600}.v-missing{color:#555}
 """

@@ -157,6 +157,37 @@ def test_miss_on_reference_data_change(toy: Path, monkeypatch: pytest.MonkeyPatc
     assert codehash.code_closure("toystages.a")["data:hands/h.urdf"] == "absent"
 
 
+def test_miss_on_a_package_file_change(toy: Path) -> None:
+    """A module's ``__package_files__`` (files beside it that it reads, like the report's
+    templates) are part of its code."""
+    helper = toy / "code/toystages/helper.py"
+    helper.write_text('__package_files__ = ("tpl/page.txt",)\n' + HELPER)
+    (toy / "code/toystages/tpl").mkdir()
+    page = toy / "code/toystages/tpl/page.txt"
+    page.write_text("<p>{{ x }}</p>")
+    make(toy).run()
+    assert states(make(toy).run())["a:d"] == "skipped"
+    page.write_text("<p>{{ x }} units</p>")
+    out = make(toy).run()
+    assert states(out) == {"a:d": "ran", "b:d": "skipped"}
+    assert "code changed (toystages.helper:tpl/page.txt)" in out[0].reason
+    page.unlink()
+    codehash.clear_caches()  # a process reads each module and its files once
+    assert codehash.code_closure("toystages.a")["toystages.helper:tpl/page.txt"] == "absent"
+
+
+def test_the_report_declares_every_template() -> None:
+    """Every file of synpipe/report/templates is in synpipe.report.html's ``__package_files__``,
+    so the report stage's key covers it."""
+    from synpipe.report import html
+
+    folder = Path(html.__file__).parent
+    shipped = {p.relative_to(folder).as_posix() for p in (folder / "templates").rglob("*") if p.is_file()}
+    assert shipped == set(html.__package_files__)
+    closure = codehash.code_closure("synpipe.stages.report")
+    assert all(closure[f"synpipe.report.html:{rel}"] not in ("", "absent") for rel in shipped)
+
+
 def test_a_reference_folder_is_every_file_under_it(toy: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """``__reference_files__`` entries ending in "/" (a hand's meshes): a changed, added or removed
     file under the folder reruns what imports the module."""

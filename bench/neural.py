@@ -24,7 +24,7 @@ the stratified 2:1:1 split, seed 0, as the split stage):
   Ratio = ours' points/s / peer's points/s; best of ``--repeats``, interleaved.
 - **Geodesics.**  ``--pairs`` pairs of training codes of the 5-D VAE (seeded; latent distance
   between the 40th and 60th percentile of random pairs): :func:`geodesic` (fixed point, default
-  settings but ``fallback="minimise"``, as the pipeline runs it, on
+  settings but ``fallback="minimise"``, the pipeline's fallback, on
   :meth:`SynergyVAE.geometry`, the decoder with its derivatives written out; and again on
   ``decoder_torch``, differentiated by ``torch.func``) against :func:`minimise_energy` (the Adam
   curve-energy baseline, default settings), all with 50 points; and, when it is installed,

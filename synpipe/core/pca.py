@@ -216,8 +216,13 @@ class PosturalSynergies(TransformerMixin, BaseEstimator):
         """Synergy coefficients α = Ê⁺(c − c̄), shape (n_samples, k); NaN for a frame with an
         unmeasured value."""
         check_is_fitted(self, "components_")
-        Z = (checked_input(self, X, reset=False, allow_nan=True) - self.mean_) / self.scale_
-        return Z @ self.projection(n_components)
+        X = checked_input(self, X, reset=False, allow_nan=True)
+        return self.project(X, self.projection(n_components))
+
+    def project(self, X: np.ndarray, projection: np.ndarray) -> np.ndarray:
+        """:meth:`transform` with a :meth:`projection` computed beforehand and without the input
+        checks: for many small inputs already checked (the frames of each stored recording)."""
+        return ((X - self.mean_) / self.scale_) @ projection
 
     def inverse_transform(self, A: np.ndarray) -> np.ndarray:
         """Postures ĉ = c̄ + Êα from coefficients (one column per synergy, at most

@@ -69,7 +69,7 @@ def write_coefficients(path: Path, model: PosturalSynergies, k: int, features: s
             g.attrs["split"] = assign[rec.id]
             g.create_dataset("time", data=rec.time, track_times=False)
             x = np.asarray(frames_from_recording(rec, features), dtype=np.float64)
-            g.create_dataset("alpha", data=((x - model.mean_) / model.scale_) @ proj,
+            g.create_dataset("alpha", data=model.project(x, proj),
                              track_times=False)
 
 

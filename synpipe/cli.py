@@ -12,6 +12,7 @@ import enum
 import json
 import logging
 import math
+import shlex
 import sys
 import time
 from collections.abc import Iterator
@@ -425,7 +426,9 @@ def demo(size: Annotated[DemoSizeOpt, typer.Option(metavar="small|full", help="s
     summary.print(f"demo corpus ({size.value}, seed {seed}) in {out}: "
                   f"{written['n_bimanual']} bimanual MMM motions, {written['n_grasps']} glove "
                   f"grasps, {written['bytes'] / 1e6:.1f} MB, {time.perf_counter() - t0:.1f} s")
-    summary.print(f"its pipeline: {config} (synpipe run --config {config})", markup=False)
+    # the config's paths are relative to this folder: the command works from anywhere
+    summary.print(f"its pipeline: {config} (synpipe run -C {shlex.quote(str(Path.cwd()))} "
+                  f"--config {shlex.quote(str(config.resolve()))})", markup=False)
 
 
 @app.command(cls=_Command)

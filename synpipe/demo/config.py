@@ -59,11 +59,11 @@ def demo_config_for(out: Path, workspace: Path) -> str:
     new = _PATH.sub(lambda m: '"' + fix[m.group(0)].replace("\\", "\\\\").replace('"', '\\"') + '"', text)
     if yaml.safe_load(new) != _walk(yaml.safe_load(text), fix):  # a path in a comment, say
         raise AssertionError("demo config: rewriting the corpus paths changed more than the paths")
-    cmd = shlex.quote(str(Path(out) / CONFIG_NAME))
+    cmd = shlex.quote(str(out_abs / CONFIG_NAME))
     header = "".join(f"# {line}\n" for line in (
         f"Written by `synpipe demo --out {shlex.quote(str(out))}`: the demo pipeline on this corpus.",
         f"Its paths are relative to the workspace {shlex.quote(str(ws))} (where `synpipe run` runs, or -C);",
-        f"run it with: synpipe run --config {cmd}"))
+        f"run it with: synpipe run -C {shlex.quote(str(ws))} --config {cmd}"))
     return header + new
 
 

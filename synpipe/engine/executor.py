@@ -102,11 +102,27 @@ def _stamp(t: float) -> str:
 def timeline_record(res: InstanceResult, run_started: float) -> dict[str, Any]:
     """The lock file's record of where and when an instance ran (``synpipe status --timeline``).
 
-    ``cpu_s``: CPU seconds of the process that ran the instance while it ran (its
-    per-recording tasks on other workers are not in it).
+    ``cpu_s``: CPU seconds of the instance: its own thread, its per-recording tasks wherever
+    they ran, and the local pool processes it started (:func:`_instance_cpu`).
     """
     return {"run": _stamp(run_started), "where": res.where, "started": _stamp(res.started),
             "ended": _stamp(res.ended), "seconds": round(res.seconds, 3), "cpu_s": round(res.cpu_s, 3)}
+
+
+#: CPU seconds the per-recording tasks of the instance running in this thread took on the
+#: cluster (added up by :func:`dask_map`).
+_MAP_CPU = threading.local()
+
+
+def _instance_cpu() -> float:
+    """A CPU clock for the instance that runs in this thread: the thread's own CPU time, its map
+    chunks' on the cluster and that of this process's reaped children (the local pool a serial
+    run forks).  The process's clock counted every instance and map chunk that shared the
+    worker at the time: two retargets seceded on one worker each showed the other's work."""
+    import resource
+
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.thread_time() + getattr(_MAP_CPU, "total", 0.0) + kids.ru_utime + kids.ru_stime
 
 
 def run_instance(task: InstanceTask, *, console: Console | None = None,
@@ -129,7 +145,8 @@ def run_instance(task: InstanceTask, *, console: Console | None = None,
     if console is None:
         buffer = io.StringIO()
         console = Console(file=buffer, width=120, force_terminal=False, no_color=True)
-    started, cpu0 = time.time(), time.process_time()
+    _MAP_CPU.total = 0.0
+    started, cpu0 = time.time(), _instance_cpu()
     tmp = store.new_tmp(task.key)
     ctx = None
     committed = False
@@ -172,7 +189,7 @@ def run_instance(task: InstanceTask, *, console: Console | None = None,
     return InstanceResult(id=task.id, key=task.key, files=entry.files,
                           extra_inputs=entry.extra_inputs, where=where, started=started,
                           ended=time.time(), output=buffer.getvalue() if buffer else "",
-                          cpu_s=time.process_time() - cpu0, reuse=ctx.reuse_line)
+                          cpu_s=_instance_cpu() - cpu0, reuse=ctx.reuse_line)
 
 
 # -- executors --------------------------------------------------------------------------------
@@ -233,11 +250,14 @@ class SerialExecutor(Executor):
             return [(task.id, exc)]
 
 
-def _map_chunk(fn: Callable[[Any], Any], items: Sequence[Any]) -> list[tuple[bool, Any]]:
+def _map_chunk(fn: Callable[[Any], Any], items: Sequence[Any]) -> tuple[float, list[tuple[bool, Any]]]:
+    """The chunk's results and the CPU seconds its thread spent on them."""
     from synpipe.engine.context import call_item
 
+    cpu0 = time.thread_time()
     with _one_thread():
-        return [call_item(fn, it) for it in items]
+        out = [call_item(fn, it) for it in items]
+    return time.thread_time() - cpu0, out
 
 
 @contextlib.contextmanager
@@ -283,8 +303,9 @@ def dask_map(fn: Callable[[Any], Any], items: Sequence[Any],
         _SECEDED.done = True
     parts: dict[Any, list[tuple[bool, Any]]] = {}
     done = 0
-    for fut, part in as_completed(futures, with_results=True):
+    for fut, (cpu, part) in as_completed(futures, with_results=True):
         parts[fut] = part
+        _MAP_CPU.total = getattr(_MAP_CPU, "total", 0.0) + cpu
         done += len(part)
         if progress is not None:
             progress(done)

@@ -69,7 +69,9 @@ def test_synpipe_demo_writes_a_config_that_runs_from_the_workspace(tmp_path: Pat
     r = CliRunner().invoke(app, ["demo", "--size", "small", "--out", "corpora/demo"])
     assert r.exit_code == 0, r.output
     written = tmp_path / "corpora" / "demo" / CONFIG_NAME
-    assert f"synpipe run --config {Path('corpora/demo') / CONFIG_NAME}" in r.output
+    # the command it prints works from any folder (the config's paths are relative to this one)
+    printed = f"synpipe run -C {tmp_path} --config {written}"
+    assert printed in r.output and printed in written.read_text()
     cfg = load_config(written).resolve_paths(tmp_path)
     for name, d in cfg.datasets.items():
         if d.raw is not None:
@@ -77,7 +79,10 @@ def test_synpipe_demo_writes_a_config_that_runs_from_the_workspace(tmp_path: Pat
     assert cfg.datasets["kinect_ub"].retarget is not None
     assert cfg.datasets["kinect_ub"].retarget.subjects == tmp_path / "corpora" / "demo" / "subjects.yaml"
     urdf_hands = ("kinect_svh", "grasps_svh", "vmp_svh", "kinect_shadow", "kinect_allegro")
-    r = CliRunner().invoke(app, ["status", "--config", str(written),
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    r = CliRunner().invoke(app, ["status", *printed.split()[2:],
                                  *[a for ds in urdf_hands for a in ("--without", ds)]])
     assert r.exit_code == 0, r.output
     assert "missing" in r.output and "error" not in r.output

@@ -45,3 +45,39 @@ def test_embedded_cluster_listens_on_localhost_only(tmp_path: Path) -> None:
         ex._check([tmp_path], tmp_path / "cache")  # both can
     finally:
         ex.close()
+
+
+def _burn(seconds: float) -> None:
+    import time
+
+    end = time.thread_time() + seconds
+    while time.thread_time() < end:
+        pass
+
+
+def test_an_instance_is_charged_its_own_cpu_not_its_neighbours() -> None:
+    """The timeline's ``cpu_s`` clock counts the instance's thread, its map chunks on the cluster
+    and the pool processes it reaped; not another thread of the same worker (the process clock
+    did: two retargets seceded on one worker each showed the other's work)."""
+    import multiprocessing
+    import threading
+
+    from synpipe.engine import executor
+
+    executor._MAP_CPU.total = 0.0
+    c0 = executor._instance_cpu()
+    neighbour = threading.Thread(target=_burn, args=(0.4,))
+    neighbour.start()
+    neighbour.join()
+    assert executor._instance_cpu() - c0 < 0.1
+
+    c0 = executor._instance_cpu()
+    child = multiprocessing.get_context("fork").Process(target=_burn, args=(0.4,))
+    child.start()
+    child.join()
+    assert executor._instance_cpu() - c0 >= 0.35
+
+    c0 = executor._instance_cpu()
+    _burn(0.2)
+    executor._MAP_CPU.total += 1.5  # what dask_map adds as its chunks come back
+    assert 1.65 <= executor._instance_cpu() - c0 < 1.9

@@ -403,3 +403,24 @@ def test_pca_smoothness_above_the_grid_limit_in_closed_form() -> None:
     assert [r[1] for r in left] == ["posture_variation"]
     assert notes == [f"latent_smoothness_S/V left out: latent dimension {wide} > {sm.MAX_AFFINE_DIM} "
                      f"(3^{wide} - 1 neighbour offsets are too many)"]
+
+
+def test_a_neural_sweep_trains_each_dimension_as_one_item_of_the_stage_s_map() -> None:
+    """The sweep's trainings go through ``map_dims`` (the stage's map: one task per latent
+    dimension on the cluster), with the results of training them one after another here."""
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    Xtr, Xval = rng.standard_normal((64, 6)), rng.standard_normal((16, 6))
+    mc = {"kind": "ae", "hidden": [8], "epochs": 2, "seed": 0, "sweep": {"epochs": 2}}
+    calls: list[list[int]] = []
+
+    def spy(fn, dims):  # type: ignore[no-untyped-def]
+        calls.append(list(dims))
+        return [fn(d) for d in reversed(dims)][::-1]  # another order: each item stands alone
+
+    mapped, epochs = adapter("ae").sweep(mc, Xtr, Xval, [1, 2, 3], spy)
+    here, _ = adapter("ae").sweep(mc, Xtr, Xval, [1, 2, 3])
+    assert calls == [[1, 2, 3]] and epochs == 2
+    for a, b in zip(mapped, here, strict=True):
+        assert a.tobytes() == b.tobytes()

@@ -562,7 +562,7 @@ def geodesic(decoder: Decoder, z0: torch.Tensor | np.ndarray, z1: torch.Tensor |
         # the fixed point once more, from the minimiser's curve: where the straight line lies
         # outside the iteration's basin, a curve near the minimum often lies inside it
         start = torch.as_tensor(polished.curve, dtype=dt)
-        acc0 = torch.linalg.lstsq(W[1:-1], (line - start)[1:-1]).solution  # its node accelerations
+        acc0 = _lstsq(W[1:-1], (line - start)[1:-1])  # its node accelerations
         again = _FixedPoint(decoder, curve_of, scale, tol, float(damping), it=run.it)
         with torch.no_grad():
             acc, _, _ = again(acc0, anderson or 0, run.it + max(max_iter // 2, 1))
@@ -645,6 +645,20 @@ class _FixedPoint:
         return acc, False, self.it > start
 
 
+def _lstsq(A: torch.Tensor, B: torch.Tensor) -> torch.Tensor:
+    """argmin ‖A X − B‖ by LAPACK's gelsy (rank-revealing QR, the driver torch uses on the CPU, with
+    its cutoff eps · max(m, n)), through SciPy's LAPACK.  Not ``torch.linalg.lstsq``: with torch
+    2.13's MKL it returned a different last bit from call to call on the same input (7 results in
+    20 calls on a 150 x 5 system), which the fixed point amplified into run-to-run differences of
+    Table II (1 % on a segment, another converging to a different geodesic); SciPy's gives one."""
+    from scipy.linalg import lstsq
+
+    a, b = A.detach().cpu().numpy(), B.detach().cpu().numpy()
+    x = lstsq(a, b, cond=np.finfo(a.dtype).eps * max(a.shape), lapack_driver="gelsy",
+              check_finite=False)[0]
+    return torch.as_tensor(x, dtype=A.dtype, device=A.device)
+
+
 def _anderson_step(x: torch.Tensor, f: torch.Tensor, xs: list[torch.Tensor], fs: list[torch.Tensor],
                    depth: int, beta: float) -> torch.Tensor:
     """The next iterate of Anderson mixing (type II, Walker and Ni 2011) for the fixed point
@@ -659,7 +673,7 @@ def _anderson_step(x: torch.Tensor, f: torch.Tensor, xs: list[torch.Tensor], fs:
     if len(xs) >= 2:
         dF = torch.stack([fs[i + 1] - fs[i] for i in range(len(fs) - 1)], dim=1)
         dX = torch.stack([xs[i + 1] - xs[i] for i in range(len(xs) - 1)], dim=1)
-        gamma = torch.linalg.lstsq(dF, fs[-1][:, None]).solution[:, 0]
+        gamma = _lstsq(dF, fs[-1][:, None])[:, 0]
         flat = flat - (dX + beta * dF) @ gamma
     return flat.reshape(x.shape)
 

@@ -433,9 +433,10 @@ class StageContext:
         how many were computed and how many reused.  ``deps(result)``: the other files that
         result was made from (checked by hash before it is reused).  Failures are not cached.
 
-        ``light``: each item is quick (milliseconds: a recording's moments or error sums), so
-        off a cluster they run in this process, one at a time: a local pool's start would cost
-        more than it saves.  On a cluster they are tasks all the same.
+        ``light``: off a cluster the items run in this process, one at a time: for items that are
+        quick (milliseconds: a recording's moments or error sums), where a local pool's start
+        would cost more than it saves, and for work that must not run in forked children (torch
+        training after this process ran torch).  On a cluster they are tasks all the same.
         """
         if keys is None or self.item_cache is None:
             return self._map(fn, items, desc=desc, labels=labels, light=light)

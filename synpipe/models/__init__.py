@@ -15,9 +15,10 @@ An adapter module provides, as plain functions of a :class:`~synpipe.engine.cont
 - ``generate(ctx, z, recs, gc, lo, hi)`` where :attr:`KindSpec.generates`: either the list of
   :class:`synpipe.models._generated.Generated` motions (the stage writes and compares them) or
   None when the adapter wrote the stage's outputs itself;
-- ``sweep(mc, Xtr, Xval, dims)`` where :attr:`KindSpec.sweeps`: the validation
+- ``sweep(mc, Xtr, Xval, dims, map_dims)`` where :attr:`KindSpec.sweeps`: the validation
   reconstructions at every latent dimension, and the epochs each was trained for (None: no
-  training).
+  training); ``map_dims(fn, dims)`` runs independent per-dimension work as the stage's map
+  (tasks on the cluster).
 
 and, for the report stage, optionally:
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import io
 import json
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -41,6 +41,9 @@ from synpipe.models._smoothness import (
 )
 from synpipe.recording import Recording, Units
 from synpipe.stages._common import check_memory, read_json, write_json
+
+#: How a sweep runs its per-dimension trainings: ``map_dims(fn, dims)`` -> ``[fn(d) for d in dims]``.
+DimMap = Callable[[Callable[[int], np.ndarray], list[int]], list[np.ndarray]]
 
 if TYPE_CHECKING:
     from synpipe.core.gplvm import SynergyGPLVM
@@ -299,13 +302,27 @@ def generate(ctx: StageContext, z: Any, recs: list[Recording], gc: dict[str, Any
         generate_latent(ctx, model, recs, gc, lo, hi, str(z["features"]))
 
 
-def sweep(mc: dict[str, Any], Xtr: np.ndarray, Xval: np.ndarray,
-          dims: list[int]) -> tuple[list[np.ndarray], int | None]:
+def sweep_reconstruction(d: int, *, kind: str, hidden: tuple[int, ...], epochs: int, seed: int,
+                         Xtr: np.ndarray, Xval: np.ndarray) -> np.ndarray:
+    """The validation reconstruction of one model of the sweep, trained at latent dimension ``d``
+    (a pure function: one task of the sweep's map)."""
+    net = network_class(kind)(n_latent=d, hidden=hidden, epochs=epochs, seed=seed)
+    out: np.ndarray = net.fit(Xtr).reconstruct(Xval)
+    return out
+
+
+def sweep(mc: dict[str, Any], Xtr: np.ndarray, Xval: np.ndarray, dims: list[int],
+          map_dims: DimMap | None = None) -> tuple[list[np.ndarray], int | None]:
     """ae / vae: the validation reconstructions of a model trained per latent dimension of ``dims``
-    (``sweep.epochs`` epochs each, default the model's), and those epochs."""
-    epochs = mc["sweep"]["epochs"] or mc["epochs"]
-    return [network_class(mc["kind"])(n_latent=d, hidden=tuple(mc["hidden"]), epochs=epochs,
-                                seed=mc["seed"]).fit(Xtr).reconstruct(Xval) for d in dims], epochs
+    (``sweep.epochs`` epochs each, default the model's), and those epochs.  The trainings are
+    independent: ``map_dims(fn, dims)`` runs them (the stage's map: tasks on the cluster), else
+    one after another here."""
+    from functools import partial
+
+    epochs = int(mc["sweep"]["epochs"] or mc["epochs"])
+    fn = partial(sweep_reconstruction, kind=mc["kind"], hidden=tuple(mc["hidden"]), epochs=epochs,
+                 seed=int(mc["seed"]), Xtr=Xtr, Xval=Xval)
+    return (map_dims(fn, dims) if map_dims is not None else [fn(d) for d in dims]), epochs
 
 def export(folder: Path, m: dict[str, Any], model_npz: Path) -> None:
     """The report's ``models/<dataset>.<model>.pt`` beside the JSON: the torch state, which

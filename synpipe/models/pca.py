@@ -292,10 +292,11 @@ def _grasps(z: Any, recs: list[Recording], frames: int, lo: np.ndarray, hi: np.n
     return out
 
 
-def sweep(mc: dict[str, Any], Xtr: np.ndarray, Xval: np.ndarray,
-          dims: list[int]) -> tuple[list[np.ndarray], int | None]:
+def sweep(mc: dict[str, Any], Xtr: np.ndarray, Xval: np.ndarray, dims: list[int],
+          map_dims: Any = None) -> tuple[list[np.ndarray], int | None]:
     """The validation reconstructions with the first d components, for every d of ``dims`` (one fit:
-    the first d components of a PCA are the d-dimensional PCA), and no training epochs."""
+    the first d components of a PCA are the d-dimensional PCA, so there is nothing to map over
+    and ``map_dims`` is not used), and no training epochs."""
     pca = PosturalSynergies(standardize=mc["standardize"]).fit(Xtr)
     return [pca.reconstruct(Xval, d) for d in dims], None
 

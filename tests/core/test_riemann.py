@@ -499,3 +499,21 @@ def test_bad_input_errors() -> None:
         mean_posture_variation(lin, Z, sampling="sobol")  # type: ignore[arg-type]
     with pytest.raises(DataError, match=r"^expected distance 'euclidean' or 'mse', got 'l1'$"):
         mean_posture_variation(lin, Z, distance="l1")  # type: ignore[arg-type]
+
+
+def test_a_geodesic_is_the_same_to_the_last_bit_call_after_call() -> None:
+    """The same endpoints give the same curve, bit for bit (torch's MKL least squares in the
+    Anderson step and the restart did not: Table II moved by 1 % between identical runs)."""
+    dec = tanh_decoder(seed=0)
+    z0 = torch.tensor([-1.0, -1.0, 0.5], dtype=F64)
+    z1 = torch.tensor([1.5, 1.0, -1.0], dtype=F64)
+    runs = [geodesic(dec, z0, z1, n_points=40) for _ in range(6)]
+    assert runs[0].converged and runs[0].n_iter > 10  # Anderson's least squares ran
+    b0 = torch.tensor([-2.0, 0.0], dtype=F64)
+    b1 = torch.tensor([2.0, 0.2], dtype=F64)
+    restarts = [geodesic(bump_decoder, b0, b1, n_points=20, max_iter=50, fallback="minimise")
+                for _ in range(4)]
+    assert restarts[0].method == "minimise+fixed_point"
+    for group in (runs, restarts):
+        for g in group[1:]:
+            assert g.curve.tobytes() == group[0].curve.tobytes() and g.n_iter == group[0].n_iter

@@ -143,6 +143,9 @@ def _compiled(hand: SimHand, obj: GraspObject, params: SimParams) -> tuple[Any, 
         g.contype, g.conaffinity, g.condim = 1, 0, 3
         g.rgba = [0.72, 0.76, 0.82, 1.0]
         g.friction = [params.hand_friction, 0.005, 0.0001]
+        # MuJoCo averages the solref of a contact's two geoms: with the default 0.02 s here the
+        # object's 0.004 became 0.012 s, 9x softer, and the fingers sank 6-7 mm into the objects
+        g.solref = [params.contact_timeconst, 1.0]
     body = spec.worldbody.add_body(name="object")
     body.add_freejoint(name="object")
     h = obj.half_extents

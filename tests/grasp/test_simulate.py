@@ -145,3 +145,21 @@ def test_a_grasp_repeated_gives_the_same_result() -> None:
         assert getattr(first, name) == getattr(again, name), name
     np.testing.assert_array_equal(first.qpos, again.qpos)
     np.testing.assert_array_equal(first.contacts, again.contacts)
+
+
+def test_every_hand_object_contact_has_the_configured_stiffness() -> None:
+    """MuJoCo mixes the ``solref`` of a contact's two geoms: the hand's geoms carry the object's
+    time constant, so every hand-object contact has ``contact_timeconst`` (with MuJoCo's default
+    0.02 s on the hand the contacts had 0.012 s, and fingers sank 6-7 mm into the objects)."""
+    from synpipe.grasp.simulate import _compiled
+
+    params = SimParams(contact_timeconst=0.005)
+    x, t = closing(1.0)
+    r = execute_grasp(gripper(), CYLINDER, x, t, grasp_type="large_diameter", params=params)
+    assert r.success, r.verdict
+    model, info = _compiled(gripper(), CYLINDER, params)  # the cached model and its data, held
+    data, og = info["data"], int(info["object_geom"])
+    pairs = [data.contact[i] for i in range(data.ncon) if og in (data.contact[i].geom1, data.contact[i].geom2)]
+    assert pairs
+    for c in pairs:
+        np.testing.assert_allclose(c.solref, [0.005, 1.0], rtol=0, atol=1e-12)

@@ -157,9 +157,9 @@ def test_every_hand_object_contact_has_the_configured_stiffness() -> None:
     x, t = closing(1.0)
     r = execute_grasp(gripper(), CYLINDER, x, t, grasp_type="large_diameter", params=params)
     assert r.success, r.verdict
-    model, info = _compiled(gripper(), CYLINDER, params)  # the cached model and its data, held
+    _, info = _compiled(gripper(), CYLINDER, params)  # the cached model and its data, held
     data, og = info["data"], int(info["object_geom"])
-    pairs = [data.contact[i] for i in range(data.ncon) if og in (data.contact[i].geom1, data.contact[i].geom2)]
+    pairs = [c for c in (data.contact[i] for i in range(data.ncon)) if og in (c.geom1, c.geom2)]
     assert pairs
     for c in pairs:
         np.testing.assert_allclose(c.solref, [0.005, 1.0], rtol=0, atol=1e-12)

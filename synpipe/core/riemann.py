@@ -310,6 +310,14 @@ class GeodesicResult:
         (converged, from the polished curve), ``"line"`` or ``"minimise"``.
     acceleration : ndarray or None, shape (n_points, d)
         Node accelerations of the fixed-point spline; None for other methods.
+    stationarity : float
+        How far ``curve`` is from a critical point of the discretised energy ``energy``:
+        max over the interior nodes of ‖∂E/∂z_i‖ · ‖z1 − z0‖ / E (:func:`energy_stationarity`;
+        0 at a critical point, of order 1 for a generic curve).  The fixed point solves the
+        geodesic ODE by collocation, a second discretisation of the same problem: its curves
+        sit off the discrete energy's critical points by the two discretisations' difference,
+        which grows where the metric changes faster than the nodes (on the demo's VAEs with 20
+        and 30 nodes: 6e-5 to 0.8).
     """
 
     curve: np.ndarray
@@ -321,6 +329,7 @@ class GeodesicResult:
     residual: float
     method: str
     acceleration: np.ndarray | None = field(default=None, repr=False)
+    stationarity: float = float("nan")
 
     def evaluate(self, t: np.ndarray) -> np.ndarray:
         """The curve at parameters ``t`` in [0, 1], shape (len(t), d).
@@ -401,20 +410,40 @@ def straight_line(z0: torch.Tensor | np.ndarray, z1: torch.Tensor | np.ndarray, 
     return a + t * (b - a)
 
 
+def energy_stationarity(decoder: Decoder, curve: torch.Tensor | np.ndarray) -> float:
+    """First-order optimality of a discretised curve for :func:`curve_energy` (``"difference"``
+    form): max over the interior nodes of ‖∂E/∂z_i‖, times the end points' distance, over E.
+    Dimensionless: 0 at a critical point of the discrete energy (a discrete geodesic), of order 1
+    for a generic curve; NaN for a curve of zero energy or fewer than three points."""
+    c = _check_curve(curve).detach().clone()
+    if c.shape[0] < 3:
+        return float("nan")
+    with torch.enable_grad():
+        c.requires_grad_(True)
+        e = curve_energy(decoder, c)
+        (grad,) = torch.autograd.grad(e, c)
+    span = float(torch.linalg.vector_norm(c.detach()[-1] - c.detach()[0]))
+    energy = float(e.detach())
+    if not energy > 0.0:
+        return float("nan")
+    return float(torch.linalg.vector_norm(grad[1:-1], dim=1).max()) * span / energy
+
+
 def _result(decoder: Decoder, curve: torch.Tensor, **kw: object) -> GeodesicResult:
     with torch.no_grad():
         e = float(curve_energy(decoder, curve))
         ln = float(curve_length(decoder, curve))
     n = curve.shape[0]
     return GeodesicResult(curve=curve.detach().cpu().numpy().astype(np.float64),
-                          t=np.linspace(0.0, 1.0, n), energy=e, length=ln, **kw)  # type: ignore[arg-type]
+                          t=np.linspace(0.0, 1.0, n), energy=e, length=ln,
+                          stationarity=energy_stationarity(decoder, curve), **kw)  # type: ignore[arg-type]
 
 
 def geodesic(decoder: Decoder, z0: torch.Tensor | np.ndarray, z1: torch.Tensor | np.ndarray,
              n_points: int = 50, *, max_iter: int = 1000, tol: float | None = None,
              damping: float = 0.5, fallback: Literal["best", "minimise"] = "best",
              polish_steps: int = 100, polish_optimizer: Literal["adam", "lbfgs"] = "lbfgs",
-             anderson: int = 5,
+             anderson: int = 5, stationary_tol: float = 1e-4,
              dtype: torch.dtype | None = None) -> GeodesicResult:
     """Shortest path between two latent points by the fixed-point method (seed 000, V-C).
 
@@ -460,7 +489,12 @@ def geodesic(decoder: Decoder, z0: torch.Tensor | np.ndarray, z1: torch.Tensor |
     curve (its node accelerations by least squares): where the straight line lies outside the
     iteration's basin, the minimiser's curve often lies inside.  If that converges, to an energy
     at most 1 % above the polished curve's, it is returned, ``converged`` True and ``method``
-    ``"minimise+fixed_point"``.  A converged solution solves the ODE,
+    ``"minimise+fixed_point"``.  Otherwise the polished curve is returned, ``method``
+    ``"fixed_point+minimise"``, and ``converged`` says whether it is a critical point of the
+    discretised energy (``stationarity`` <= ``stationary_tol``: a discrete geodesic, the kind of
+    solution an energy minimiser such as stochman's ``connecting_geodesic`` returns).  On the
+    demo's 28 segments the 3 the fixed point does not solve end there at 2e-5 to 4e-5.  A
+    converged fixed point solves the ODE,
     i.e. it is a critical point of the energy, normally but not necessarily its
     minimum (a symmetric wall crossed in its middle is a geodesic too).
 
@@ -486,6 +520,9 @@ def geodesic(decoder: Decoder, z0: torch.Tensor | np.ndarray, z1: torch.Tensor |
         Initial relaxation α in (0, 1].
     fallback : {"best", "minimise"}
         What to return when the iteration does not converge.
+    stationary_tol : float
+        ``fallback="minimise"``: the largest ``stationarity`` at which a polished curve the
+        fixed point did not solve counts as converged (a critical point of the discrete energy).
     polish_steps : int
         ``fallback="minimise"``: the optimiser steps of :func:`minimise_energy` (L-BFGS: outer
         steps of up to 20 evaluations each, stopping once the energy changes by < 1e-10).
@@ -518,6 +555,8 @@ def geodesic(decoder: Decoder, z0: torch.Tensor | np.ndarray, z1: torch.Tensor |
         tol = 1e-8 if dt == torch.float64 else 1e-4
     if not tol > 0:
         raise DataError(f"expected tol > 0, got {tol}")
+    if not stationary_tol >= 0:
+        raise DataError(f"expected stationary_tol >= 0, got {stationary_tol}")
     disp = b0 - a0
     scale = float(torch.linalg.vector_norm(disp))
     if scale == 0.0:
@@ -575,7 +614,9 @@ def geodesic(decoder: Decoder, z0: torch.Tensor | np.ndarray, z1: torch.Tensor |
             # (a geodesic over a ridge the minimiser went round)
             if found.energy <= polished.energy * (1.0 + _RESTART_ENERGY_SLACK):
                 return found
-        polished.converged = False
+        # the minimiser's curve is a geodesic of the discretised energy where it is a critical
+        # point of it: converged by that first-order test, not by the ODE's
+        polished.converged = bool(polished.stationarity <= stationary_tol)
         polished.n_iter += again.it
         polished.method = "fixed_point+minimise"
         return polished

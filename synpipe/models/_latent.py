@@ -154,6 +154,7 @@ def _generate_latent(ctx: StageContext, model: SynergyAE | SynergyGPLVM, recs: l
             energies.append({"recording": r.id, "task": str(r.meta.get("task", "")), "segment": i,
                              "energy_line": float(line), "energy_geodesic": g.energy,
                              "converged": g.converged, "method": g.method, "iterations": g.n_iter,
+                             "stationarity": g.stationarity,
                              "support_line": support_distance(pts.numpy(), support),
                              "support_geodesic": support_distance(g.curve, support),
                              "log_volume_data": lv_data, "log_volume_line_mean": _interior_mean(lv_line),

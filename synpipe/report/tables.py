@@ -162,14 +162,16 @@ def motion_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=cols)
 
 
-GEODESIC_COLUMNS = ["dataset", "model", "task", "recording", "segment", "converged", "energy_ratio",
-                    "support_line", "support_geodesic", "log_volume_data", "log_volume_line_mean",
-                    "log_volume_geodesic_mean"]
+GEODESIC_COLUMNS = ["dataset", "model", "task", "recording", "segment", "converged", "method",
+                    "stationarity", "energy_ratio", "support_line", "support_geodesic", "log_volume_data",
+                    "log_volume_line_mean", "log_volume_geodesic_mean"]
 
 
 def geodesic_table(summaries: list[dict[str, Any]]) -> pd.DataFrame:
-    """Table II's "why": per geodesic segment of the latent motions, whether the solver converged,
-    its energy over the straight line's, how far each path leaves the test codes (over their RMS
+    """Table II's "why": per geodesic segment of the latent motions, whether the solver converged
+    and how (``method``; ``stationarity``: how far the curve is from a critical point of the
+    discrete energy, :func:`synpipe.core.riemann.energy_stationarity`), its energy over the straight
+    line's, how far each path leaves the test codes (over their RMS
     radius: :func:`~synpipe.core.generate.support_distance`) and the mean metric volume
     (½ log det M) between its end points against the codes' median."""
     rows = []

@@ -274,7 +274,12 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
          "demonstration, both re-timed by the same minimum-jerk law, against the demonstration (ground "
          "truth) and against the reconstruction. Also in", motions, "metrics.parquet"),
         *([("Table II: where the latent paths go",
-            "Per segment between two key configurations: whether the geodesic solver converged, the "
+            "Per segment between two key configurations: whether the geodesic solver converged and how "
+            "(method fixed_point: it solves the geodesic ODE; fixed_point+minimise: the fixed point did not, "
+            "and the energy minimiser's curve counts as converged where it is a critical point of the "
+            "discrete energy; stationarity: how far each curve is from one, 0 at a critical point, of order "
+            "1 for a generic curve: a converged fixed point far from 0 says that the two discretisations "
+            "differ there, the nodes being coarse for the metric), the "
             "geodesic's energy over the straight line's, how far each path leaves the data (the largest "
             "distance from a point of the path to the nearest test code, over the codes' RMS radius: 0 "
             "passes through codes, 0.3 is 30 % of the data's radius off it) and the mean metric "

@@ -11,6 +11,7 @@ import torch
 from synpipe.core.riemann import (
     curve_energy,
     curve_length,
+    energy_stationarity,
     geodesic,
     geodesic_acceleration,
     log_volume,
@@ -204,9 +205,40 @@ def test_unconverged_geodesic_falls_back() -> None:
     best = geodesic(bump_decoder, z0, z1, n_points=20, max_iter=2)
     assert not best.converged and best.method == "fixed_point_best"
     assert best.energy <= e_line
-    polished = geodesic(bump_decoder, z0, z1, n_points=20, max_iter=2, fallback="minimise")
+    polished = geodesic(bump_decoder, z0, z1, n_points=20, max_iter=2, fallback="minimise",
+                        stationary_tol=0.0)
     assert not polished.converged and polished.method == "fixed_point+minimise"
     assert polished.energy < e_line / 5
+
+
+def test_a_polished_curve_at_a_critical_point_of_the_energy_counts_as_converged() -> None:
+    """Where the fixed point fails (here: 2 iterations) the L-BFGS polish ends at a critical point
+    of the discrete energy: converged by the first-order test, method still fixed_point+minimise;
+    a curve only partly polished is not."""
+    z0 = torch.tensor([-2.0, 0.0], dtype=F64)
+    z1 = torch.tensor([2.0, 0.2], dtype=F64)
+    full = geodesic(bump_decoder, z0, z1, n_points=20, max_iter=2, fallback="minimise", polish_steps=200)
+    assert full.method == "fixed_point+minimise" and full.converged
+    assert full.stationarity <= 1e-4
+    part = geodesic(bump_decoder, z0, z1, n_points=20, max_iter=2, fallback="minimise", polish_steps=1)
+    assert part.method == "fixed_point+minimise" and part.stationarity > 1e-4 and not part.converged
+    with pytest.raises(DataError, match="stationary_tol"):
+        geodesic(bump_decoder, z0, z1, stationary_tol=-1.0)
+
+
+def test_energy_stationarity_is_zero_at_a_discrete_geodesic_and_order_one_off_it() -> None:
+    """0 for a straight line under an isometric decoder (its discrete energy's minimiser), of
+    order 1 once an interior node moves off it, and the same under a change of units."""
+    def iso(z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return 3.0 * z, torch.zeros_like(z)
+
+    line = straight_line(torch.tensor([0.0, 0.0], dtype=F64), torch.tensor([1.0, 2.0], dtype=F64), 11)
+    assert energy_stationarity(iso, line) < 1e-12
+    bent = line.clone()
+    bent[5] += torch.tensor([0.2, -0.1], dtype=F64)
+    s = energy_stationarity(iso, bent)
+    assert 0.05 < s < 10
+    assert energy_stationarity(iso, 1e3 * bent) == pytest.approx(s, rel=1e-9)
 
 
 def test_fixed_point_restarts_from_the_polished_curve() -> None:

@@ -52,7 +52,10 @@ __all__ = ["GraspResult", "SimParams", "execute_grasp", "grasp_class", "place_ob
 _G = 9.81
 _HOLD_DAMPING = 1e4  # N s/m and N m s/rad on the held object's free joint
 #: contacts within this distance count (a finger resting on the surface with no penetration is
-#: touching it); they push only once they penetrate (MuJoCo's margin and gap, equal)
+#: touching it).  The object's margin and gap are both this, meant to make them push only once they
+#: penetrate, but MuJoCo 4.2 includes them in the solver from the margin on (a contact's
+#: ``includemargin`` comes out as the margin, not margin - gap): a finger rests up to 0.5 mm off
+#: the surface (0.44-0.47 mm in the tests' gripper), and "penetration" is the geometric depth
 TOUCH_M = 5e-4
 
 

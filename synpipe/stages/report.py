@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import shutil
 from pathlib import Path
@@ -146,31 +147,21 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
     examples = {inst.partition(":")[2]: p for inst, p in ctx.inputs["examples"]}
     figures: dict[str, list[tuple[str, str]]] = {}
     sweeps = [read_json(p) for _, p in ctx.inputs["sweeps"]]
-    prim_tables: list[tuple[str, str, pd.DataFrame, str]] = []
-    for dataset in sorted(metrics.dataset.unique()):
-        figs = figures.setdefault(dataset, [])
-        _latent_figures(ctx, dataset, models, arrays, examples, sweeps, figs, colors, dpi)
-        if ((metrics.dataset == dataset) & (metrics.metric == "explained_variance_ratio")
-                & (metrics.split == "train")).any():  # a neural model alone has no variance per component
-            f = f"figures/{dataset}_variance.png"
-            variance_figure(metrics, dataset, ctx.out / f, colors, dpi)
-            figs.append(("Explained variance per synergy and cumulative (training split)", f))
-        f = f"figures/{dataset}_error.png"
-        error_figure(metrics, dataset, ctx.out / f, colors, dpi)
-        figs.append(("Reconstruction error against the number of synergies (test split): in % of the "
-                     "maximum joint angle (left) and as MSE on a log axis (right) down to 1e-6 of its "
-                     "largest value (below it: numerical zeros once every synergy is kept, left off the "
-                     "axis)", f))
-        rc = ReportContext(out=ctx.out, metrics=metrics, arrays=arrays, examples=examples, models=models,
-                           colors=colors, dpi=dpi, figs=figs, tables=prim_tables)
-        by_adapter: dict[str, list[dict[str, Any]]] = {}  # a dataset's models, per adapter, in order
-        for _, m in sorted(models.items()):
-            if m["dataset"] == dataset:
-                by_adapter.setdefault(kind_spec(m["kind"]).module, []).append(m)
-        for module, ms in by_adapter.items():
-            hook = getattr(importlib.import_module(module), "report", None)
-            if hook is not None:
-                hook(rc, dataset, ms)
+    prim_tables: list[Table] = []
+    items = [DatasetFigures(dataset=str(d), out=ctx.out, metrics=metrics, models=models, arrays=arrays,
+                            examples=examples, sweeps=sweeps, colors=colors, dpi=dpi)
+             for d in sorted(metrics.dataset.unique())]
+    # each dataset's figures drawn as one task (on a cluster: at once), their rendering collected
+    # for the figure map below
+    built, failures = ctx.map(dataset_figures, items, desc="dataset figures",
+                              labels=[i.dataset for i in items], light=True)
+    raise_or_quarantine(failures, "fail")
+    for item, result in zip(items, built, strict=True):
+        assert result is not None  # raise_or_quarantine let no failure through
+        figs, tables, drawn = result
+        figures[item.dataset] = figs
+        prim_tables.extend(tables)
+        pending.extend(drawn)
     summaries = [read_json(p) for _, p in ctx.inputs["retarget"]]
     retarget = retarget_table(summaries)
     coupling = pd.DataFrame(
@@ -408,14 +399,66 @@ def _per_dataset(draw: Any, table: pd.DataFrame, name: str, out: Path,
         figures.setdefault(ds, []).append((draw(table, ds, out / f, colors, dpi), f))
 
 
-def _latent_figures(ctx: StageContext, dataset: str, models: dict[str, Any], arrays: dict[str, Path],
-                    examples: dict[str, Path], sweeps: list[dict[str, Any]], figs: list[tuple[str, str]],
-                    colors: list[str], dpi: int) -> None:
+@dataclasses.dataclass(frozen=True)
+class DatasetFigures:
+    """What one dataset's own figures are drawn from: one item of the report's map."""
+
+    dataset: str
+    out: Path
+    metrics: pd.DataFrame
+    models: dict[str, dict[str, Any]]
+    arrays: dict[str, Path]
+    examples: dict[str, Path]
+    sweeps: list[dict[str, Any]]
+    colors: list[str]
+    dpi: int
+
+
+Table = tuple[str, str, pd.DataFrame, str]  # an extra table of the report: title, text, rows, download
+
+
+def dataset_figures(item: DatasetFigures
+                    ) -> tuple[list[tuple[str, str]], list[Table], list[tuple[Any, str, int]]]:
+    """One dataset's figures (latent dimension, variance, error, and its models' kinds' own) and
+    tables: (caption, file) pairs, tables, and the figures to render (:func:`render_figure`: the
+    report renders all of them as one map, balanced per figure)."""
+    figs: list[tuple[str, str]] = []
+    tables: list[Table] = []
+    dataset, metrics, colors, dpi = item.dataset, item.metrics, item.colors, item.dpi
+    with deferred_saves() as drawn:
+        _latent_figures(item.out, dataset, item.models, item.examples, item.sweeps, figs, colors, dpi)
+        if ((metrics.dataset == dataset) & (metrics.metric == "explained_variance_ratio")
+                & (metrics.split == "train")).any():  # a neural model alone has no variance per component
+            f = f"figures/{dataset}_variance.png"
+            variance_figure(metrics, dataset, item.out / f, colors, dpi)
+            figs.append(("Explained variance per synergy and cumulative (training split)", f))
+        f = f"figures/{dataset}_error.png"
+        error_figure(metrics, dataset, item.out / f, colors, dpi)
+        figs.append(("Reconstruction error against the number of synergies (test split): in % of the "
+                     "maximum joint angle (left) and as MSE on a log axis (right) down to 1e-6 of its "
+                     "largest value (below it: numerical zeros once every synergy is kept, left off the "
+                     "axis)", f))
+        rc = ReportContext(out=item.out, metrics=metrics, arrays=item.arrays, examples=item.examples,
+                           models=item.models, colors=colors, dpi=dpi, figs=figs, tables=tables)
+        by_adapter: dict[str, list[dict[str, Any]]] = {}  # the dataset's models, per adapter, in order
+        for _, m in sorted(item.models.items()):
+            if m["dataset"] == dataset:
+                by_adapter.setdefault(kind_spec(m["kind"]).module, []).append(m)
+        for module, ms in by_adapter.items():
+            hook = getattr(importlib.import_module(module), "report", None)
+            if hook is not None:
+                hook(rc, dataset, ms)
+    return figs, tables, list(drawn)
+
+
+def _latent_figures(out: Path, dataset: str, models: dict[str, Any], examples: dict[str, Path],
+                    sweeps: list[dict[str, Any]], figs: list[tuple[str, str]], colors: list[str],
+                    dpi: int) -> None:
     """Fig. 2 (latent dimension), the training curves and the 5×5 decoded grids of one dataset."""
     mine = [s for s in sweeps if s["dataset"] == dataset]
     if mine:
         f = f"figures/{dataset}_latent_dimension.png"
-        sweep_figure(mine, ctx.out / f, colors, dpi)
+        sweep_figure(mine, out / f, colors, dpi)
         figs.append(("Validation error in % of the maximum joint angle (100·RMSE / max|q|) against the "
                      "latent dimension, one model per dimension (seed 000, Fig. 2; the MSE is in "
                      "sweep.parquet)", f))
@@ -429,7 +472,7 @@ def _latent_figures(ctx: StageContext, dataset: str, models: dict[str, Any], arr
                 grids[f"{m['model']} ({m['kind']})"] = z["grid_postures"]
     if grids:
         f = f"figures/{dataset}_decoded_grid.png"
-        posture_grid_figure(grids, ctx.out / f, f"{dataset}: postures decoded from a 5×5 grid over the "
+        posture_grid_figure(grids, out / f, f"{dataset}: postures decoded from a 5×5 grid over the "
                             "first two latent axes (seed 001, Fig. 3)", dpi)
         figs.append(("Postures decoded from a 5×5 grid over the first two latent axes of each model, drawn "
                      "from the hand model's forward kinematics (fingertips, back of the hand view; "

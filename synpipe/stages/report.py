@@ -148,8 +148,10 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
     figures: dict[str, list[tuple[str, str]]] = {}
     sweeps = [read_json(p) for _, p in ctx.inputs["sweeps"]]
     prim_tables: list[Table] = []
-    items = [DatasetFigures(dataset=str(d), out=ctx.out, metrics=metrics, models=models, arrays=arrays,
-                            examples=examples, sweeps=sweeps, colors=colors, dpi=dpi)
+    # each item carries its dataset's metric rows only (every figure and hook selects them)
+    items = [DatasetFigures(dataset=str(d), out=ctx.out, metrics=metrics[metrics.dataset == d],
+                            models=models, arrays=arrays, examples=examples, sweeps=sweeps,
+                            colors=colors, dpi=dpi)
              for d in sorted(metrics.dataset.unique())]
     # each dataset's figures drawn as one task (on a cluster: at once), their rendering collected
     # for the figure map below

@@ -297,7 +297,9 @@ class GeodesicResult:
     energy, length : float
         :func:`curve_energy` and :func:`curve_length` (``"difference"`` form) of ``curve``.
     converged : bool
-        Fixed point reached within ``tol`` (geodesic) or optimiser finished (baseline).
+        Fixed point reached within ``tol``, or (``fixed_point+minimise``) the polished curve a
+        critical point of the discrete energy (``stationarity`` <= ``stationary_tol``) (geodesic);
+        optimiser finished (baseline).
     n_iter : int
         Fixed-point iterations or optimiser steps taken.
     residual : float
@@ -305,8 +307,8 @@ class GeodesicResult:
         curve's accelerations; baseline: relative energy change in the last step.
     method : str
         ``"fixed_point"``, ``"fixed_point_best"`` (not converged: best iterate by
-        energy, possibly the straight line), ``"fixed_point+minimise"`` (not
-        converged, polished by :func:`minimise_energy`), ``"minimise+fixed_point"``
+        energy, possibly the straight line), ``"fixed_point+minimise"`` (the fixed point
+        did not converge; polished by :func:`minimise_energy`), ``"minimise+fixed_point"``
         (converged, from the polished curve), ``"line"`` or ``"minimise"``.
     acceleration : ndarray or None, shape (n_points, d)
         Node accelerations of the fixed-point spline; None for other methods.

@@ -200,10 +200,7 @@ def _data_digest(rel: str) -> str:
 
     path = reference_dir() / rel
     if not rel.endswith("/"):
-        try:
-            return hash_bytes(path.read_bytes())
-        except OSError:
-            return "absent"
+        return _file_digest(path)
     if not path.is_dir():
         return "absent"
     try:

@@ -48,8 +48,9 @@ CVAE_SAMPLES = 10  # postures generated per requested (type, size)
 # discretisation), at most 1000 iterations (most converge in 15 to 60; one iteration costs
 # ~1 ms with the decoders' written-out derivatives); a pair that does not converge (a long path
 # through a strongly curved region) is polished by minimising the discretised energy (L-BFGS)
-# from the best iterate, the fixed point restarted from there, and counted as not converged if
-# that does not converge either (core.riemann.geodesic).
+# from the best iterate and the fixed point restarted from there; if that does not converge
+# either, the polished curve counts as converged only where it is a critical point of the
+# discrete energy (core.riemann.geodesic, stationary_tol).
 GEODESIC_TOL = 1e-6
 GEODESIC_ITERATIONS = 1000
 GEODESIC_POLISH_STEPS = 20  # L-BFGS steps (each up to 20 energy evaluations) of that polish

@@ -8,6 +8,9 @@ from typing import Any
 
 import pandas as pd
 
+#: An extra table of the report: title, text, rows, the download that holds them.
+Table = tuple[str, str, pd.DataFrame, str]
+
 
 @dataclasses.dataclass
 class ReportContext:
@@ -41,7 +44,7 @@ class ReportContext:
     colors: list[str]
     dpi: int
     figs: list[tuple[str, str]] = dataclasses.field(default_factory=list)
-    tables: list[tuple[str, str, pd.DataFrame, str]] = dataclasses.field(default_factory=list)
+    tables: list[Table] = dataclasses.field(default_factory=list)
 
     def add(self, caption: str, file: str) -> None:
         self.figs.append((caption, file))

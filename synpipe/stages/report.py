@@ -25,7 +25,7 @@ from synpipe.joints import CYBERGLOVE_SENSORS
 from synpipe.models import adapter, kind_spec
 from synpipe.models._export import common_fields
 from synpipe.models._metrics import METRIC_COLUMNS, metrics_frame, normalise_metrics
-from synpipe.models._report import ReportContext
+from synpipe.models._report import ReportContext, Table
 from synpipe.report.figures import (
     alignment_figure,
     deferred_saves,
@@ -341,7 +341,7 @@ def _publish_data(ctx: StageContext, models: dict[str, dict[str, Any]]) -> None:
 
 
 def _grasp_section(ctx: StageContext, figures: dict[str, list[tuple[str, str]]],
-                   tables: list[tuple[str, str, pd.DataFrame, str]], colors: list[str], dpi: int,
+                   tables: list[Table], colors: list[str], dpi: int,
                    downloads: list[str]) -> tuple[pd.DataFrame, pd.DataFrame]:
     """grasp.parquet and grasp_learning.parquet (every dataset's rows), the ε and learning figures,
     the example pictures and the two summary tables (issue 16); returns the two tables."""
@@ -414,9 +414,6 @@ class DatasetFigures:
     sweeps: list[dict[str, Any]]
     colors: list[str]
     dpi: int
-
-
-Table = tuple[str, str, pd.DataFrame, str]  # an extra table of the report: title, text, rows, download
 
 
 def dataset_figures(item: DatasetFigures

@@ -102,7 +102,8 @@ def test_start_and_end_lines_count_what_runs(toy: Path) -> None:
     # cached: no instance to run, no [k/N] line; b's param changed: N is 1
     assert event_lines(run_toy(toy)) == []
     lines = event_lines(run_toy(toy, seed=1))
-    assert [ln.split(" at ")[0] for ln in lines] == ["[1/1] b:d started", "[1/1] b:d done in 0.0 s"]
+    assert [ln.split(" at ")[0].split(" in ")[0] for ln in lines] == ["[1/1] b:d started", "[1/1] b:d done"]
+    assert re.fullmatch(r"\[1/1\] b:d done in \d+\.\d s at 0:\d\d", lines[1])
 
 
 def test_an_instance_that_turns_out_cached_leaves_the_count(toy: Path) -> None:

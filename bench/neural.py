@@ -10,11 +10,13 @@ the stratified 2:1:1 split, seed 0, as the split stage):
   ``--epochs`` epochs.  Time per epoch = training time / epochs, frames/s = frames x epochs /
   training time; the training time runs from the ``fit`` call to the last epoch's progress
   callback, the RBF precision step (k-means + NNLS) that ``fit`` runs afterwards is reported
-  apart.  The peer is a plain PyTorch loop written here: the same layer sizes, tanh, Adam lr
-  1e-3, batch, dtype and torch thread count, the same loss (Gaussian NLL with the decoder std
-  fixed at 0.1, the KL weighted by the same schedule, the L1 penalty 1e-7) and gradient-norm
-  clipping at 1, i.e. the same arithmetic per step without synpipe's wrapper; ratio = ours' time /
-  peer's time.  A minimal peer (no L1, no clipping) is timed on the posture model too.
+  apart.  Ours trains on the CPU in NumPy (:mod:`synpipe.core._mlp`: forward, backward and Adam
+  written out on one flat parameter vector, one BLAS thread).  The peer is a plain PyTorch loop
+  written here: the same layer sizes, tanh, Adam lr 1e-3, batch, dtype and torch thread count,
+  the same loss (Gaussian NLL with the decoder std fixed at 0.1, the KL weighted by the same
+  schedule, the L1 penalty 1e-7) and gradient-norm clipping at 1, i.e. the same arithmetic per
+  step through torch's autograd; ratio = ours' time / peer's time.  A minimal peer (no L1, no
+  clipping) is timed on the posture model too.
 - **Smoothness decoding.**  Decoded points per second in :func:`grid_smoothness` (seed 001's S
   and V, 10 vertices per axis: 10^5 grid vertices decoded) and :func:`mean_posture_variation`
   (seed 000, step 0.1, random sampling: 2 x 5 x 10000 points decoded) of the 5-D VAE's training

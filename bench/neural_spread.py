@@ -4,8 +4,8 @@ Writes ``tests/expected/neural_spread.csv`` (``--out``): for every neural model 
 ``configs/demo.yaml`` (kind ae, vae, cvae, gplvm), the numbers the golden tables compare
 (:data:`COLUMNS`), trained with every seed in ``--seeds`` and, for seed 0, once more under
 every CPU-kernel variant in :data:`VARIANTS` (this machine made to take other CPUs' code paths:
-MKL's AVX2, generic and SSE4.2 kernels; the kind of change that made ``make test`` fail on a
-second machine).
+MKL's, ATen's, numpy's and OpenBLAS's other kernels; the kind of change that made ``make test``
+fail on a second machine).
 
 How: the small demo corpus is written into a workspace and the demo pipeline is run up to
 ``split`` for the datasets that have neural models (so the derived recordings and the split are
@@ -51,16 +51,25 @@ from expected_tables import NEURAL_KINDS, neural_tolerances_from_spread  # noqa:
 CONFIG = REPO / "configs" / "demo.yaml"
 EXPECTED = REPO / "tests" / "expected"
 OUT = EXPECTED / "neural_spread.csv"
-#: CPU-kernel variants: name -> environment.  MKL's conditional numerical reproducibility
-#: (``MKL_CBWR``) makes its kernels compute as on another CPU: ``avx2`` the AVX2 code paths (a CPU
-#: without AVX-512), with ATen's own vector kernels on AVX2 too; ``compatible`` MKL's generic
-#: paths (as on an old or non-Intel CPU) and ATen's unvectorised kernels; ``sse4`` MKL's dispatch
-#: limited to SSE4.2.  (``MKL_ENABLE_INSTRUCTIONS=AVX2`` alone gives the default bits here.)
+#: CPU-kernel variants: name -> environment, for both numerical stacks a neural row goes through:
+#: the AE / VAE / CVAE training runs in NumPy on OpenBLAS (synpipe.core._mlp), the GP-LVM and
+#: every decoder evaluation in torch on MKL.  MKL's conditional numerical reproducibility
+#: (``MKL_CBWR``) makes its kernels compute as on another CPU, ``ATEN_CPU_CAPABILITY`` picks
+#: ATen's vector kernels, ``NPY_DISABLE_CPU_FEATURES`` numpy's dispatch and ``OPENBLAS_CORETYPE``
+#: OpenBLAS's kernels (as bench/clik_spread.py): ``avx2`` a CPU without AVX-512 (all four on
+#: AVX2 / Haswell); ``compatible`` MKL's generic paths, ATen's unvectorised kernels and numpy's
+#: x86-64-v2 baseline with OpenBLAS's Nehalem kernels (an old CPU); ``sse4`` MKL limited to
+#: SSE4.2 with OpenBLAS's AMD Zen kernels.  (``MKL_ENABLE_INSTRUCTIONS=AVX2`` alone gives the
+#: default bits here.)
+_NO_AVX512 = "X86_V4 AVX512_ICL AVX512_SPR"
 VARIANTS: dict[str, dict[str, str]] = {
     "default": {},
-    "avx2": {"MKL_CBWR": "AVX2", "ATEN_CPU_CAPABILITY": "avx2"},
-    "compatible": {"MKL_CBWR": "COMPATIBLE", "ATEN_CPU_CAPABILITY": "default"},
-    "sse4": {"MKL_ENABLE_INSTRUCTIONS": "SSE4_2", "ATEN_CPU_CAPABILITY": "default"},
+    "avx2": {"MKL_CBWR": "AVX2", "ATEN_CPU_CAPABILITY": "avx2", "NPY_DISABLE_CPU_FEATURES": _NO_AVX512,
+             "OPENBLAS_CORETYPE": "Haswell"},
+    "compatible": {"MKL_CBWR": "COMPATIBLE", "ATEN_CPU_CAPABILITY": "default",
+                   "NPY_DISABLE_CPU_FEATURES": f"X86_V3 {_NO_AVX512}", "OPENBLAS_CORETYPE": "Nehalem"},
+    "sse4": {"MKL_ENABLE_INSTRUCTIONS": "SSE4_2", "ATEN_CPU_CAPABILITY": "default",
+             "OPENBLAS_CORETYPE": "Zen"},
 }
 NAME = "neural_spread"
 

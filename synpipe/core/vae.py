@@ -54,11 +54,15 @@ Units: the networks work in standardised units (``(x − mean_) / scale_``, trai
 only); every public array, :meth:`decode_mean_std` and :meth:`decoder_torch` are in data units.
 ``rbf_floor`` and ``decoder_std`` are in standardised units.
 
+Where it trains: on the CPU the first step runs in NumPy (:mod:`synpipe.core._mlp`: the same
+objective, Adam and random streams, written out because torch's per-operator dispatch is most
+of a step's time for networks this small; 3.5 times faster), on a GPU through torch's autograd.
+
 Determinism: parameters are initialised, batches shuffled and the reparameterisation noise
 drawn from ``torch.Generator`` objects seeded from ``seed`` (the global torch RNG is neither
-used nor changed), and ``torch.use_deterministic_algorithms`` is on during ``fit`` (restored
-afterwards).  Two fits with the same seed and data on the same CPU give bit-identical
-weights (training runs on ``n_threads`` = 1 torch thread by default, so the float reductions
+used nor changed); on a GPU ``torch.use_deterministic_algorithms`` is on during ``fit``
+(restored afterwards).  Two fits with the same seed and data on the same CPU give bit-identical
+weights (training runs on ``n_threads`` = 1 BLAS thread by default, so the float reductions
 do not depend on the machine's core count).  The default dtype is float64: for these small
 networks it costs little over float32 on a CPU, and Jacobians for the Riemannian metric are
 then accurate.
@@ -300,10 +304,11 @@ class SynergyAE(TransformerMixin, BaseEstimator):
     dtype : {"float64", "float32"}
         Precision of the networks.
     n_threads : int or None
-        torch intra-op CPU threads during ``fit`` (restored afterwards); None keeps torch's
-        setting.  One is the default: these networks are too small to gain from more, and on a
-        loaded machine spinning OpenMP threads made a training step 30 times slower.  A fixed
-        count also keeps the float reductions, hence the fit, independent of the machine.
+        CPU threads of the training's BLAS calls (threadpoolctl; torch's intra-op threads on
+        the torch path) during ``fit``, restored afterwards; None keeps the libraries' setting.
+        One is the default: these networks are too small to gain from more, and on a loaded
+        machine spinning OpenMP threads made a training step 30 times slower.  A fixed count
+        also keeps the float reductions, hence the fit, independent of the machine.
     progress : callable or None
         Called after every epoch with ``{"epoch", "total", "reconstruction", "kld", "l1",
         "alpha"}``; nothing is printed otherwise.
@@ -509,13 +514,77 @@ class SynergyAE(TransformerMixin, BaseEstimator):
         sd = A.std(axis=0)
         return A.mean(axis=0), np.where(sd > 0, sd, 1.0)
 
+    _cpu_trainer = "numpy"  # "torch" runs the CPU training through autograd (the tests' reference)
+
     def _train(self, net: _Net, Xs: torch.Tensor, Cs: torch.Tensor | None, gen: torch.Generator,
                noise: torch.Generator) -> dict[str, list[float]]:
-        n, d = Xs.shape
-        log_s0 = math.log(float(self.decoder_std))
-        nll_const = d * (log_s0 + 0.5 * math.log(2.0 * math.pi))
-        inv_var = 1.0 / float(self.decoder_std) ** 2
+        """The first training step (module docstring): on the CPU in NumPy (:mod:`._mlp`, why
+        there), on a GPU through torch's autograd; the same objective, optimiser and random
+        streams either way."""
+        if Xs.device.type == "cpu" and self._cpu_trainer == "numpy":
+            return self._train_numpy(net, Xs, Cs, gen, noise)
+        return self._train_torch(net, Xs, Cs, gen, noise)
+
+    def _loss_constants(self, d: int) -> tuple[float, float, np.ndarray]:
+        """(NLL constant per sample, 1 / σ², the KL weight α per epoch)."""
+        nll_const = d * (math.log(float(self.decoder_std)) + 0.5 * math.log(2.0 * math.pi))
         alphas = kl_schedule(int(self.epochs)) if self._variational else np.zeros(int(self.epochs))
+        return nll_const, 1.0 / float(self.decoder_std) ** 2, alphas
+
+    def _train_numpy(self, net: _Net, Xs: torch.Tensor, Cs: torch.Tensor | None, gen: torch.Generator,
+                     noise: torch.Generator) -> dict[str, list[float]]:
+        from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
+
+        from synpipe.core import _mlp
+
+        n, d = Xs.shape
+        nll_const, inv_var, alphas = self._loss_constants(d)
+        params = list(net.parameters())  # encoder, enc_mean[, enc_logstd], decoder, dec_mean
+        flat = _mlp.FlatParams([p.detach().numpy() for p in params])
+        layers = flat.layers()
+        k, v = len(self.hidden), int(self._variational)
+        mlp = _mlp.Net(encoder=layers[:k], enc_mean=layers[k], enc_logstd=layers[k + 1] if v else None,
+                       decoder=layers[k + 1 + v:2 * k + 1 + v], dec_mean=layers[2 * k + 1 + v],
+                       logstd_range=_LOGSTD_RANGE)
+        X = Xs.numpy()
+        C = None if Cs is None else Cs.numpy()
+        opt = _mlp.Adam(flat.theta, float(self.lr))
+        bs, latent, l1 = int(self.batch_size), int(self.n_latent), float(self.l1)
+        history: dict[str, list[float]] = {k: [] for k in ("total", "reconstruction", "kld", "l1", "alpha")}
+        with threadpool_limits(limits=self.n_threads):  # None: the libraries' own setting
+            for epoch in range(int(self.epochs)):
+                alpha = float(alphas[epoch])
+                perm = torch.randperm(n, generator=gen).numpy()
+                sums = np.zeros(3)  # nll, kld, l1 (sample-weighted)
+                for start in range(0, n, bs):
+                    idx = perm[start:start + bs]
+                    eps = (torch.randn((idx.shape[0], latent), generator=noise, dtype=Xs.dtype).numpy()
+                           if v else None)
+                    parts = _mlp.loss_and_grad(mlp, flat, X[idx], None if C is None else C[idx], eps,
+                                               alpha, inv_var, nll_const, l1)
+                    if self.grad_clip is not None:
+                        _mlp.clip_grad_norm(flat.grad, float(self.grad_clip))
+                    opt.step(flat.grad)
+                    sums += np.asarray(parts) * idx.shape[0]
+                self._record(history, epoch, alpha, *(sums / n).tolist())
+        with torch.no_grad():
+            for p, (view, _) in zip(params, flat.views, strict=True):
+                p.copy_(torch.from_numpy(view))
+        return history
+
+    def _record(self, history: dict[str, list[float]], epoch: int, alpha: float, nll_e: float,
+                kld_e: float, l1_e: float) -> None:
+        row = {"total": alpha * kld_e + nll_e + l1_e, "reconstruction": nll_e, "kld": kld_e,
+               "l1": l1_e, "alpha": alpha}
+        for k, v in row.items():
+            history[k].append(v)
+        if self.progress is not None:
+            self.progress({"epoch": epoch, **row})
+
+    def _train_torch(self, net: _Net, Xs: torch.Tensor, Cs: torch.Tensor | None, gen: torch.Generator,
+                     noise: torch.Generator) -> dict[str, list[float]]:
+        n, d = Xs.shape
+        nll_const, inv_var, alphas = self._loss_constants(d)
         params = list(net.parameters())
         weights = [m.weight for m in net.modules() if isinstance(m, nn.Linear)]
         opt = torch.optim.Adam(params, lr=float(self.lr))
@@ -555,13 +624,7 @@ class SynergyAE(TransformerMixin, BaseEstimator):
                         nn.utils.clip_grad_norm_(params, float(self.grad_clip))
                     opt.step()
                     sums += torch.stack([nll, kld, l1]).detach() * idx.shape[0]
-                nll_e, kld_e, l1_e = (sums / n).tolist()
-                row = {"total": alpha * kld_e + nll_e + l1_e, "reconstruction": nll_e, "kld": kld_e,
-                       "l1": l1_e, "alpha": alpha}
-                for k, v in row.items():
-                    history[k].append(v)
-                if self.progress is not None:
-                    self.progress({"epoch": epoch, **row})
+                self._record(history, epoch, alpha, *(sums / n).tolist())
         finally:
             torch.use_deterministic_algorithms(was_det, warn_only=was_warn)
             torch.set_num_threads(was_threads)

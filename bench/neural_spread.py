@@ -82,13 +82,14 @@ def neural_models(config: Path = CONFIG) -> list[tuple[str, str]]:
 
 
 def cut_config(config: Path = CONFIG) -> dict[str, Any]:
-    """``config`` cut to the datasets with neural models, and to those models (no sweep or
-    generate: they do not enter the tables)."""
+    """``config`` cut to the datasets with neural models, and to those models (no sweep,
+    generate or grasp simulation: they do not enter the tables)."""
     cfg = yaml.safe_load(config.read_text())
     keep = {ds for ds, _ in neural_models(config)}
     cfg["name"] = NAME
     cfg["datasets"] = {ds: d for ds, d in cfg["datasets"].items() if ds in keep}
     for d in cfg["datasets"].values():
+        d.pop("grasp", None)
         d["models"] = {m: {k: v for k, v in mc.items() if k not in ("sweep", "generate")}
                        for m, mc in d["models"].items() if mc.get("kind") in NEURAL_KINDS}
     return cfg

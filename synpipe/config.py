@@ -303,7 +303,9 @@ class SplitConfig(_Strict):
 
 
 class ReportConfig(_Strict):
-    """Cosmetic settings: no stage declares them, so changing them invalidates nothing."""
+    """How the report looks.  ``title`` is cosmetic: no stage declares it, so changing it
+    invalidates nothing (``--force report`` publishes it); ``colors`` and ``dpi`` are parameters
+    of the figures stage: a change redraws the figures, and so the report."""
 
     title: str = "synpipe report"
     colors: list[str] = Field(default_factory=lambda: ["#1f77b4", "#d62728", "#2ca02c",

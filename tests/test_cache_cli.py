@@ -43,6 +43,19 @@ def test_force_report_publishes_cosmetic_change(ws: Path, tmp_path: Path) -> Non
     assert "A new title" in (ws / "reports/demo/index.html").read_text()
 
 
+def test_a_new_colour_redraws_the_figures_and_nothing_else(ws: Path, tmp_path: Path) -> None:
+    run(ws)
+    cfg = yaml.safe_load(two_dataset_config(ws).read_text())
+    cfg["report"]["colors"] = ["#000000", "#888888"]
+    p = tmp_path / "c.yaml"
+    p.write_text(yaml.safe_dump(cfg))
+    before = {f.name: f.read_bytes() for f in (ws / "reports/demo/figures").glob("*_error.png")}
+    assert sorted(ran(run(ws, config=p))) == sorted([*(f"figures:{d}" for d in cfg["datasets"]), "report"])
+    after = {f.name: f.read_bytes() for f in (ws / "reports/demo/figures").glob("*_error.png")}
+    assert before.keys() == after.keys() and len(before) == len(cfg["datasets"])
+    assert all(before[k] != after[k] for k in before)  # drawn in the new colours
+
+
 def test_damaged_published_report_is_repaired(ws: Path) -> None:
     run(ws)
     # no empty tables: the config simulates no grasps, so neither grasp table is written or listed

@@ -304,8 +304,8 @@ class SynergyAE(TransformerMixin, BaseEstimator):
     dtype : {"float64", "float32"}
         Precision of the networks.
     n_threads : int or None
-        CPU threads of the training's BLAS calls (threadpoolctl; torch's intra-op threads on
-        the torch path) during ``fit``, restored afterwards; None keeps the libraries' setting.
+        CPU threads of the BLAS and OpenMP calls during ``fit`` (threadpoolctl; torch's
+        intra-op threads on the torch path), restored afterwards; None keeps the libraries' setting.
         One is the default: these networks are too small to gain from more, and on a loaded
         machine spinning OpenMP threads made a training step 30 times slower.  A fixed count
         also keeps the float reductions, hence the fit, independent of the machine.
@@ -493,17 +493,21 @@ class SynergyAE(TransformerMixin, BaseEstimator):
                        self._variational, dt)
         _init_net(net, gen)
         net.to(dev)
-        self.history_ = self._train(net, Xs, Cs, gen, noise)
-        net.eval().requires_grad_(False)  # frozen: decoder_torch differentiates w.r.t. z only
-        self.network_ = net
+        from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
 
-        with torch.no_grad():
-            mu, _ = net.encode(Xs, Cs)
-            codes = mu if Cs is None else torch.cat([mu, Cs], dim=-1)
-            sq = (net.decode(mu, Cs) - Xs) ** 2
-        centers, lambdas, weights = fit_rbf_precision(
-            codes.cpu().double().numpy(), sq.cpu().double().numpy(), int(self.rbf_units),
-            float(self.rbf_floor), float(self.rbf_scale), int(self.seed))
+        # the k-means and NNLS of step 2 too: their sums then do not depend on the threads the
+        # caller runs (the serial executor's process had two, a Dask worker one: RBF weights 1e-11 apart)
+        with threadpool_limits(limits=self.n_threads):  # None: the libraries' own setting
+            self.history_ = self._train(net, Xs, Cs, gen, noise)
+            net.eval().requires_grad_(False)  # frozen: decoder_torch differentiates w.r.t. z only
+            self.network_ = net
+            with torch.no_grad():
+                mu, _ = net.encode(Xs, Cs)
+                codes = mu if Cs is None else torch.cat([mu, Cs], dim=-1)
+                sq = (net.decode(mu, Cs) - Xs) ** 2
+            centers, lambdas, weights = fit_rbf_precision(
+                codes.cpu().double().numpy(), sq.cpu().double().numpy(), int(self.rbf_units),
+                float(self.rbf_floor), float(self.rbf_scale), int(self.seed))
         self.rbf_centers_, self.rbf_bandwidths_, self.rbf_weights_ = centers, lambdas, weights
         self._tensors()  # built now: transform leaves the estimator as it is
         return self
@@ -533,8 +537,6 @@ class SynergyAE(TransformerMixin, BaseEstimator):
 
     def _train_numpy(self, net: _Net, Xs: torch.Tensor, Cs: torch.Tensor | None, gen: torch.Generator,
                      noise: torch.Generator) -> dict[str, list[float]]:
-        from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
-
         from synpipe.core import _mlp
 
         n, d = Xs.shape
@@ -551,22 +553,21 @@ class SynergyAE(TransformerMixin, BaseEstimator):
         opt = _mlp.Adam(flat.theta, float(self.lr))
         bs, latent, l1 = int(self.batch_size), int(self.n_latent), float(self.l1)
         history: dict[str, list[float]] = {k: [] for k in ("total", "reconstruction", "kld", "l1", "alpha")}
-        with threadpool_limits(limits=self.n_threads):  # None: the libraries' own setting
-            for epoch in range(int(self.epochs)):
-                alpha = float(alphas[epoch])
-                perm = torch.randperm(n, generator=gen).numpy()
-                sums = np.zeros(3)  # nll, kld, l1 (sample-weighted)
-                for start in range(0, n, bs):
-                    idx = perm[start:start + bs]
-                    eps = (torch.randn((idx.shape[0], latent), generator=noise, dtype=Xs.dtype).numpy()
-                           if v else None)
-                    parts = _mlp.loss_and_grad(mlp, flat, X[idx], None if C is None else C[idx], eps,
-                                               alpha, inv_var, nll_const, l1)
-                    if self.grad_clip is not None:
-                        _mlp.clip_grad_norm(flat.grad, float(self.grad_clip))
-                    opt.step(flat.grad)
-                    sums += np.asarray(parts) * idx.shape[0]
-                self._record(history, epoch, alpha, *(sums / n).tolist())
+        for epoch in range(int(self.epochs)):
+            alpha = float(alphas[epoch])
+            perm = torch.randperm(n, generator=gen).numpy()
+            sums = np.zeros(3)  # nll, kld, l1 (sample-weighted)
+            for start in range(0, n, bs):
+                idx = perm[start:start + bs]
+                eps = (torch.randn((idx.shape[0], latent), generator=noise, dtype=Xs.dtype).numpy()
+                       if v else None)
+                parts = _mlp.loss_and_grad(mlp, flat, X[idx], None if C is None else C[idx], eps,
+                                           alpha, inv_var, nll_const, l1)
+                if self.grad_clip is not None:
+                    _mlp.clip_grad_norm(flat.grad, float(self.grad_clip))
+                opt.step(flat.grad)
+                sums += np.asarray(parts) * idx.shape[0]
+            self._record(history, epoch, alpha, *(sums / n).tolist())
         with torch.no_grad():
             for p, (view, _) in zip(params, flat.views, strict=True):
                 p.copy_(torch.from_numpy(view))

@@ -156,8 +156,9 @@ def expand(specs: list[StageSpec], cfg: PipelineConfig) -> list[Instance]:
                                          file_deps=dict(spec.input_files).get(name)))
                     continue
                 inst_part, _, fname = rest.rpartition("/")
-                if inst_part == "*":
-                    ups = tuple(by_stage[src])
+                if _is_many(inst_part):  # "*": every instance; "{dataset}/*": every one of a dataset
+                    head = "" if inst_part == "*" else f"{instance_id(src, {'dataset': inst_part[:-2]})}/"
+                    ups = tuple(i for i in by_stage[src] if i.startswith(head))
                     refs.append(InputRef(name=name, upstream=ups, file=fname, many=True))
                 else:
                     refs.append(InputRef(name=name, upstream=(_upstream_id(src, inst_part),), file=fname))
@@ -221,6 +222,11 @@ def _upstream_first(instances: list[Instance]) -> list[Instance]:
     return ordered
 
 
+def _is_many(inst_part: str) -> bool:
+    """``*`` (every instance of the stage) or ``<dataset>/*`` (every one of that dataset)."""
+    return inst_part == "*" or (inst_part.endswith("/*") and "/" not in inst_part[:-2])
+
+
 def _upstream_id(stage: str, inst_part: str) -> str:
     return instance_id(stage, dict(zip(("dataset", "model"), inst_part.split("/"), strict=False)))
 
@@ -234,7 +240,7 @@ def _choose(alternatives: str, vars: dict[str, str], ids: set[str], stage: str, 
             return "file:"
         src, _, rest = ref.partition(":")
         inst_part = rest.rpartition("/")[0]
-        if src in ("raw", "file") or inst_part == "*" or _upstream_id(src, inst_part) in ids:
+        if src in ("raw", "file") or _is_many(inst_part) or _upstream_id(src, inst_part) in ids:
             return ref
     raise ConfigError(f"stage {stage}: input {name!r}: expected one of {options} to exist, got none")
 

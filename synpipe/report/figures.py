@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import textwrap
+import threading
 import warnings
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
@@ -34,8 +35,11 @@ LOG_FLOOR = 1e-6
 LINE_STYLES = ("-", "--", ":", "-.")
 
 
-#: figures whose drawing is deferred (:func:`deferred_saves`): (figure, path, dpi)
-_DEFERRED: list[tuple[plt.Figure, str, int]] | None = None
+#: per thread, the figures whose drawing is deferred (:func:`deferred_saves`): (figure, path, dpi).
+#: Per thread because stage instances that wait on a map (seceded Dask tasks) share their
+#: worker process with the next task: a module-wide list let one dataset's figures task collect
+#: another's figures, which were then never drawn.
+_STATE = threading.local()
 
 
 @contextlib.contextmanager
@@ -47,12 +51,13 @@ def deferred_saves() -> Iterator[list[tuple[plt.Figure, str, int]]]:
     map: drawn in this process when there are few (no copy at all), else pickled to the pool's
     or the cluster's workers (a figure pickles whole, so it draws the same bytes).
     """
-    global _DEFERRED
-    previous, _DEFERRED = _DEFERRED, []
+    previous = getattr(_STATE, "deferred", None)
+    mine: list[tuple[plt.Figure, str, int]] = []
+    _STATE.deferred = mine
     try:
-        yield _DEFERRED
+        yield mine
     finally:
-        _DEFERRED = previous
+        _STATE.deferred = previous
 
 
 def render_figure(item: tuple[plt.Figure, str, int]) -> str:
@@ -71,9 +76,10 @@ def _draw(fig: plt.Figure, path: Path, dpi: int) -> None:
 def save_figure(fig: plt.Figure, path: Path, dpi: int) -> None:
     if fig.get_layout_engine() is None:
         fig.tight_layout()
-    if _DEFERRED is not None:
+    deferred = getattr(_STATE, "deferred", None)
+    if deferred is not None:
         plt.close(fig)  # out of pyplot's registry (it warns past 20 open); it still draws
-        _DEFERRED.append((fig, str(path), dpi))
+        deferred.append((fig, str(path), dpi))
         return
     _draw(fig, path, dpi)
 

@@ -7,9 +7,10 @@
 #   inputs   - name: reference.  "raw:{dataset}" is every file under the dataset's raw
 #              folder; "file:<config key>" is the file that key names (none if unset);
 #              "stage:{dataset}/{model}/file" is an output of that instance;
-#              a "*" in place of the instance takes that output of every instance
+#              a "*" in place of the instance takes that output of every instance,
+#              "{dataset}/*" that of every (dataset, model) instance of the dataset
 #   params   - the config keys the stage reads; only these are part of its key
-#              (report.title / report.colors are cosmetic and declared by no stage);
+#              (report.title is cosmetic and declared by no stage);
 #              {subtree: KEY, except: [...]} is every key of that section but those
 #              listed (a model's section: a new field of a kind needs no edit here)
 #   outputs  - the files the stage must produce (a trailing "/" is a folder)
@@ -202,6 +203,22 @@ stages:
       - "on_error"
     outputs: [grasp_learning.parquet, learning.json]
 
+  - name: figures
+    module: synpipe.stages.figures
+    plugin: "synpipe.models:datasets.{dataset}.models.*.kind"
+    help: Draw one dataset's own figures and tables (latent dimension, variance, error, its model kinds')
+    foreach: [dataset]
+    inputs:
+      metrics: "evaluate:{dataset}/*/metrics.parquet"
+      examples: "evaluate:{dataset}/*/example.npz"
+      models: "fit:{dataset}/*/model.json"
+      model_arrays: "fit:{dataset}/*/model.npz"
+      sweeps: "sweep:{dataset}/*/sweep.json"
+      generated: "generate:{dataset}/*/generate.json"
+    # the look of the figures (report.title is cosmetic: declared by no stage)
+    params: ["report.colors", "report.dpi"]
+    outputs: [figures.json, figures/]
+
   - name: report
     module: synpipe.stages.report
     plugin: "synpipe.models:datasets.*.models.*.kind"
@@ -209,6 +226,7 @@ stages:
     foreach: []
     inputs:
       metrics: "evaluate:*/metrics.parquet"
+      figures: "figures:*/figures.json"
       examples: "evaluate:*/example.npz"
       models: "fit:*/model.json"
       model_arrays: "fit:*/model.npz"

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-import importlib
 import shutil
 from pathlib import Path
 from typing import Any
@@ -15,28 +13,24 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from synpipe.core.metric_names import SWEEP_COLUMNS, schema_metadata
-from synpipe.engine.context import StageContext, raise_or_quarantine
+from synpipe.engine.context import StageContext
 from synpipe.errors import StageError
 from synpipe.io.matlab import write_mat
 from synpipe.io.model_store import load_model
 from synpipe.io.published import read_coefficients, write_published
 from synpipe.io.store import iter_recordings, read_recordings
-from synpipe.joints import CYBERGLOVE_SENSORS
-from synpipe.models import adapter, kind_spec
+from synpipe.models import adapter
 from synpipe.models._export import common_fields
 from synpipe.models._metrics import METRIC_COLUMNS, metrics_frame, normalise_metrics
 from synpipe.models._report import ReportContext, Table
 from synpipe.report.figures import (
     alignment_figure,
     deferred_saves,
-    error_figure,
     joint_map_frame_figure,
-    render_figure,
     retarget_frame_figure,
     retarget_residual_figure,
     shown_note,
     trajectory_figure,
-    variance_figure,
 )
 from synpipe.report.grasp_figures import (
     GRASP_COLUMNS,
@@ -47,10 +41,6 @@ from synpipe.report.grasp_figures import (
     learning_summary_table,
 )
 from synpipe.report.html import render_index
-from synpipe.report.latent_figures import (
-    posture_grid_figure,
-    sweep_figure,
-)
 from synpipe.report.tables import (
     align_table,
     generate_table,
@@ -65,6 +55,7 @@ from synpipe.report.tables import (
 )
 from synpipe.stages._common import read_json
 from synpipe.stages._quality import assess, status_by_model
+from synpipe.stages.figures import read_figures, render_all
 
 __all__ = ["DOWNLOADS", "METRIC_COLUMNS", "read_aligned", "run", "write_table"]
 
@@ -99,15 +90,6 @@ def read_aligned(path: Path) -> dict[str, Any]:
 def run(ctx: StageContext) -> None:
     with deferred_saves() as pending:
         _run(ctx, pending)
-
-
-def _render_figures(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
-    """Draw the collected figures at once, as a map over the executor's workers."""
-    items = list(pending)
-    pending.clear()
-    _, failures = ctx.map(render_figure, items, desc="figures",
-                          labels=[Path(p).name for _, p, _ in items])
-    raise_or_quarantine(failures, "fail")
 
 
 def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
@@ -148,22 +130,15 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
     figures: dict[str, list[tuple[str, str]]] = {}
     sweeps = [read_json(p) for _, p in ctx.inputs["sweeps"]]
     prim_tables: list[Table] = []
-    # each item carries its dataset's metric rows only (every figure and hook selects them)
-    items = [DatasetFigures(dataset=str(d), out=ctx.out, metrics=metrics[metrics.dataset == d],
-                            models=models, arrays=arrays, examples=examples, sweeps=sweeps,
-                            colors=colors, dpi=dpi)
-             for d in sorted(metrics.dataset.unique())]
-    # each dataset's figures drawn as one task (on a cluster: at once), their rendering collected
-    # for the figure map below
-    built, failures = ctx.map(dataset_figures, items, desc="dataset figures",
-                              labels=[i.dataset for i in items], light=True)
-    raise_or_quarantine(failures, "fail")
-    for item, result in zip(items, built, strict=True):
-        assert result is not None  # raise_or_quarantine let no failure through
-        figs, tables, drawn = result
-        figures[item.dataset] = figs
+    # each dataset's own figures and tables, drawn by its figures instance (synpipe.stages.figures)
+    for _, p in sorted(ctx.inputs["figures"]):
+        dataset, figs, tables = read_figures(p)
+        if not figs:  # none of its models was evaluated
+            continue
+        figures[dataset] = figs
         prim_tables.extend(tables)
-        pending.extend(drawn)
+        for _, f in figs:
+            shutil.copyfile(Path(p).parent / f, ctx.out / f)
     summaries = [read_json(p) for _, p in ctx.inputs["retarget"]]
     retarget = retarget_table(summaries)
     coupling = pd.DataFrame(
@@ -297,7 +272,7 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
          "length over the straight joint-space distance (1 = straight). Rows in", smooth, "metrics.parquet"),
         *prim_tables,
     ]
-    _render_figures(ctx, pending)
+    render_all(ctx, pending)
     (ctx.out / "index.html").write_text(render_index(
         title=title, name=ctx.param("name"), headline=head, figures=figures, retarget=retarget,
         aligned=aligned, generated=generated, tables=extra,
@@ -399,80 +374,3 @@ def _per_dataset(draw: Any, table: pd.DataFrame, name: str, out: Path,
     for ds in sorted(table.dataset.unique()):
         f = f"figures/{ds}_{name}.png"
         figures.setdefault(ds, []).append((draw(table, ds, out / f, colors, dpi), f))
-
-
-@dataclasses.dataclass(frozen=True)
-class DatasetFigures:
-    """What one dataset's own figures are drawn from: one item of the report's map."""
-
-    dataset: str
-    out: Path
-    metrics: pd.DataFrame
-    models: dict[str, dict[str, Any]]
-    arrays: dict[str, Path]
-    examples: dict[str, Path]
-    sweeps: list[dict[str, Any]]
-    colors: list[str]
-    dpi: int
-
-
-def dataset_figures(item: DatasetFigures
-                    ) -> tuple[list[tuple[str, str]], list[Table], list[tuple[Any, str, int]]]:
-    """One dataset's figures (latent dimension, variance, error, and its models' kinds' own) and
-    tables: (caption, file) pairs, tables, and the figures to render (:func:`render_figure`: the
-    report renders all of them as one map, balanced per figure)."""
-    figs: list[tuple[str, str]] = []
-    tables: list[Table] = []
-    dataset, metrics, colors, dpi = item.dataset, item.metrics, item.colors, item.dpi
-    with deferred_saves() as drawn:
-        _latent_figures(item.out, dataset, item.models, item.examples, item.sweeps, figs, colors, dpi)
-        if ((metrics.dataset == dataset) & (metrics.metric == "explained_variance_ratio")
-                & (metrics.split == "train")).any():  # a neural model alone has no variance per component
-            f = f"figures/{dataset}_variance.png"
-            variance_figure(metrics, dataset, item.out / f, colors, dpi)
-            figs.append(("Explained variance per synergy and cumulative (training split)", f))
-        f = f"figures/{dataset}_error.png"
-        error_figure(metrics, dataset, item.out / f, colors, dpi)
-        figs.append(("Reconstruction error against the number of synergies (test split): in % of the "
-                     "maximum joint angle (left) and as MSE on a log axis (right) down to 1e-6 of its "
-                     "largest value (below it: numerical zeros once every synergy is kept, left off the "
-                     "axis)", f))
-        rc = ReportContext(out=item.out, metrics=metrics, arrays=item.arrays, examples=item.examples,
-                           models=item.models, colors=colors, dpi=dpi, figs=figs, tables=tables)
-        by_adapter: dict[str, list[dict[str, Any]]] = {}  # the dataset's models, per adapter, in order
-        for _, m in sorted(item.models.items()):
-            if m["dataset"] == dataset:
-                by_adapter.setdefault(kind_spec(m["kind"]).module, []).append(m)
-        for module, ms in by_adapter.items():
-            hook = getattr(importlib.import_module(module), "report", None)
-            if hook is not None:
-                hook(rc, dataset, ms)
-    return figs, tables, list(drawn)
-
-
-def _latent_figures(out: Path, dataset: str, models: dict[str, Any], examples: dict[str, Path],
-                    sweeps: list[dict[str, Any]], figs: list[tuple[str, str]], colors: list[str],
-                    dpi: int) -> None:
-    """Fig. 2 (latent dimension), the training curves and the 5×5 decoded grids of one dataset."""
-    mine = [s for s in sweeps if s["dataset"] == dataset]
-    if mine:
-        f = f"figures/{dataset}_latent_dimension.png"
-        sweep_figure(mine, out / f, colors, dpi)
-        figs.append(("Validation error in % of the maximum joint angle (100·RMSE / max|q|) against the "
-                     "latent dimension, one model per dimension (seed 000, Fig. 2; the MSE is in "
-                     "sweep.parquet)", f))
-    grids = {}
-    for inst, m in sorted(models.items()):
-        if m["dataset"] != dataset or inst not in examples or \
-                tuple(m.get("joint_names", ())) != tuple(CYBERGLOVE_SENSORS):
-            continue
-        with np.load(examples[inst]) as z:
-            if "grid_postures" in z.files and z["grid_postures"].shape[-1] == 22:
-                grids[f"{m['model']} ({m['kind']})"] = z["grid_postures"]
-    if grids:
-        f = f"figures/{dataset}_decoded_grid.png"
-        posture_grid_figure(grids, out / f, f"{dataset}: postures decoded from a 5×5 grid over the "
-                            "first two latent axes (seed 001, Fig. 3)", dpi)
-        figs.append(("Postures decoded from a 5×5 grid over the first two latent axes of each model, drawn "
-                     "from the hand model's forward kinematics (fingertips, back of the hand view; "
-                     "seed 001, Fig. 3)", f))

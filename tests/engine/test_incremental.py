@@ -182,7 +182,7 @@ def test_status_timeline_shows_where_and_when_each_instance_ran(ws: Path) -> Non
     r = CliRunner().invoke(app, ["status", "--config", str(ws / "k.yaml"), "-C", str(ws), "--timeline"])
     assert r.exit_code == 0, r.output
     lines = r.output.splitlines()
-    assert "7 instance(s) ran" in lines[0]
+    assert "8 instance(s) ran" in lines[0]  # ingest ... evaluate, figures, report
     rows = [ln for ln in lines if ln.split()[0] in ("ingest:bimanual", "fit:bimanual/pca_pos", "report")]
     assert len(rows) == 3 and all("#" in ln and " pid " in ln for ln in rows), r.output
     assert re.search(r"instances at once on average$", lines[-1])

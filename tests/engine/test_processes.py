@@ -181,39 +181,41 @@ def test_kill_9_at_any_moment(tmp_path: Path, small_demo_corpus: Path, ref: Path
 @pytest.mark.slow
 def test_scheduler_run_matches_embedded_and_survives_a_killed_worker(
         tmp_path: Path, small_demo_corpus: Path, ref: Path) -> None:
-    """``--scheduler``: both workers run tasks; one is killed with SIGKILL in the middle of the
-    report (figures as tasks): the run finishes and its outputs are byte-identical to an
-    undisturbed serial run's (and so to the embedded cluster's, the next test)."""
+    """``--scheduler``: both workers run tasks; one is killed with SIGKILL in the middle of a
+    dataset's figures (drawn, then rendered as tasks): the run finishes and its outputs are
+    byte-identical to an undisturbed serial run's (and so to the embedded cluster's, the next test)."""
     from distributed import Client
 
     ws = tmp_path / "ws"
     eight_recordings(ws, small_demo_corpus)
     with cluster(tmp_path) as (address, _):
-        killed: list[str] = []
+        killed: list[tuple[str, str]] = []  # (worker, instance)
 
-        def kill_mid_report() -> None:
+        def kill_mid_figures() -> None:
             with Client(address, timeout="30s") as c:
                 pids = c.run(os.getpid)
                 t0 = time.monotonic()
                 while time.monotonic() - t0 < 240:
                     for addr, keys in c.processing().items():
-                        if any(str(k).startswith("synpipe-report-") for k in keys):
-                            time.sleep(1.0)  # inside the stage: its figure tasks are out
+                        mine = [str(k) for k in keys if str(k).startswith("synpipe-figures:")]
+                        if mine:
+                            time.sleep(0.5)  # inside the stage: drawing, or its render tasks are out
                             os.kill(pids[addr], signal.SIGKILL)
-                            killed.append(addr)
+                            killed.append((addr, mine[0][len("synpipe-"):].rsplit("-", 1)[0]))
                             return
                     time.sleep(0.05)
 
-        killer = threading.Thread(target=kill_mid_report, daemon=True)
+        killer = threading.Thread(target=kill_mid_figures, daemon=True)
         killer.start()
         proc = start_k(ws, "--scheduler", address)
         out, _ = proc.communicate(timeout=400)
         killer.join(timeout=10)
     assert proc.returncode == 0, out
-    assert killed, "the report never ran on a worker"
+    assert killed, "no figures instance ever ran on a worker"
     ran_on = where(ws)
     assert len(set(ran_on.values())) >= 2, ran_on  # both workers (and the restarted one) ran tasks
-    assert killed[0] not in {ran_on["report"]}  # the report was run again elsewhere
+    worker, instance = killed[0]
+    assert ran_on[instance] != worker  # the killed instance was run again elsewhere
     assert outputs(ws) == outputs(ref)
     # the killed task's temporary folder is the only leftover; the next run (a no-op: it starts
     # no executor, so the cluster being gone does not matter) removes it

@@ -1,0 +1,161 @@
+"""figures: one dataset's own figures and tables, drawn as soon as its models are evaluated.
+
+The latent-dimension sweep, the explained variance and reconstruction error, the decoded
+postures, and what each of its models' kinds draws (their ``report`` hooks in
+:mod:`synpipe.models`).  One instance per dataset, so a dataset's figures are drawn while other
+datasets are still being retargeted or trained (they were most of the report's time), and a
+change to one dataset redraws only its own.  The report copies the PNGs and reads
+``figures.json``: the figures' captions, files and their hashes (so that a redrawn figure is a
+changed input of the report), and the kinds' extra tables (each in ``table_<k>.parquet``
+beside it).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from synpipe.engine.context import StageContext, raise_or_quarantine
+from synpipe.engine.hashing import hash_file
+from synpipe.joints import CYBERGLOVE_SENSORS
+from synpipe.models import kind_spec
+from synpipe.models._metrics import normalise_metrics
+from synpipe.models._report import ReportContext, Table
+from synpipe.report.figures import deferred_saves, error_figure, render_figure, variance_figure
+from synpipe.report.latent_figures import posture_grid_figure, sweep_figure
+from synpipe.report.tables import motion_metric_rows, motion_table
+from synpipe.stages._common import read_json, write_json
+
+__all__ = ["read_figures", "render_all", "run"]
+
+
+def run(ctx: StageContext) -> None:
+    dataset = ctx.vars["dataset"]
+    parts = [pd.read_parquet(p) for _, p in ctx.inputs["metrics"]]
+    (ctx.out / "figures").mkdir()
+    figs: list[tuple[str, str]] = []
+    tables: list[Table] = []
+    if parts:  # every model of the dataset dropped (on_error: skip): nothing to draw
+        metrics = normalise_metrics(pd.concat(parts, ignore_index=True))
+        motions = motion_table([read_json(p) for _, p in ctx.inputs["generated"]])
+        if len(motions):  # the report's metrics: Table II's rows too
+            units = {(d, m): u for d, m, u in metrics[["dataset", "model", "joint_units"]]
+                     .drop_duplicates().itertuples(index=False)}
+            metrics = pd.concat([metrics, motion_metric_rows(motions, units)], ignore_index=True)
+        models = {inst.partition(":")[2]: read_json(p) for inst, p in ctx.inputs["models"]}
+        item = DatasetFigures(
+            dataset=dataset, out=ctx.out, metrics=metrics, models=models,
+            arrays=dict(ctx.inputs["model_arrays"]),
+            examples={inst.partition(":")[2]: p for inst, p in ctx.inputs["examples"]},
+            sweeps=[read_json(p) for _, p in ctx.inputs["sweeps"]],
+            colors=list(ctx.param("report.colors")), dpi=int(ctx.param("report.dpi")))
+        with deferred_saves() as pending:
+            figs, tables = dataset_figures(item)
+            render_all(ctx, pending)
+    listed = []
+    for k, (title, text, df, download) in enumerate(tables):
+        df.to_parquet(ctx.out / f"table_{k}.parquet")
+        listed.append({"title": title, "text": text, "rows": f"table_{k}.parquet", "download": download,
+                       "hash": hash_file(ctx.out / f"table_{k}.parquet")})
+    # every file's hash in the JSON the report reads: a figure that changes (new colours) changes
+    # the report's input, so the report publishes it
+    write_json(ctx.out / "figures.json", {
+        "dataset": dataset, "figures": [[c, f, hash_file(ctx.out / f)] for c, f in figs], "tables": listed})
+    ctx.note(f"{len(figs)} figure(s), {len(tables)} table(s)")
+
+
+def read_figures(path: Path) -> tuple[str, list[tuple[str, str]], list[Table]]:
+    """``figures.json`` of a figures instance: (dataset, [(caption, file)], tables)."""
+    got = read_json(path)
+    tables = [(t["title"], t["text"], pd.read_parquet(Path(path).parent / t["rows"]), t["download"])
+              for t in got["tables"]]
+    return str(got["dataset"]), [(str(c), str(f)) for c, f, _ in got["figures"]], tables
+
+
+def render_all(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
+    """Draw the figures collected by :func:`deferred_saves` at once, as a map over the
+    executor's workers (balanced per figure)."""
+    items = list(pending)
+    pending.clear()
+    _, failures = ctx.map(render_figure, items, desc="figures", labels=[Path(p).name for _, p, _ in items])
+    raise_or_quarantine(failures, "fail")
+
+
+@dataclasses.dataclass(frozen=True)
+class DatasetFigures:
+    """What one dataset's own figures are drawn from."""
+
+    dataset: str
+    out: Path
+    metrics: pd.DataFrame
+    models: dict[str, dict[str, Any]]
+    arrays: dict[str, Path]
+    examples: dict[str, Path]
+    sweeps: list[dict[str, Any]]
+    colors: list[str]
+    dpi: int
+
+
+def dataset_figures(item: DatasetFigures) -> tuple[list[tuple[str, str]], list[Table]]:
+    """One dataset's figures (latent dimension, variance, error, and its models' kinds' own) and
+    tables: (caption, file) pairs and tables; the figures are saved through :func:`deferred_saves`
+    where the caller collects them."""
+    figs: list[tuple[str, str]] = []
+    tables: list[Table] = []
+    dataset, metrics, colors, dpi = item.dataset, item.metrics, item.colors, item.dpi
+    _latent_figures(item.out, dataset, item.models, item.examples, item.sweeps, figs, colors, dpi)
+    if ((metrics.dataset == dataset) & (metrics.metric == "explained_variance_ratio")
+            & (metrics.split == "train")).any():  # a neural model alone has no variance per component
+        f = f"figures/{dataset}_variance.png"
+        variance_figure(metrics, dataset, item.out / f, colors, dpi)
+        figs.append(("Explained variance per synergy and cumulative (training split)", f))
+    f = f"figures/{dataset}_error.png"
+    error_figure(metrics, dataset, item.out / f, colors, dpi)
+    figs.append(("Reconstruction error against the number of synergies (test split): in % of the "
+                 "maximum joint angle (left) and as MSE on a log axis (right) down to 1e-6 of its "
+                 "largest value (below it: numerical zeros once every synergy is kept, left off the "
+                 "axis)", f))
+    rc = ReportContext(out=item.out, metrics=metrics, arrays=item.arrays, examples=item.examples,
+                       models=item.models, colors=colors, dpi=dpi, figs=figs, tables=tables)
+    by_adapter: dict[str, list[dict[str, Any]]] = {}  # the dataset's models, per adapter, in order
+    for _, m in sorted(item.models.items()):
+        if m["dataset"] == dataset:
+            by_adapter.setdefault(kind_spec(m["kind"]).module, []).append(m)
+    for module, ms in by_adapter.items():
+        hook = getattr(importlib.import_module(module), "report", None)
+        if hook is not None:
+            hook(rc, dataset, ms)
+    return figs, tables
+
+
+def _latent_figures(out: Path, dataset: str, models: dict[str, Any], examples: dict[str, Path],
+                    sweeps: list[dict[str, Any]], figs: list[tuple[str, str]], colors: list[str],
+                    dpi: int) -> None:
+    """Fig. 2 (latent dimension), the training curves and the 5×5 decoded grids of one dataset."""
+    mine = [s for s in sweeps if s["dataset"] == dataset]
+    if mine:
+        f = f"figures/{dataset}_latent_dimension.png"
+        sweep_figure(mine, out / f, colors, dpi)
+        figs.append(("Validation error in % of the maximum joint angle (100·RMSE / max|q|) against the "
+                     "latent dimension, one model per dimension (seed 000, Fig. 2; the MSE is in "
+                     "sweep.parquet)", f))
+    grids = {}
+    for inst, m in sorted(models.items()):
+        if m["dataset"] != dataset or inst not in examples or \
+                tuple(m.get("joint_names", ())) != tuple(CYBERGLOVE_SENSORS):
+            continue
+        with np.load(examples[inst]) as z:
+            if "grid_postures" in z.files and z["grid_postures"].shape[-1] == 22:
+                grids[f"{m['model']} ({m['kind']})"] = z["grid_postures"]
+    if grids:
+        f = f"figures/{dataset}_decoded_grid.png"
+        posture_grid_figure(grids, out / f, f"{dataset}: postures decoded from a 5×5 grid over the "
+                            "first two latent axes (seed 001, Fig. 3)", dpi)
+        figs.append(("Postures decoded from a 5×5 grid over the first two latent axes of each model, drawn "
+                     "from the hand model's forward kinematics (fingertips, back of the hand view; "
+                     "seed 001, Fig. 3)", f))

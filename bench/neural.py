@@ -8,10 +8,12 @@ the stratified 2:1:1 split, seed 0, as the split stage):
 - **Training.**  :class:`SynergyVAE` (class defaults: hidden :data:`HIDDEN`, batch 128, float64,
   ``n_threads=1``) with 5 latent dimensions on posture (14) and 10 on posture + velocity (28),
   ``--epochs`` epochs.  Time per epoch = training time / epochs, frames/s = frames x epochs /
-  training time; the training time runs from the ``fit`` call to the last epoch's progress
-  callback, the RBF precision step (k-means + NNLS) that ``fit`` runs afterwards is reported
-  apart.  Ours trains on the CPU in NumPy (:mod:`synpipe.core._mlp`: forward, backward and Adam
-  written out on one flat parameter vector, one BLAS thread).  The peer is a plain PyTorch loop
+  training time, CPU-ms per step = the process's CPU time of the training / its steps (batches
+  of 128); both ratios (wall and CPU) are reported; the training time runs from the ``fit``
+  call to the last epoch's progress callback, the RBF precision step (k-means + NNLS) that
+  ``fit`` runs afterwards is reported apart.  Ours trains on the CPU in NumPy
+  (:mod:`synpipe.core._mlp`: forward, backward and Adam written out on one flat parameter
+  vector, one BLAS thread).  The peer is a plain PyTorch loop
   written here: the same layer sizes, tanh, Adam lr 1e-3, batch, dtype and torch thread count,
   the same loss (Gaussian NLL with the decoder std fixed at 0.1, the KL weighted by the same
   schedule, the L1 penalty 1e-7) and gradient-norm clipping at 1, i.e. the same arithmetic per
@@ -135,13 +137,19 @@ def training_recordings(corpus: Path, every: int) -> tuple[list[Any], dict[str, 
 
 def ours_fit(X: np.ndarray, n_latent: int, epochs: int, rbf_units: int) -> dict[str, Any]:
     stamps: list[float] = []
-    model = SynergyVAE(n_latent=n_latent, epochs=epochs, rbf_units=rbf_units,
-                       progress=lambda row: stamps.append(time.perf_counter()))
-    t0 = time.perf_counter()
+    cpu: list[float] = []
+
+    def tick(row: dict[str, float]) -> None:
+        stamps.append(time.perf_counter())
+        cpu.append(time.process_time())
+
+    model = SynergyVAE(n_latent=n_latent, epochs=epochs, rbf_units=rbf_units, progress=tick)
+    c0, t0 = time.process_time(), time.perf_counter()
     model.fit(X)
     t_end = time.perf_counter()
     train_s = stamps[-1] - t0
-    return {"model": model, "train_s": train_s, "rbf_step_s": t_end - stamps[-1], "fit_s": t_end - t0,
+    return {"model": model, "train_s": train_s, "train_cpu_s": cpu[-1] - c0,
+            "rbf_step_s": t_end - stamps[-1], "fit_s": t_end - t0,
             "epoch_s": [b - a for a, b in zip([t0, *stamps[:-1]], stamps, strict=True)],
             "final_loss": float(model.history_["total"][-1]),
             "final_reconstruction": float(model.history_["reconstruction"][-1])}
@@ -155,7 +163,7 @@ def peer_train(X: np.ndarray, n_latent: int, epochs: int, *, hidden: tuple[int, 
     was_threads = torch.get_num_threads()
     torch.set_num_threads(threads)
     try:
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         mean, sd = X.mean(axis=0), X.std(axis=0)
         Xs = torch.as_tensor((X - mean) / np.where(sd > 0, sd, 1.0), dtype=dt)
         n, d = Xs.shape
@@ -195,10 +203,11 @@ def peer_train(X: np.ndarray, n_latent: int, epochs: int, *, hidden: tuple[int, 
                 total += loss.detach() * xb.shape[0]
             stamps.append(time.perf_counter())
             losses.append(float(total) / n)
+        cpu_s = time.process_time() - c0
     finally:
         torch.set_num_threads(was_threads)
-    return {"train_s": stamps[-1] - t0, "epoch_s": [b - a for a, b in zip([t0, *stamps[:-1]], stamps,
-                                                                          strict=True)],
+    return {"train_s": stamps[-1] - t0, "train_cpu_s": cpu_s,
+            "epoch_s": [b - a for a, b in zip([t0, *stamps[:-1]], stamps, strict=True)],
             "final_loss": losses[-1]}
 
 
@@ -240,13 +249,19 @@ def bench_training(frames: dict[str, np.ndarray], epochs: int, threads: int, rbf
             "peer_epoch_s": [round(t, 3) for t in peer["epoch_s"]],
             "peer_final_loss": peer["final_loss"],
             "ratio_ours_vs_peer": round(ours["train_s"] / peer["train_s"], 3),
+            "ours_train_cpu_s": round(ours["train_cpu_s"], 3),
+            "peer_train_cpu_s": round(peer["train_cpu_s"], 3),
+            "ours_cpu_ms_per_step": round(1e3 * ours["train_cpu_s"] / (epochs * -(-n_frames // 128)), 3),
+            "peer_cpu_ms_per_step": round(1e3 * peer["train_cpu_s"] / (epochs * -(-n_frames // 128)), 3),
+            "cpu_ratio_ours_vs_peer": round(ours["train_cpu_s"] / peer["train_cpu_s"], 3),
         }
         if "minimal" in runs:
             mn = runs["minimal"]
             row |= {"minimal_peer_train_s": round(mn["train_s"], 3),
                     "minimal_peer_frames_per_s": round(n_frames * epochs / mn["train_s"]),
                     "minimal_peer_final_loss": mn["final_loss"],
-                    "ratio_ours_vs_minimal_peer": round(ours["train_s"] / mn["train_s"], 3)}
+                    "ratio_ours_vs_minimal_peer": round(ours["train_s"] / mn["train_s"], 3),
+                    "cpu_ratio_ours_vs_minimal_peer": round(ours["train_cpu_s"] / mn["train_cpu_s"], 3)}
             model5 = ours["model"]
         console.print(f"  ours {row['ours_time_per_epoch_s']:.2f} s/epoch ({row['ours_frames_per_s']} "
                       f"frames/s) + RBF step {row['ours_rbf_step_s']:.1f} s; peer "
@@ -502,18 +517,21 @@ def print_tables(result: dict[str, Any], console: Console) -> None:
     tr = result["training"]
     t = Table(title=f"neural synergies: training on the CPU, {result['threads']['torch_threads_used']} torch "
                     "thread(s) (ratio = ours time / peer time)")
-    for col in ("model", "frames", "epochs", "ours s/epoch", "ours frames/s", "RBF step s",
-                "peer s/epoch", "peer frames/s", "ratio"):
+    for col in ("model", "frames", "epochs", "ours s/epoch", "ours frames/s", "ours CPU-ms/step",
+                "RBF step s", "peer s/epoch", "peer frames/s", "peer CPU-ms/step", "ratio", "CPU ratio"):
         t.add_column(col, justify="left" if col == "model" else "right")
     for name, r in tr.items():
         t.add_row(name, str(r["frames"]), str(r["epochs"]), f"{r['ours_time_per_epoch_s']:.3f}",
-                  str(r["ours_frames_per_s"]), f"{r['ours_rbf_step_s']:.1f}",
+                  str(r["ours_frames_per_s"]), f"{r['ours_cpu_ms_per_step']:.2f}",
+                  f"{r['ours_rbf_step_s']:.1f}",
                   f"{r['peer_time_per_epoch_s']:.3f}", str(r["peer_frames_per_s"]),
-                  f"{r['ratio_ours_vs_peer']:.3f}")
+                  f"{r['peer_cpu_ms_per_step']:.2f}", f"{r['ratio_ours_vs_peer']:.3f}",
+                  f"{r['cpu_ratio_ours_vs_peer']:.3f}")
         if "minimal_peer_train_s" in r:
-            t.add_row("  vs minimal peer (no L1, no clip)", "", "", "", "", "",
+            t.add_row("  vs minimal peer (no L1, no clip)", "", "", "", "", "", "",
                       f"{r['minimal_peer_train_s'] / r['epochs']:.3f}", str(r["minimal_peer_frames_per_s"]),
-                      f"{r['ratio_ours_vs_minimal_peer']:.3f}")
+                      "", f"{r['ratio_ours_vs_minimal_peer']:.3f}",
+                      f"{r['cpu_ratio_ours_vs_minimal_peer']:.3f}")
     console.print(t)
     sm = result["smoothness"]
     t = Table(title="smoothness decoding, 5-D VAE (ratio = ours points/s / peer points/s)")

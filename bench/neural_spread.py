@@ -19,7 +19,7 @@ The tolerances in ``tests/expected/tolerances.yaml`` are derived from this file 
 ``neural_tolerances_from_spread`` in ``tests/expected_tables.py`` (``--tolerances`` prints them);
 ``tests/expected/README.md`` states the rule and why.  Each variant runs in a subprocess (the
 kernel choice is made when torch is loaded).  Run it with ``nice``: it trains (seeds + variants)
-x 7 models, about 25 s each on one core.
+x 7 models, about 10 s each on one core (the GP-LVM about 60 s).
 
 Usage: ``python bench/neural_spread.py [--seeds 0 1 ... 9] [--workspace DIR]``;
 ``python bench/neural_spread.py --tolerances`` prints the tolerances from the committed CSV.

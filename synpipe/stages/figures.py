@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from synpipe.engine.context import StageContext, raise_or_quarantine
+from synpipe.engine.context import StageContext
 from synpipe.engine.hashing import hash_file
 from synpipe.joints import CYBERGLOVE_SENSORS
 from synpipe.models import kind_spec
@@ -31,7 +31,7 @@ from synpipe.report.latent_figures import posture_grid_figure, sweep_figure
 from synpipe.report.tables import motion_metric_rows, motion_table
 from synpipe.stages._common import read_json, write_json
 
-__all__ = ["read_figures", "render_all", "run"]
+__all__ = ["run"]
 
 
 def run(ctx: StageContext) -> None:
@@ -56,7 +56,12 @@ def run(ctx: StageContext) -> None:
             colors=list(ctx.param("report.colors")), dpi=int(ctx.param("report.dpi")))
         with deferred_saves() as pending:
             figs, tables = dataset_figures(item)
-            render_all(ctx, pending)
+        # drawn here, one after another: the datasets' instances are what runs at once (a map
+        # would pickle each figure to another worker: 0.07-0.27 CPU-s for a 2 x 3 panel figure
+        # that takes about 1 CPU-s to draw)
+        for k, drawn in enumerate(pending):
+            ctx.report_progress(f"figures {k}/{len(pending)}")
+            render_figure(drawn)
     listed = []
     for k, (title, text, df, download) in enumerate(tables):
         df.to_parquet(ctx.out / f"table_{k}.parquet")
@@ -67,23 +72,6 @@ def run(ctx: StageContext) -> None:
     write_json(ctx.out / "figures.json", {
         "dataset": dataset, "figures": [[c, f, hash_file(ctx.out / f)] for c, f in figs], "tables": listed})
     ctx.note(f"{len(figs)} figure(s), {len(tables)} table(s)")
-
-
-def read_figures(path: Path) -> tuple[str, list[tuple[str, str]], list[Table]]:
-    """``figures.json`` of a figures instance: (dataset, [(caption, file)], tables)."""
-    got = read_json(path)
-    tables = [(t["title"], t["text"], pd.read_parquet(Path(path).parent / t["rows"]), t["download"])
-              for t in got["tables"]]
-    return str(got["dataset"]), [(str(c), str(f)) for c, f, _ in got["figures"]], tables
-
-
-def render_all(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
-    """Draw the figures collected by :func:`deferred_saves` at once, as a map over the
-    executor's workers (balanced per figure)."""
-    items = list(pending)
-    pending.clear()
-    _, failures = ctx.map(render_figure, items, desc="figures", labels=[Path(p).name for _, p, _ in items])
-    raise_or_quarantine(failures, "fail")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -53,9 +53,8 @@ from synpipe.report.tables import (
     sweep_display_table,
     sweep_table,
 )
-from synpipe.stages._common import read_json
+from synpipe.stages._common import read_figures, read_json, render_all
 from synpipe.stages._quality import assess, status_by_model
-from synpipe.stages.figures import read_figures, render_all
 
 __all__ = ["DOWNLOADS", "METRIC_COLUMNS", "read_aligned", "run", "write_table"]
 

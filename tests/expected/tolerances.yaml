@@ -26,13 +26,13 @@ headline:
   n_train: {rtol: 0, atol: 0}
   n_test: {rtol: 0, atol: 0}
   neural: &neural
-    bimanual/ae_pos: {explained_variance_pct: 0.00014, test_error_pct: 0.61, test_explained_variance_pct: 0.0037, test_mse: 1.2}
-    bimanual/ae_posvel: {explained_variance_pct: 0.00029, test_error_pct: 0.31, test_explained_variance_pct: 0.0099, test_mse: 0.59}
-    bimanual/vae_pos: {explained_variance_pct: 0.00094, test_error_pct: 0.33, test_explained_variance_pct: 0.0059, test_mse: 0.67}
+    bimanual/ae_pos: {explained_variance_pct: 0.00021, test_error_pct: 0.58, test_explained_variance_pct: 0.0037, test_mse: 1.1}
+    bimanual/ae_posvel: {explained_variance_pct: 0.00039, test_error_pct: 0.31, test_explained_variance_pct: 0.0097, test_mse: 0.63}
+    bimanual/vae_pos: {explained_variance_pct: 0.00094, test_error_pct: 0.32, test_explained_variance_pct: 0.0059, test_mse: 0.66}
     bimanual/vae_posvel: {explained_variance_pct: 0.00074, test_error_pct: 0.37, test_explained_variance_pct: 0.0068, test_mse: 0.77}
-    grasps/cvae_pos: {explained_variance_pct: 0.0018, test_error_pct: 0.58, test_explained_variance_pct: 0.038, test_mse: 1.3}
+    grasps/cvae_pos: {explained_variance_pct: 0.0012, test_error_pct: 0.59, test_explained_variance_pct: 0.04, test_mse: 1.3}
     grasps/gplvm_pos: {explained_variance_pct: 0.0022, test_error_pct: 0.41, test_explained_variance_pct: 0.014, test_mse: 0.84}
-    grasps/vae_pos: {explained_variance_pct: 0.0017, test_error_pct: 0.52, test_explained_variance_pct: 0.021, test_mse: 1.1}
+    grasps/vae_pos: {explained_variance_pct: 0.0014, test_error_pct: 0.57, test_explained_variance_pct: 0.024, test_mse: 1.3}
   clik:                           # CLIK-retargeted rows: 3 x their CPU-kernel spread (clik_spread.csv)
     kinect_allegro/pca_pos: {explained_variance_pct: 0.0007, test_error_pct: 0.0028, test_explained_variance_pct: 0.00027, test_mse: 0.0055}
     kinect_shadow/pca_pos: {explained_variance_pct: 2.5e-05, test_error_pct: 0.00012, test_explained_variance_pct: 6.3e-05, test_mse: 0.00024}

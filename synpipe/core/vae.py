@@ -56,7 +56,7 @@ only); every public array, :meth:`decode_mean_std` and :meth:`decoder_torch` are
 
 Where it trains: on the CPU the first step runs in NumPy (:mod:`synpipe.core._mlp`: the same
 objective, Adam and random streams, written out because torch's per-operator dispatch is most
-of a step's time for networks this small; 3.5 times faster), on a GPU through torch's autograd.
+of a step's time for networks this small: 2-3 times fewer CPU-s), on a GPU through torch's autograd.
 
 Determinism: parameters are initialised, batches shuffled and the reparameterisation noise
 drawn from ``torch.Generator`` objects seeded from ``seed`` (the global torch RNG is neither

@@ -5,7 +5,7 @@ rows), so a torch training step is bound by the operator dispatch of eager mode,
 arithmetic: ``bench/neural.py`` measured 5.56 CPU-ms per step of seed 000's posture VAE
 (float64, one thread) for a plain PyTorch loop, against 1.85 CPU-ms for the same forward pass,
 backward pass and Adam update written as NumPy calls on one flat parameter vector.
-torch.compile would remove the dispatch but needs a C++ toolchain and 20-60 s of compilation
+torch.compile would remove the dispatch but needs a C++ toolchain and a compilation
 in every worker process; JAX is a second framework for one loop.  The trainings
 were most of the demo's CPU time (issue 17), so the loop is written here and checked against
 torch's autograd and ``torch.optim.Adam`` (``tests/core/test_mlp.py``).

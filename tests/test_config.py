@@ -91,6 +91,22 @@ def test_retarget_stage_instances() -> None:
     assert "retarget:ub" in insts["report"].upstream
 
 
+def test_a_datasets_figures_read_that_datasets_models_only() -> None:
+    """``fit:{dataset}/*``: every model instance of the dataset, none of another dataset whose
+    name starts the same; the report reads every dataset's figures."""
+    from synpipe.engine.spec import expand, load_specs
+
+    models = {"p": {"kind": "pca"}, "q": {"kind": "pca", "n_synergies": 2}}
+    cfg = load_config(data={"datasets": {"a": {"raw": "x", "models": models},
+                                         "a_b": {"raw": "y", "models": {"p": {"kind": "pca"}}}}})
+    insts = {i.id: i for i in expand(load_specs(), cfg)}
+    ref = {r.name: r for r in insts["figures:a"].inputs}
+    assert ref["models"].many and ref["models"].upstream == ("fit:a/p", "fit:a/q")
+    assert ref["metrics"].upstream == ("evaluate:a/p", "evaluate:a/q") and ref["sweeps"].upstream == ()
+    assert insts["figures:a_b"].upstream == {"fit:a_b/p", "evaluate:a_b/p"}
+    assert {"figures:a", "figures:a_b"} <= insts["report"].upstream
+
+
 def test_mfpca_needs_an_align_section() -> None:
     with pytest.raises(ConfigError, match="models.f: expected an align section for a model of kind mfpca"):
         load_config(data={"datasets": {"a": {"raw": "x", "models": {"f": {"kind": "mfpca"}}}}})

@@ -199,7 +199,7 @@ def test_scheduler_run_matches_embedded_and_survives_a_killed_worker(
                     for addr, keys in c.processing().items():
                         mine = [str(k) for k in keys if str(k).startswith("synpipe-figures:")]
                         if mine:
-                            time.sleep(0.5)  # inside the stage: drawing, or its render tasks are out
+                            time.sleep(0.2)  # inside the stage (drawing its figures takes seconds)
                             os.kill(pids[addr], signal.SIGKILL)
                             killed.append((addr, mine[0][len("synpipe-"):].rsplit("-", 1)[0]))
                             return

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from synpipe.engine.context import Failure, StageContext, raise_or_quarantine
+from synpipe.engine.context import Failure
 from synpipe.errors import StageError
 from synpipe.models._report import Table
 
@@ -115,14 +115,3 @@ def read_figures(path: Path) -> tuple[str, list[tuple[str, str]], list[Table]]:
     tables = [(t["title"], t["text"], pd.read_parquet(Path(path).parent / t["rows"]), t["download"])
               for t in got["tables"]]
     return str(got["dataset"]), [(str(c), str(f)) for c, f, _ in got["figures"]], tables
-
-
-def render_all(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
-    """Draw the figures collected by :func:`synpipe.report.figures.deferred_saves` at once, as a
-    map over the executor's workers (balanced per figure)."""
-    from synpipe.report.figures import render_figure
-
-    items = list(pending)
-    pending.clear()
-    _, failures = ctx.map(render_figure, items, desc="figures", labels=[Path(p).name for _, p, _ in items])
-    raise_or_quarantine(failures, "fail")

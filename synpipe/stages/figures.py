@@ -28,7 +28,6 @@ from synpipe.models._metrics import normalise_metrics
 from synpipe.models._report import ReportContext, Table
 from synpipe.report.figures import deferred_saves, error_figure, render_figure, variance_figure
 from synpipe.report.latent_figures import posture_grid_figure, sweep_figure
-from synpipe.report.tables import motion_metric_rows, motion_table
 from synpipe.stages._common import read_json, write_json
 
 __all__ = ["run"]
@@ -42,11 +41,6 @@ def run(ctx: StageContext) -> None:
     tables: list[Table] = []
     if parts:  # every model of the dataset dropped (on_error: skip): nothing to draw
         metrics = normalise_metrics(pd.concat(parts, ignore_index=True))
-        motions = motion_table([read_json(p) for _, p in ctx.inputs["generated"]])
-        if len(motions):  # the report's metrics: Table II's rows too
-            units = {(d, m): u for d, m, u in metrics[["dataset", "model", "joint_units"]]
-                     .drop_duplicates().itertuples(index=False)}
-            metrics = pd.concat([metrics, motion_metric_rows(motions, units)], ignore_index=True)
         models = {inst.partition(":")[2]: read_json(p) for inst, p in ctx.inputs["models"]}
         item = DatasetFigures(
             dataset=dataset, out=ctx.out, metrics=metrics, models=models,

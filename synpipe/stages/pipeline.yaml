@@ -214,7 +214,6 @@ stages:
       models: "fit:{dataset}/*/model.json"
       model_arrays: "fit:{dataset}/*/model.npz"
       sweeps: "sweep:{dataset}/*/sweep.json"
-      generated: "generate:{dataset}/*/generate.json"
     # the look of the figures (report.title is cosmetic: declared by no stage)
     params: ["report.colors", "report.dpi"]
     outputs: [figures.json, figures/]

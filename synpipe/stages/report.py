@@ -13,7 +13,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from synpipe.core.metric_names import SWEEP_COLUMNS, schema_metadata
-from synpipe.engine.context import StageContext
+from synpipe.engine.context import StageContext, raise_or_quarantine
 from synpipe.errors import StageError
 from synpipe.io.matlab import write_mat
 from synpipe.io.model_store import load_model
@@ -27,6 +27,7 @@ from synpipe.report.figures import (
     alignment_figure,
     deferred_saves,
     joint_map_frame_figure,
+    render_figure,
     retarget_frame_figure,
     retarget_residual_figure,
     shown_note,
@@ -53,7 +54,7 @@ from synpipe.report.tables import (
     sweep_display_table,
     sweep_table,
 )
-from synpipe.stages._common import read_figures, read_json, render_all
+from synpipe.stages._common import read_figures, read_json
 from synpipe.stages._quality import assess, status_by_model
 
 __all__ = ["DOWNLOADS", "METRIC_COLUMNS", "read_aligned", "run", "write_table"]
@@ -89,6 +90,15 @@ def read_aligned(path: Path) -> dict[str, Any]:
 def run(ctx: StageContext) -> None:
     with deferred_saves() as pending:
         _run(ctx, pending)
+
+
+def _render_figures(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
+    """Draw the collected figures at once, as a map over the executor's workers."""
+    items = list(pending)
+    pending.clear()
+    _, failures = ctx.map(render_figure, items, desc="figures",
+                          labels=[Path(p).name for _, p, _ in items])
+    raise_or_quarantine(failures, "fail")
 
 
 def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
@@ -271,7 +281,7 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
          "length over the straight joint-space distance (1 = straight). Rows in", smooth, "metrics.parquet"),
         *prim_tables,
     ]
-    render_all(ctx, pending)
+    _render_figures(ctx, pending)
     (ctx.out / "index.html").write_text(render_index(
         title=title, name=ctx.param("name"), headline=head, figures=figures, retarget=retarget,
         aligned=aligned, generated=generated, tables=extra,

@@ -445,7 +445,7 @@ def geodesic(decoder: Decoder, z0: torch.Tensor | np.ndarray, z1: torch.Tensor |
              n_points: int = 50, *, max_iter: int = 1000, tol: float | None = None,
              damping: float = 0.5, fallback: Literal["best", "minimise"] = "best",
              polish_steps: int = 100, polish_optimizer: Literal["adam", "lbfgs"] = "lbfgs",
-             anderson: int = 5, stationary_tol: float = 1e-4,
+             anderson: int = 5, stationary_tol: float = 1e-4, patience: int | None = 150,
              dtype: torch.dtype | None = None) -> GeodesicResult:
     """Shortest path between two latent points by the fixed-point method (seed 000, V-C).
 
@@ -500,6 +500,17 @@ def geodesic(decoder: Decoder, z0: torch.Tensor | np.ndarray, z1: torch.Tensor |
     i.e. it is a critical point of the energy, normally but not necessarily its
     minimum (a symmetric wall crossed in its middle is a geodesic too).
 
+    Anderson's runs, and the damped scheme where it continues after them, also stop early once
+    they have stalled: when ``patience`` iterations in a row have not brought the residual below
+    half the lowest it had reached (the fallback then goes on as after ``max_iter``).  Why: a
+    segment the fixed point does not solve spent its whole ``max_iter``, and half of it again in
+    the restart, with the residual wandering at 1e1 relative; on the bench's 5-D VAE that one
+    segment of 10 was three quarters of the solver's time.  Over 70 pairs of that VAE and the
+    demo's 28 Table II segments, the longest wait for a halving in an Anderson run that did
+    converge was 97 iterations, hence 150.  The damped scheme alone (``anderson=0``, the paper's)
+    is left to run: its residual first grows while α adapts (234 iterations before it first
+    fell below its start, on a test decoder, then it converged).  ``None``: no early stop.
+
     Like any Picard iteration it converges only where the map is contractive:
     for long paths through strongly curved metrics (a steep, narrow σ-wall, a
     saturating network far from its data) it can stall or diverge, and coarse
@@ -534,6 +545,9 @@ def geodesic(decoder: Decoder, z0: torch.Tensor | np.ndarray, z1: torch.Tensor |
         converged more often (docs/neural.md).
     anderson : int
         Depth of the Anderson mixing tried first (0: none).
+    patience : int or None
+        Iterations without the residual halving after which Anderson's runs and the damped
+        continuation count as stalled (None: never).
     dtype : torch.dtype or None
         Computation dtype; None: that of ``z0`` if it is a tensor, else the default.
 
@@ -559,6 +573,8 @@ def geodesic(decoder: Decoder, z0: torch.Tensor | np.ndarray, z1: torch.Tensor |
         raise DataError(f"expected tol > 0, got {tol}")
     if not stationary_tol >= 0:
         raise DataError(f"expected stationary_tol >= 0, got {stationary_tol}")
+    if patience is not None and (not isinstance(patience, int) or patience < 1):
+        raise DataError(f"expected patience >= 1 (iterations) or None, got {patience!r}")
     disp = b0 - a0
     scale = float(torch.linalg.vector_norm(disp))
     if scale == 0.0:
@@ -585,7 +601,7 @@ def geodesic(decoder: Decoder, z0: torch.Tensor | np.ndarray, z1: torch.Tensor |
             # Anderson gets half the iterations (where it converges it takes a few dozen), the
             # damped scheme what is left
             cap = max_iter // 2 if depth and len(schemes) > 1 else max_iter
-            acc, left, ran = run(acc, depth, cap)
+            acc, left, ran = run(acc, depth, cap, None if depth == 0 and len(schemes) == 1 else patience)
             if run.converged or not ran:
                 break
             # the damped scheme goes on from where Anderson stopped, or, where that left the
@@ -606,7 +622,8 @@ def geodesic(decoder: Decoder, z0: torch.Tensor | np.ndarray, z1: torch.Tensor |
         acc0 = _lstsq(W[1:-1], (line - start)[1:-1])  # its node accelerations
         again = _FixedPoint(decoder, curve_of, scale, tol, float(damping), it=run.it)
         with torch.no_grad():
-            acc, _, _ = again(acc0, anderson or 0, run.it + max(max_iter // 2, 1))
+            acc, _, _ = again(acc0, anderson or 0, run.it + max(max_iter // 2, 1),
+                              patience if anderson else None)
         if again.converged:
             c, _ = curve_of(acc)
             found = _result(decoder, c, converged=True, n_iter=again.it + polished.n_iter,
@@ -648,16 +665,19 @@ class _FixedPoint:
         self.it, self.res, self.converged = it, math.inf, False
         self.best_e, self.best_acc, self.best_res = math.inf, torch.empty(0), math.inf
 
-    def __call__(self, acc: torch.Tensor, depth: int, cap: int) -> tuple[torch.Tensor, bool, bool]:
-        """Iterate from ``acc`` until convergence or iteration ``cap`` (Anderson of ``depth``, or
-        the damped scheme for 0).  Returns the last iterate, whether the iteration left the
-        decoder's support (or overflowed), and whether it ran at all."""
+    def __call__(self, acc: torch.Tensor, depth: int, cap: int,
+                 patience: int | None = None) -> tuple[torch.Tensor, bool, bool]:
+        """Iterate from ``acc`` until convergence, iteration ``cap`` or a stall (``patience``
+        iterations without halving the lowest residual; Anderson of ``depth``, or the damped
+        scheme for 0).  Returns the last iterate, whether the iteration left the decoder's
+        support (or overflowed), and whether it ran at all."""
         if self.best_acc.numel() == 0:
             self.best_acc = acc
         alpha, prev_res = self.damping, math.inf
         xs: list[torch.Tensor] = []  # Anderson's history: iterates and their residuals
         fs: list[torch.Tensor] = []
         start = self.it
+        mark_res, mark_it = math.inf, self.it  # the residual to halve, and since when
         while self.it < cap:
             self.it += 1
             c, dc = self.curve_of(acc)
@@ -676,6 +696,10 @@ class _FixedPoint:
             if self.res < self.tol:
                 self.converged = True
                 return acc, False, True
+            if self.res < 0.5 * mark_res:
+                mark_res, mark_it = self.res, self.it
+            elif patience is not None and self.it - mark_it >= patience:
+                return acc, False, True  # stalled
             if depth:
                 acc = _anderson_step(acc, F - acc, xs, fs, depth, self.damping)
                 continue

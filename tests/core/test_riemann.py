@@ -20,6 +20,7 @@ from synpipe.core.riemann import (
     minimise_energy,
     straight_line,
 )
+import synpipe.core.riemann as riemann
 from synpipe.core.smoothness import affine_grid_smoothness, grid_smoothness, mean_posture_variation
 from synpipe.errors import DataError
 
@@ -224,6 +225,72 @@ def test_a_polished_curve_at_a_critical_point_of_the_energy_counts_as_converged(
     assert part.method == "fixed_point+minimise" and part.stationarity > 1e-4 and not part.converged
     with pytest.raises(DataError, match="stationary_tol"):
         geodesic(bump_decoder, z0, z1, stationary_tol=-1.0)
+
+
+def _scripted_fixed_point(monkeypatch: pytest.MonkeyPatch, residuals: list[float]) -> riemann._FixedPoint:
+    """A fixed point whose residual max_n ||F - a|| / scale follows ``residuals``, one per iteration
+    (F - a: that times a seeded random direction per iteration, so that Anderson's least squares
+    stay well posed; the energy is constant)."""
+    seen: dict[str, torch.Tensor] = {}
+    script = iter(residuals)
+    rng = np.random.default_rng(0)
+
+    def curve_of(acc: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        seen["acc"] = acc
+        return torch.zeros(4, 2, dtype=F64), torch.zeros(4, 2, dtype=F64)
+
+    def F(decoder: object, c: torch.Tensor, dc: torch.Tensor) -> torch.Tensor:
+        u = rng.normal(size=(4, 2))
+        u /= np.linalg.norm(u, axis=1).max()  # largest row norm 1
+        return seen["acc"] + next(script) * torch.as_tensor(u)
+
+    monkeypatch.setattr(riemann, "geodesic_acceleration", F)
+    monkeypatch.setattr(riemann, "curve_energy", lambda decoder, c: torch.tensor(1.0, dtype=F64))
+    return riemann._FixedPoint(None, curve_of, scale=1.0, tol=1e-8, damping=0.5)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("depth", [0, 5])
+def test_a_scheme_whose_residual_stops_halving_stops_after_patience_iterations(
+        monkeypatch: pytest.MonkeyPatch, depth: int) -> None:
+    """Residual 1 at the first iteration, then never below 0.5: stalled after iteration 1 + 40."""
+    wander = [1.0] + [0.6, 0.9, 0.51, 3.0] * 100
+    fp = _scripted_fixed_point(monkeypatch, wander)
+    _, left, ran = fp(torch.zeros(4, 2, dtype=F64), depth, cap=300, patience=40)
+    assert (fp.it, fp.converged, left, ran) == (41, False, False, True)
+    fp = _scripted_fixed_point(monkeypatch, wander)
+    fp(torch.zeros(4, 2, dtype=F64), depth, cap=300, patience=None)
+    assert fp.it == 300 and not fp.converged
+    # halving every 39 iterations, never stalled: it runs until the residual is below tol
+    slow = [0.49 ** (k // 39) for k in range(39 * 30)]
+    fp = _scripted_fixed_point(monkeypatch, slow)
+    fp(torch.zeros(4, 2, dtype=F64), depth, cap=39 * 30, patience=40)
+    assert fp.converged and fp.it == 39 * 26 + 1  # the first iteration with 0.49**26 < 1e-8
+
+
+def test_patience_stops_anderson_and_its_continuation_not_the_damped_scheme_alone(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Which runs of geodesic() get the patience: Anderson's (the first and the restart from the
+    polished curve) and the damped scheme after Anderson; the damped scheme alone (anderson=0)
+    runs to max_iter (its residual first grows while the damping adapts)."""
+    calls: list[tuple[int, int | None]] = []
+    real = riemann._FixedPoint.__call__
+
+    def spy(self: riemann._FixedPoint, acc: torch.Tensor, depth: int, cap: int,
+            patience: int | None = None) -> tuple[torch.Tensor, bool, bool]:
+        calls.append((depth, patience))
+        return real(self, acc, depth, cap, patience)
+
+    monkeypatch.setattr(riemann._FixedPoint, "__call__", spy)
+    z0 = torch.tensor([-2.0, 0.0], dtype=F64)
+    z1 = torch.tensor([2.0, 0.2], dtype=F64)
+    geodesic(bump_decoder, z0, z1, n_points=20, max_iter=4, fallback="minimise", polish_steps=1, patience=7)
+    assert calls == [(5, 7), (0, 7), (5, 7)]
+    calls.clear()
+    geodesic(bump_decoder, z0, z1, n_points=20, max_iter=4, fallback="minimise", polish_steps=1,
+             anderson=0, patience=7)
+    assert calls == [(0, None), (0, None)]
+    with pytest.raises(DataError, match=r"^expected patience >= 1 \(iterations\) or None, got 0$"):
+        geodesic(bump_decoder, z0, z1, patience=0)
 
 
 def test_energy_stationarity_is_zero_at_a_discrete_geodesic_and_order_one_off_it() -> None:

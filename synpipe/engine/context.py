@@ -9,6 +9,7 @@ import hashlib
 import itertools
 import multiprocessing
 import os
+import re
 import signal
 import sys
 import threading
@@ -102,9 +103,12 @@ ArrayIndex = dict[tuple[str, tuple[int, ...], str], tuple[str, str]]
 
 
 def index_arrays(root: Path, files: Iterable[str], wanted: set[tuple[str, tuple[int, ...]]]) -> ArrayIndex:
-    """array key -> (file relative to ``root``, dataset path) for the datasets of the HDF5 files
-    ``files`` (relative to ``root``) whose dtype and shape are in ``wanted``."""
+    """array key -> (file relative to ``root``, where) for the arrays of the HDF5 files ``files``
+    (relative to ``root``) whose dtype and shape are in ``wanted``: whole datasets, and the
+    recordings' rows of a recording store (``data/<k>[start:stop]``, :mod:`synpipe.io.store`)."""
     import h5py
+
+    from synpipe.io.store import store_arrays
 
     index: ArrayIndex = {}
     for rel in files:
@@ -115,11 +119,19 @@ def index_arrays(root: Path, files: Iterable[str], wanted: set[tuple[str, tuple[
         except OSError:
             continue
         with f:
+            for where, arr in store_arrays(root / rel, f):
+                if (arr.dtype.str, arr.shape) in wanted:
+                    index.setdefault(array_key(arr), (rel, where))
+
             def visit(name: str, obj: Any, rel: str = rel) -> None:
                 if isinstance(obj, h5py.Dataset) and (obj.dtype.str, obj.shape) in wanted:
                     index.setdefault(array_key(obj[()]), (rel, name))
             f.visititems(visit)
     return index
+
+
+#: ``where`` of an array that is some rows of a dataset: ``name[start:stop]``
+_ROWS = re.compile(r"^(.*)\[(\d+):(\d+)\]$")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -192,7 +204,8 @@ class ItemCache:
             f = self._files.get(rel)
             if f is None:
                 f = self._files[rel] = h5py.File(self.root.parent / rel, "r")
-            arr = f[name][()]
+            rows = _ROWS.match(name)
+            arr = f[rows.group(1)][int(rows.group(2)):int(rows.group(3))] if rows else f[name][()]
         except (OSError, KeyError, ValueError, TypeError) as exc:
             raise _Stale(str(ref)) from exc
         if tag != "h5" or array_key(arr) != (dtype, tuple(shape), digest):

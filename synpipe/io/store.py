@@ -5,11 +5,22 @@ between recordings, which HDF5 stores natively (one group per recording, partial
 reads, no per-value overhead), while Parquet wants one long table.  Parquet is used
 for the metrics tables, where long format is the point.
 
-Layout: ``/recordings/<id>/{time, values, velocities?}`` with attributes
-``joint_names`` and ``units``, the metadata as JSON bytes in a ``meta`` dataset and
-its large numeric arrays (root trajectories) as datasets under ``meta_arrays/``; ``/`` carries
-``synpipe_store = 1``.  Files are written without HDF5 time stamps, so equal content
-gives equal bytes and therefore equal cache keys downstream.
+Layout (version 2): each kind of array is one dataset for all the recordings, their rows
+one after another: ``/data/<k>`` for every (field, dtype, shape after the first axis), fields
+``time``, ``values``, ``velocities`` and the large numeric arrays of the metadata (root
+trajectories, segment orientations) as ``meta:<key>``.  ``/index`` (JSON bytes) lists the blocks
+and, per recording in stored order, its id, units, joint set and the rows of each of its fields;
+``/meta`` the rest of each recording's metadata, one JSON text after another (the index
+holds each one's bytes).  ``/`` carries ``synpipe_store =
+2``.  Files are written without HDF5 time stamps, so equal content gives equal bytes and
+therefore equal cache keys downstream.
+
+Why not one group per recording (version 1): h5py costs about 0.2 ms per dataset created or
+read, so a store of the 588 recordings of the full bimanual corpus (5 arrays and the metadata
+each) took 1.1 CPU-s to write and 1.1 to read back, and every recording passes through four
+such stores on its way to a PCA fit; as blocks, 0.1-0.2 s each (``docs/dask.md``).  One
+recording is still read without the rest: the index, then a slice of each of its blocks
+(a hyperslab read of the contiguous dataset).
 
 Every HDF5 file synpipe writes is built in memory (:func:`create_h5`) and written to disk
 in one piece: HDF5 does not survive a failed write (on a full disk its metadata cache fails
@@ -20,9 +31,12 @@ with a clean ``OSError``.
 
 from __future__ import annotations
 
+import collections
 import contextlib
+import dataclasses
 import io
 import json
+import os
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
@@ -34,7 +48,7 @@ from synpipe.errors import FormatError
 from synpipe.fsutil import atomic_write
 from synpipe.recording import Recording, Units
 
-STORE_VERSION = 1
+STORE_VERSION = 2
 ARRAY_META_MIN = 32  # numeric metadata with at least this many values is stored as an array
 
 
@@ -67,40 +81,69 @@ def create_h5(path: Path | str, **kwargs: Any) -> Iterator[h5py.File]:
 
 def write_recordings(path: Path, recordings: Iterable[Recording],
                      on_array: Callable[[str, np.ndarray], None] | None = None) -> int:
-    """Write recordings to a new HDF5 file; returns how many were written.
+    """Write recordings to a new HDF5 store (the module's layout); returns how many were written.
 
-    ``on_array(dataset_path, array)`` is called for each numeric dataset as it is written
+    ``on_array(where, array)`` is called for each numeric array as it is written, ``where``
+    naming its rows, ``data/<k>[start:stop]``
     (:meth:`synpipe.engine.context.StageContext.array_sink`: the per-recording cache then refers
     to these arrays without reading the file back).
     """
-    n = 0
-
-    def put(g: Any, name: str, arr: np.ndarray) -> None:
-        g.create_dataset(name, data=arr, track_times=False)
-        if on_array is not None:
-            on_array(f"{g.name.lstrip('/')}/{name}", arr)
-
-    with create_h5(path, track_order=True) as f:
+    recs = list(recordings)
+    blocks: dict[tuple[str, str, tuple[int, ...]], int] = {}  # (field, dtype, tail) -> block
+    rows: list[int] = []  # rows of each block so far
+    # per recording: (its field's block, start row, stop row, array) of each field
+    layout: list[list[tuple[int, int, int, np.ndarray]]] = []
+    fields: list[list[str]] = []
+    joint_sets: dict[tuple[str, ...], int] = {}
+    entries: list[dict[str, Any]] = []
+    metas: list[bytes] = []
+    meta_at = 0
+    for rec in recs:
+        plain, arrays = _split_meta(rec.meta)
+        named = [("time", np.asarray(rec.time, dtype=np.float64)),
+                 ("values", np.asarray(rec.values, dtype=np.float64))]
+        if rec.velocities is not None:
+            named.append(("velocities", np.asarray(rec.velocities, dtype=np.float64)))
+        # numeric arrays in the metadata (a root trajectory) as arrays: parsing them back from
+        # JSON costs more than the joint angles themselves
+        named += [(f"meta:{k}", np.asarray(arr)) for k, arr in arrays.items()]
+        mine = []
+        for field, arr in named:
+            key = (field, arr.dtype.str, tuple(int(n) for n in arr.shape[1:]))
+            b = blocks.setdefault(key, len(blocks))
+            if b == len(rows):
+                rows.append(0)
+            mine.append((b, rows[b], rows[b] + arr.shape[0], arr))
+            rows[b] += arr.shape[0]
+        layout.append(mine)
+        fields.append([f for f, _ in named])
+        js = joint_sets.setdefault(tuple(rec.joint_names), len(joint_sets))
+        metas.append(json.dumps(plain, sort_keys=True).encode())
+        entries.append({"id": rec.id, "units": rec.units.value, "joints": js,
+                        "arrays": {f: [b, a, e] for f, (b, a, e, _) in zip(fields[-1], mine, strict=True)},
+                        "meta": [meta_at, meta_at + len(metas[-1])]})
+        meta_at += len(metas[-1])
+    index = {"blocks": [{"field": f, "dtype": d, "tail": list(t)} for f, d, t in blocks],
+             "joint_sets": [list(j) for j in joint_sets], "recordings": entries}
+    with create_h5(path) as f:
         f.attrs["synpipe_store"] = STORE_VERSION
-        grp = f.create_group("recordings", track_order=True)
-        for rec in recordings:
-            g = grp.create_group(rec.id)
-            put(g, "time", np.asarray(rec.time, dtype=np.float64))
-            put(g, "values", np.asarray(rec.values, dtype=np.float64))
-            if rec.velocities is not None:
-                put(g, "velocities", np.asarray(rec.velocities, dtype=np.float64))
-            g.attrs["joint_names"] = json.dumps(list(rec.joint_names))
-            g.attrs["units"] = rec.units.value
-            # numeric arrays in the metadata (a root trajectory) as datasets: parsing
-            # them back from JSON costs more than the joint angles themselves
-            plain, arrays = _split_meta(rec.meta)
-            for k, arr in arrays.items():
-                put(g, f"meta_arrays/{k}", np.asarray(arr))
-            # a dataset, not an attribute: attributes are limited to 64 kB
-            meta = json.dumps(plain, sort_keys=True).encode()
-            g.create_dataset("meta", data=np.frombuffer(meta, dtype=np.uint8), track_times=False)
-            n += 1
-    return n
+        data = f.create_group("data")
+        # each block in one write: h5py costs as much per slice written as per dataset created
+        parts: list[list[np.ndarray]] = [[] for _ in blocks]
+        for mine in layout:
+            for b, a, e, arr in mine:
+                parts[b].append(arr)
+                if on_array is not None:
+                    on_array(f"data/{b}[{a}:{e}]", arr)
+        for (_, dt, tail), b in blocks.items():
+            block = np.concatenate(parts[b]) if parts[b] else np.empty((0, *tail), dtype=np.dtype(dt))
+            parts[b] = []
+            data.create_dataset(str(b), data=block.astype(np.dtype(dt), copy=False), track_times=False)
+        # datasets, not attributes: attributes are limited to 64 kB
+        f.create_dataset("index", data=np.frombuffer(json.dumps(index, sort_keys=True).encode(),
+                                                     dtype=np.uint8), track_times=False)
+        f.create_dataset("meta", data=np.frombuffer(b"".join(metas), dtype=np.uint8), track_times=False)
+    return len(recs)
 
 
 def _split_meta(meta: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
@@ -118,36 +161,55 @@ def _split_meta(meta: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, np.n
     return plain, arrays
 
 
-def _join_meta(g: h5py.Group) -> dict[str, Any]:
-    meta: dict[str, Any] = json.loads(g["meta"][()].tobytes())
-    if "meta_arrays" in g:
-        for k, ds in g["meta_arrays"].items():
-            meta[k] = ds[()]
-    return meta
+@dataclasses.dataclass(frozen=True)
+class _Index:
+    """A store's ``/index``, decoded: per recording id, its entry; and the blocks' fields."""
+
+    entries: dict[str, dict[str, Any]]
+    order: list[str]
+    joint_sets: list[tuple[str, ...]]
+    row_bytes: dict[str, int]  # block dataset -> bytes per row
 
 
-def read_recordings(path: Path, ids: Iterable[str] | None = None) -> list[Recording]:
-    """Read all (or the named) recordings of a store file, in stored order."""
-    return list(iter_recordings(path, ids))
+#: decoded indexes by (path, inode, size, mtime): a per-recording task opens the store once
+#: per recording (the fit's moments), and decoding a 588-recording index each time would cost
+#: more than the read.  Stores are written once and never changed in place.
+_INDEXES: collections.OrderedDict[tuple[str, int, int, int], _Index] = collections.OrderedDict()
+_INDEXES_MAX = 16
 
 
-def frame_counts(path: Path, ids: Iterable[str] | None = None) -> dict[str, tuple[int, int]]:
-    """(n_frames, n_joints) of every (or the named) recording, from the shapes alone."""
-    with h5py.File(path, "r") as f:
-        grp = f["recordings"]
-        names = list(grp.keys()) if ids is None else list(ids)
-        return {n: tuple(int(x) for x in grp[n]["values"].shape) for n in names}  # type: ignore[misc]
+def _index(path: Path, f: h5py.File) -> _Index:
+    try:
+        st = os.stat(path)
+        key: tuple[str, int, int, int] | None = (str(path), st.st_ino, st.st_size, st.st_mtime_ns)
+    except (OSError, TypeError):
+        key = None
+    if key is not None and key in _INDEXES:
+        _INDEXES.move_to_end(key)
+        return _INDEXES[key]
+    value = _decode_index(f)
+    if key is not None:
+        _INDEXES[key] = value
+        while len(_INDEXES) > _INDEXES_MAX:
+            _INDEXES.popitem(last=False)
+    return value
 
 
-def iter_recordings(path: Path, ids: Iterable[str] | None = None, *,
-                    meta: bool = True) -> Iterator[Recording]:
-    """The recordings of a store file one at a time (memory of one recording), in stored order.
+def _decode_index(f: h5py.File) -> _Index:
+    doc = json.loads(f["index"][()].tobytes())
+    fields = [b["field"] for b in doc["blocks"]]
+    entries = {}
+    for e in doc["recordings"]:
+        e["fields"] = {fields[b]: (f"data/{b}", a, z) for b, a, z in e["arrays"].values()}
+        entries[e["id"]] = e
+    row_bytes = {f"data/{b}": np.dtype(blk["dtype"]).itemsize * int(np.prod(blk["tail"], dtype=np.int64))
+                 for b, blk in enumerate(doc["blocks"])}
+    return _Index(entries, [e["id"] for e in doc["recordings"]], [tuple(j) for j in doc["joint_sets"]],
+                  row_bytes)
 
-    ``meta=False`` leaves the metadata out (``Recording.meta`` is empty): for work on the
-    arrays alone (PCA moments, coefficients), where decoding it was a third of the read.  A
-    recording still in raw counts keeps it: ``Recording.measured`` then refuses it naming its
-    source file.
-    """
+
+@contextlib.contextmanager
+def _open_store(path: Path) -> Iterator[tuple[h5py.File, _Index]]:
     try:
         f = h5py.File(path, "r")
     except OSError as exc:
@@ -157,30 +219,122 @@ def iter_recordings(path: Path, ids: Iterable[str] | None = None, *,
         if f.attrs.get("synpipe_store") != STORE_VERSION:
             raise FormatError(f"{path}: expected synpipe store version {STORE_VERSION}, "
                               f"got {f.attrs.get('synpipe_store')}")
-        grp = f["recordings"]
-        names = list(grp.keys()) if ids is None else list(ids)
-        for name in names:
-            g = grp[name]
-            vel = g["velocities"][()] if "velocities" in g else None
-            units = Units(g.attrs["units"])
+        yield f, _index(path, f)
+
+
+def _names(index: _Index, ids: Iterable[str] | None, path: Path) -> list[str]:
+    names = index.order if ids is None else list(ids)
+    for n in names:
+        if n not in index.entries:
+            raise KeyError(f"{path}: no recording {n!r}")
+    return names
+
+
+#: :func:`iter_recordings` reads neighbouring recordings' rows in one read per block, up to this
+#: many bytes at a time (h5py costs ~0.1 ms per read, as much as a recording's arrays take)
+_READ_BYTES = 32 << 20
+
+
+def _read_arrays(f: h5py.File, index: _Index, names: list[str], meta: Callable[[str], bool]
+                 ) -> Iterator[tuple[str, dict[str, np.ndarray]]]:
+    """Each named recording's arrays by field, in the order of ``names``, and its metadata's
+    JSON bytes as field ``meta`` where ``meta(name)``: runs of recordings stored one after another
+    are read together (one read per block, at most :data:`_READ_BYTES`), and each recording's
+    rows copied out of them."""
+    position = {n: i for i, n in enumerate(index.order)}
+    i = 0
+    while i < len(names):
+        run = [names[i]]
+        size = _nbytes(index, index.entries[names[i]])
+        while (i + len(run) < len(names) and position[names[i + len(run)]] == position[run[-1]] + 1
+               and size < _READ_BYTES):
+            run.append(names[i + len(run)])
+            size += _nbytes(index, index.entries[run[-1]])
+        i += len(run)
+        wanted = {n: {**index.entries[n]["fields"], **({"meta": ("meta", *index.entries[n]["meta"])}
+                                                        if meta(n) else {})} for n in run}
+        spans: dict[str, tuple[int, int]] = {}  # block -> rows of the run
+        for fields in wanted.values():
+            for ds, a, z in fields.values():
+                lo, hi = spans.get(ds, (a, z))
+                spans[ds] = (min(lo, a), max(hi, z))
+        got = {ds: f[ds][lo:hi] for ds, (lo, hi) in spans.items()}
+        for n in run:
+            yield n, {field: got[ds][a - spans[ds][0]:z - spans[ds][0]].copy()
+                      for field, (ds, a, z) in wanted[n].items()}
+
+
+def _nbytes(index: _Index, entry: dict[str, Any]) -> int:
+    return sum((z - a) * index.row_bytes[ds] for ds, a, z in entry["fields"].values())
+
+
+def read_recordings(path: Path, ids: Iterable[str] | None = None) -> list[Recording]:
+    """Read all (or the named) recordings of a store file, in stored order."""
+    return list(iter_recordings(path, ids))
+
+
+def frame_counts(path: Path, ids: Iterable[str] | None = None) -> dict[str, tuple[int, int]]:
+    """(n_frames, n_joints) of every (or the named) recording, from the index alone."""
+    with _open_store(path) as (_, index):
+        out = {}
+        for n in _names(index, ids, path):
+            e = index.entries[n]
+            _, a, z = e["fields"]["values"]
+            out[n] = (z - a, len(index.joint_sets[e["joints"]]))
+        return out
+
+
+def iter_recordings(path: Path, ids: Iterable[str] | None = None, *,
+                    meta: bool = True) -> Iterator[Recording]:
+    """The recordings of a store file one at a time (memory of one recording), in stored order
+    (or in the order of ``ids``).
+
+    ``meta=False`` leaves the metadata out (``Recording.meta`` is empty): for work on the
+    arrays alone (PCA moments, coefficients), where decoding it was a third of the read.  A
+    recording still in raw counts keeps it: ``Recording.measured`` then refuses it naming its
+    source file.
+    """
+    with _open_store(path) as (f, index):
+        def with_meta(name: str) -> bool:
+            return meta or index.entries[name]["units"] == Units.COUNTS.value
+
+        for name, arrays in _read_arrays(f, index, _names(index, ids, path), with_meta):
+            e = index.entries[name]
+            units = Units(e["units"])
+            rec_meta: dict[str, Any] = {}
+            if "meta" in arrays:
+                rec_meta = json.loads(arrays.pop("meta").tobytes())
+                rec_meta.update({k[5:]: v for k, v in arrays.items() if k.startswith("meta:")})
             yield Recording(
                 id=name,
-                joint_names=tuple(json.loads(g.attrs["joint_names"])),
-                time=g["time"][()],
-                values=g["values"][()],
+                joint_names=index.joint_sets[e["joints"]],
+                time=arrays["time"],
+                values=arrays["values"],
                 units=units,
-                velocities=vel,
-                meta=_join_meta(g) if meta or units is Units.COUNTS else {},
+                velocities=arrays.get("velocities"),
+                meta=rec_meta,
             )
+
+
+def store_arrays(path: Path, f: h5py.File) -> Iterator[tuple[str, np.ndarray]]:
+    """(``data/<k>[start:stop]``, array) of every recording's arrays in the open file ``f`` if it is
+    a recording store (nothing otherwise): what :func:`write_recordings` reports to ``on_array``."""
+    if f.attrs.get("synpipe_store") != STORE_VERSION or "index" not in f:
+        return
+    index = _index(path, f)
+    for name in index.order:
+        for ds, a, z in index.entries[name]["fields"].values():
+            yield f"{ds}[{a}:{z}]", f[ds][a:z]
 
 
 def read_units(path: Path) -> dict[str, Units]:
     """Units of every recording of a store, without reading the arrays."""
-    with h5py.File(path, "r") as f:
-        return {k: Units(g.attrs["units"]) for k, g in f["recordings"].items()}
+    with _open_store(path) as (_, index):
+        return {n: Units(index.entries[n]["units"]) for n in index.order}
 
 
 def read_meta(path: Path) -> dict[str, dict[str, Any]]:
-    """id -> metadata of every recording of a store, without reading the arrays."""
-    with h5py.File(path, "r") as f:
-        return {k: json.loads(g["meta"][()].tobytes()) for k, g in f["recordings"].items()}
+    """id -> metadata of every recording of a store (its JSON part), without reading the arrays."""
+    with _open_store(path) as (f, index):
+        blob = f["meta"][()]
+        return {n: json.loads(blob[slice(*index.entries[n]["meta"])].tobytes()) for n in index.order}

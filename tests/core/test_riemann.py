@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+import synpipe.core.riemann as riemann
 from synpipe.core.riemann import (
     curve_energy,
     curve_length,
@@ -20,7 +21,6 @@ from synpipe.core.riemann import (
     minimise_energy,
     straight_line,
 )
-import synpipe.core.riemann as riemann
 from synpipe.core.smoothness import affine_grid_smoothness, grid_smoothness, mean_posture_variation
 from synpipe.errors import DataError
 

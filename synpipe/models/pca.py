@@ -77,13 +77,15 @@ def fit(ctx: StageContext, mc: dict[str, Any]) -> None:
     assign = read_json(ctx.inputs["split"])["assignment"]
     train_ids = [k for k, v in assign.items() if v == "train"]
     features = mc["features"]
-    # out of core: each training recording's moments as a task, reduced in a tree; memory of one
-    # recording plus d x d however large the corpus (equal to the PCA of the stacked frames)
+    # out of core: the training recordings' moments as tasks (a few recordings each), reduced in
+    # a tree; memory of a few recordings plus d x d however large the corpus (equal to the PCA of
+    # the stacked frames)
     store = ctx.inputs["recordings"]
-    parts, failures = ctx.map(recording_moments, [(store, rid, features) for rid in train_ids],
-                              desc="moments", labels=train_ids, light=True)
+    chunks = [tuple(train_ids[i:i + MOMENT_CHUNK]) for i in range(0, len(train_ids), MOMENT_CHUNK)]
+    parts, failures = ctx.map(recordings_moments, [(store, ids, features) for ids in chunks],
+                              desc="moments", labels=[f"{c[0]} .. {c[-1]}" for c in chunks], light=True)
     raise_or_quarantine(failures, "fail")
-    moments = Moments.reduce([m for m in parts if m is not None])
+    moments = Moments.reduce([m for ms in parts if ms is not None for m in ms])
     first = next(iter_recordings(store, train_ids[:1]))
     units = first.units.value
     model = PosturalSynergies(standardize=mc["standardize"]).fit_moments(moments)
@@ -143,11 +145,18 @@ def fit(ctx: StageContext, mc: dict[str, Any]) -> None:
              f"of the training variance ({n_frames} frames)")
 
 
-def recording_moments(item: tuple[Path, str, str]) -> Moments:
-    """The PCA moments of one recording's feature frames (a task: reads only that recording)."""
-    store, rid, features = item
-    rec = next(iter_recordings(store, [rid], meta=False))
-    return Moments.of(frames_from_recording(rec, features))
+#: training recordings per moments task: one per task cost ~2.5 ms each to open the store and
+#: find its rows (0.7 CPU-s of a fit on the 294 training recordings of the full bimanual corpus);
+#: a run of neighbours is read at once (:func:`synpipe.io.store.iter_recordings`)
+MOMENT_CHUNK = 16
+
+
+def recordings_moments(item: tuple[Path, tuple[str, ...], str]) -> list[Moments]:
+    """The PCA moments of each named recording's feature frames (a task: reads only those
+    recordings); one per recording, reduced by the caller as if each had been a task."""
+    store, ids, features = item
+    return [Moments.of(frames_from_recording(rec, features))
+            for rec in iter_recordings(store, list(ids), meta=False)]
 
 
 def model_from_npz(z: Any) -> PosturalSynergies:
@@ -187,11 +196,15 @@ def latent_rows(model: PosturalSynergies, k: int, nj: int, assign: dict[str, str
     return rows, decoded_grid(decode, Z, nj)
 
 
-def recording_curve_sums(item: tuple[Any, str, str, PosturalSynergies, int]) -> CurveSums:
-    """The reconstruction-error sums of one recording's measured frames (a task)."""
-    store, rid, features, model, nj = item
-    X = frames_from_recording(next(iter_recordings(store, [rid], meta=False)), features)
-    return CurveSums.of(model, X[np.isfinite(X).all(axis=1)], nj)
+def recordings_curve_sums(item: tuple[Any, tuple[str, ...], str, PosturalSynergies, int]) -> list[CurveSums]:
+    """The reconstruction-error sums of each named recording's measured frames (a task of
+    :data:`MOMENT_CHUNK` recordings at most); added up by the caller, one per recording."""
+    store, ids, features, model, nj = item
+    out = []
+    for rec in iter_recordings(store, list(ids), meta=False):
+        X = frames_from_recording(rec, features)
+        out.append(CurveSums.of(model, X[np.isfinite(X).all(axis=1)], nj))
+    return out
 
 
 def evaluate(ctx: StageContext, z: Any) -> None:
@@ -217,12 +230,15 @@ def evaluate(ctx: StageContext, z: Any) -> None:
         ids = sorted(k for k, v in assign.items() if v == split)
         if not ids:
             continue
-        # streamed: each recording's error sums as a task, added up (memory of one recording)
+        # streamed: the recordings' error sums as tasks of a few recordings, added up (memory of a
+        # few recordings)
         store = ctx.inputs["recordings"]
-        parts, failures = ctx.map(recording_curve_sums, [(store, rid, features, model, nj) for rid in ids],
-                                  desc=f"{split} errors", labels=ids, light=True)
+        chunks = [tuple(ids[i:i + MOMENT_CHUNK]) for i in range(0, len(ids), MOMENT_CHUNK)]
+        parts, failures = ctx.map(recordings_curve_sums, [(store, c, features, model, nj) for c in chunks],
+                                  desc=f"{split} errors", labels=[f"{c[0]} .. {c[-1]}" for c in chunks],
+                                  light=True)
         raise_or_quarantine(failures, "fail")
-        sums = [p for p in parts if p is not None]
+        sums = [p for ps in parts if ps is not None for p in ps]
         total = sums[0]
         for p in sums[1:]:
             total = total + p

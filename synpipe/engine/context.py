@@ -150,8 +150,8 @@ class ItemCache:
 
     No bytes twice: an array of the result that the stage's committed output holds too (a
     recording's time, angles and velocities, written to its ``recordings.h5``) is pickled as a
-    reference to that dataset (file relative to the store, dataset path, dtype, shape and hash
-    of its bytes), checked when it is read back; an entry whose dataset is gone or changed
+    reference to them (file relative to the store, dataset path and rows, dtype, shape and hash
+    of the bytes), checked when it is read back; an entry whose dataset is gone or changed
     (``synpipe gc`` removed the output) reads as absent and is recomputed.  The stage's runner
     re-points every entry a run used to the run's own output (:meth:`StageContext.flush_items`):
     an entry refers to the output of the last run that computed its stage, and costs a recompute

@@ -1,9 +1,9 @@
 """Processed recordings on disk: one HDF5 file per stage output.
 
-HDF5 rather than Parquet: a recording is a few dense float arrays whose shapes differ
-between recordings, which HDF5 stores natively (one group per recording, partial
-reads, no per-value overhead), while Parquet wants one long table.  Parquet is used
-for the metrics tables, where long format is the point.
+HDF5 rather than Parquet: a recording is a few dense float arrays whose lengths differ
+between recordings, which HDF5 stores natively (n-dimensional datasets, partial reads, no
+per-value overhead), while Parquet wants one long table.  Parquet is used for the metrics
+tables, where long format is the point.
 
 Layout (version 2): each kind of array is one dataset for all the recordings, their rows
 one after another: ``/data/<k>`` for every (field, dtype, shape after the first axis), fields
@@ -11,9 +11,8 @@ one after another: ``/data/<k>`` for every (field, dtype, shape after the first 
 trajectories, segment orientations) as ``meta:<key>``.  ``/index`` (JSON bytes) lists the blocks
 and, per recording in stored order, its id, units, joint set and the rows of each of its fields;
 ``/meta`` the rest of each recording's metadata, one JSON text after another (the index
-holds each one's bytes).  ``/`` carries ``synpipe_store =
-2``.  Files are written without HDF5 time stamps, so equal content gives equal bytes and
-therefore equal cache keys downstream.
+holds each one's bytes).  ``/`` carries ``synpipe_store = 2``.  Files are written without HDF5
+time stamps, so equal content gives equal bytes and therefore equal cache keys downstream.
 
 Why not one group per recording (version 1): h5py costs about 0.2 ms per dataset created or
 read, so a store of the 588 recordings of the full bimanual corpus (5 arrays and the metadata
@@ -286,8 +285,9 @@ def frame_counts(path: Path, ids: Iterable[str] | None = None) -> dict[str, tupl
 
 def iter_recordings(path: Path, ids: Iterable[str] | None = None, *,
                     meta: bool = True) -> Iterator[Recording]:
-    """The recordings of a store file one at a time (memory of one recording), in stored order
-    (or in the order of ``ids``).
+    """The recordings of a store file one at a time, in stored order (or in the order of
+    ``ids``); memory of a few MB of them at a time whatever the store's size (neighbours are
+    read together, :data:`_READ_BYTES`).
 
     ``meta=False`` leaves the metadata out (``Recording.meta`` is empty): for work on the
     arrays alone (PCA moments, coefficients), where decoding it was a third of the read.  A

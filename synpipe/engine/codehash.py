@@ -25,6 +25,7 @@ import ast
 import functools
 import importlib.metadata
 import importlib.util
+import inspect
 import json
 import sys
 from pathlib import Path
@@ -219,7 +220,27 @@ def _data_digest(rel: str) -> str:
 
 @functools.cache
 def _distributions() -> dict[str, list[str]]:
-    return dict(importlib.metadata.packages_distributions())
+    """Top-level import name -> the distributions that provide it, as
+    ``importlib.metadata.packages_distributions()``: the names a distribution's ``top_level.txt``
+    declares, else the importable names at the top of its ``RECORD`` (packages, modules and
+    extension modules: Python 3.11's inference counts ``.py`` files only).  The ``RECORD`` is read
+    as text: the standard library makes a ``PackagePath`` of every line (32 000 here), which cost
+    0.5 of the 1.3 CPU-s of a run that finds everything cached."""
+    out: dict[str, list[str]] = {}
+    for dist in importlib.metadata.distributions():
+        # as the standard library: the declared names as they are, else the importable names
+        # of the files' top level
+        tops = set((dist.read_text("top_level.txt") or "").split())
+        if not tops:
+            for line in (dist.read_text("RECORD") or "").splitlines():
+                path = line.split(",", 1)[0].strip('"')
+                first, sep, _ = path.partition("/")
+                tops.add(first if sep else (inspect.getmodulename(path) or path))
+            tops = {t for t in tops if t and "." not in t and t != "__pycache__"}
+        name = dist.metadata["Name"]
+        for top in sorted(tops):
+            out.setdefault(top, []).append(name)
+    return out
 
 
 @functools.cache

@@ -364,3 +364,19 @@ def test_stage_code_parsed_by_an_earlier_run_is_not_parsed_again(toy: Path,
     (toy / "code/toystages/helper.py").write_text("def double(x):\n    return 2 * x + 1\n")
     assert states(make(toy).run()) == {"a:d": "ran", "b:d": "ran"}
     assert parsed == ["helper.py"]  # only the edited module, by its new bytes
+
+
+def test_the_distributions_of_import_names_are_the_standard_library_s() -> None:
+    """The code hash's import name -> distributions map (read from the RECORD files as text)
+    agrees with ``importlib.metadata.packages_distributions()`` wherever that names an
+    importable module, and also finds the distributions that ship extension modules only."""
+    import importlib.metadata
+
+    ours = {k: sorted(set(v)) for k, v in codehash._distributions().items()}
+    theirs = {k: sorted(set(v)) for k, v in importlib.metadata.packages_distributions().items()
+              if "." not in k and k != "__pycache__"}
+    assert {k: ours.get(k) for k in theirs} == theirs
+    assert ours["yaml"] == ["PyYAML"] and ours["sklearn"] == ["scikit-learn"]
+    assert "__pycache__" not in ours
+    closure = codehash.code_closure("synpipe.stages.fit")
+    assert closure["dist:numpy"] == f"numpy=={importlib.metadata.version('numpy')}"

@@ -225,7 +225,7 @@ def _distributions() -> dict[str, list[str]]:
     declares, else the importable names at the top of its ``RECORD`` (packages, modules and
     extension modules: Python 3.11's inference counts ``.py`` files only).  The ``RECORD`` is read
     as text: the standard library makes a ``PackagePath`` of every line (32 000 here), which cost
-    0.5 of the 1.3 CPU-s of a run that finds everything cached."""
+    0.5 of the 1.3 CPU-s of a run that finds everything cached (under cProfile)."""
     out: dict[str, list[str]] = {}
     for dist in importlib.metadata.distributions():
         # as the standard library: the declared names as they are, else the importable names

@@ -369,7 +369,7 @@ def test_stage_code_parsed_by_an_earlier_run_is_not_parsed_again(toy: Path,
 def test_the_distributions_of_import_names_are_the_standard_library_s() -> None:
     """The code hash's import name -> distributions map (read from the RECORD files as text)
     agrees with ``importlib.metadata.packages_distributions()`` wherever that names an
-    importable module, and also finds the distributions that ship extension modules only."""
+    importable module."""
     import importlib.metadata
 
     ours = {k: sorted(set(v)) for k, v in codehash._distributions().items()}

@@ -182,19 +182,26 @@ def pca_only_against_bare(bimanual: Path) -> dict[str, Any]:
 
 def one_recording_read(ws: Path) -> dict[str, float]:
     """Reading one recording of derive's store (what a per-recording task does) against
-    reading all of them, in ms (best of 5), and the store's size."""
+    reading all of them (with and without their metadata), and writing them all to a store
+    again, in ms (best of 5, wall), and the store's size."""
     from foundation import best_of  # bench/ is this script's folder
 
-    from synpipe.io.store import iter_recordings, read_recordings
+    from synpipe.io.store import iter_recordings, read_recordings, write_recordings
 
     lock = yaml.safe_load((ws / "data/processed/locks/pcaonly.lock.yaml").read_text())
     key = lock["stages"]["derive:bimanual"]["key"]
     store = ws / "data/processed/objects" / key[:2] / key / "recordings.h5"
-    ids = [r.id for r in read_recordings(store)]
+    recs = read_recordings(store)
+    ids = [r.id for r in recs]
     one = best_of(lambda: next(iter_recordings(store, [ids[len(ids) // 2]])), repeats=5)
     every = best_of(lambda: read_recordings(store), repeats=5)
+    bare = best_of(lambda: list(iter_recordings(store, meta=False)), repeats=5)
+    copy = BUILD / "store_copy.h5"
+    write = best_of(lambda: write_recordings(copy, recs), repeats=5)
+    copy.unlink()
     return {"recordings": len(ids), "store_mb": store.stat().st_size / 1e6,
-            "one_ms": one * 1e3, "all_ms": every * 1e3}
+            "one_ms": one * 1e3, "all_ms": every * 1e3, "all_without_meta_ms": bare * 1e3,
+            "write_all_ms": write * 1e3}
 
 
 
@@ -290,7 +297,9 @@ def machinery_table(m: dict[str, Any]) -> None:
     Console().print(t)
     o = m["one_recording"]
     print(f"one recording of derive's store ({o['recordings']} recordings, {o['store_mb']:.0f} MB): "
-          f"{o['one_ms']:.2f} ms against {o['all_ms']:.0f} ms for all of them")
+          f"{o['one_ms']:.2f} ms against {o['all_ms']:.0f} ms for all of them "
+          f"({o['all_without_meta_ms']:.0f} ms without their metadata); writing them all "
+          f"{o['write_all_ms']:.0f} ms")
 
 
 if __name__ == "__main__":

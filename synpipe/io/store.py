@@ -15,11 +15,11 @@ holds each one's bytes).  ``/`` carries ``synpipe_store = 2``.  Files are writte
 time stamps, so equal content gives equal bytes and therefore equal cache keys downstream.
 
 Why not one group per recording (version 1): h5py costs about 0.2 ms per dataset created or
-read, so a store of the 588 recordings of the full bimanual corpus (5 arrays and the metadata
-each) took 1.1 CPU-s to write and 1.1 to read back, and every recording passes through four
-such stores on its way to a PCA fit; as blocks, 0.1-0.2 s each (``docs/dask.md``).  One
-recording is still read without the rest: the index, then a slice of each of its blocks
-(a hyperslab read of the contiguous dataset).
+read, so reading a store of the 588 recordings of the full bimanual corpus (5 arrays and the
+metadata each) took 1222 ms, against 72 ms as blocks (``bench/executor.py``,
+``docs/dask.md``), and every recording passes through four such stores on its way to a PCA
+fit.  One recording is still read without the rest: the index, then a slice of each of its
+blocks (a hyperslab read of the contiguous dataset).
 
 Every HDF5 file synpipe writes is built in memory (:func:`create_h5`) and written to disk
 in one piece: HDF5 does not survive a failed write (on a full disk its metadata cache fails

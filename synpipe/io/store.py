@@ -92,7 +92,6 @@ def write_recordings(path: Path, recordings: Iterable[Recording],
     rows: list[int] = []  # rows of each block so far
     # per recording: (its field's block, start row, stop row, array) of each field
     layout: list[list[tuple[int, int, int, np.ndarray]]] = []
-    fields: list[list[str]] = []
     joint_sets: dict[tuple[str, ...], int] = {}
     entries: list[dict[str, Any]] = []
     metas: list[bytes] = []
@@ -115,11 +114,10 @@ def write_recordings(path: Path, recordings: Iterable[Recording],
             mine.append((b, rows[b], rows[b] + arr.shape[0], arr))
             rows[b] += arr.shape[0]
         layout.append(mine)
-        fields.append([f for f, _ in named])
         js = joint_sets.setdefault(tuple(rec.joint_names), len(joint_sets))
         metas.append(json.dumps(plain, sort_keys=True).encode())
         entries.append({"id": rec.id, "units": rec.units.value, "joints": js,
-                        "arrays": {f: [b, a, e] for f, (b, a, e, _) in zip(fields[-1], mine, strict=True)},
+                        "arrays": {f: [b, a, e] for (f, _), (b, a, e, _) in zip(named, mine, strict=True)},
                         "meta": [meta_at, meta_at + len(metas[-1])]})
         meta_at += len(metas[-1])
     index = {"blocks": [{"field": f, "dtype": d, "tail": list(t)} for f, d, t in blocks],
@@ -322,9 +320,9 @@ def store_arrays(path: Path, f: h5py.File) -> Iterator[tuple[str, np.ndarray]]:
     if f.attrs.get("synpipe_store") != STORE_VERSION or "index" not in f:
         return
     index = _index(path, f)
-    for name in index.order:
-        for ds, a, z in index.entries[name]["fields"].values():
-            yield f"{ds}[{a}:{z}]", f[ds][a:z]
+    for name, arrays in _read_arrays(f, index, index.order, lambda _: False):
+        for field, (ds, a, z) in index.entries[name]["fields"].items():
+            yield f"{ds}[{a}:{z}]", arrays[field]
 
 
 def read_units(path: Path) -> dict[str, Units]:

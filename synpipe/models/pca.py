@@ -81,7 +81,7 @@ def fit(ctx: StageContext, mc: dict[str, Any]) -> None:
     # a tree; memory of a few recordings plus d x d however large the corpus (equal to the PCA of
     # the stacked frames)
     store = ctx.inputs["recordings"]
-    chunks = [tuple(train_ids[i:i + MOMENT_CHUNK]) for i in range(0, len(train_ids), MOMENT_CHUNK)]
+    chunks = _chunks(train_ids)
     parts, failures = ctx.map(recordings_moments, [(store, ids, features) for ids in chunks],
                               desc="moments", labels=[f"{c[0]} .. {c[-1]}" for c in chunks], light=True)
     raise_or_quarantine(failures, "fail")
@@ -149,6 +149,11 @@ def fit(ctx: StageContext, mc: dict[str, Any]) -> None:
 #: find its rows (0.7 CPU-s of a fit on the 294 training recordings of the full bimanual corpus);
 #: a run of neighbours is read at once (:func:`synpipe.io.store.iter_recordings`)
 MOMENT_CHUNK = 16
+
+
+def _chunks(ids: list[str]) -> list[tuple[str, ...]]:
+    """``ids`` in runs of at most :data:`MOMENT_CHUNK`, in order (one task each)."""
+    return [tuple(ids[i:i + MOMENT_CHUNK]) for i in range(0, len(ids), MOMENT_CHUNK)]
 
 
 def recordings_moments(item: tuple[Path, tuple[str, ...], str]) -> list[Moments]:
@@ -233,7 +238,7 @@ def evaluate(ctx: StageContext, z: Any) -> None:
         # streamed: the recordings' error sums as tasks of a few recordings, added up (memory of a
         # few recordings)
         store = ctx.inputs["recordings"]
-        chunks = [tuple(ids[i:i + MOMENT_CHUNK]) for i in range(0, len(ids), MOMENT_CHUNK)]
+        chunks = _chunks(ids)
         parts, failures = ctx.map(recordings_curve_sums, [(store, c, features, model, nj) for c in chunks],
                                   desc=f"{split} errors", labels=[f"{c[0]} .. {c[-1]}" for c in chunks],
                                   light=True)

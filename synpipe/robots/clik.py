@@ -68,7 +68,7 @@ that is still larger, with what forces it: the targets themselves, a singularity
 from __future__ import annotations
 
 import weakref
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from enum import IntEnum
 
@@ -91,6 +91,7 @@ __all__ = [
     "arm_steps",
     "arm_targets_from_quaternions",
     "solve_arm",
+    "solve_arm_trajectories",
     "solve_fingertips",
     "solve_from",
 ]
@@ -1227,75 +1228,167 @@ def _nearest_branch(q: np.ndarray, prev: np.ndarray, twins: tuple[tuple[int, int
     return np.where(np.isfinite(key[np.arange(q.shape[0]), s])[:, None], best, q)
 
 
-def _solve_arm_sequential(tree: KinematicTree, Ru: np.ndarray, Rh: np.ndarray, el: np.ndarray,
-                          q_start: np.ndarray, twins: tuple[tuple[int, int, int], ...],
-                          kw: dict[str, object]) -> ArmResult:
-    """:func:`solve_arm` in time order, each frame from (and drawn to) the previous frame's solution.
+def _check_arm(tree: KinematicTree, shoulder_joints: tuple[int, ...], wrist_joints: tuple[int, ...],
+               elbow_joint: int) -> None:
+    if tree.n_motors != tree.n_joints or not np.allclose(tree.S, np.eye(tree.n_joints)):
+        raise RobotModelError(f"robot {tree.name!r}: solve_arm expects an uncoupled arm (S = I), got S "
+                              f"of shape {tree.S.shape}")
+    for j in (*shoulder_joints, *wrist_joints, elbow_joint):
+        if not 0 <= j < tree.n_joints:
+            raise RobotModelError(f"robot {tree.name!r}: expected joint indices in "
+                                  f"[0, {tree.n_joints}), got {j}")
+    if elbow_joint not in wrist_joints:
+        raise RobotModelError(f"robot {tree.name!r}: expected the elbow joint {elbow_joint} among the "
+                              f"wrist-CLIK joints {wrist_joints}")
 
-    A frame is one 7-joint problem (two CLIKs of 3 and 4 joints): the loop is over frames,
-    the restarts of a frame that did not converge from the previous one are one batch.
+
+def _arm_problem(R_upper: ArrayLike, R_hand: ArrayLike, elbow: ArrayLike
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    Ru = _check_rotations(R_upper, "upper-arm")
+    Rh = _check_rotations(R_hand, "hand")
+    el = np.asarray(elbow, dtype=np.float64)
+    n = Ru.shape[0]
+    if Rh.shape[0] != n or el.shape != (n,):
+        raise RetargetError(f"expected {n} frames of hand rotations and elbow angles, got "
+                            f"{Rh.shape[0]} and {el.shape}")
+    return Ru, Rh, el
+
+
+def solve_arm_trajectories(tree: KinematicTree,
+                           trajectories: Sequence[tuple[ArrayLike, ArrayLike, ArrayLike]], *,
+                           initial: Sequence[ArrayLike] | ArrayLike | None = None,
+                           upper_tip: str = "upper_arm", hand_tip: str = "flange",
+                           shoulder_joints: tuple[int, ...] = (0, 1, 2),
+                           wrist_joints: tuple[int, ...] = (3, 4, 5, 6), elbow_joint: int = 3,
+                           elbow_sign: float = 1.0, tol: float = 1e-8, max_iter: int = 200,
+                           null_gain: float = 1.0, n_restarts: int = 6, seed: int = 0,
+                           twins: tuple[tuple[int, int, int], ...] = ()) -> list[ArmResult]:
+    """:func:`solve_arm` with the sequential warm start on several trajectories at once.
+
+    ``trajectories``: one ``(R_upper, R_hand, elbow)`` per trajectory (the shapes of
+    :func:`solve_arm`, any number of frames each); ``initial``: the first frame's start, one
+    joint vector for all or one per trajectory (mid-range of the limits by default).  The
+    frames of one trajectory are solved in time order as by :func:`solve_arm`; the
+    trajectories share each time step's batch (issue 15: batched across recordings, not across
+    the frames of one).  Each result is the one :func:`solve_arm` gives that trajectory alone.
     """
-    n, J = Ru.shape[0], tree.n_joints
-    fields: dict[str, np.ndarray] = {
+    _check_arm(tree, shoulder_joints, wrist_joints, elbow_joint)
+    _check_twins(tree, twins)
+    problems = [_arm_problem(*t) for t in trajectories]
+    lo, hi = tree.lower, tree.upper
+    mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+    q0 = mid if initial is None else np.asarray(initial, dtype=np.float64)
+    if q0.shape not in ((tree.n_joints,), (len(problems), tree.n_joints)):
+        raise RetargetError(f"expected an initial joint vector of shape ({tree.n_joints},) or "
+                            f"({len(problems)}, {tree.n_joints}), got {q0.shape}")
+    starts = np.broadcast_to(q0, (len(problems), tree.n_joints))
+    for tip in (upper_tip, hand_tip):
+        tree.tip_index(tip)  # an unknown tip raises here, not at the first time step
+    kw: dict[str, object] = {
+        "upper_tip": upper_tip, "hand_tip": hand_tip, "shoulder_joints": shoulder_joints,
+        "wrist_joints": wrist_joints, "elbow_joint": elbow_joint, "elbow_sign": elbow_sign, "tol": tol,
+        "max_iter": max_iter, "null_gain": null_gain, "n_restarts": n_restarts, "seed": seed}
+    return _solve_arm_sequential(tree, [p[0] for p in problems], [p[1] for p in problems],
+                                 [p[2] for p in problems], list(starts), twins, kw)
+
+
+def _solve_arm_sequential(tree: KinematicTree, Ru: Sequence[np.ndarray], Rh: Sequence[np.ndarray],
+                          el: Sequence[np.ndarray], q_start: Sequence[np.ndarray],
+                          twins: tuple[tuple[int, int, int], ...], kw: dict[str, object]) -> list[ArmResult]:
+    """:func:`solve_arm` in time order, each frame from (and drawn to) the previous frame's
+    solution, for several trajectories at once (one :class:`ArmResult` each).
+
+    A frame is one 7-joint problem (two CLIKs of 3 and 4 joints).  The loop is over time: step
+    ``f`` solves frame ``f`` of every trajectory that has one as one batch, and the restarts of
+    the frames that did not converge from their previous one as a second batch.  Every row of
+    the CLIKs is independent and each trajectory draws its restarts from its own generator
+    (seeded with ``seed``), so a trajectory's result does not depend on which others share its
+    batches: one by one, the batches would be one row each and Python's loop overhead per
+    numpy call (tens of them per iteration) would be all of the cost.
+    """
+    T, J = len(Ru), tree.n_joints
+    lengths = [r.shape[0] for r in Ru]
+    out: list[dict[str, np.ndarray]] = [{
         "joints": np.full((n, J), np.nan), "upper_error": np.full(n, np.nan),
         "hand_error": np.full(n, np.nan), "elbow_error": np.full(n, np.nan),
         "status": np.full(n, ClikStatus.INVALID_TARGET, dtype=np.int8),
         "iterations": np.zeros(n, dtype=np.intp), "at_limit": np.zeros((n, J), dtype=bool)}
+        for n in lengths]
     tol = float(kw["tol"])  # type: ignore[arg-type]
     ej = int(kw["elbow_joint"])  # type: ignore[call-overload]
     sign = float(kw["elbow_sign"])  # type: ignore[arg-type]
     n_restarts = int(kw["n_restarts"])  # type: ignore[call-overload]
     one = {**kw, "n_restarts": 0}
-    rng = np.random.default_rng(int(kw["seed"]))  # type: ignore[call-overload]
+    rngs = [np.random.default_rng(int(kw["seed"])) for _ in range(T)]  # type: ignore[call-overload]
     lo = np.where(np.isfinite(tree.lower), tree.lower, -np.pi)
     hi = np.where(np.isfinite(tree.upper), tree.upper, np.pi)
-    prev = np.clip(np.asarray(q_start, dtype=np.float64), tree.lower, tree.upper)
-    for f in range(n):
-        sl = slice(f, f + 1)
-        r = solve_arm(tree, Ru[sl], Rh[sl], el[sl], initial=prev, rest=prev,
-                      **one)  # type: ignore[arg-type]
-        if r.status[0] == ClikStatus.INVALID_TARGET:
-            fields["status"][f] = r.status[0]
-            continue
+    prev = np.array([np.clip(np.asarray(q, dtype=np.float64), tree.lower, tree.upper) for q in q_start])
+    prev = prev.reshape(T, J)
+    names = tuple(out[0]) if out else ()
+
+    def task(res: ArmResult, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         # the CLIKs' own tasks: the elbow target inside its limits (a human elbow beyond them
         # is a NOT_CONVERGED frame, but no restart can do better)
-        goal = float(np.clip(sign * el[f], tree.lower[ej], tree.upper[ej]))
+        de = np.abs(res.joints[:, ej] - goal)
+        done = (res.upper_error < tol) & (res.hand_error < tol) & (de < max(tol, 1e-9))
+        return done, res.upper_error + res.hand_error + de
 
-        def task(res: ArmResult, goal: float = goal) -> tuple[np.ndarray, np.ndarray]:
-            de = np.abs(res.joints[:, ej] - goal)
-            done = (res.upper_error < tol) & (res.hand_error < tol) & (de < max(tol, 1e-9))
-            return done, res.upper_error + res.hand_error + de
-
-        done, cost = task(r)
-        iters = int(r.iterations[0])
-        if not done[0]:
-            # the continuation from the previous frame is stuck (a limit, a singularity):
-            # start again from the previous frame's twin branches and from random joints
-            starts = np.clip(arm_branch_candidates(prev[None], twins, tree.lower, tree.upper)[0][0, 1:],
-                             tree.lower, tree.upper)
-            starts = np.concatenate([starts, rng.uniform(lo, hi, (n_restarts, J))])
-            m = starts.shape[0]
+    for f in range(max(lengths, default=0)):
+        act = np.array([i for i in range(T) if lengths[i] > f], dtype=np.intp)
+        ru = np.stack([Ru[i][f] for i in act])
+        rh = np.stack([Rh[i][f] for i in act])
+        e_f = np.array([el[i][f] for i in act])
+        p = prev[act]
+        r = solve_arm(tree, ru, rh, e_f, initial=p, rest=p, **one)  # type: ignore[arg-type]
+        goal = np.clip(sign * e_f, tree.lower[ej], tree.upper[ej])
+        done, cost = task(r, goal)
+        valid = r.status != ClikStatus.INVALID_TARGET
+        iters = r.iterations.copy()
+        # the continuation from the previous frame is stuck (a limit, a singularity): start
+        # again from the previous frame's twin branches and from random joints
+        stuck = np.nonzero(valid & ~done)[0]
+        rr = None
+        m = 0
+        if stuck.size:
+            twin_starts = np.clip(arm_branch_candidates(p[stuck], twins, tree.lower, tree.upper)[0][:, 1:],
+                                  tree.lower, tree.upper)  # (stuck, 2^twins - 1, J)
+            starts = np.concatenate([twin_starts, np.stack([rngs[act[b]].uniform(lo, hi, (n_restarts, J))
+                                                            for b in stuck])], axis=1)
+            m = starts.shape[1]
             if m:
-                rr = solve_arm(tree, np.repeat(Ru[sl], m, axis=0), np.repeat(Rh[sl], m, axis=0),
-                               np.repeat(el[sl], m), initial=starts, rest=prev, **one)  # type: ignore[arg-type]
-                r = ArmResult(**{name: np.concatenate([getattr(r, name), getattr(rr, name)])
-                                 for name in fields})
-                done, cost = task(r)
-                iters += int(rr.iterations.sum())
-        q_all = _nearest_branch(r.joints, np.broadcast_to(prev, r.joints.shape), twins, tree.lower,
-                                tree.upper)
-        if done.any():
-            dist = np.where(done, np.sum((q_all - prev) ** 2, axis=1), np.inf)
-            k = int(np.argmin(dist))
-        else:
-            k = int(np.argmin(np.where(np.isnan(cost), np.inf, cost)))
-        for name, arr in fields.items():
-            arr[f] = getattr(r, name)[k]
-        fields["joints"][f] = q_all[k]
-        fields["at_limit"][f] = ((q_all[k] - tree.lower <= 1e-12) | (tree.upper - q_all[k] <= 1e-12))
-        fields["iterations"][f] = iters
-        prev = q_all[k]
-    return ArmResult(**fields)
+                rr = solve_arm(tree, np.repeat(ru[stuck], m, axis=0), np.repeat(rh[stuck], m, axis=0),
+                               np.repeat(e_f[stuck], m), initial=starts.reshape(-1, J),
+                               rest=np.repeat(p[stuck], m, axis=0), **one)  # type: ignore[arg-type]
+                iters[stuck] += rr.iterations.reshape(stuck.size, m).sum(axis=1)
+        q_near = _nearest_branch(r.joints, p, twins, tree.lower, tree.upper)
+        pick: dict[int, tuple[ArmResult, int, np.ndarray]] = {
+            int(b): (r, int(b), q_near[b]) for b in np.nonzero(valid)[0]}
+        if rr is not None:
+            for s, b in enumerate(stuck.tolist()):
+                cand = ArmResult(**{name: np.concatenate([getattr(r, name)[b:b + 1],
+                                                          getattr(rr, name)[s * m:(s + 1) * m]])
+                                    for name in names})
+                d, c = task(cand, np.full(m + 1, goal[b]))
+                q_all = _nearest_branch(cand.joints, np.broadcast_to(p[b], cand.joints.shape), twins,
+                                        tree.lower, tree.upper)
+                if d.any():
+                    k = int(np.argmin(np.where(d, np.sum((q_all - p[b]) ** 2, axis=1), np.inf)))
+                else:
+                    k = int(np.argmin(np.where(np.isnan(c), np.inf, c)))
+                pick[b] = (cand, k, q_all[k])
+        for b in range(act.size):
+            i, fields = act[b], out[act[b]]
+            if b not in pick:
+                fields["status"][f] = r.status[b]
+                continue
+            res, row, q_k = pick[b]
+            for name, arr in fields.items():
+                arr[f] = getattr(res, name)[row]
+            fields["joints"][f] = q_k
+            fields["at_limit"][f] = (q_k - tree.lower <= 1e-12) | (tree.upper - q_k <= 1e-12)
+            fields["iterations"][f] = iters[b]
+            prev[i] = q_k
+    return [ArmResult(**fields) for fields in out]
 
 
 def _rotvec_of(R: np.ndarray) -> np.ndarray:
@@ -1400,6 +1493,11 @@ class ArmResult:
         return out
 
 
+#: An arm CLIK's row stops when an iteration moves none of its joints by more than this (rad):
+#: its fixed point, short of the tolerance (:func:`_orientation_clik`).
+ARM_STALL_RAD = 1e-10
+
+
 def _orientation_clik(tree: KinematicTree, tip: int, R_target: np.ndarray, q: np.ndarray,
                       free: np.ndarray, tol: float, max_iter: int, rows_ok: np.ndarray,
                       null_joint: int | None = None, null_target: np.ndarray | None = None,
@@ -1420,6 +1518,12 @@ def _orientation_clik(tree: KinematicTree, tip: int, R_target: np.ndarray, q: np
     direction near the singularity and holds the orientation error off zero by about
     ``lambda z / sigma`` (sigma the smallest singular value), where the solution is unique
     anyway; with 1e-12 that bias is below 5e-8 rad.
+
+    A row also stops once an iteration has moved none of its joints by more than
+    :data:`ARM_STALL_RAD`: a target out of reach (a joint clamped on its limit, an elbow the
+    limits do not allow) reaches its fixed point in 20 to 80 iterations and then sat out the rest
+    of ``max_iter`` changing by 1e-15 (the demo's MVNX motions: 13 % of the frames, and nine
+    tenths of the arm's time).
     """
     n = q.shape[0]
     q = q.copy()
@@ -1427,6 +1531,7 @@ def _orientation_clik(tree: KinematicTree, tip: int, R_target: np.ndarray, q: np
     iters = np.zeros(n, dtype=np.intp)
     err = np.full(n, np.inf)
     done = ~rows_ok
+    stalled = np.zeros(n, dtype=bool)
     lam = 1e-6
     for _ in range(max_iter + 1):
         rows = np.nonzero(~done)[0]
@@ -1441,7 +1546,7 @@ def _orientation_clik(tree: KinematicTree, tip: int, R_target: np.ndarray, q: np
         if null_joint is not None and null_target is not None:
             k = int(np.nonzero(free == null_joint)[0][0])
             null_ok = np.abs(q[rows, null_joint] - null_target[rows]) < tol
-        finished = (err[rows] < tol) & null_ok
+        finished = ((err[rows] < tol) & null_ok) | stalled[rows]
         done[rows[finished]] = True
         if np.all(finished):
             break
@@ -1477,7 +1582,10 @@ def _orientation_clik(tree: KinematicTree, tip: int, R_target: np.ndarray, q: np
             # bounded: the criterion's gradient grows without bound at a (clamped) limit
             z = np.clip(rest_gain * (rest[np.ix_(rows, free)] - qf) - limit_gain * grad, -0.1, 0.1)
             dq += (Na @ z[:, :, None])[:, :, 0]
-        q[np.ix_(rows, free)] = np.clip(q[np.ix_(rows, free)] + dq, lo, hi)
+        q_old = q[np.ix_(rows, free)]
+        q_new = np.clip(q_old + dq, lo, hi)
+        q[np.ix_(rows, free)] = q_new
+        stalled[rows] = np.max(np.abs(q_new - q_old), axis=1) <= ARM_STALL_RAD
         iters[rows] += 1
     return q, err, iters
 
@@ -1543,23 +1651,9 @@ def solve_arm(tree: KinematicTree, R_upper: ArrayLike, R_hand: ArrayLike, elbow:
     -------
     ArmResult
     """
-    if tree.n_motors != tree.n_joints or not np.allclose(tree.S, np.eye(tree.n_joints)):
-        raise RobotModelError(f"robot {tree.name!r}: solve_arm expects an uncoupled arm (S = I), got S "
-                              f"of shape {tree.S.shape}")
-    Ru = _check_rotations(R_upper, "upper-arm")
-    Rh = _check_rotations(R_hand, "hand")
-    el = np.asarray(elbow, dtype=np.float64)
+    _check_arm(tree, shoulder_joints, wrist_joints, elbow_joint)
+    Ru, Rh, el = _arm_problem(R_upper, R_hand, elbow)
     n = Ru.shape[0]
-    if Rh.shape[0] != n or el.shape != (n,):
-        raise RetargetError(f"expected {n} frames of hand rotations and elbow angles, got "
-                            f"{Rh.shape[0]} and {el.shape}")
-    for j in (*shoulder_joints, *wrist_joints, elbow_joint):
-        if not 0 <= j < tree.n_joints:
-            raise RobotModelError(f"robot {tree.name!r}: expected joint indices in "
-                                  f"[0, {tree.n_joints}), got {j}")
-    if elbow_joint not in wrist_joints:
-        raise RobotModelError(f"robot {tree.name!r}: expected the elbow joint {elbow_joint} among the "
-                              f"wrist-CLIK joints {wrist_joints}")
     ut, ht = tree.tip_index(upper_tip), tree.tip_index(hand_tip)
     ok = (np.all(np.isfinite(Ru), axis=(1, 2)) & np.all(np.isfinite(Rh), axis=(1, 2))
           & np.isfinite(el))
@@ -1583,7 +1677,7 @@ def solve_arm(tree: KinematicTree, R_upper: ArrayLike, R_hand: ArrayLike, elbow:
                                      stride, kw)
         _check_twins(tree, twins)
         q_first = q_init if q_init.ndim == 1 else q_init[0]
-        return _solve_arm_sequential(tree, Ru, Rh, el, q_first, twins, kw)
+        return _solve_arm_sequential(tree, [Ru], [Rh], [el], [q_first], twins, kw)[0]
     q_rest = None
     if rest is not None:
         q_rest = np.array(np.broadcast_to(np.asarray(rest, dtype=np.float64), (n, tree.n_joints)))

@@ -62,13 +62,14 @@ from synpipe.core.kinematics import angle_between, matrix_from_quaternion
 from synpipe.errors import ConfigError
 from synpipe.recording import Recording, Units
 from synpipe.robots.clik import (
+    ArmResult,
     ClikResult,
     ClikStatus,
     RetargetError,
     arm_branches,
     arm_steps,
     arm_targets_from_quaternions,
-    solve_arm,
+    solve_arm_trajectories,
     solve_fingertips,
     solve_from,
 )
@@ -93,6 +94,7 @@ __all__ = [
     "ROBOTS",
     "finger_scale_factors",
     "retarget_arm",
+    "retarget_arms",
     "retarget_hand",
     "retarget_joint_map",
     "robot_finger_lengths",
@@ -922,7 +924,8 @@ def retarget_arm(rec: Recording, target: ArmTarget, *, side: str = "right", refe
     then chosen over the whole recording for the least total excess of the steps over
     ``max_step_rad`` (:func:`~synpipe.robots.clik.arm_branches`), and every step that still
     does is flagged with what forces it (:func:`~synpipe.robots.clik.arm_steps`: the human
-    motion itself, a singularity, a joint limit).
+    motion itself, a singularity, a joint limit).  :func:`retarget_arms` does the same for
+    several recordings in shared batches.
 
     Returns
     -------
@@ -937,6 +940,41 @@ def retarget_arm(rec: Recording, target: ArmTarget, *, side: str = "right", refe
         and ``step_flag_reasons`` (flagged steps per reason); the frame of the largest elbow
         angle.
     """
+    out = retarget_arms([rec], target, side=side, reference=reference, tol_rad=tol_rad,
+                        max_iter=max_iter, max_step_rad=max_step_rad)[0]
+    if isinstance(out, RetargetError):
+        raise out
+    return out
+
+
+def retarget_arms(recs: Sequence[Recording], target: ArmTarget, *, side: str = "right",
+                  reference: str = "tpose", tol_rad: float = 1e-4, max_iter: int = 200,
+                  max_step_rad: float = 0.2
+                  ) -> list[tuple[Recording, dict[str, Any], dict[str, np.ndarray]] | RetargetError]:
+    """:func:`retarget_arm` of every recording, their frames solved in shared batches
+    (:func:`~synpipe.robots.clik.solve_arm_trajectories`: time step by time step across the
+    recordings).  Each entry is that recording's result, the same as it gets alone, or the
+    :class:`RetargetError` that stopped it (the others go on)."""
+    tree = target.tree
+    q0 = target.start_joints(side)
+    out: list[Any] = [None] * len(recs)
+    problems: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = []
+    for i, rec in enumerate(recs):
+        try:
+            problems.append((i, *_arm_targets(rec, target, side, reference)))
+        except RetargetError as exc:
+            out[i] = exc
+    results = solve_arm_trajectories(
+        tree, [p[1:] for p in problems], initial=q0, elbow_joint=target.elbow_joint,
+        elbow_sign=target.elbow_sign(side), tol=tol_rad, max_iter=max_iter, twins=target.twins)
+    for (i, R_u, R_h, elbow), res in zip(problems, results, strict=True):
+        out[i] = _arm_result(recs[i], target, res, R_u, R_h, elbow, side=side, max_step_rad=max_step_rad)
+    return out
+
+
+def _arm_targets(rec: Recording, target: ArmTarget, side: str, reference: str
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The upper-arm and hand orientation targets and the elbow angle of one MVNX recording."""
     src = str(rec.meta.get("source_file", rec.id))
     if side not in _SIDES:
         raise RetargetError(f"{src}: expected side 'right' or 'left', got {side!r}")
@@ -962,11 +1000,15 @@ def retarget_arm(rec: Recording, target: ArmTarget, *, side: str = "right", refe
     hand_off = R_ref[1].T @ B.T @ poses[tree.tip_index("flange"), :3, :3]
     R_u, R_h, _ = arm_targets_from_quaternions(quat[:, k_u], quat[:, k_f], quat[:, k_h], base=B,
                                                upper_offset=up_off, hand_offset=hand_off)
-    elbow = _elbow_angle(rec, (k_u, k_f, k_h), src)
+    return R_u, R_h, _elbow_angle(rec, (k_u, k_f, k_h), src)
+
+
+def _arm_result(rec: Recording, target: ArmTarget, res: ArmResult, R_u: np.ndarray, R_h: np.ndarray,
+                elbow: np.ndarray, *, side: str, max_step_rad: float
+                ) -> tuple[Recording, dict[str, Any], dict[str, np.ndarray]]:
+    """The branch choice over the recording, the step check, the recording and its stats."""
+    tree = target.tree
     q0 = target.start_joints(side)
-    res = solve_arm(tree, R_u, R_h, elbow, elbow_joint=target.elbow_joint,
-                    elbow_sign=target.elbow_sign(side), tol=tol_rad, max_iter=max_iter, initial=q0,
-                    warm_start="sequential", twins=target.twins)
     joints = arm_branches(res.joints, target.twins, tree.lower, tree.upper, start=q0, max_step=max_step_rad)
     steps = arm_steps(joints, R_u, R_h, elbow, twins=target.twins, lower=tree.lower, upper=tree.upper,
                       max_step=max_step_rad)

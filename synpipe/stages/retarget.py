@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from collections.abc import Mapping
+import itertools
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from synpipe.core.anthropometry import FINGERS
-from synpipe.engine.context import StageContext, raise_or_quarantine
+from synpipe.engine.context import Failure, StageContext, raise_or_quarantine
 from synpipe.io.store import read_recordings, write_recordings
 from synpipe.recording import Recording, Units
 from synpipe.robots.clik import RetargetError
@@ -27,7 +28,7 @@ from synpipe.robots.retarget import (
     HandTarget,
     JointMapTarget,
     load_subjects,
-    retarget_arm,
+    retarget_arms,
     retarget_hand,
     retarget_joint_map,
     robot_target,
@@ -111,9 +112,45 @@ def retarget_recording(rec: Recording, *, target: HandTarget | ArmTarget | Joint
         except RetargetError as exc:
             stats["alternative"] = {"mapping": other, "error": str(exc)}
         return out, stats, frame
+    arm = retarget_arm_batch([rec], target=target, rc=rc)[0]
+    if isinstance(arm, RetargetError):
+        raise arm
+    return arm
+
+
+#: Recordings per task of an arm's retargeting, at most: a task solves its recordings' frames
+#: time step by time step in shared batches (:func:`~synpipe.robots.retarget.retarget_arms`),
+#: where one recording alone is a batch of one frame and numpy's per-call overhead is all the
+#: cost (the demo's 18 MVNX motions: 23 CPU-s one by one)
+ARM_BATCH = 16
+
+
+def retarget_arm_batch(recs: Sequence[Recording], *, target: ArmTarget,
+                       rc: Mapping[str, Any]) -> list[Result | RetargetError]:
+    """Several MVNX recordings onto the arm (pure; one task): each one's result or its error."""
     ref = "tpose" if rc["reference"] is None else rc["reference"]
-    return retarget_arm(rec, target, side=rc["side"], reference=str(ref),
-                        tol_rad=float(np.deg2rad(rc["tol_deg"])), max_iter=max(rc["max_iter"], 200))
+    return retarget_arms(recs, target, side=rc["side"], reference=str(ref),
+                         tol_rad=float(np.deg2rad(rc["tol_deg"])), max_iter=max(rc["max_iter"], 200))
+
+
+def _map_arm(ctx: StageContext, recs: list[Recording], target: ArmTarget, rc: Mapping[str, Any],
+             labels: list[str]) -> tuple[list[Result | None], list[Failure]]:
+    """:func:`retarget_arm_batch` over runs of at most :data:`ARM_BATCH` recordings (as even as
+    can be), unpacked to one result or failure per recording as a per-recording map gives."""
+    n_tasks = max(1, -(-len(recs) // ARM_BATCH))
+    cuts = [round(k * len(recs) / n_tasks) for k in range(n_tasks + 1)]
+    runs = [(a, b) for a, b in itertools.pairwise(cuts) if b > a]
+    parts, failures = ctx.map(functools.partial(retarget_arm_batch, target=target, rc=rc),
+                              [recs[a:b] for a, b in runs], desc=f"retargeting onto {rc['target']}",
+                              labels=[f"{labels[a]} .. {labels[b - 1]}" for a, b in runs])
+    results: list[Result | None] = []
+    for (a, b), part in zip(runs, parts, strict=True):
+        for k, r in enumerate(part if part is not None else [None] * (b - a)):
+            if isinstance(r, RetargetError):
+                failures.append(Failure(labels[a + k], str(r)))
+                r = None
+            results.append(r)
+    return results, failures
 
 
 def run(ctx: StageContext) -> None:
@@ -131,11 +168,14 @@ def run(ctx: StageContext) -> None:
     if isinstance(target, HandTarget) and rc["target"] == "schunk_svh" \
             and not any(_is_fingertips(r) for r in recs):
         glove_map = svh_glove_map(target.tree)
-    fn = functools.partial(retarget_recording, target=target, rc=rc, subjects=subjects,
-                           subjects_file=None if subjects_path is None else str(subjects_path),
-                           glove_map=glove_map)
-    results, failures = ctx.map(fn, recs, desc=f"retargeting onto {rc['target']}",
-                                labels=[str(r.meta.get("source_file", r.id)) for r in recs])
+    labels = [str(r.meta.get("source_file", r.id)) for r in recs]
+    if isinstance(target, ArmTarget):
+        results, failures = _map_arm(ctx, recs, target, rc, labels)
+    else:
+        fn = functools.partial(retarget_recording, target=target, rc=rc, subjects=subjects,
+                               subjects_file=None if subjects_path is None else str(subjects_path),
+                               glove_map=glove_map)
+        results, failures = ctx.map(fn, recs, desc=f"retargeting onto {rc['target']}", labels=labels)
     raise_or_quarantine(failures, ctx.param("on_error"))
     done = [r for r in results if r is not None]
     if not done:

@@ -3,6 +3,8 @@ step flags, on synthetic KUKA motions made by the robot itself (targets = FK of 
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -12,6 +14,7 @@ from synpipe.robots.clik import (
     arm_branches,
     arm_steps,
     solve_arm,
+    solve_arm_trajectories,
 )
 from synpipe.robots.models import kuka_lwr4p
 from synpipe.robots.tree import RobotModelError
@@ -204,3 +207,65 @@ def test_branch_candidates_and_twin_check() -> None:
     with pytest.raises(RobotModelError, match=r"twin \(q1 \+ pi, -q2, q3 \+ pi\) of joints \[\(1, 2, 3\)\]"):
         solve_arm(tree, np.tile(np.eye(3), (2, 1, 1)), np.tile(np.eye(3), (2, 1, 1)), np.zeros(2),
                   warm_start=True, twins=((1, 2, 3),))
+
+
+def _out_of_reach_motion(n: int, seed: int) -> np.ndarray:
+    """A joint path whose elbow angle goes past the KUKA's A4 limit half way (so its frames
+    cannot converge and the restarts run), from a seeded start."""
+    rng = np.random.default_rng(seed)
+    tree = kuka_lwr4p()
+    start = BASE + rng.uniform(-0.2, 0.2, 7)
+    goal = start + rng.uniform(-0.6, 0.6, 7)
+    q = start + np.linspace(0.0, 1.0, n)[:, None] * (goal - start)
+    return np.clip(q, tree.lower, tree.upper)
+
+
+def test_trajectories_solved_together_are_solved_as_alone() -> None:
+    """Batched across trajectories of different lengths (issue 15: across recordings, not across
+    the frames of one), with unreachable elbows, restarts and invalid frames: each result is
+    the one solve_arm gives that trajectory alone."""
+    tree = kuka_lwr4p()
+    problems = []
+    for i, n in enumerate((40, 25, 60)):
+        q = _out_of_reach_motion(n, i)
+        Ru, Rh, el = _targets(q)
+        el = el.copy()
+        el[n // 2:] = tree.upper[3] + 0.3  # the human elbow bends beyond the robot's
+        if i == 1:
+            Ru = Ru.copy()
+            Ru[5] = np.nan  # an invalid frame
+        problems.append((Ru, Rh, el))
+    kw = {"twins": TWINS, "tol": TOL, "max_iter": 60, "n_restarts": 2}
+    together = solve_arm_trajectories(tree, problems, initial=BASE, **kw)
+    for (Ru, Rh, el), res in zip(problems, together, strict=True):
+        alone = solve_arm(tree, Ru, Rh, el, initial=BASE, warm_start=True, **kw)
+        for name in ("joints", "upper_error", "hand_error", "elbow_error", "status", "iterations"):
+            np.testing.assert_allclose(getattr(res, name), getattr(alone, name), rtol=0, atol=1e-12,
+                                       err_msg=name)
+        assert np.any(res.status == 1)  # some frames did not converge (the elbow beyond its limit)
+    assert together[1].status[5] == 2  # ClikStatus.INVALID_TARGET
+    with pytest.raises(Exception, match=r"initial joint vector of shape \(7,\) or \(3, 7\)"):
+        solve_arm_trajectories(tree, problems, initial=np.zeros(3))
+
+
+def test_a_clik_stops_once_stalled_short_of_its_target(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A hand orientation that needs A6 beyond its limit (and its twin, -A6, is beyond the other):
+    the clamped iteration reaches its fixed point and stops there instead of running to
+    max_iter; the joints are where the full run ends, to 1e-9 rad."""
+    import synpipe.robots.clik as clik
+
+    tree = kuka_lwr4p()
+    q = _out_of_reach_motion(10, 7)
+    Ru, _, el = _targets(q)
+    beyond = q.copy()
+    beyond[:, 5] = tree.upper[5] + np.linspace(0.2, 0.4, 10)
+    unlimited = dataclasses.replace(tree, lower=np.full(7, -np.inf), upper=np.full(7, np.inf))
+    Rh = unlimited.fk_poses(beyond)[:, 1, :3, :3]
+    kw = {"tol": TOL, "max_iter": 200, "n_restarts": 0, "initial": q[0]}
+    stopped = solve_arm(tree, Ru, Rh, el, **kw)
+    monkeypatch.setattr(clik, "ARM_STALL_RAD", -1.0)
+    full = solve_arm(tree, Ru, Rh, el, **kw)
+    assert np.all(full.status == 1) and np.all(stopped.status == 1)
+    assert np.all(full.iterations > 200) and np.all(stopped.iterations < 120), stopped.iterations
+    np.testing.assert_allclose(stopped.joints, full.joints, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(stopped.elbow_error, full.elbow_error, rtol=0, atol=1e-9)

@@ -26,6 +26,7 @@ from synpipe.robots.retarget import (
     human_finger_bases,
     max_step,
     retarget_arm,
+    retarget_arms,
     retarget_hand,
     retarget_joint_map,
     robot_finger_bases,
@@ -357,6 +358,28 @@ def test_bad_arm_input() -> None:
         retarget_arm(plain, t)
 
 
+def test_arm_recordings_retargeted_together_keep_their_own_results_and_errors() -> None:
+    """retarget_arms (the stage's task of several recordings): each result is retarget_arm's,
+    and a bad recording is its own error without stopping the others."""
+    t = robot_target("kuka_lwr4p")
+    assert isinstance(t, ArmTarget)
+    start = t.start_joints("right")
+    recs = []
+    for i, n in enumerate((30, 45)):
+        goal = start + np.deg2rad(np.random.default_rng(i).uniform(-30, 30, 7))
+        q = start + np.linspace(0, 1, n)[:, None] * (goal - start)
+        recs.append(dataclasses.replace(_arm_recording(t, q, "right"), id=f"arm{i}"))
+    plain = Recording(id="x", joint_names=("a",), time=np.arange(2.0), values=np.zeros((2, 1)),
+                      meta={"source_file": "k.csv"})
+    out = retarget_arms([recs[0], plain, recs[1]], t)
+    assert isinstance(out[1], RetargetError) and "k.csv: expected an MVNX recording" in str(out[1])
+    for rec, got in zip(recs, (out[0], out[2]), strict=True):
+        assert not isinstance(got, RetargetError)
+        alone, stats, _ = retarget_arm(rec, t)
+        assert got[0].id == rec.id and got[1] == stats
+        np.testing.assert_allclose(got[0].values, alone.values, rtol=0, atol=1e-12)
+
+
 @pytest.mark.skipif(not (REAL / "mvnx").is_dir(), reason="shared/data/real/mvnx is absent")
 def test_real_mvnx_onto_the_kuka() -> None:
     from synpipe.io.mvnx import read_mvnx
@@ -417,3 +440,35 @@ def test_svh_glove_map_recovers_motors() -> None:
     np.testing.assert_allclose(out.values, m, atol=1e-9)
     with pytest.raises(RetargetError, match="r.hand.csv: expected CyberGlove joint angles in rad"):
         retarget_joint_map(_tips_recording(_human_grasp()), jm)
+
+
+def test_the_stage_maps_arm_recordings_in_even_runs_and_unpacks_each_failure(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """stages.retarget._map_arm: runs of at most ARM_BATCH recordings as tasks, one result or
+    Failure (with that recording's label) per recording, in order."""
+    from synpipe.engine.context import Failure, call_item
+    from synpipe.stages import retarget as stage
+
+    t = robot_target("kuka_lwr4p")
+    assert isinstance(t, ArmTarget)
+    start = t.start_joints("right")
+    good = _arm_recording(t, np.repeat(start[None], 4, axis=0), "right")
+    plain = Recording(id="x", joint_names=("a",), time=np.arange(2.0), values=np.zeros((2, 1)),
+                      meta={"source_file": "k.csv"})
+    recs = [dataclasses.replace(good, id=f"r{i}") if i != 3 else plain for i in range(5)]
+    labels = [f"file{i}" for i in range(5)]
+    tasks: list[int] = []
+
+    class Ctx:
+        def map(self, fn, items, *, desc, labels):  # type: ignore[no-untyped-def]
+            tasks.extend(len(it) for it in items)
+            outs = [call_item(fn, it) for it in items]
+            return ([v if ok else None for ok, v in outs],
+                    [Failure(lab, v) for (ok, v), lab in zip(outs, labels, strict=True) if not ok])
+
+    monkeypatch.setattr(stage, "ARM_BATCH", 2)
+    rc = {"reference": None, "side": "right", "tol_deg": 0.01, "max_iter": 200, "target": "kuka_lwr4p"}
+    results, failures = stage._map_arm(Ctx(), recs, t, rc, labels)  # type: ignore[arg-type]
+    assert tasks == [2, 1, 2]
+    assert [None if r is None else r[0].id for r in results] == ["r0", "r1", "r2", None, "r4"]
+    assert [f.item for f in failures] == ["file3"] and "expected an MVNX recording" in failures[0].message

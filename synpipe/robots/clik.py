@@ -158,6 +158,12 @@ class ClikResult:
         out: np.ndarray = self.status == ClikStatus.CONVERGED
         return out
 
+    def rows(self, frames: slice) -> ClikResult:
+        """The result of these frames only."""
+        return ClikResult(motors=self.motors[frames], joints=self.joints[frames],
+                          residual=self.residual[frames], status=self.status[frames],
+                          iterations=self.iterations[frames], at_limit=self.at_limit[frames], tol=self.tol)
+
     @property
     def n_limit_hits(self) -> np.ndarray:
         """Number of motors on a bound, shape (n_frames,)."""
@@ -739,10 +745,10 @@ def _lm_group(grp: _Group, x: np.ndarray, m0: np.ndarray, valid: np.ndarray, tol
             gv[held] = 0.0
         diag = A[eyeK]  # (K, r)
         A[eyeK] = diag + lam * (diag + 1e-9) + held
-        if r < _SMALL:  # few problems left: one LAPACK call beats the unrolled loop
-            dm = np.linalg.solve(A.transpose(2, 0, 1), gv.T[:, :, None])[:, :, 0].T
-        else:
-            dm = _spd_solve(A, gv)
+        # one solver whatever the batch's size (LAPACK's solve was quicker for a few dozen
+        # problems, but rounds otherwise): a problem's result must not depend on which others
+        # share its batch (solve_fingertips' segments, the retarget stage's tasks)
+        dm = _spd_solve(A, gv)
         m_c = np.clip(m + dm, lo, hi)
         e_c, sq_c, J_c = _planar_eval(pl, K, m_c, xa, cst)
         if w is None:
@@ -840,11 +846,35 @@ def _levels(n: int, stride: int) -> list[tuple[np.ndarray, np.ndarray | None]]:
     return out
 
 
+def _segment_lengths(segments: Sequence[int] | None, n: int) -> list[int]:
+    """The trajectories' lengths (``[n]`` without segments), checked to cover the ``n`` frames."""
+    if segments is None:
+        return [n]
+    lengths = [int(s) for s in segments]
+    if any(s < 0 for s in lengths) or sum(lengths) != n:
+        raise RetargetError(f"expected segment lengths >= 0 that sum to the {n} frames, got {lengths}")
+    return lengths
+
+
+def _segment_levels(lengths: Sequence[int], stride: int) -> list[tuple[np.ndarray, np.ndarray | None]]:
+    """:func:`_levels` of each trajectory (lengths one after another), merged level by level:
+    the frames of a level and their sources, all within the frame's own trajectory."""
+    per = [_levels(n, stride) for n in lengths]
+    starts = np.cumsum([0, *lengths[:-1]])
+    out: list[tuple[np.ndarray, np.ndarray | None]] = []
+    for k in range(len(per[0]) if per else 0):
+        frames = np.concatenate([lv[k][0] + s for lv, s in zip(per, starts, strict=True)])
+        sources = [lv[k][1] for lv in per]
+        out.append((frames, None if k == 0 else np.concatenate(
+            [src + s for src, s in zip(sources, starts, strict=True) if src is not None])))
+    return out
+
+
 def solve_fingertips(tree: KinematicTree, targets: ArrayLike, *, tol: float = 1e-6,
                      max_iter: int = 100, initial: ArrayLike | None = None, warm_start: bool = True,
                      stride: int = 64, n_restarts: int = 6, n_candidates: int = 32,
                      seed: int = 0, weights: ArrayLike | None = None, rest: ArrayLike | None = None,
-                     null_iter: int = 0) -> ClikResult:
+                     null_iter: int = 0, segments: Sequence[int] | None = None) -> ClikResult:
     """Motor (and joint) trajectories whose tips reach the targets, all frames at once.
 
     Parameters
@@ -889,6 +919,13 @@ def solve_fingertips(tree: KinematicTree, targets: ArrayLike, *, tol: float = 1e
         farther than before (or within ``tol``): the self-motion is pulled towards ``rest``
         (pick ``rest`` away from the limits, e.g. mid-range), so that every frame ends near
         the same point of its family, whatever its start (Liegeois 1977: gradient projection).
+    segments : sequence of int, optional
+        The frames are several trajectories one after another, of these lengths (summing to
+        ``n_frames``): the warm start stays within each (a frame starts only from earlier
+        frames of its own trajectory), so each trajectory's frames get what solving it alone
+        gives them (to rounding: batches of another size can take another linear solver),
+        while the LM runs once for all of them (a hand's recordings of the demo: 70 frames
+        each, too few for numpy's per-call overhead to be paid once per batch).
 
     Returns
     -------
@@ -896,7 +933,7 @@ def solve_fingertips(tree: KinematicTree, targets: ArrayLike, *, tol: float = 1e
     """
     res = _solve_fingertips(tree, targets, _lm_blocks, tol=tol, max_iter=max_iter, initial=initial,
                             warm_start=warm_start, stride=stride, n_restarts=n_restarts,
-                            n_candidates=n_candidates, seed=seed, weights=weights)
+                            n_candidates=n_candidates, seed=seed, weights=weights, segments=segments)
     if rest is None or null_iter <= 0:
         return res
     r = np.asarray(rest, dtype=np.float64)
@@ -1020,9 +1057,11 @@ def _nearest_start(blocks: _Blocks, x: np.ndarray, cand: np.ndarray, tips: np.nd
 
 def _solve_fingertips(tree: KinematicTree, targets: ArrayLike, lm: _LM, *, tol: float, max_iter: int,
                       initial: ArrayLike | None, warm_start: bool, stride: int, n_restarts: int,
-                      n_candidates: int, seed: int, weights: ArrayLike | None = None) -> ClikResult:
+                      n_candidates: int, seed: int, weights: ArrayLike | None = None,
+                      segments: Sequence[int] | None = None) -> ClikResult:
     """:func:`solve_fingertips` with the LM solver ``lm`` (:func:`_lm_blocks` or :func:`_lm_dense`)."""
     x = _check_targets(targets, tree.n_tips)
+    lengths = _segment_lengths(segments, x.shape[0])
     w = None if weights is None else np.asarray(weights, dtype=np.float64)
     if w is not None and (w.shape != (tree.n_tips,) or not np.all(np.isfinite(w) & (w > 0))):
         raise RetargetError(f"expected {tree.n_tips} tip weights > 0, got {np.asarray(weights).tolist()}")
@@ -1046,7 +1085,7 @@ def _solve_fingertips(tree: KinematicTree, targets: ArrayLike, lm: _LM, *, tol: 
     conv = np.zeros((n, blocks.n), dtype=bool)
     cold_tips = tree.fk(cold[None] @ tree.S.T + tree.q0)
     if warm_start:
-        levels = _levels(n, stride)
+        levels = _segment_levels(lengths, stride)
         # multi-start seeding: a seeded pool of random motor vectors (inset from the bounds),
         # shared by all frames, for the (frame, block)s whose warm start is not much nearer the
         # target than the cold start (all of them at the first level)

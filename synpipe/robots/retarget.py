@@ -96,6 +96,7 @@ __all__ = [
     "retarget_arm",
     "retarget_arms",
     "retarget_hand",
+    "retarget_hands",
     "retarget_joint_map",
     "robot_finger_lengths",
     "robot_target",
@@ -714,7 +715,8 @@ _CONTINUE_ITER = 20  # LM iterations of a frame re-solved from its predecessor
 
 def continue_in_time(tree: KinematicTree, goal: np.ndarray, res: ClikResult, *, tol_m: float,
                      max_iter: int, weights: np.ndarray, step_rad: float = STEP_RAD,
-                     slack_m: float = CONTINUITY_SLACK_M, passes: int = 4) -> tuple[ClikResult, int]:
+                     slack_m: float = CONTINUITY_SLACK_M, passes: int = 4,
+                     segments: Sequence[int] | None = None) -> tuple[ClikResult, int]:
     """Frames that jump away from the previous frame, re-solved from it.
 
     The batched solve starts each frame from an earlier frame of a coarser level (or, where
@@ -725,15 +727,29 @@ def continue_in_time(tree: KinematicTree, goal: np.ndarray, res: ClikResult, *, 
     previous frame and no tip of the block ends more than ``slack_m`` farther from its target
     than the batched solution's worst (or all stay within ``tol_m``).  All such frames of a
     pass at once; ``passes`` passes, since a replaced frame changes its successor's step.
+    ``segments``: the frames are trajectories of these lengths one after another (as
+    :func:`~synpipe.robots.clik.solve_fingertips`'s), and no step is taken across two of them.
 
     Returns the result and the number of frames changed.
     """
+    out, changed = _continue_in_time(tree, goal, res, tol_m=tol_m, max_iter=max_iter, weights=weights,
+                                     step_rad=step_rad, slack_m=slack_m, passes=passes, segments=segments)
+    return out, int(changed.sum())
+
+
+def _continue_in_time(tree: KinematicTree, goal: np.ndarray, res: ClikResult, *, tol_m: float,
+                      max_iter: int, weights: np.ndarray, step_rad: float, slack_m: float, passes: int,
+                      segments: Sequence[int] | None) -> tuple[ClikResult, np.ndarray]:
+    """:func:`continue_in_time`, with the frames it changed (bool, n_frames)."""
     m = res.motors.copy()
+    first = np.cumsum([0, *segments])[1:-1] if segments is not None else np.zeros(0, dtype=np.intp)
+    first = first[(first > 0) & (first < m.shape[0])]  # the trajectories' first frames, but frame 0
     resid = res.residual.copy()
     blocks = [(t, k) for t, k in tree.motor_blocks() if t.size]
     changed = np.zeros(m.shape[0], dtype=bool)
     for _ in range(passes):
         _, per = max_step(m)  # over the motors finite in both frames
+        per[first - 1] = 0.0  # a trajectory's first frame has no predecessor
         jump = np.nonzero(np.nan_to_num(per, nan=0.0) > step_rad)[0] + 1
         if jump.size == 0:
             break
@@ -760,12 +776,12 @@ def continue_in_time(tree: KinematicTree, goal: np.ndarray, res: ClikResult, *, 
         if not any_taken:
             break
     if not changed.any():
-        return res, 0
+        return res, changed
     status = res.status.copy()
     ok = np.all(~np.isfinite(resid) | (resid < tol_m), axis=1)
     upd = changed & (status != ClikStatus.INVALID_TARGET)
     status[upd] = np.where(ok[upd], ClikStatus.CONVERGED, ClikStatus.NOT_CONVERGED)
-    return ClikResult.of(tree, m, resid, status, res.iterations, res.tol), int(changed.sum())
+    return ClikResult.of(tree, m, resid, status, res.iterations, res.tol), changed
 
 
 def retarget_hand(rec: Recording, target: HandTarget, *, human_lengths: Mapping[str, float] | None,
@@ -818,6 +834,27 @@ def retarget_hand(rec: Recording, target: HandTarget, *, human_lengths: Mapping[
         Not a fingertip recording, a reference frame outside it or with a NaN fingertip, a
         bad finger length.
     """
+    out = retarget_hands([rec], target, human_lengths=[human_lengths], reference=reference, tol_m=tol_m,
+                         max_iter=max_iter, space=space, mapping=mapping, weights=weights,
+                         null_iter=null_iter, continuity=continuity)[0]
+    if isinstance(out, RetargetError):
+        raise out
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class _HandProblem:
+    """One recording's fingertips and its robot's targets (:func:`hand_goals`)."""
+
+    index: int
+    x: np.ndarray  # (n, 5, 3) human fingertips
+    tree: KinematicTree
+    goal: np.ndarray  # (n, n_driven, 3)
+    factors: dict[str, float] | None
+
+
+def _hand_problem(index: int, rec: Recording, target: HandTarget, mapping: str,
+                  human_lengths: Mapping[str, float] | None, reference: int) -> _HandProblem:
     src = str(rec.meta.get("source_file", rec.id))
     x = fingertips_of(rec)
     n = x.shape[0]
@@ -829,22 +866,74 @@ def retarget_hand(rec: Recording, target: HandTarget, *, human_lengths: Mapping[
                             f"open-hand reference frame, got NaN for {bad}")
     tree, goal, factors = hand_goals(x, target, mapping=mapping, human_lengths=human_lengths,
                                      reference=reference)
+    return _HandProblem(index, x, tree, goal, factors)
+
+
+def retarget_hands(recs: Sequence[Recording], target: HandTarget, *,
+                   human_lengths: Sequence[Mapping[str, float] | None], reference: int = 0,
+                   tol_m: float = 1e-4, max_iter: int = 100, space: str = "motors", mapping: str = "palm",
+                   weights: Mapping[str, float] | None = None, null_iter: int = 30,
+                   continuity: bool = True
+                   ) -> list[tuple[Recording, dict[str, Any], dict[str, np.ndarray]] | RetargetError]:
+    """:func:`retarget_hand` of every recording (``human_lengths``: one entry each), their frames
+    solved in shared batches: the recordings on one robot tree (all of them for the palm
+    mapping; a subject's for the displacement mapping, which scales the robot to the subject)
+    are one :func:`~synpipe.robots.clik.solve_fingertips` call with ``segments``, so that each
+    warm start stays within its recording and each gets what it gets alone.  Each entry is that
+    recording's result or the :class:`RetargetError` that stopped it (the others go on)."""
+    if len(human_lengths) != len(recs):
+        raise RetargetError(f"expected finger lengths for each of the {len(recs)} recordings, got "
+                            f"{len(human_lengths)}")
+    out: list[Any] = [None] * len(recs)
+    groups: dict[Any, list[_HandProblem]] = {}
+    for i, rec in enumerate(recs):
+        try:
+            p = _hand_problem(i, rec, target, mapping, human_lengths[i], reference)
+        except RetargetError as exc:
+            out[i] = exc
+            continue
+        # one tree per group: the target's (palm), or the target's scaled by these factors
+        key = None if mapping == "palm" or p.factors is None else tuple(sorted(p.factors.items()))
+        groups.setdefault(key, []).append(p)
     tips = target.tip_of_finger
-    tree_goal = np.full((n, tree.n_tips, 3), np.nan)
-    tree_goal[:, tips] = goal
-    w = np.ones(tree.n_tips)
-    for k, f in zip(tips, target.fingers, strict=True):
-        w[k] = float((weights or {}).get(f, 1.0))
+    lo, hi = target.tree.motor_lower, target.tree.motor_upper
     # the redundant postures pulled to mid-range: away from the limits, and the same choice in
     # neighbouring frames (no jumps between equal solutions); few restarts: most frames that
     # miss the tolerance do so because the robot cannot reach the human fingertip (another
     # kinematics), and restarts do not change their residual
-    lo, hi = tree.motor_lower, tree.motor_upper
     rest = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), target.reference_motors)
-    res = solve_fingertips(tree, tree_goal, tol=tol_m, max_iter=max_iter, initial=target.reference_motors,
-                           n_restarts=2, weights=w, rest=rest, null_iter=null_iter)
-    res, n_cont = (continue_in_time(tree, tree_goal, res, tol_m=tol_m, max_iter=max_iter, weights=w)
-                   if continuity else (res, 0))
+    for members in groups.values():
+        tree = members[0].tree
+        lengths = [p.x.shape[0] for p in members]
+        tree_goal = np.full((sum(lengths), tree.n_tips, 3), np.nan)
+        tree_goal[:, tips] = np.concatenate([p.goal for p in members])
+        w = np.ones(tree.n_tips)
+        for k, f in zip(tips, target.fingers, strict=True):
+            w[k] = float((weights or {}).get(f, 1.0))
+        res = solve_fingertips(tree, tree_goal, tol=tol_m, max_iter=max_iter,
+                               initial=target.reference_motors, n_restarts=2, weights=w, rest=rest,
+                               null_iter=null_iter, segments=lengths)
+        changed = np.zeros(tree_goal.shape[0], dtype=bool)
+        if continuity:
+            res, changed = _continue_in_time(tree, tree_goal, res, tol_m=tol_m, max_iter=max_iter, weights=w,
+                                             step_rad=STEP_RAD, slack_m=CONTINUITY_SLACK_M, passes=4,
+                                             segments=lengths)
+        a = 0
+        for p, n in zip(members, lengths, strict=True):
+            rows = slice(a, a + n)
+            a += n
+            out[p.index] = _hand_result(recs[p.index], target, p, res.rows(rows), int(changed[rows].sum()),
+                                        reference=reference, space=space, mapping=mapping)
+    return out
+
+
+def _hand_result(rec: Recording, target: HandTarget, p: _HandProblem, res: ClikResult, n_cont: int, *,
+                 reference: int, space: str, mapping: str
+                 ) -> tuple[Recording, dict[str, Any], dict[str, np.ndarray]]:
+    """One recording's retargeted recording, stats and figure frame from its rows of the solve."""
+    tree, x, goal, factors = p.tree, p.x, p.goal, p.factors
+    n = x.shape[0]
+    tips = target.tip_of_finger
     values = res.motors if space == "motors" else res.joints
     names = tree.motor_names if space == "motors" else tree.joint_names
     residual = np.full((n, len(FINGERS)), np.nan)

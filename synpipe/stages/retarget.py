@@ -12,13 +12,14 @@ from __future__ import annotations
 import dataclasses
 import functools
 import itertools
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from synpipe.core.anthropometry import FINGERS
 from synpipe.engine.context import Failure, StageContext, raise_or_quarantine
+from synpipe.errors import SynpipeError
 from synpipe.io.store import read_recordings, write_recordings
 from synpipe.recording import Recording, Units
 from synpipe.robots.clik import RetargetError
@@ -29,7 +30,7 @@ from synpipe.robots.retarget import (
     JointMapTarget,
     load_subjects,
     retarget_arms,
-    retarget_hand,
+    retarget_hands,
     retarget_joint_map,
     robot_target,
     subject_finger_lengths,
@@ -80,74 +81,98 @@ def _is_fingertips(rec: Recording) -> bool:
 def retarget_recording(rec: Recording, *, target: HandTarget | ArmTarget | JointMapTarget,
                        rc: Mapping[str, Any], subjects: Mapping[str, Any], subjects_file: str | None,
                        glove_map: JointMapTarget | None = None) -> Result:
-    """One recording onto the target (pure; mapped over the dataset's recordings).
+    """One recording onto the target (pure): :func:`retarget_batch` of one."""
+    out = retarget_batch([rec], target=target, rc=rc, subjects=subjects, subjects_file=subjects_file,
+                         glove_map=glove_map)[0]
+    if isinstance(out, SynpipeError):
+        raise out
+    return out
+
+
+#: Recordings per task of the retargeting, at most: a task solves its recordings' frames in
+#: shared batches (:func:`~synpipe.robots.retarget.retarget_hands`, ``retarget_arms``: numpy's
+#: per-call overhead is then paid once per batch, not once per recording; the arm's sequential
+#: solve alone is a batch of one frame: the demo's 18 MVNX motions took 23 CPU-s one by one)
+BATCH = 16
+
+
+def retarget_batch(recs: Sequence[Recording], *, target: HandTarget | ArmTarget | JointMapTarget,
+                   rc: Mapping[str, Any], subjects: Mapping[str, Any], subjects_file: str | None,
+                   glove_map: JointMapTarget | None = None) -> list[Result | SynpipeError]:
+    """Recordings onto the target (pure; one task): each one's result, or the error that stopped
+    it (the others go on).
 
     Kinect fingertips go through CLIK, glove joint angles through the target's joint map
     (``glove_map`` for a hand that has one), MVNX recordings through the arm CLIKs.
     """
-    if isinstance(target, JointMapTarget):
-        return retarget_joint_map(rec, target)
-    if isinstance(target, HandTarget) and not _is_fingertips(rec):
-        if glove_map is None:
-            raise RetargetError(f"{rec.meta.get('source_file', rec.id)}: expected Kinect fingertip "
-                                f"positions for {target.tree.name} (it has no glove map), got "
-                                f"{rec.units.value} channels {list(rec.joint_names)[:3]} ...")
-        return retarget_joint_map(rec, glove_map)
-    if isinstance(target, HandTarget):
-        ref = 0 if rc["reference"] is None else rc["reference"]
-        if not isinstance(ref, int):
-            raise RetargetError(f"{rec.meta.get('source_file', rec.id)}: expected retarget.reference to "
-                                f"be the open-hand frame number for a hand, got {ref!r}")
-        lengths = human_lengths_for(rec, subjects, subjects_file, rc["scaling"])
-        kw = {"human_lengths": lengths, "reference": ref, "tol_m": rc["tol_mm"] * 1e-3,
-              "max_iter": rc["max_iter"], "space": rc["space"], "weights": rc["weights"]}
-        out, stats, frame = retarget_hand(rec, target, mapping=rc["mapping"], **kw)
-        # the other mapping too, for the report's comparison of the residuals (its trajectories
-        # are not kept, so neither is their smoothing: no null-space or continuity pass)
-        other = "displacement" if rc["mapping"] == "palm" else "palm"
+    if isinstance(target, ArmTarget):
+        ref = "tpose" if rc["reference"] is None else rc["reference"]
+        return list(retarget_arms(recs, target, side=rc["side"], reference=str(ref),
+                                  tol_rad=float(np.deg2rad(rc["tol_deg"])),
+                                  max_iter=max(rc["max_iter"], 200)))
+    out: list[Any] = [None] * len(recs)
+    tips: list[int] = []
+    lengths: list[dict[str, float] | None] = []
+    for i, rec in enumerate(recs):
         try:
-            alt_out, alt, _ = retarget_hand(rec, target, mapping=other, null_iter=0, continuity=False, **kw)
-            stats["alternative"] = {"mapping": other, "residual_m": alt_out.meta["retarget_residual_m"],
-                                    **{k: alt[k] for k in ("n_converged", "n_limit_frames", "max_step_rad")}}
-        except RetargetError as exc:
-            stats["alternative"] = {"mapping": other, "error": str(exc)}
-        return out, stats, frame
-    arm = retarget_arm_batch([rec], target=target, rc=rc)[0]
-    if isinstance(arm, RetargetError):
-        raise arm
-    return arm
+            if isinstance(target, JointMapTarget):
+                out[i] = retarget_joint_map(rec, target)
+            elif not _is_fingertips(rec):
+                if glove_map is None:
+                    raise RetargetError(f"{rec.meta.get('source_file', rec.id)}: expected Kinect fingertip "
+                                        f"positions for {target.tree.name} (it has no glove map), got "
+                                        f"{rec.units.value} channels {list(rec.joint_names)[:3]} ...")
+                out[i] = retarget_joint_map(rec, glove_map)
+            else:
+                ref = 0 if rc["reference"] is None else rc["reference"]
+                if not isinstance(ref, int):
+                    raise RetargetError(f"{rec.meta.get('source_file', rec.id)}: expected retarget.reference "
+                                        f"to be the open-hand frame number for a hand, got {ref!r}")
+                lengths.append(human_lengths_for(rec, subjects, subjects_file, rc["scaling"]))
+                tips.append(i)
+        except SynpipeError as exc:
+            out[i] = exc
+    if not tips:
+        return out
+    assert isinstance(target, HandTarget)
+    kw = {"reference": 0 if rc["reference"] is None else rc["reference"], "tol_m": rc["tol_mm"] * 1e-3,
+          "max_iter": rc["max_iter"], "space": rc["space"], "weights": rc["weights"]}
+    hands = [recs[i] for i in tips]
+    main = retarget_hands(hands, target, human_lengths=lengths, mapping=rc["mapping"], **kw)
+    # the other mapping too, for the report's comparison of the residuals (its trajectories
+    # are not kept, so neither is their smoothing: no null-space or continuity pass)
+    other = "displacement" if rc["mapping"] == "palm" else "palm"
+    alts = retarget_hands(hands, target, human_lengths=lengths, mapping=other, null_iter=0,
+                          continuity=False, **kw)
+    for i, got, alt in zip(tips, main, alts, strict=True):
+        if not isinstance(got, RetargetError):
+            got[1]["alternative"] = (
+                {"mapping": other, "error": str(alt)} if isinstance(alt, RetargetError) else
+                {"mapping": other, "residual_m": alt[0].meta["retarget_residual_m"],
+                 **{k: alt[1][k] for k in ("n_converged", "n_limit_frames", "max_step_rad")}})
+        out[i] = got
+    return out
 
 
-#: Recordings per task of an arm's retargeting, at most: a task solves its recordings' frames
-#: time step by time step in shared batches (:func:`~synpipe.robots.retarget.retarget_arms`),
-#: where one recording alone is a batch of one frame and numpy's per-call overhead is all the
-#: cost (the demo's 18 MVNX motions: 23 CPU-s one by one)
-ARM_BATCH = 16
-
-
-def retarget_arm_batch(recs: Sequence[Recording], *, target: ArmTarget,
-                       rc: Mapping[str, Any]) -> list[Result | RetargetError]:
-    """Several MVNX recordings onto the arm (pure; one task): each one's result or its error."""
-    ref = "tpose" if rc["reference"] is None else rc["reference"]
-    return retarget_arms(recs, target, side=rc["side"], reference=str(ref),
-                         tol_rad=float(np.deg2rad(rc["tol_deg"])), max_iter=max(rc["max_iter"], 200))
-
-
-def _map_arm(ctx: StageContext, recs: list[Recording], target: ArmTarget, rc: Mapping[str, Any],
-             labels: list[str]) -> tuple[list[Result | None], list[Failure]]:
-    """:func:`retarget_arm_batch` over runs of at most :data:`ARM_BATCH` recordings (as even as
-    can be), unpacked to one result or failure per recording as a per-recording map gives."""
-    n_tasks = max(1, -(-len(recs) // ARM_BATCH))
+def _map_batches(ctx: StageContext, fn: Callable[[Sequence[Recording]], list[Result | SynpipeError]],
+                 recs: list[Recording], desc: str, labels: list[str]
+                 ) -> tuple[list[Result | None], list[Failure]]:
+    """``fn`` (:func:`retarget_batch`) over runs of at most :data:`BATCH` recordings (as even as
+    can be) as tasks, unpacked to one result or failure per recording, as a per-recording map
+    gives them (a task that fails as a whole fails each of its recordings)."""
+    n_tasks = max(1, -(-len(recs) // BATCH))
     cuts = [round(k * len(recs) / n_tasks) for k in range(n_tasks + 1)]
     runs = [(a, b) for a, b in itertools.pairwise(cuts) if b > a]
-    parts, failures = ctx.map(functools.partial(retarget_arm_batch, target=target, rc=rc),
-                              [recs[a:b] for a, b in runs], desc=f"retargeting onto {rc['target']}",
-                              labels=[f"{labels[a]} .. {labels[b - 1]}" for a, b in runs])
+    run_labels = [f"{labels[a]} .. {labels[b - 1]}" for a, b in runs]
+    parts, run_failures = ctx.map(fn, [recs[a:b] for a, b in runs], desc=desc, labels=run_labels)
+    why = {f.item: f.message for f in run_failures}
     results: list[Result | None] = []
-    for (a, b), part in zip(runs, parts, strict=True):
-        for k, r in enumerate(part if part is not None else [None] * (b - a)):
-            if isinstance(r, RetargetError):
-                failures.append(Failure(labels[a + k], str(r)))
+    failures: list[Failure] = []
+    for (a, b), label, part in zip(runs, run_labels, parts, strict=True):
+        for k in range(b - a):
+            r = None if part is None else part[k]
+            if part is None or isinstance(r, SynpipeError):
+                failures.append(Failure(labels[a + k], why[label] if part is None else str(r)))
                 r = None
             results.append(r)
     return results, failures
@@ -168,14 +193,11 @@ def run(ctx: StageContext) -> None:
     if isinstance(target, HandTarget) and rc["target"] == "schunk_svh" \
             and not any(_is_fingertips(r) for r in recs):
         glove_map = svh_glove_map(target.tree)
-    labels = [str(r.meta.get("source_file", r.id)) for r in recs]
-    if isinstance(target, ArmTarget):
-        results, failures = _map_arm(ctx, recs, target, rc, labels)
-    else:
-        fn = functools.partial(retarget_recording, target=target, rc=rc, subjects=subjects,
-                               subjects_file=None if subjects_path is None else str(subjects_path),
-                               glove_map=glove_map)
-        results, failures = ctx.map(fn, recs, desc=f"retargeting onto {rc['target']}", labels=labels)
+    fn = functools.partial(retarget_batch, target=target, rc=rc, subjects=subjects,
+                           subjects_file=None if subjects_path is None else str(subjects_path),
+                           glove_map=glove_map)
+    results, failures = _map_batches(ctx, fn, recs, f"retargeting onto {rc['target']}",
+                                     [str(r.meta.get("source_file", r.id)) for r in recs])
     raise_or_quarantine(failures, ctx.param("on_error"))
     done = [r for r in results if r is not None]
     if not done:

@@ -94,6 +94,36 @@ def test_warm_start_on_a_smooth_trajectory() -> None:
     assert warm.iterations.mean() < cold.iterations.mean()
 
 
+def test_trajectories_solved_as_segments_get_what_they_get_alone() -> None:
+    """solve_fingertips(segments=...): the warm start stays within each trajectory, so each one's
+    frames are those of solving it alone (to rounding: numpy's reductions may add in another
+    order for another batch size), with unreachable targets (restarts) among them."""
+    tree = ub_hand_iv()
+    lo, hi = tree.motor_lower, tree.motor_upper
+    parts = []
+    for k, n in enumerate((70, 5, 130)):
+        t = np.linspace(0, 1, n)[:, None]
+        m = lo + (hi - lo) * (0.5 + 0.3 * np.sin(2 * np.pi * t + k + np.arange(tree.n_motors)))
+        x = tree.fk(tree.joints_from_motors(m))
+        x[n // 2:, 2] += 0.08  # the middle fingertip out of reach half of the time
+        parts.append(x)
+    kw = {"tol": 1e-6, "n_restarts": 2, "rest": 0.5 * (lo + hi), "null_iter": 5}
+    together = solve_fingertips(tree, np.concatenate(parts), segments=[len(p) for p in parts], **kw)
+    a = 0
+    for x in parts:
+        alone = solve_fingertips(tree, x, **kw)
+        rows = slice(a, a + len(x))
+        a += len(x)
+        np.testing.assert_allclose(together.motors[rows], alone.motors, rtol=0, atol=1e-8)
+        np.testing.assert_array_equal(together.status[rows], alone.status)
+        assert (alone.status == ClikStatus.NOT_CONVERGED).any()
+    # without the segments the second trajectory starts from the first one's frames
+    joined = solve_fingertips(tree, np.concatenate(parts), **kw)
+    assert not np.allclose(joined.iterations, together.iterations)
+    with pytest.raises(RetargetError, match=r"lengths >= 0 that sum to the 205 frames, got \[70, 5\]"):
+        solve_fingertips(tree, np.concatenate(parts), segments=[70, 5])
+
+
 def test_scaled_hand_round_trip() -> None:
     tree = ub_hand_iv().scaled({"index": 1.2, "thumb": 0.9})
     rng = np.random.default_rng(2)

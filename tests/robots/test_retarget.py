@@ -28,6 +28,7 @@ from synpipe.robots.retarget import (
     retarget_arm,
     retarget_arms,
     retarget_hand,
+    retarget_hands,
     retarget_joint_map,
     robot_finger_bases,
     robot_finger_lengths,
@@ -204,6 +205,51 @@ def test_continuity_pass_removes_a_branch_jump() -> None:
     assert around < STEP_RAD, around
     assert np.abs(np.diff(jumped[9:12], axis=0)).max() > STEP_RAD  # the test's jump was there
     assert np.nanmax(fixed.residual[10]) < 1e-5
+
+
+def test_continuity_pass_takes_no_step_across_two_trajectories() -> None:
+    """With segments, a trajectory's first frame has no predecessor: the branch jump of the
+    test above, put on the second trajectory's first frame, is left as it is."""
+    t = robot_target("ub_hand_iv", {"coupled": False})
+    assert isinstance(t, HandTarget)
+    tree = t.tree
+    n = 20
+    m = np.tile(np.clip(t.reference_motors + 0.3, tree.motor_lower, tree.motor_upper), (n, 1))
+    m[:, 1] += np.linspace(0.0, 0.2, n)
+    goal = tree.fk(tree.joints_from_motors(m))
+    res = solve_fingertips(tree, goal, tol=1e-5)
+    jumped = res.motors.copy()
+    jumped[10:, :4] = m[10:, :4] + np.array([0.0, 0.0, 0.6, -0.6])  # the whole second trajectory
+    fake = dataclasses.replace(res, motors=jumped, joints=tree.joints_from_motors(jumped))
+    kw = {"tol_m": 1e-5, "max_iter": 100, "weights": np.ones(5)}
+    joined, n_joined = continue_in_time(tree, goal, fake, **kw)
+    apart, n_apart = continue_in_time(tree, goal, fake, segments=[10, 10], **kw)
+    assert n_joined >= 1 and not np.allclose(joined.motors[10], jumped[10])
+    assert n_apart == 0 and apart is fake
+
+
+def test_hand_recordings_retargeted_together_keep_their_own_results_and_errors() -> None:
+    """retarget_hands (the stage's task of several recordings): each one's result is
+    retarget_hand's alone, for both mappings (the displacement mapping groups the recordings by
+    subject, each group on its own scaled robot), and a bad recording is its own error."""
+    t = robot_target("ub_hand_iv")
+    assert isinstance(t, HandTarget)
+    recs = [dataclasses.replace(_tips_recording(_human_grasp(n=30 + 10 * k, seed=k)), id=f"g{k}")
+            for k in range(3)]
+    short = dataclasses.replace(_tips_recording(_human_grasp(n=3)), id="short")
+    lengths = [finger_lengths(0.19), finger_lengths(0.17), finger_lengths(0.19), None]
+    for mapping in ("palm", "displacement"):
+        out = retarget_hands([*recs, short], t, human_lengths=lengths, mapping=mapping, reference=5)
+        assert isinstance(out[3], RetargetError) and "reference frame in [0, 3), got 5" in str(out[3])
+        for rec, lens, got in zip(recs, lengths, out, strict=False):
+            assert not isinstance(got, RetargetError)
+            alone, stats, frame = retarget_hand(rec, t, human_lengths=lens, mapping=mapping, reference=5)
+            np.testing.assert_allclose(got[0].values, alone.values, rtol=0, atol=1e-8)
+            for key in ("n_converged", "n_continued", "n_limit_frames"):
+                assert got[1][key] == stats[key], key
+            assert str(got[2]["recording"]) == rec.id
+    with pytest.raises(RetargetError, match="finger lengths for each of the 3 recordings, got 1"):
+        retarget_hands(recs, t, human_lengths=[None])
 
 
 @_NO_SVH
@@ -442,11 +488,15 @@ def test_svh_glove_map_recovers_motors() -> None:
         retarget_joint_map(_tips_recording(_human_grasp()), jm)
 
 
-def test_the_stage_maps_arm_recordings_in_even_runs_and_unpacks_each_failure(
+def test_the_stage_maps_recordings_in_even_runs_and_unpacks_each_failure(
         monkeypatch: pytest.MonkeyPatch) -> None:
-    """stages.retarget._map_arm: runs of at most ARM_BATCH recordings as tasks, one result or
-    Failure (with that recording's label) per recording, in order."""
+    """stages.retarget._map_batches: runs of at most BATCH recordings as tasks, one result or
+    Failure (with that recording's label) per recording, in order; a task that fails as a whole
+    fails each of its recordings."""
+    import functools
+
     from synpipe.engine.context import Failure, call_item
+    from synpipe.errors import StageError
     from synpipe.stages import retarget as stage
 
     t = robot_target("kuka_lwr4p")
@@ -466,9 +516,21 @@ def test_the_stage_maps_arm_recordings_in_even_runs_and_unpacks_each_failure(
             return ([v if ok else None for ok, v in outs],
                     [Failure(lab, v) for (ok, v), lab in zip(outs, labels, strict=True) if not ok])
 
-    monkeypatch.setattr(stage, "ARM_BATCH", 2)
+    monkeypatch.setattr(stage, "BATCH", 2)
     rc = {"reference": None, "side": "right", "tol_deg": 0.01, "max_iter": 200, "target": "kuka_lwr4p"}
-    results, failures = stage._map_arm(Ctx(), recs, t, rc, labels)  # type: ignore[arg-type]
+    fn = functools.partial(stage.retarget_batch, target=t, rc=rc, subjects={}, subjects_file=None)
+    results, failures = stage._map_batches(Ctx(), fn, recs, "arm", labels)  # type: ignore[arg-type]
     assert tasks == [2, 1, 2]
     assert [None if r is None else r[0].id for r in results] == ["r0", "r1", "r2", None, "r4"]
     assert [f.item for f in failures] == ["file3"] and "expected an MVNX recording" in failures[0].message
+
+    def broken(batch):  # type: ignore[no-untyped-def]
+        if any(r.id == "r4" for r in batch):
+            raise StageError("the whole task failed")
+        return fn(batch)
+
+    tasks.clear()
+    results, failures = stage._map_batches(Ctx(), broken, recs, "arm", labels)  # type: ignore[arg-type]
+    assert [None if r is None else r[0].id for r in results] == ["r0", "r1", "r2", None, None]
+    assert [(f.item, f.message) for f in failures] == [
+        ("file3", "the whole task failed"), ("file4", "the whole task failed")]

@@ -247,7 +247,7 @@ def test_every_relative_link_points_at_a_file_and_heading_that_exist(page: Path)
 
 def test_the_readme_is_short_and_starts_with_the_two_commands() -> None:
     text = README.read_text(encoding="utf-8")
-    assert len(text.splitlines()) <= 130, "the README is the newcomer's path: method notes go to docs/"
+    assert len(text.splitlines()) <= 120, "the README is the newcomer's path: method notes go to docs/"
     first = readme_commands()[:2]
     assert [c.words for c in first] == [("make", "demo"), ("make", "test")], first
 

@@ -34,21 +34,21 @@ headline:
     grasps/gplvm_pos: {explained_variance_pct: 0.0022, test_error_pct: 0.41, test_explained_variance_pct: 0.014, test_mse: 0.84}
     grasps/vae_pos: {explained_variance_pct: 0.0014, test_error_pct: 0.57, test_explained_variance_pct: 0.024, test_mse: 1.3}
   clik:                           # CLIK-retargeted rows: 3 x their CPU-kernel spread (clik_spread.csv)
-    kinect_allegro/pca_pos: {explained_variance_pct: 0.0007, test_error_pct: 0.0028, test_explained_variance_pct: 0.00027, test_mse: 0.0055}
-    kinect_shadow/pca_pos: {explained_variance_pct: 2.5e-05, test_error_pct: 0.00012, test_explained_variance_pct: 6.3e-05, test_mse: 0.00024}
+    kinect_allegro/pca_pos: {explained_variance_pct: 0.0015, test_error_pct: 0.00066, test_explained_variance_pct: 0.0005, test_mse: 0.0014}
+    kinect_shadow/pca_pos: {explained_variance_pct: 1.2e-05, test_error_pct: 0.00012, test_explained_variance_pct: 6.5e-05, test_mse: 0.00023}
 error_curve:
   default: {rtol: 1.0e-6, atol: 1.0e-10}
   n_synergies: {rtol: 0, atol: 0}
   neural: *neural                   # the same trainings: their test_error_pct and test_mse
   clik:                           # CLIK-retargeted rows: 3 x their CPU-kernel spread (clik_spread.csv)
-    kinect_allegro/pca_pos: {test_error_pct: 0.027, test_mse: 0.053}
-    kinect_shadow/pca_pos: {test_error_pct: 0.00095, test_mse: 0.0019}
-    kinect_ub/pca_pos: {test_mse: 4.5e-06}
+    kinect_allegro/pca_pos: {test_error_pct: 0.017, test_mse: 0.033}
+    kinect_shadow/pca_pos: {test_error_pct: 0.00082, test_mse: 0.0017}
+    kinect_ub/pca_pos: {test_mse: 3.2e-06}
 retarget:                         # joint maps to rounding; CLIK rows below
   default: {rtol: 1.0e-6, atol: 1.0e-9}
   recordings: {rtol: 0, atol: 0}
   frames: {rtol: 0, atol: 0}
   invalid_frames: {rtol: 0, atol: 0}
   clik:                           # CLIK-retargeted rows: 3 x their CPU-kernel spread (clik_spread.csv)
-    kinect_allegro/kinect: {limit_frames_pct: 0.0055, limit_motor_frames_pct: 0.012, residual_mean_mm: 6.5e-05, residual_p50_mm: 0.21}
-    kinect_shadow/kinect: {limit_frames_pct: 0.011, limit_motor_frames_pct: 0.0044, residual_mean_mm: 9.4e-06, residual_p50_mm: 0.0012}
+    kinect_allegro/kinect: {limit_frames_pct: 0.00079, limit_motor_frames_pct: 0.014, residual_mean_mm: 8.8e-05, residual_p50_mm: 0.25}
+    kinect_shadow/kinect: {limit_frames_pct: 0.0066, limit_motor_frames_pct: 0.0094, residual_mean_mm: 8.5e-06, residual_p50_mm: 0.0013}

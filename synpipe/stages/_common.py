@@ -115,3 +115,14 @@ def read_figures(path: Path) -> tuple[str, list[tuple[str, str]], list[Table]]:
     tables = [(t["title"], t["text"], pd.read_parquet(Path(path).parent / t["rows"]), t["download"])
               for t in got["tables"]]
     return str(got["dataset"]), [(str(c), str(f)) for c, f, _ in got["figures"]], tables
+
+
+def read_aligned(path: Path) -> dict[str, Any]:
+    """``aligned.h5`` of the align stage as arrays (paths by recording id)."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        return {"X": f["X"][()], "X_time": f["X_time"][()], "cost": f["cost"][()],
+                "ids": [str(i) for i in f.attrs["ids"]], "groups": [str(g) for g in f.attrs["groups"]],
+                "joint_names": [str(j) for j in f.attrs["joint_names"]],
+                "paths": {k: f["paths"][k][()] for k in f["paths"]}}

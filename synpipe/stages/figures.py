@@ -23,12 +23,23 @@ import pandas as pd
 from synpipe.engine.context import StageContext
 from synpipe.engine.hashing import hash_file
 from synpipe.joints import CYBERGLOVE_SENSORS
-from synpipe.models import kind_spec
+from synpipe.models import adapter, kind_spec
 from synpipe.models._metrics import normalise_metrics
 from synpipe.models._report import ReportContext, Table
-from synpipe.report.figures import deferred_saves, error_figure, render_figure, variance_figure
+from synpipe.report.figures import (
+    alignment_figure,
+    deferred_saves,
+    error_figure,
+    joint_map_frame_figure,
+    render_figure,
+    retarget_frame_figure,
+    retarget_residual_figure,
+    shown_note,
+    trajectory_figure,
+    variance_figure,
+)
 from synpipe.report.latent_figures import posture_grid_figure, sweep_figure
-from synpipe.stages._common import read_json, write_json
+from synpipe.stages._common import read_aligned, read_json, write_json
 
 __all__ = ["run"]
 
@@ -39,23 +50,28 @@ def run(ctx: StageContext) -> None:
     (ctx.out / "figures").mkdir()
     figs: list[tuple[str, str]] = []
     tables: list[Table] = []
-    if parts:  # every model of the dataset dropped (on_error: skip): nothing to draw
-        metrics = normalise_metrics(pd.concat(parts, ignore_index=True))
-        models = {inst.partition(":")[2]: read_json(p) for inst, p in ctx.inputs["models"]}
-        item = DatasetFigures(
-            dataset=dataset, out=ctx.out, metrics=metrics, models=models,
-            arrays=dict(ctx.inputs["model_arrays"]),
-            examples={inst.partition(":")[2]: p for inst, p in ctx.inputs["examples"]},
-            sweeps=[read_json(p) for _, p in ctx.inputs["sweeps"]],
-            colors=list(ctx.param("report.colors")), dpi=int(ctx.param("report.dpi")))
-        with deferred_saves() as pending:
+    colors, dpi = list(ctx.param("report.colors")), int(ctx.param("report.dpi"))
+    models = {inst.partition(":")[2]: read_json(p) for inst, p in ctx.inputs["models"]}
+    arrays = dict(ctx.inputs["model_arrays"])
+    examples = {inst.partition(":")[2]: p for inst, p in ctx.inputs["examples"]}
+    metrics = pd.DataFrame()
+    with deferred_saves() as pending:
+        if parts:  # every model of the dataset dropped (on_error: skip): no model figures
+            metrics = normalise_metrics(pd.concat(parts, ignore_index=True))
+            item = DatasetFigures(dataset=dataset, out=ctx.out, metrics=metrics, models=models, arrays=arrays,
+                                  examples=examples, sweeps=[read_json(p) for _, p in ctx.inputs["sweeps"]],
+                                  colors=colors, dpi=dpi)
             figs, tables = dataset_figures(item)
-        # drawn here, one after another: the datasets' instances are what runs at once (a map
-        # would pickle each figure to another worker: 0.07-0.27 CPU-s for a 2 x 3 panel figure
-        # that takes about 1 CPU-s to draw)
-        for k, drawn in enumerate(pending):
-            ctx.report_progress(f"figures {k}/{len(pending)}")
-            render_figure(drawn)
+        units = str(metrics.joint_units.iloc[0]) if len(metrics) else "rad"
+        figs += upstream_figures(ctx, dataset, units, colors, dpi)
+        generated_figures(ctx, ReportContext(out=ctx.out, metrics=metrics, arrays=arrays, examples=examples,
+                                             models=models, colors=colors, dpi=dpi, figs=figs, tables=tables))
+    # drawn here, one after another: the datasets' instances are what runs at once (a map would
+    # pickle each figure to another worker: 0.07-0.27 CPU-s for a 2 x 3 panel figure that takes
+    # about 1 CPU-s to draw)
+    for k, drawn in enumerate(pending):
+        ctx.report_progress(f"figures {k}/{len(pending)}")
+        render_figure(drawn)
     listed = []
     for k, (title, text, df, download) in enumerate(tables):
         df.to_parquet(ctx.out / f"table_{k}.parquet")
@@ -66,6 +82,73 @@ def run(ctx: StageContext) -> None:
     write_json(ctx.out / "figures.json", {
         "dataset": dataset, "figures": [[c, f, hash_file(ctx.out / f)] for c, f in figs], "tables": listed})
     ctx.note(f"{len(figs)} figure(s), {len(tables)} table(s)")
+
+
+def upstream_figures(ctx: StageContext, dataset: str, units: str, colors: list[str],
+                     dpi: int) -> list[tuple[str, str]]:
+    """The dataset's retargeting figures (residual distributions, one retargeted frame) and its
+    alignment figure, from those stages' outputs (optional inputs: a dataset without them has
+    none).  Drawn here, not by the report: they were half of the report's figures, drawn at the
+    end of the run while nothing else could run beside them."""
+    figs: list[tuple[str, str]] = []
+    summary_path = ctx.inputs.get("retarget")
+    if summary_path is not None:
+        summary = read_json(summary_path)
+        if "residual_hist_mm" in summary:
+            f = f"figures/{dataset}_retarget_residuals.png"
+            figs.append((retarget_residual_figure(summary, ctx.out / f, colors, dpi), f))
+    frame_path = ctx.inputs.get("frame")
+    if frame_path is not None:
+        with np.load(frame_path) as z:
+            fr = {k: z[k] for k in z.files}
+        f = f"figures/{dataset}_retargeted_frame.png"
+        head = (f"{dataset}: recording {fr['recording']}, frame {int(fr['frame'])} retargeted onto "
+                f"{fr['robot']}")
+        if "points" not in fr:
+            cap = head + " (the robot channels mapped from the glove angles)"
+            joint_map_frame_figure(fr, ctx.out / f, cap, colors, dpi)
+        else:
+            tips = ", the measured fingertips mapped into its frame" if fr["targets"].size else ""
+            cap = head + f" (the robot from its forward kinematics{tips})"
+            retarget_frame_figure(fr, ctx.out / f, cap, colors, dpi)
+        figs.append((cap, f))
+    align_path, aligned_path = ctx.inputs.get("align"), ctx.inputs.get("aligned")
+    if align_path is not None and aligned_path is not None:
+        summary = read_json(align_path)
+        data = read_aligned(aligned_path)
+        group = sorted(summary["groups"])[0]
+        f = f"figures/{dataset}_alignment.png"
+        shown = alignment_figure(data, group, ctx.out / f, colors, dpi, units=units)
+        figs.append((f"{dataset}, {summary['by']} {group}: time-normalised and DTW-aligned motions "
+                     f"(reference {summary['groups'][group]['reference']}, band {summary['band']:g}), "
+                     "warping paths and costs" + shown_note(shown, data["joint_names"], "joints",
+                                                             "that vary most across the group"), f))
+    return figs
+
+
+def generated_figures(ctx: StageContext, rc: ReportContext) -> None:
+    """Each generated motion's figures: its kind's own (the adapter's ``report_generated`` hook),
+    then, unless the hook says there is none, the common one of the generated motion against the
+    demonstration; added to ``rc``'s figures and tables."""
+    for (_, sp), (_, ep) in zip(ctx.inputs["generated"], ctx.inputs["generated_examples"], strict=True):
+        summary = read_json(sp)
+        with np.load(ep) as z:
+            ex = {k: z[k] for k in z.files}
+        dataset, model = summary["dataset"], summary["model"]
+        m = rc.models.get(f"{dataset}/{model}")
+        hook = getattr(adapter(m["kind"]), "report_generated", None) if m else None
+        # the kind's own figures of its motions, and what the common one says (None: no common one)
+        common: dict[str, Any] | None = hook(rc, summary, ex) if hook is not None else {}
+        if common is None or not ex["recorded"].size:
+            continue
+        rel, path = rc.figure(f"{dataset}_{model}_generated.png")
+        cap = common.get("caption", f"{dataset}/{model}: a motion generated in synergy space "
+                         f"({summary['kind']}; the dashed line) against the human demonstration of test "
+                         f"recording {ex['id']}")
+        shown = trajectory_figure(ex, path, cap, rc.colors, rc.dpi,
+                                  labels=common.get("labels", ("demonstration", "generated")),
+                                  xlabel=common.get("xlabel", "time (s)"))
+        rc.add(cap + shown_note(shown, [str(n) for n in ex["joint_names"]]), rel)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -214,6 +214,14 @@ stages:
       models: "fit:{dataset}/*/model.json"
       model_arrays: "fit:{dataset}/*/model.npz"
       sweeps: "sweep:{dataset}/*/sweep.json"
+      # and the retargeting's and alignment's figures, for a dataset that has them
+      retarget: "retarget:{dataset}/retarget.json | none"
+      frame: "retarget:{dataset}/frame.npz | none"
+      align: "align:{dataset}/align.json | none"
+      aligned: "align:{dataset}/aligned.h5 | none"
+      # and the generated motions' figures
+      generated: "generate:{dataset}/*/generate.json"
+      generated_examples: "generate:{dataset}/*/example.npz"
     # the look of the figures (report.title is cosmetic: declared by no stage)
     params: ["report.colors", "report.dpi"]
     outputs: [figures.json, figures/]
@@ -226,18 +234,15 @@ stages:
     inputs:
       metrics: "evaluate:*/metrics.parquet"
       figures: "figures:*/figures.json"
-      examples: "evaluate:*/example.npz"
       models: "fit:*/model.json"
       model_arrays: "fit:*/model.npz"
       quarantine: "derive:*/quarantine.json"
       derived: "derive:*/summary.json"
       splits: "split:*/split.json"
       retarget: "retarget:*/retarget.json"
-      frames: "retarget:*/frame.npz"
       align: "align:*/align.json"
       aligned: "align:*/aligned.h5"
       generated: "generate:*/generate.json"
-      generated_examples: "generate:*/example.npz"
       sweeps: "sweep:*/sweep.json"
       grasps: "grasp:*/grasp.parquet"
       grasp_summaries: "grasp:*/grasp.json"

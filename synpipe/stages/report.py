@@ -6,7 +6,6 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-import h5py
 import numpy as np
 import pandas as pd
 import pyarrow as pa
@@ -22,16 +21,10 @@ from synpipe.io.store import iter_recordings, read_recordings
 from synpipe.models import adapter
 from synpipe.models._export import common_fields
 from synpipe.models._metrics import METRIC_COLUMNS, metrics_frame, normalise_metrics
-from synpipe.models._report import ReportContext, Table
+from synpipe.models._report import Table
 from synpipe.report.figures import (
-    alignment_figure,
     deferred_saves,
-    joint_map_frame_figure,
     render_figure,
-    retarget_frame_figure,
-    retarget_residual_figure,
-    shown_note,
-    trajectory_figure,
 )
 from synpipe.report.grasp_figures import (
     GRASP_COLUMNS,
@@ -54,7 +47,7 @@ from synpipe.report.tables import (
     sweep_display_table,
     sweep_table,
 )
-from synpipe.stages._common import read_figures, read_json
+from synpipe.stages._common import read_aligned, read_figures, read_json
 from synpipe.stages._quality import assess, status_by_model
 
 __all__ = ["DOWNLOADS", "METRIC_COLUMNS", "read_aligned", "run", "write_table"]
@@ -76,15 +69,6 @@ def write_table(df: pd.DataFrame, path: Path, downloads: list[str],
         table = table.replace_schema_metadata({**(table.schema.metadata or {}), **metadata})
     pq.write_table(table, path)
     downloads.append(path.name)
-
-
-def read_aligned(path: Path) -> dict[str, Any]:
-    """``aligned.h5`` of the align stage as arrays (paths by recording id)."""
-    with h5py.File(path, "r") as f:
-        return {"X": f["X"][()], "X_time": f["X_time"][()], "cost": f["cost"][()],
-                "ids": [str(i) for i in f.attrs["ids"]], "groups": [str(g) for g in f.attrs["groups"]],
-                "joint_names": [str(j) for j in f.attrs["joint_names"]],
-                "paths": {k: f["paths"][k][()] for k in f["paths"]}}
 
 
 def run(ctx: StageContext) -> None:
@@ -135,7 +119,6 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
             hook(ctx.out / "models", m, arrays[inst])
         write_mat(ctx.out / "models" / f"{m['dataset']}.{m['model']}.mat", _mat_fields(m, arrays[inst]))
     _publish_data(ctx, models)
-    examples = {inst.partition(":")[2]: p for inst, p in ctx.inputs["examples"]}
     figures: dict[str, list[tuple[str, str]]] = {}
     sweeps = [read_json(p) for _, p in ctx.inputs["sweeps"]]
     prim_tables: list[Table] = []
@@ -162,64 +145,13 @@ def _run(ctx: StageContext, pending: list[tuple[Any, str, int]]) -> None:
             "than 0.1 %) from the SVH URDF's mimic multipliers (eq1, urdf; relative = urdf / eq1 - 1). "
             "A dataset retargets with the URDF's unless robot_options sets coupling: eq1. Rows in",
             coupling, "coupling.parquet"))
-    for summary in summaries:
-        if "residual_hist_mm" in summary:
-            dataset = str(summary["dataset"])
-            f = f"figures/{dataset}_retarget_residuals.png"
-            cap = retarget_residual_figure(summary, ctx.out / f, colors, dpi)
-            figures.setdefault(dataset, []).append((cap, f))
-    for _, p in ctx.inputs["frames"]:
-        with np.load(p) as z:
-            fr = {k: z[k] for k in z.files}
-        dataset = str(fr["dataset"])
-        f = f"figures/{dataset}_retargeted_frame.png"
-        head = (f"{dataset}: recording {fr['recording']}, frame {int(fr['frame'])} retargeted onto "
-                f"{fr['robot']}")
-        if "points" not in fr:
-            cap = head + " (the robot channels mapped from the glove angles)"
-            joint_map_frame_figure(fr, ctx.out / f, cap, colors, dpi)
-        else:
-            tips = ", the measured fingertips mapped into its frame" if fr["targets"].size else ""
-            cap = head + f" (the robot from its forward kinematics{tips})"
-            retarget_frame_figure(fr, ctx.out / f, cap, colors, dpi)
-        figures.setdefault(dataset, []).append((cap, f))
+    # the retargeting's and the alignment's figures are the dataset's figures instance's (above)
     align_summaries = [read_json(p) for _, p in ctx.inputs["align"]]
     aligned = align_table(align_summaries)
     write_table(aligned, ctx.out / "align.parquet", downloads)
-    for (_, p), summary in zip(ctx.inputs["aligned"], align_summaries, strict=True):
-        dataset = summary["dataset"]
-        data = read_aligned(p)
-        group = sorted(summary["groups"])[0]
-        f = f"figures/{dataset}_alignment.png"
-        ds_units = next((u for (d, _), u in units.items() if d == dataset), "rad")
-        shown = alignment_figure(data, group, ctx.out / f, colors, dpi, units=ds_units)
-        figures.setdefault(dataset, []).append(
-            (f"{dataset}, {summary['by']} {group}: time-normalised and DTW-aligned motions "
-             f"(reference {summary['groups'][group]['reference']}, band {summary['band']:g}), "
-             "warping paths and costs" + shown_note(shown, data["joint_names"], "joints",
-                                                     "that vary most across the group"), f))
     generated = generate_table(gen_summaries)
     write_table(generated, ctx.out / "generate.parquet", downloads)
-    for (_, p), summary in zip(ctx.inputs["generated_examples"], gen_summaries, strict=True):
-        with np.load(p) as z:
-            ex = {k: z[k] for k in z.files}
-        dataset, model = summary["dataset"], summary["model"]
-        m = models.get(f"{dataset}/{model}")
-        rc = ReportContext(out=ctx.out, metrics=metrics, arrays=arrays, examples=examples, models=models,
-                           colors=colors, dpi=dpi, figs=figures.setdefault(dataset, []), tables=prim_tables)
-        hook = getattr(adapter(m["kind"]), "report_generated", None) if m else None
-        # the kind's own figures of its motions, and what the common one says (None: no common one)
-        common: dict[str, Any] | None = hook(rc, summary, ex) if hook is not None else {}
-        if common is None or not ex["recorded"].size:
-            continue
-        rel, path = rc.figure(f"{dataset}_{model}_generated.png")
-        cap = common.get("caption", f"{dataset}/{model}: a motion generated in synergy space "
-                         f"({summary['kind']}; the dashed line) against the human demonstration of test "
-                         f"recording {ex['id']}")
-        shown = trajectory_figure(ex, path, cap, colors, dpi,
-                                  labels=common.get("labels", ("demonstration", "generated")),
-                                  xlabel=common.get("xlabel", "time (s)"))
-        rc.add(cap + shown_note(shown, [str(n) for n in ex["joint_names"]]), rel)
+    # each generated motion's figures are its dataset's figures instance's (synpipe.stages.figures)
     grasps, learning = _grasp_section(ctx, figures, prim_tables, colors, dpi, downloads)
     # every quarantine row with the dataset it belongs to (derive:<dataset>)
     rows = [{**q, "dataset": inst.partition(":")[2]}

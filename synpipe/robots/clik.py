@@ -923,7 +923,8 @@ def solve_fingertips(tree: KinematicTree, targets: ArrayLike, *, tol: float = 1e
         The frames are several trajectories one after another, of these lengths (summing to
         ``n_frames``): the warm start stays within each (a frame starts only from earlier
         frames of its own trajectory), so each trajectory's frames get what solving it alone
-        gives them (to rounding: batches of another size can take another linear solver),
+        gives them (to rounding: numpy's reductions may add in another order for another
+        batch size),
         while the LM runs once for all of them (a hand's recordings of the demo: 70 frames
         each, too few for numpy's per-call overhead to be paid once per batch).
 

@@ -73,6 +73,9 @@ class InstanceTask:
     item_salt: str = ""
     #: the hashes of the declared inputs, as in the cache key
     input_hashes: dict[str, Any] = dataclasses.field(default_factory=dict)
+    #: the Dask scheduler's priority among the instances waiting for a worker (higher first):
+    #: the longest chain of instances downstream of this one (:func:`synpipe.engine.runner.heights`)
+    priority: int = 0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -484,7 +487,8 @@ class DaskExecutor(Executor):
 
     def submit(self, task: InstanceTask) -> None:
         # pure=False: the cache decides what is reused, not Dask's key of the arguments
-        fut = self.client.submit(_dask_task, task, pure=False, key=f"synpipe-{task.id}-{task.key[:12]}")
+        fut = self.client.submit(_dask_task, task, pure=False, key=f"synpipe-{task.id}-{task.key[:12]}",
+                                 priority=task.priority)
         self.futures[fut] = task.id
         if self._done is None:
             from distributed import as_completed

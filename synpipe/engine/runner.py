@@ -126,6 +126,39 @@ class Workspace:
 CODE_MEMO = "codehash.json"
 
 
+#: Dask priorities of instances stay below this: the items of a running instance's map
+#: (:func:`synpipe.engine.executor.dask_map`, priority 100) go first
+_MAX_INSTANCE_PRIORITY = 99
+
+
+def heights(plan: list[Instance]) -> dict[str, int]:
+    """Per instance of the plan, the number of instances on the longest chain downstream of it
+    within the plan (0 for one that nothing in the plan needs), at most 99.
+
+    The executor submits an instance once its upstream results are known, and the cluster then
+    runs the waiting ones highest first: a chain that starts late (the demo's primitives:
+    ``retarget:vmp_*`` after the grasps' VMP, then derive, split, fit, grasp, evaluate,
+    figures, report) goes before figures that only the report waits for.  Dask's default, the
+    order of submission, left the demo's ``derive:vmp_*`` 16 s behind them at the end of a run.
+    """
+    ids = {i.id for i in plan}
+    down: dict[str, list[str]] = {i.id: [] for i in plan}
+    for inst in plan:
+        for u in inst.upstream:
+            if u in ids:
+                down[u].append(inst.id)
+    out: dict[str, int] = {}
+
+    def height(i: str) -> int:
+        if i not in out:
+            out[i] = min(_MAX_INSTANCE_PRIORITY, max((height(d) + 1 for d in down[i]), default=0))
+        return out[i]
+
+    for inst in plan:
+        height(inst.id)
+    return out
+
+
 class Pipeline:
     """A config's stage instances bound to a workspace."""
 
@@ -155,6 +188,8 @@ class Pipeline:
         self.dropped: dict[str, tuple[str, str]] = {}
         #: the start / end / heartbeat lines of the run in progress
         self.progress: RunProgress | None = None
+        #: instance id -> its :func:`heights` in the plan being run (the executor's priorities)
+        self.heights: dict[str, int] = {}
 
     # -- lock file --------------------------------------------------------------------
     def _read_lock(self) -> dict[str, Any]:
@@ -383,6 +418,7 @@ class Pipeline:
         everything downstream of it while the rest go on.
         """
         pending = list(plan)
+        self.heights = heights(plan)
         running: dict[str, tuple[Instance, str, dict[str, Any], dict[str, str], str]] = {}
         by_id: dict[str, Outcome] = {}
         try:
@@ -558,7 +594,8 @@ class Pipeline:
                             vars=dict(inst.vars), inputs=inputs, raw_listings=listings,
                             params=inst.params, cosmetic=self.cfg.report.model_dump(mode="json"),
                             store_root=self.ws.processed, key=key, jobs=self.cfg.jobs,
-                            item_salt=self._item_salt(inst, closure), input_hashes=input_hashes)
+                            item_salt=self._item_salt(inst, closure), input_hashes=input_hashes,
+                            priority=self.heights.get(inst.id, 0))
 
     def _input_paths(self, inst: Instance, entries: dict[str, Entry]) -> dict[str, Any]:
         out: dict[str, Any] = {}

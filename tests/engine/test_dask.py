@@ -81,3 +81,38 @@ def test_an_instance_is_charged_its_own_cpu_not_its_neighbours() -> None:
     _burn(0.2)
     executor._MAP_CPU.total += 1.5  # what dask_map adds as its chunks come back
     assert 1.65 <= executor._instance_cpu() - c0 < 1.9
+
+
+def test_instances_waiting_for_a_worker_go_longest_chain_first() -> None:
+    """runner.heights on the demo's plan: every instance ranks above what it feeds (so a chain that
+    starts late, the primitives' vmp datasets, goes before figures only the report waits for),
+    the report is 0, and the executor hands the rank to Dask as the task's priority, below the
+    priority of a running instance's map items (100)."""
+    from synpipe.config import load_config
+    from synpipe.engine.executor import DaskExecutor, InstanceTask
+    from synpipe.engine.runner import heights
+    from synpipe.engine.spec import expand, load_specs
+
+    repo = Path(__file__).resolve().parents[2]
+    plan = expand(load_specs(), load_config(repo / "configs" / "demo.yaml"))
+    h = heights(plan)
+    assert set(h) == {i.id for i in plan} and h["report"] == 0
+    for inst in plan:
+        for u in inst.upstream:
+            assert h[u] >= h[inst.id] + 1, (u, inst.id)
+    assert h["retarget:vmp_svh"] > h["figures:grasps"] >= 1
+    assert max(h.values()) < 100
+
+    class Client:
+        loop = None
+
+        def submit(self, fn, task, **kw):  # type: ignore[no-untyped-def]
+            self.kw = kw
+            return object()
+
+    ex = DaskExecutor.__new__(DaskExecutor)
+    ex.client, ex.futures, ex._done = Client(), {}, set()
+    task = InstanceTask(id="fit:x/y", module="m", outputs=(), vars={}, inputs={}, raw_listings={}, params={},
+                        cosmetic={}, store_root=Path("."), key="k" * 32, jobs=1, priority=7)
+    ex.submit(task)
+    assert ex.client.kw["priority"] == 7 and ex.client.kw["pure"] is False

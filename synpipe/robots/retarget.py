@@ -902,14 +902,14 @@ def retarget_hands(recs: Sequence[Recording], target: HandTarget, *,
     # miss the tolerance do so because the robot cannot reach the human fingertip (another
     # kinematics), and restarts do not change their residual
     rest = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), target.reference_motors)
+    w = np.ones(target.tree.n_tips)  # a scaled tree has the target's tips
+    for k, f in zip(tips, target.fingers, strict=True):
+        w[k] = float((weights or {}).get(f, 1.0))
     for members in groups.values():
         tree = members[0].tree
         lengths = [p.x.shape[0] for p in members]
         tree_goal = np.full((sum(lengths), tree.n_tips, 3), np.nan)
         tree_goal[:, tips] = np.concatenate([p.goal for p in members])
-        w = np.ones(tree.n_tips)
-        for k, f in zip(tips, target.fingers, strict=True):
-            w[k] = float((weights or {}).get(f, 1.0))
         res = solve_fingertips(tree, tree_goal, tol=tol_m, max_iter=max_iter,
                                initial=target.reference_motors, n_restarts=2, weights=w, rest=rest,
                                null_iter=null_iter, segments=lengths)
